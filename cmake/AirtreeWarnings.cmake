@@ -1,0 +1,6 @@
+# Warnings for our own targets: airtree_warnings(target)
+function(airtree_warnings target)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  endif()
+endfunction()

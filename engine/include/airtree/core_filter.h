@@ -1,0 +1,35 @@
+// airtree — filtering core points by coherence along segments (paper III-B).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "airtree/points.h"
+#include "airtree/progress.h"
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+
+struct CoreFilterParams {
+  int64_t selected_count = 0;  // K; 0 = 15000 * cbrt(voxels / 80e6)
+  int directions = 100;        // D
+  double length = 10.0;        // lambda, in units of the mean voxel spacing
+  double epsilon = 1.0;        // in units of the mean voxel spacing
+  int min_count = 8;           // N: the best count must exceed this
+  uint64_t seed = 1;
+  int threads = 1;
+};
+
+// K used for a volume of voxel_count voxels when selected_count == 0.
+int64_t default_selected_count(uint64_t voxel_count) noexcept;
+
+// Selects the K lowest-uncertainty points of `in` and keeps those marked by a best segment.
+// Distances are measured in physical ijk (ijk * spacing). Output order: increasing uncertainty
+// (ties by canonical order), identical for any thread count.
+// Returns kOk, kInvalidArgument, kCancelled.
+Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
+                          const CoreFilterParams& params, const Progress& progress,
+                          std::vector<CorePoint>* out);
+
+}  // namespace airtree

@@ -1,0 +1,40 @@
+// airtree — wall points by ray casting (paper III-C) and their decimation.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "airtree/points.h"
+#include "airtree/progress.h"
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+
+struct WallPointParams {
+  int rays = 200;          // R random unit directions per core point (uniform in physical space)
+  double step = 0.5;       // marching step, in units of the mean voxel spacing
+  double tolerance = 1e-3; // bisection stops below this length (mean-spacing units)
+  uint64_t seed = 1;
+  int threads = 1;
+};
+
+// Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
+// semantics). A ray stops where the intensity first reaches the point's threshold (bisection
+// between the last two samples), or at its exit from [0, dims-1]^3. Output: rays per point in
+// input order, identical for any thread count. Returns kOk, kInvalidArgument, kCancelled.
+Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
+                           const WallPointParams& params, const Progress& progress,
+                           std::vector<WallPoint>* out);
+
+struct DecimateParams {
+  double radius = 1.0 / 3.0;  // in units of the mean voxel spacing
+};
+
+// Scans points by increasing uncertainty (ties by input index); keeps a point unless it lies
+// closer than radius (physical ijk) to an already kept point. Voxel hash, not a tree.
+// Output: kept points in scan order. Returns kOk or kInvalidArgument.
+Status decimate_points(const std::vector<WallPoint>& in, const VolumeGeometry& geometry,
+                       const DecimateParams& params, std::vector<WallPoint>* out);
+
+}  // namespace airtree

@@ -1,0 +1,23 @@
+# One doctest executable per module: tests/test_<module>.cpp -> test_<module>.
+# Label: unit by default; files named test_e2e_*.cpp get the e2e label.
+add_library(airtree_test_main STATIC doctest_main.cpp)
+target_link_libraries(airtree_test_main PUBLIC doctest::doctest)
+target_compile_definitions(airtree_test_main PUBLIC
+  AIRTREE_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+  AIRTREE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  AIRTREE_FUZZ_DIR="${CMAKE_SOURCE_DIR}/fuzz")
+target_include_directories(airtree_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+file(GLOB AIRTREE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${AIRTREE_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE airtree_test_main airtree::io airtree::engine airtree::phantom)
+  airtree_warnings(${name})
+  add_test(NAME ${name} COMMAND ${name})
+  if(name MATCHES "^test_e2e_")
+    set_tests_properties(${name} PROPERTIES LABELS e2e TIMEOUT 900)
+  else()
+    set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 600)
+  endif()
+endforeach()

@@ -1,0 +1,36 @@
+// Shared helpers for the test suites.
+#pragma once
+
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+namespace airtree_test {
+
+// Path to a file under ../shared/data (the real CT scans), or "" when the folder is missing.
+inline std::string shared_data(const std::string& rel) {
+  std::string p = std::string(AIRTREE_SHARED_DATA) + "/" + rel;
+  struct stat st;
+  return ::stat(p.c_str(), &st) == 0 ? p : std::string();
+}
+inline std::string test_data(const std::string& rel) {
+  return std::string(AIRTREE_TEST_DATA) + "/" + rel;
+}
+// A fresh temporary directory for a test (removed by the OS; tests clean what they can).
+inline std::string temp_dir() {
+  char tmpl[] = "/tmp/airtree-test-XXXXXX";
+  const char* d = ::mkdtemp(tmpl);
+  return d ? std::string(d) : std::string("/tmp");
+}
+
+}  // namespace airtree_test
+
+// Skips the rest of a test case with a message when a shared data file is missing.
+#define AIRTREE_REQUIRE_SHARED(var, rel)                                               \
+  std::string var = airtree_test::shared_data(rel);                                    \
+  if (var.empty()) {                                                                   \
+    MESSAGE("skipped: ../shared/data/" rel " is missing");                              \
+    return;                                                                            \
+  }

@@ -1,0 +1,21 @@
+# The synthetic phantom (used by the CLI, the tests and the benchmark).
+file(GLOB AIRTREE_PHANTOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
+add_library(airtree_phantom STATIC ${AIRTREE_PHANTOM_SOURCES})
+add_library(airtree::phantom ALIAS airtree_phantom)
+target_include_directories(airtree_phantom PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/phantom/include)
+target_link_libraries(airtree_phantom PUBLIC airtree::engine)
+airtree_warnings(airtree_phantom)
+
+if(AIRTREE_BUILD_TOOLS)
+  file(GLOB AIRTREE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+  add_executable(airtree ${AIRTREE_CLI_SOURCES})
+  target_link_libraries(airtree PRIVATE airtree::io airtree::engine airtree::phantom)
+  airtree_warnings(airtree)
+
+  file(GLOB AIRTREE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+  if(AIRTREE_BENCH_SOURCES)
+    add_executable(airtree_bench ${AIRTREE_BENCH_SOURCES})
+    target_link_libraries(airtree_bench PRIVATE airtree::io airtree::engine airtree::phantom)
+    airtree_warnings(airtree_bench)
+  endif()
+endif()
