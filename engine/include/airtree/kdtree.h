@@ -1,4 +1,9 @@
 // airtree — a static 3D k-d tree over an index permutation (nanoflann style, no virtual calls).
+//
+// Median split on the widest axis, leaves of at most 12 points, squared float distances. All
+// comparisons are inclusive (<=). Queries are const and may run concurrently on one tree.
+// Limits: count < 2^32. build() allocates and may throw std::bad_alloc (engine callers catch it
+// and return kLimitExceeded); queries never allocate except by growing *out.
 #pragma once
 
 #include <cstddef>
@@ -19,7 +24,9 @@ class KdTree {
   void radius_search(const float q[3], float radius2, std::vector<uint32_t>* out) const;
   // Index of a nearest point and its squared distance; returns false on an empty tree.
   bool nearest(const float q[3], uint32_t* index, float* dist2) const;
-  // Number of points within distance eps (squared: eps2) of the segment [a, b].
+  // Number of points within distance eps (squared: eps2) of the segment [a, b] (a == b is a
+  // point). The search is pruned by the ball of radius |ab|/2 + eps around the midpoint
+  // (paper III-B) and by the segment's bounding box grown by eps.
   size_t count_near_segment(const float a[3], const float b[3], float eps2) const;
   // Appends to *out every index within distance eps of the segment [a, b].
   void near_segment(const float a[3], const float b[3], float eps2,

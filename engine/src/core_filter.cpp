@@ -1,0 +1,167 @@
+// Filtering core points by coherence along segments (paper III-B).
+//
+// The K lowest-uncertainty core points form C. For each q in C, D random unit directions d are
+// tried; the score of d is the number of points of C within eps of the interval [q, q + lambda d]
+// (q itself counts). If the best score exceeds N, every point within eps of the best interval is
+// marked. The output is the marked points. Distances are in physical ijk (ijk * spacing).
+#include "airtree/core_filter.h"
+
+#include <algorithm>
+#include <cmath>
+#include <new>
+#include <numeric>
+#include <string>
+
+#include "airtree/kdtree.h"
+#include "airtree/random.h"
+#include "points_parallel.h"
+
+namespace airtree {
+
+int64_t default_selected_count(uint64_t voxel_count) noexcept {
+  // Paper III-B: 15,000 for scans of 57–103 M voxels, "roughly proportional to the cube root of
+  // the voxel count". Floor of 100 so that tiny test volumes still have a usable C.
+  const double k = 15000.0 * std::cbrt(double(voxel_count) / 80e6);
+  return std::max<int64_t>(100, int64_t(std::llround(k)));
+}
+
+namespace {
+
+bool finite_point(const CorePoint& p) noexcept {
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(p.uncertainty) &&
+         std::isfinite(p.threshold);
+}
+
+// (uncertainty, then the canonical order of sort_core_points_canonical, then input index):
+// a total order, so the selection and the output do not depend on the input permutation except
+// through exact duplicates, which are ordered by index.
+struct ByUncertainty {
+  const std::vector<CorePoint>* pts;
+  bool operator()(uint32_t ia, uint32_t ib) const noexcept {
+    const CorePoint& a = (*pts)[ia];
+    const CorePoint& b = (*pts)[ib];
+    if (a.uncertainty != b.uncertainty) return a.uncertainty < b.uncertainty;
+    if (a.orientation != b.orientation) return a.orientation < b.orientation;
+    if (a.z != b.z) return a.z < b.z;
+    if (a.y != b.y) return a.y < b.y;
+    if (a.x != b.x) return a.x < b.x;
+    if (a.threshold != b.threshold) return a.threshold < b.threshold;
+    if (a.size != b.size) return a.size < b.size;
+    return ia < ib;
+  }
+};
+
+Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const CoreFilterParams& p) {
+  for (int a = 0; a < 3; ++a)
+    AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
+                    "core filter: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
+  AIRTREE_FAIL_IF(p.selected_count < 0, StatusCode::kInvalidArgument,
+                  "core filter: selected_count = " + std::to_string(p.selected_count));
+  AIRTREE_FAIL_IF(p.directions < 1 || p.directions > 1000000, StatusCode::kInvalidArgument,
+                  "core filter: directions = " + std::to_string(p.directions));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.length) && p.length > 0), StatusCode::kInvalidArgument,
+                  "core filter: length = " + std::to_string(p.length));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.epsilon) && p.epsilon > 0), StatusCode::kInvalidArgument,
+                  "core filter: epsilon = " + std::to_string(p.epsilon));
+  AIRTREE_FAIL_IF(p.min_count < 0, StatusCode::kInvalidArgument,
+                  "core filter: min_count = " + std::to_string(p.min_count));
+  AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
+                  "core filter: threads = " + std::to_string(p.threads));
+  AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
+                  "core filter: " + std::to_string(in.size()) + " points");
+  for (size_t i = 0; i < in.size(); ++i)
+    AIRTREE_FAIL_IF(!finite_point(in[i]), StatusCode::kInvalidArgument,
+                    "core filter: point " + std::to_string(i) + " has a non-finite coordinate, uncertainty or threshold");
+  return Status::Ok();
+}
+
+Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, const CoreFilterParams& p,
+                   const Progress& progress, std::vector<CorePoint>* out) {
+  AIRTREE_TRY(validate(in, g, p));
+  out->clear();
+  const int64_t k_want = p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
+  const size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
+
+  std::vector<uint32_t> order(in.size());
+  std::iota(order.begin(), order.end(), 0u);
+  if (k < order.size()) {
+    std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(), ByUncertainty{&in});
+    order.resize(k);
+  } else {
+    std::sort(order.begin(), order.end(), ByUncertainty{&in});
+  }
+  // C in physical ijk; position s of C is the point's rank, which also seeds its generator.
+  std::vector<float> xyz(3 * k);
+  for (size_t s = 0; s < k; ++s) {
+    const CorePoint& c = in[order[s]];
+    xyz[3 * s] = float(double(c.x) * g.spacing[0]);
+    xyz[3 * s + 1] = float(double(c.y) * g.spacing[1]);
+    xyz[3 * s + 2] = float(double(c.z) * g.spacing[2]);
+  }
+  KdTree tree;
+  tree.build(xyz.data(), k);
+
+  const double unit = g.mean_spacing();
+  const float lambda = float(p.length * unit);
+  const float eps = float(p.epsilon * unit);
+  const float eps2 = eps * eps;
+  std::vector<float> best_end(3 * k);
+  std::vector<uint32_t> best_count(k, 0);
+  AIRTREE_TRY(detail::parallel_chunks(k, p.threads, Stage::kFilter, progress, "core filter",
+                                      [&](size_t b, size_t e) {
+    for (size_t s = b; s < e; ++s) {
+      Rng rng(p.seed, s);
+      const float* q = &xyz[3 * s];
+      size_t best = 0;
+      float end[3] = {q[0], q[1], q[2]};
+      for (int t = 0; t < p.directions; ++t) {
+        double d[3];
+        rng.unit_vector(d);
+        const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
+                              float(q[2] + lambda * d[2])};
+        const size_t c = tree.count_near_segment(q, tip, eps2);
+        if (c > best) {  // first best direction wins ties
+          best = c;
+          end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
+        }
+      }
+      best_count[s] = uint32_t(best);
+      for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
+    }
+  }));
+
+  // Marking is cheap (one query per accepted point) and done serially, so no shared writes.
+  std::vector<uint8_t> marked(k, 0);
+  std::vector<uint32_t> hits;
+  for (size_t s = 0; s < k; ++s) {
+    if (best_count[s] <= uint32_t(p.min_count)) continue;
+    hits.clear();
+    tree.near_segment(&xyz[3 * s], &best_end[3 * s], eps2, &hits);
+    for (uint32_t h : hits) marked[h] = 1;
+  }
+  size_t n_marked = 0;
+  for (uint8_t m : marked) n_marked += m;
+  out->reserve(n_marked);
+  for (size_t s = 0; s < k; ++s)
+    if (marked[s]) out->push_back(in[order[s]]);
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
+                          const CoreFilterParams& params, const Progress& progress,
+                          std::vector<CorePoint>* out) {
+  if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "core filter: out is null");
+  try {
+    return filter_impl(in, geometry, params, progress, out);
+  } catch (const std::bad_alloc&) {
+    out->clear();
+    return Status::Error(StatusCode::kLimitExceeded, "core filter: out of memory");
+  } catch (...) {
+    out->clear();
+    return Status::Error(StatusCode::kInternal, "core filter: unexpected exception");
+  }
+}
+
+}  // namespace airtree

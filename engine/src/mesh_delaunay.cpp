@@ -1,0 +1,267 @@
+// Delaunay tetrahedralization through Qhull's reentrant API (paper III-D: "Quickhull [21]").
+//
+// This is the only file of the project that includes Qhull headers. Qhull reports errors by
+// longjmp to the setjmp inside qh_new_qhull, which then returns a nonzero exit code; outside that
+// window qh_errexit would call exit(), so after qh_new_qhull returns we only read Qhull's data
+// structures (no Qhull call that can fail) and free them on every path.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "airtree/mesh.h"
+
+extern "C" {
+#include <libqhull_r/qhull_ra.h>
+}
+
+namespace airtree {
+namespace {
+
+// An in-memory FILE for Qhull's messages: Qhull must never write to the host's stderr.
+class MemFile {
+ public:
+  MemFile() { file_ = ::open_memstream(&buf_, &size_); }
+  ~MemFile() {
+    if (file_) std::fclose(file_);
+    std::free(buf_);
+  }
+  MemFile(const MemFile&) = delete;
+  MemFile& operator=(const MemFile&) = delete;
+  FILE* get() const { return file_; }
+  // First line of what was written (Qhull error messages start with the essential line).
+  std::string first_line() {
+    if (!file_) return std::string();
+    std::fflush(file_);
+    std::string s(buf_ ? buf_ : "", size_);
+    size_t start = s.find_first_not_of(" \n\r\t");
+    if (start == std::string::npos) return std::string();
+    size_t end = s.find('\n', start);
+    return s.substr(start, end == std::string::npos ? std::string::npos : end - start);
+  }
+
+ private:
+  FILE* file_ = nullptr;
+  char* buf_ = nullptr;
+  size_t size_ = 0;
+};
+
+// Owns a qhT and frees Qhull's long and short memory on every exit path.
+class QhullSession {
+ public:
+  explicit QhullSession(FILE* err) {
+    qh_ = static_cast<qhT*>(std::calloc(1, sizeof(qhT)));
+    if (qh_) qh_zero(qh_, err);
+  }
+  ~QhullSession() {
+    if (!qh_) return;
+    int curlong = 0, totlong = 0;
+    qh_freeqhull(qh_, !qh_ALL);
+    qh_memfreeshort(qh_, &curlong, &totlong);
+    std::free(qh_);
+  }
+  QhullSession(const QhullSession&) = delete;
+  QhullSession& operator=(const QhullSession&) = delete;
+  qhT* get() const { return qh_; }
+
+ private:
+  qhT* qh_ = nullptr;
+};
+
+inline double orient3d(const double* a, const double* b, const double* c, const double* d) {
+  const double bx = b[0] - a[0], by = b[1] - a[1], bz = b[2] - a[2];
+  const double cx = c[0] - a[0], cy = c[1] - a[1], cz = c[2] - a[2];
+  const double dx = d[0] - a[0], dy = d[1] - a[1], dz = d[2] - a[2];
+  return bx * (cy * dz - cz * dy) - by * (cx * dz - cz * dx) + bz * (cx * dy - cy * dx);
+}
+
+Status run(const float* xyz, size_t count, const double scale[3], Tetrahedralization* out) {
+  AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
+  out->tet_v.clear();
+  out->tet_n.clear();
+  AIRTREE_FAIL_IF(scale == nullptr, StatusCode::kInvalidArgument, "delaunay: null scale");
+  for (int a = 0; a < 3; ++a)
+    AIRTREE_FAIL_IF(!(std::isfinite(scale[a]) && scale[a] > 0), StatusCode::kInvalidArgument,
+                    "delaunay: scale[" + std::to_string(a) + "] = " + std::to_string(scale[a]));
+  AIRTREE_FAIL_IF(count < 4, StatusCode::kInvalidArgument,
+                  "delaunay: " + std::to_string(count) + " points, at least 4 needed");
+  AIRTREE_FAIL_IF(xyz == nullptr, StatusCode::kInvalidArgument, "delaunay: null points");
+  // Qhull counts points in int and ids in 32-bit; keep a margin for the point at infinity.
+  AIRTREE_FAIL_IF(count > size_t(std::numeric_limits<int>::max() / 4), StatusCode::kLimitExceeded,
+                  "delaunay: " + std::to_string(count) + " points exceed Qhull's limit");
+
+  std::vector<coordT> pts(3 * count);
+  for (size_t p = 0; p < count; ++p) {
+    for (int a = 0; a < 3; ++a) {
+      const float v = xyz[3 * p + a];
+      AIRTREE_FAIL_IF(!std::isfinite(v), StatusCode::kInvalidArgument,
+                      "delaunay: point " + std::to_string(p) + " is not finite");
+      pts[3 * p + a] = double(v) * scale[a];
+    }
+  }
+
+  MemFile err;
+  AIRTREE_FAIL_IF(err.get() == nullptr, StatusCode::kLimitExceeded,
+                  "delaunay: cannot allocate Qhull's message buffer");
+  QhullSession session(err.get());
+  qhT* qh = session.get();
+  AIRTREE_FAIL_IF(qh == nullptr, StatusCode::kLimitExceeded, "delaunay: cannot allocate Qhull");
+
+  // d: Delaunay; Qt: triangulated output (cospherical lattice-like input gives non-simplicial
+  // facets, split into possibly zero-volume tetrahedra); Qbb: scale the paraboloid coordinate for
+  // precision; Qc: keep coplanar points with their facets; Qz: a point at infinity, which keeps
+  // cospherical input well conditioned (its facets are all upper-Delaunay and dropped below).
+  char options[] = "qhull d Qt Qbb Qc Qz";
+  const int exitcode = qh_new_qhull(qh, 3, int(count), pts.data(), False, options, nullptr,
+                                    err.get());
+  if (exitcode != 0) {
+    std::string msg = err.first_line();
+    if (msg.empty()) msg = "exit code " + std::to_string(exitcode);
+    switch (exitcode) {
+      case qh_ERRsingular:
+      case qh_ERRprec:
+      case qh_ERRinput:
+        return Status::Error(StatusCode::kInvalidArgument,
+                             "delaunay: degenerate input (all points coplanar or nearly so?): qhull: " + msg);
+      case qh_ERRmem:
+        return Status::Error(StatusCode::kLimitExceeded, "delaunay: qhull: " + msg);
+      default:
+        return Status::Error(StatusCode::kInternal, "delaunay: qhull: " + msg);
+    }
+  }
+
+  // Map Qhull facet ids to our tetrahedron indices (lower-Delaunay facets only).
+  const unsigned facet_id_bound = qh->facet_id;
+  std::vector<uint32_t> tet_of_facet(facet_id_bound, kNoIndex);
+  facetT* facet;
+  size_t tet_count = 0;
+  FORALLfacets {
+    if (facet->upperdelaunay) continue;
+    AIRTREE_FAIL_IF(qh_setsize(qh, facet->vertices) != 4, StatusCode::kInternal,
+                    "delaunay: qhull returned a non-simplicial facet despite 'Qt'");
+    AIRTREE_FAIL_IF(facet->id >= facet_id_bound, StatusCode::kInternal,
+                    "delaunay: qhull facet id out of range");
+    AIRTREE_FAIL_IF(tet_count >= size_t(kNoIndex), StatusCode::kLimitExceeded,
+                    "delaunay: more than 2^32-1 tetrahedra");
+    tet_of_facet[facet->id] = uint32_t(tet_count++);
+  }
+  AIRTREE_FAIL_IF(tet_count == 0, StatusCode::kInvalidArgument,
+                  "delaunay: no tetrahedra (degenerate input)");
+
+  std::vector<uint32_t>& tv = out->tet_v;
+  std::vector<uint32_t>& tn = out->tet_n;
+  tv.assign(4 * tet_count, kNoIndex);
+  tn.assign(4 * tet_count, kNoIndex);
+  std::vector<uint8_t> toporient(tet_count, 0);
+
+  FORALLfacets {
+    if (facet->upperdelaunay) continue;
+    const uint32_t t = tet_of_facet[facet->id];
+    toporient[t] = facet->toporient ? 1 : 0;
+    vertexT *vertex, **vertexp;
+    int i = 0;
+    FOREACHvertex_(facet->vertices) {
+      const int id = qh_pointid(qh, vertex->point);
+      AIRTREE_FAIL_IF(id < 0 || size_t(id) >= count, StatusCode::kInternal,
+                      "delaunay: qhull vertex id " + std::to_string(id) + " out of range");
+      tv[4 * t + i++] = uint32_t(id);
+    }
+    // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i.
+    // Upper-Delaunay neighbours mean the face lies on the convex hull (kNoIndex).
+    facetT *neighbor, **neighborp;
+    FOREACHneighbor_(facet) {
+      int missing = -1, missing_count = 0;
+      for (int k = 0; k < 4; ++k) {
+        bool found = false;
+        vertexT *v2, **v2p;
+        FOREACHsetelement_(vertexT, neighbor->vertices, v2) {
+          if (qh_pointid(qh, v2->point) == int(tv[4 * t + k])) {
+            found = true;
+            break;
+          }
+        }
+        if (!found) {
+          missing = k;
+          ++missing_count;
+        }
+      }
+      AIRTREE_FAIL_IF(missing_count != 1, StatusCode::kInternal,
+                      "delaunay: qhull neighbour does not share a face");
+      if (!neighbor->upperdelaunay) {
+        AIRTREE_FAIL_IF(neighbor->id >= facet_id_bound, StatusCode::kInternal,
+                        "delaunay: qhull neighbour id out of range");
+        tn[4 * t + missing] = tet_of_facet[neighbor->id];
+      }
+    }
+  }
+
+  // Orientation: make det(v1-v0, v2-v0, v3-v0) > 0 in physical ijk. Zero-volume tetrahedra
+  // (cospherical input split by 'Qt') have no geometric sign; they take their combinatorial one
+  // from the lifted facet's orientation (toporient), whose relation to the geometric sign is
+  // calibrated on the non-degenerate tetrahedra (it is the same for all lower facets), so that
+  // shared faces keep opposite orientations in the two tetrahedra across the whole complex.
+  std::vector<double> vol(tet_count);
+  double max_abs = 0;
+  for (size_t t = 0; t < tet_count; ++t) {
+    const double* a = &pts[3 * size_t(tv[4 * t])];
+    const double* b = &pts[3 * size_t(tv[4 * t + 1])];
+    const double* c = &pts[3 * size_t(tv[4 * t + 2])];
+    const double* d = &pts[3 * size_t(tv[4 * t + 3])];
+    vol[t] = orient3d(a, b, c, d);
+    max_abs = std::fmax(max_abs, std::fabs(vol[t]));
+  }
+  const double degenerate_tol = max_abs * 1e-12;
+  long long agree = 0, disagree = 0;
+  for (size_t t = 0; t < tet_count; ++t) {
+    if (std::fabs(vol[t]) <= degenerate_tol) continue;
+    if ((vol[t] > 0) == (toporient[t] != 0)) ++agree; else ++disagree;
+  }
+  const bool top_means_positive = agree >= disagree;
+  for (size_t t = 0; t < tet_count; ++t) {
+    bool positive;
+    if (std::fabs(vol[t]) > degenerate_tol) positive = vol[t] > 0;
+    else positive = (toporient[t] != 0) == top_means_positive;
+    if (!positive) {
+      std::swap(tv[4 * t], tv[4 * t + 1]);
+      std::swap(tn[4 * t], tn[4 * t + 1]);
+    }
+  }
+
+  // Adjacency must be symmetric; anything else is a Qhull/bookkeeping bug.
+  for (size_t t = 0; t < tet_count; ++t) {
+    for (int i = 0; i < 4; ++i) {
+      const uint32_t u = tn[4 * t + i];
+      if (u == kNoIndex) continue;
+      bool back = false;
+      for (int k = 0; k < 4; ++k) back |= tn[4 * size_t(u) + k] == uint32_t(t);
+      AIRTREE_FAIL_IF(!back, StatusCode::kInternal, "delaunay: asymmetric tetrahedron adjacency");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
+                               Tetrahedralization* out) {
+  try {
+    Status s = run(xyz, count, scale, out);
+    if (!s.ok() && out) {
+      out->tet_v.clear();
+      out->tet_n.clear();
+    }
+    return s;
+  } catch (const std::bad_alloc&) {
+    if (out) {
+      out->tet_v.clear();
+      out->tet_n.clear();
+    }
+    return Status::Error(StatusCode::kLimitExceeded, "delaunay: out of memory");
+  }
+}
+
+}  // namespace airtree

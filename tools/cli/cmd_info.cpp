@@ -1,0 +1,84 @@
+// airtree info: geometry, voxel type, rescale, HU statistics and the memory a reconstruction needs.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
+#include "airtree/io/volume_file.h"
+#include "airtree/pipeline.h"
+#include "cli.h"
+#include "json_writer.h"
+
+namespace airtree::cli {
+
+int cmd_info(Args& args) {
+  const bool json = args.flag("--json");
+  std::vector<std::string> pos;
+  std::string err;
+  if (!args.positionals(&pos, &err)) return usage_error(err);
+  if (pos.size() != 1) return usage_error("info takes exactly one INPUT");
+
+  io::VolumeFile file;
+  Status s = io::open_volume(pos[0], io::ReadOptions{}, &file);
+  if (!s.ok()) return fail(s);
+  const VolumeView& v = file.view();
+  const VolumeGeometry& g = v.geometry;
+
+  // HU statistics: one streaming pass over the mapped voxels, a row at a time.
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
+  std::vector<float> row(size_t(g.dims[0]));
+  for (int64_t k = 0; k < g.dims[2]; ++k)
+    for (int64_t j = 0; j < g.dims[1]; ++j) {
+      v.read_row(j, k, row.data());
+      double rs = 0;
+      for (float x : row) {
+        lo = std::min(lo, double(x));
+        hi = std::max(hi, double(x));
+        rs += x;
+      }
+      sum += rs;
+    }
+  const double mean = sum / double(g.voxel_count());
+  const uint64_t volume_bytes = g.voxel_count() * voxel_type_size(v.type);
+  const uint64_t engine_bytes = estimate_reconstruct_memory(g, ReconstructParams{});
+
+  if (json) {
+    JsonWriter w;
+    w.begin_object();
+    w.key("input").value(pos[0]);
+    w.key("format").value(file.format());
+    w.key("dims").array(g.dims, 3);
+    w.key("spacing").array(g.spacing, 3);
+    w.key("origin").array(g.origin, 3);
+    w.key("direction").array(g.direction, 9);
+    w.key("space").value("LPS");
+    w.key("type").value(voxel_type_name(v.type));
+    w.key("rescale").begin_object().key("slope").value(v.slope).key("intercept").value(v.intercept).end_object();
+    w.key("hu").begin_object().key("min").value(lo).key("max").value(hi).key("mean").value(mean).end_object();
+    w.key("voxels").value(g.voxel_count());
+    w.key("memory").begin_object()
+        .key("volume_bytes").value(volume_bytes)
+        .key("reconstruct_engine_bytes").value(engine_bytes)
+        .key("reconstruct_total_bytes").value(volume_bytes + engine_bytes)
+        .end_object();
+    w.end_object();
+    std::fputs(w.str().c_str(), stdout);
+    return kExitOk;
+  }
+  std::printf("input      %s (%s)\n", pos[0].c_str(), file.format().c_str());
+  std::printf("dims       %lld x %lld x %lld (%llu voxels)\n", (long long)g.dims[0], (long long)g.dims[1],
+              (long long)g.dims[2], (unsigned long long)g.voxel_count());
+  std::printf("spacing    %.6g x %.6g x %.6g mm\n", g.spacing[0], g.spacing[1], g.spacing[2]);
+  std::printf("origin     %.6g %.6g %.6g mm (LPS)\n", g.origin[0], g.origin[1], g.origin[2]);
+  std::printf("direction  %.6g %.6g %.6g / %.6g %.6g %.6g / %.6g %.6g %.6g (rows)\n", g.direction[0],
+              g.direction[1], g.direction[2], g.direction[3], g.direction[4], g.direction[5],
+              g.direction[6], g.direction[7], g.direction[8]);
+  std::printf("type       %s, HU = %.6g * stored + %.6g\n", voxel_type_name(v.type), v.slope, v.intercept);
+  std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
+  std::printf("memory     volume %.1f MB (mapped), reconstruction about %.1f MB more\n",
+              double(volume_bytes) / 1048576.0, double(engine_bytes) / 1048576.0);
+  return kExitOk;
+}
+
+}  // namespace airtree::cli
