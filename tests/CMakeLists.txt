@@ -21,3 +21,8 @@ foreach(src ${AIRTREE_TEST_SOURCES})
     set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 600)
   endif()
 endforeach()
+
+if(TARGET airtree)
+  add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${CMAKE_SOURCE_DIR})
+  set_tests_properties(cli_contract PROPERTIES LABELS e2e TIMEOUT 600)
+endif()

@@ -15,6 +15,7 @@
 #include "airtree/kdtree.h"
 #include "airtree/random.h"
 #include "points_parallel.h"
+#include "segment_distance.h"
 
 namespace airtree {
 
@@ -107,11 +108,23 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   const float eps2 = eps * eps;
   std::vector<float> best_end(3 * k);
   std::vector<uint32_t> best_count(k, 0);
+  // Every segment from q of length lambda lies in the ball of radius lambda + eps around q, so
+  // one radius query per point gathers the candidates of all D directions (a superset of each
+  // direction's midpoint ball, paper III-B); each direction then scans only those candidates
+  // with the same distance function as KdTree::count_near_segment, hence the same counts.
+  const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
   AIRTREE_TRY(detail::parallel_chunks(k, p.threads, Stage::kFilter, progress, "core filter",
                                       [&](size_t b, size_t e) {
+    std::vector<uint32_t> cand;
+    std::vector<float> cxyz;
     for (size_t s = b; s < e; ++s) {
       Rng rng(p.seed, s);
       const float* q = &xyz[3 * s];
+      cand.clear();
+      tree.radius_search(q, reach * reach, &cand);
+      cxyz.resize(3 * cand.size());
+      for (size_t c = 0; c < cand.size(); ++c)
+        for (int a = 0; a < 3; ++a) cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
       size_t best = 0;
       float end[3] = {q[0], q[1], q[2]};
       for (int t = 0; t < p.directions; ++t) {
@@ -119,9 +132,11 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
         rng.unit_vector(d);
         const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
                               float(q[2] + lambda * d[2])};
-        const size_t c = tree.count_near_segment(q, tip, eps2);
-        if (c > best) {  // first best direction wins ties
-          best = c;
+        const detail::SegmentRef seg(q, tip);
+        size_t count = 0;
+        for (size_t c = 0; c < cand.size(); ++c) count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
+        if (count > best) {  // first best direction wins ties
+          best = count;
           end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
         }
       }

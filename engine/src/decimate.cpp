@@ -15,6 +15,13 @@ namespace airtree {
 
 namespace {
 
+// The 27 cell offsets ordered by distance class: own cell, 6 faces, 12 edges, 8 corners.
+constexpr int kNeighbours[27][3] = {
+    {0, 0, 0},    {0, 0, -1},  {0, -1, 0},  {-1, 0, 0},  {1, 0, 0},   {0, 1, 0},   {0, 0, 1},
+    {0, -1, -1},  {-1, 0, -1}, {1, 0, -1},  {0, 1, -1},  {-1, -1, 0}, {1, -1, 0},  {-1, 1, 0},
+    {1, 1, 0},    {0, -1, 1},  {-1, 0, 1},  {1, 0, 1},   {0, 1, 1},   {-1, -1, -1}, {1, -1, -1},
+    {-1, 1, -1},  {1, 1, -1},  {-1, -1, 1}, {1, -1, 1},  {-1, 1, 1},  {1, 1, 1}};
+
 Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, const DecimateParams& p,
                      std::vector<WallPoint>* out) {
   for (int a = 0; a < 3; ++a)
@@ -36,8 +43,8 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
                     "decimate: point " + std::to_string(i) + " has a non-finite uncertainty");
     for (int a = 0; a < 3; ++a) {
       const double f = std::floor(double(c[a]) * g.spacing[a] * inv_cell);
-      AIRTREE_FAIL_IF(!(std::fabs(f) < 1e9), StatusCode::kInvalidArgument,
-                      "decimate: point " + std::to_string(i) + " is non-finite or too far out");
+      AIRTREE_FAIL_IF(!(std::fabs(f) < double(detail::VoxelHash::kMaxCell)), StatusCode::kInvalidArgument,
+                      "decimate: point " + std::to_string(i) + " is non-finite or more than 2^20 radii out");
       cell[3 * i + a] = int32_t(f);
     }
   }
@@ -47,7 +54,7 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
                    [&in](uint32_t a, uint32_t b) { return in[a].uncertainty < in[b].uncertainty; });
 
   // Kept points: physical coordinates and a per-cell singly linked list (head in the hash).
-  detail::VoxelHash hash(in.size());
+  detail::VoxelHash hash;
   std::vector<double> kept_xyz;
   std::vector<uint32_t> next;
   out->clear();
@@ -55,20 +62,32 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
     const double px[3] = {double(in[i].x) * g.spacing[0], double(in[i].y) * g.spacing[1],
                           double(in[i].z) * g.spacing[2]};
     const int32_t* c = &cell[3 * size_t(i)];
+    // Neighbour cells nearest first (own cell, faces, edges, corners): most points are dropped,
+    // usually by a point in their own cell, so the scan stops early. A cell whose nearest face
+    // is already at least r away cannot hold a point closer than r and is skipped.
+    double gap_lo[3], gap_hi[3];
+    for (int a = 0; a < 3; ++a) {
+      const double cs = 1.0 / inv_cell;
+      const double fr = px[a] - double(c[a]) * cs;
+      gap_lo[a] = fr * fr;
+      gap_hi[a] = (cs - fr) * (cs - fr);
+    }
     bool near = false;
-    for (int dz = -1; dz <= 1 && !near; ++dz)
-      for (int dy = -1; dy <= 1 && !near; ++dy)
-        for (int dx = -1; dx <= 1 && !near; ++dx) {
-          for (uint32_t k = hash.find(c[0] + dx, c[1] + dy, c[2] + dz); k != detail::VoxelHash::kEmpty;
-               k = next[k]) {
-            const double* q = &kept_xyz[3 * size_t(k)];
-            const double ex = px[0] - q[0], ey = px[1] - q[1], ez = px[2] - q[2];
-            if (ex * ex + ey * ey + ez * ez < r2) {
-              near = true;
-              break;
-            }
-          }
+    for (int n = 0; n < 27 && !near; ++n) {
+      const int* d = kNeighbours[n];
+      double g2 = 0;
+      for (int a = 0; a < 3; ++a) g2 += d[a] < 0 ? gap_lo[a] : d[a] > 0 ? gap_hi[a] : 0.0;
+      if (g2 >= r2 * (1.0 + 1e-9)) continue;
+      for (uint32_t k = hash.find(c[0] + d[0], c[1] + d[1], c[2] + d[2]); k != detail::VoxelHash::kEmpty;
+           k = next[k]) {
+        const double* q = &kept_xyz[3 * size_t(k)];
+        const double ex = px[0] - q[0], ey = px[1] - q[1], ez = px[2] - q[2];
+        if (ex * ex + ey * ey + ez * ez < r2) {
+          near = true;
+          break;
         }
+      }
+    }
     if (near) continue;
     const uint32_t k = uint32_t(out->size());
     uint32_t* head = hash.insert(c[0], c[1], c[2]);

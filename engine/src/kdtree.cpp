@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "segment_distance.h"
+
 namespace airtree {
 
 namespace {
@@ -33,25 +35,20 @@ inline float point_dist2(const float* p, const float q[3]) noexcept {
   return sq(p[0] - q[0]) + sq(p[1] - q[1]) + sq(p[2] - q[2]);
 }
 
-// Segment [a, a + ab] with precomputed 1/|ab|^2 (0 when degenerate: the segment is a point).
+// A query segment with the bounds used for pruning.
 struct Segment {
-  float a[3], ab[3], inv_len2;
+  detail::SegmentRef ref;
   float mid[3], ball2;   // ball around the midpoint that contains every accepted point
   float lo[3], hi[3];    // bounding box of the segment, grown by eps
-  float eps2;
 };
 
 Segment make_segment(const float a[3], const float b[3], float eps2) noexcept {
-  Segment s;
+  Segment s{detail::SegmentRef(a, b), {}, 0, {}, {}};
   float len2 = 0;
   for (int k = 0; k < 3; ++k) {
-    s.a[k] = a[k];
-    s.ab[k] = b[k] - a[k];
-    len2 += s.ab[k] * s.ab[k];
+    len2 += s.ref.ab[k] * s.ref.ab[k];
     s.mid[k] = 0.5f * (a[k] + b[k]);
   }
-  s.inv_len2 = len2 > 0 ? 1.0f / len2 : 0.0f;
-  s.eps2 = eps2;
   const float eps = std::sqrt(std::max(eps2, 0.0f));
   // Slack so that float rounding in the bounds never rejects a point the exact test accepts
   // (paper III-B: search restricted to the ball of radius lambda/2 + eps around the midpoint).
@@ -63,13 +60,6 @@ Segment make_segment(const float a[3], const float b[3], float eps2) noexcept {
     s.hi[k] = std::max(a[k], b[k]) + eps + slack;
   }
   return s;
-}
-
-inline float segment_dist2(const Segment& s, const float* p) noexcept {
-  const float ap0 = p[0] - s.a[0], ap1 = p[1] - s.a[1], ap2 = p[2] - s.a[2];
-  float t = (ap0 * s.ab[0] + ap1 * s.ab[1] + ap2 * s.ab[2]) * s.inv_len2;
-  t = std::min(std::max(t, 0.0f), 1.0f);
-  return sq(ap0 - t * s.ab[0]) + sq(ap1 - t * s.ab[1]) + sq(ap2 - t * s.ab[2]);
 }
 
 inline bool box_may_touch(const Segment& s, const float lo[3], const float hi[3]) noexcept {
@@ -201,7 +191,7 @@ size_t KdTree::count_near_segment(const float a[3], const float b[3], float eps2
     if (!box_may_touch(s, n.lo, n.hi)) continue;
     if (n.left == 0) {
       for (uint32_t i = n.begin; i < n.end; ++i)
-        total += segment_dist2(s, &xyz_[3 * size_t(i)]) <= eps2 ? 1 : 0;
+        total += s.ref.dist2(&xyz_[3 * size_t(i)]) <= eps2 ? 1 : 0;
     } else {
       stack[top++] = n.right;
       stack[top++] = n.left;
@@ -222,7 +212,7 @@ void KdTree::near_segment(const float a[3], const float b[3], float eps2,
     if (!box_may_touch(s, n.lo, n.hi)) continue;
     if (n.left == 0) {
       for (uint32_t i = n.begin; i < n.end; ++i)
-        if (segment_dist2(s, &xyz_[3 * size_t(i)]) <= eps2) out->push_back(perm_[i]);
+        if (s.ref.dist2(&xyz_[3 * size_t(i)]) <= eps2) out->push_back(perm_[i]);
     } else {
       stack[top++] = n.right;
       stack[top++] = n.left;

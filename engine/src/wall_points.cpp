@@ -14,6 +14,7 @@
 
 #include "airtree/random.h"
 #include "points_parallel.h"
+#include "trilinear.h"
 
 namespace airtree {
 
@@ -45,7 +46,8 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
 
 // Casts one ray from q (ijk, inside the box) along dir (ijk units per unit physical length).
 // Invariant of the march: sample(t_prev) < threshold (true at t = 0 by the caller's check).
-void cast_ray(const VolumeView& v, const double q[3], const double dir[3], float threshold,
+template <typename Sampler>
+void cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
@@ -82,11 +84,11 @@ void cast_ray(const VolumeView& v, const double q[3], const double dir[3], float
   w->z = float(p[2]);
 }
 
-Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const WallPointParams& p,
-                 const Progress& progress, std::vector<WallPoint>* out) {
-  AIRTREE_TRY(validate(v, cores, p));
-  out->clear();
-  const VolumeGeometry& g = v.geometry;
+template <typename T>
+Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const WallPointParams& p,
+           const Progress& progress, std::vector<WallPoint>* out) {
+  const detail::TrilinearSampler<T> v(view);
+  const VolumeGeometry& g = view.geometry;
   const double unit = g.mean_spacing();
   const double step = p.step * unit, tol = p.tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
@@ -100,7 +102,7 @@ Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const
       const double q[3] = {c.x, c.y, c.z};
       // A core point outside the box, non-finite, or already at/above its own threshold (the
       // march invariant fails at t = 0) emits nothing: every ray would stop at q itself.
-      if (!(std::isfinite(c.threshold) && v.contains(q[0], q[1], q[2]))) continue;
+      if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
       if (!(v.sample(q[0], q[1], q[2]) < c.threshold)) continue;
       Rng rng(p.seed, i);
       for (size_t r = 0; r < rays; ++r) {
@@ -121,6 +123,23 @@ Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const
     if (emitted[i]) out->insert(out->end(), slots.begin() + std::ptrdiff_t(i * rays),
                                 slots.begin() + std::ptrdiff_t((i + 1) * rays));
   return Status::Ok();
+}
+
+Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const WallPointParams& p,
+                 const Progress& progress, std::vector<WallPoint>* out) {
+  AIRTREE_TRY(validate(v, cores, p));
+  out->clear();
+  switch (v.type) {
+    case VoxelType::kU8: return run<uint8_t>(v, cores, p, progress, out);
+    case VoxelType::kI8: return run<int8_t>(v, cores, p, progress, out);
+    case VoxelType::kU16: return run<uint16_t>(v, cores, p, progress, out);
+    case VoxelType::kI16: return run<int16_t>(v, cores, p, progress, out);
+    case VoxelType::kU32: return run<uint32_t>(v, cores, p, progress, out);
+    case VoxelType::kI32: return run<int32_t>(v, cores, p, progress, out);
+    case VoxelType::kF32: return run<float>(v, cores, p, progress, out);
+    case VoxelType::kF64: return run<double>(v, cores, p, progress, out);
+  }
+  return Status::Error(StatusCode::kInvalidArgument, "wall points: unknown voxel type");
 }
 
 }  // namespace

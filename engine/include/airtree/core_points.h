@@ -19,7 +19,10 @@ struct CorePointParams {
   float airway_upper_hu = -500.0f;
   bool orientations[3] = {true, true, true};  // slices perpendicular to i, j, k
   size_t memory_budget_bytes = size_t(64) << 20;  // for slabs and per-thread scratch
-  int threads = 1;
+  int threads = 1;  // worker threads (>= 1); the output does not depend on it
+  // Upper bound on the slices perpendicular to i gathered per pass (0: as many as the budget
+  // allows). Only for tests and tuning: the output does not depend on it.
+  int max_slab_slices = 0;
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).

@@ -15,8 +15,10 @@ namespace airtree {
 constexpr uint32_t kNoIndex = 0xffffffffu;
 
 // Indexed triangle mesh; vertices in ijk, shared between triangles; triangles counter-clockwise
-// seen from outside (outward normals in world space — note a direction matrix with negative
-// determinant mirrors ijk).
+// seen from outside in ijk space (right-handed normal (b-a)x(c-a) points outward in ijk). A
+// direction matrix with negative determinant mirrors ijk into world space: writers and
+// mesh_stats account for that (io::write_mesh flips the winding so normals stay outward in
+// world coordinates).
 struct TriMesh {
   std::vector<float> vertices;      // 3 per vertex
   std::vector<uint32_t> triangles;  // 3 per triangle
@@ -25,17 +27,27 @@ struct TriMesh {
 };
 
 // Delaunay tetrahedralization, geogram style: tet t has vertices tet_v[4t..4t+3] and neighbours
-// tet_n[4t+i] across the face opposite vertex i (kNoIndex on the convex hull).
+// tet_n[4t+i] across the face opposite vertex i (kNoIndex on the convex hull). Every tet is
+// positively oriented: det(v1-v0, v2-v0, v3-v0) > 0 in physical ijk, except zero-volume tets
+// (cospherical input), which carry the combinatorial orientation consistent with their
+// neighbours. Adjacency is symmetric.
 struct Tetrahedralization {
   std::vector<uint32_t> tet_v;
   std::vector<uint32_t> tet_n;
   size_t tet_count() const noexcept { return tet_v.size() / 4; }
 };
 
-// Delaunay of points (3*count floats) scaled per axis by scale[3] (pass spacing for physical
-// ijk). Qhull's reentrant API, inside its error window; its messages go into the detail.
-// Returns kOk, kInvalidArgument (fewer than 4 points, degenerate input), kLimitExceeded,
-// kInternal (Qhull error, with its text).
+// Delaunay of points (3*count floats, caller-owned, only read) scaled per axis by scale[3] (pass
+// spacing for physical ijk). Qhull's reentrant API ("d Qt Qbb Qc Qz"), inside its error window;
+// its messages are captured in memory and the first line goes into the detail (nothing is
+// printed, the host never exits). Vertex indices refer to the input points. Duplicate points, and
+// points Qhull finds within its precision of another vertex, are not vertices of any tet: such
+// an index simply appears in no tet_v (the tetrahedralization of the remaining points covers the
+// same hull). On failure *out is empty.
+// Returns kOk; kInvalidArgument (fewer than 4 points, a non-finite coordinate or scale, all points
+// coplanar / degenerate input: the detail carries Qhull's message); kLimitExceeded (out of memory,
+// more points than Qhull's int index allows); kInternal (any other Qhull error, with its text).
+// Safe on untrusted point values.
 Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
                                Tetrahedralization* out);
 
@@ -50,12 +62,24 @@ struct CarveStats {
   size_t initial_triangles = 0;
   size_t components = 0;           // edge-connected components of the initial reconstruction
   size_t kept_triangles = 0;
+  size_t seeds_inside_hull = 0;    // seeds located in some non-degenerate tet
+  size_t seeds_on_hull = 0;        // of those, seeds whose tet is in B (they do not join O)
 };
 
-// Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk,
-// circumradii measured in physical ijk (ijk * geometry.spacing). seeds are ijk positions; a
-// seed tet is one containing a seed. Output mesh is oriented outward, vertices compacted.
-// Returns kOk, kNoAirway (no seed inside the hull, empty surface), kInvalidArgument.
+// Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk (the
+// ones given to delaunay_tetrahedralize), circumradii measured in physical ijk (ijk *
+// geometry.spacing; only spacing is used). seeds_ijk holds 3 floats per seed; a seed tet is one
+// containing a seed (found by a walk, then brute force); non-finite or outside-hull seeds are
+// ignored. A seed tet that also has a hull face stays in B (O and B must be disjoint, and only
+// that keeps the output closed). Triangles scanned by decreasing circumradius, degenerate
+// (collinear) ones first (infinite radius), ties by face index. Output: the faces between B and
+// the rest, each oriented out of its non-B tet (outward from the airway), vertices compacted in
+// first-use order; with keep_largest_component, only the largest edge-connected component
+// (by triangle count; ties: the component of the lowest-indexed triangle). stats may be null.
+// On failure *mesh is empty. Returns kOk; kNoAirway ("no seed point lies inside the wall-point
+// hull", "every seed point lies in a tetrahedron on the wall-point hull", or an empty carved
+// surface); kInvalidArgument (inconsistent tets, seeds size not a multiple of 3, bad spacing);
+// kLimitExceeded (out of memory). Validates every index, so safe on an untrusted Tetrahedralization.
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
                      const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
                      const CarveParams& params, TriMesh* mesh, CarveStats* stats);
@@ -66,10 +90,18 @@ struct MeshStats {
   double area_mm2 = 0;    // surface area (world)
   bool closed = false;    // every edge shared by exactly two triangles
 };
+// Statistics in world space (ijk -> world through geometry). volume_ml is the signed divergence-
+// theorem volume / 1000, positive for an outward-oriented closed mesh whatever the sign of the
+// direction determinant; meaningful only when closed. Never fails; indices out of range are
+// ignored (the triangle is skipped).
 MeshStats mesh_stats(const TriMesh& mesh, const VolumeGeometry& geometry);
 
 // Inside of a closed mesh, scan-converted on the volume grid: mask[i + dims0*(j + dims1*k)] = 1
-// for voxel centres inside. mask is resized to voxel_count. Returns kOk or kLimitExceeded.
+// for voxel centres inside (parity of the crossings of a ray along +i; the ray is offset from the
+// voxel centre by ~1e-5 voxel in j and k so that vertices and edges at voxel centres are never hit
+// exactly). Orientation is irrelevant; an open mesh gives parity-defined results. mask is resized
+// to voxel_count and owned by the caller. Returns kOk, kInvalidArgument (bad dims, triangle index
+// out of range), kLimitExceeded (voxel count too large, out of memory).
 Status rasterize_mesh(const TriMesh& mesh, const VolumeGeometry& geometry,
                       std::vector<uint8_t>* mask);
 

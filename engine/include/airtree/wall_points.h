@@ -22,7 +22,13 @@ struct WallPointParams {
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
 // semantics). A ray stops where the intensity first reaches the point's threshold (bisection
 // between the last two samples), or at its exit from [0, dims-1]^3. Output: rays per point in
-// input order, identical for any thread count. Returns kOk, kInvalidArgument, kCancelled.
+// input order, identical for any thread count. Ray directions of core point i come from
+// Rng(seed, i) (airtree/random.h), uniform in physical space.
+// A core point that is outside the box, non-finite, or whose own sample is already >= its
+// threshold emits no wall point (all its rays would stop at the point itself).
+// The volume's slices are read, never retained. Returns kOk, kInvalidArgument (rays < 1,
+// step outside [1e-3, 1e3], tolerance outside [1e-9, 1e3], threads < 1, no slices),
+// kLimitExceeded (more than 2^40 rays or out of memory), kCancelled.
 Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
                            const WallPointParams& params, const Progress& progress,
                            std::vector<WallPoint>* out);
@@ -33,7 +39,9 @@ struct DecimateParams {
 
 // Scans points by increasing uncertainty (ties by input index); keeps a point unless it lies
 // closer than radius (physical ijk) to an already kept point. Voxel hash, not a tree.
-// Output: kept points in scan order. Returns kOk or kInvalidArgument.
+// Output: kept points in scan order. Returns kOk, kLimitExceeded (out of memory, 2^31 points) or
+// kInvalidArgument (radius or spacing not positive, a non-finite point, or a coordinate more than
+// 2^20 radii from the origin).
 Status decimate_points(const std::vector<WallPoint>& in, const VolumeGeometry& geometry,
                        const DecimateParams& params, std::vector<WallPoint>* out);
 

@@ -1,0 +1,363 @@
+// Carving the airway surface out of the Delaunay tetrahedralization (paper III-D).
+//
+// E starts as O (tetrahedra holding a seed), B (tetrahedra with a convex-hull face) and one
+// singleton per other tetrahedron. Internal triangles are scanned by decreasing circumradius
+// (physical ijk); the sets K, L of the two incident tetrahedra are merged when they differ and at
+// least one is unclassified, except that an unclassified set of more than
+// CarveParams::max_unclassified_merge tetrahedra is never merged into B. The initial
+// reconstruction is every triangle with exactly one incident tetrahedron in B; the output is its
+// largest edge-connected component.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "airtree/mesh.h"
+#include "disjoint_set.h"
+
+namespace airtree {
+namespace {
+
+// Face i of a positively oriented tetrahedron is opposite vertex i; with these local vertex
+// orders its normal points out of the tetrahedron.
+constexpr int kFaceVerts[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+
+enum : uint8_t { kUnclassified = 0, kAirway = 1, kBoundary = 2 };
+
+struct Vec3 {
+  double x, y, z;
+};
+inline Vec3 sub(const Vec3& a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline double orient3d(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  return dot(sub(b, a), cross(sub(c, a), sub(d, a)));
+}
+
+// Circumradius R = |ab| |bc| |ca| / (4 area); a degenerate (collinear) triangle has R = +inf so
+// that it is scanned first, as the limit of ever flatter triangles would be.
+double circumradius(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = sub(b, a), ac = sub(c, a), bc = sub(c, b);
+  const Vec3 n = cross(ab, ac);
+  const double twice_area = std::sqrt(dot(n, n));
+  const double prod = std::sqrt(dot(ab, ab) * dot(ac, ac) * dot(bc, bc));
+  if (!(twice_area > 0) || !std::isfinite(prod)) return std::numeric_limits<double>::infinity();
+  const double r = prod / (2.0 * twice_area);
+  return std::isfinite(r) ? r : std::numeric_limits<double>::infinity();
+}
+
+class Carver {
+ public:
+  Carver(const float* xyz, size_t count, const Tetrahedralization& tets,
+         const VolumeGeometry& geometry)
+      : xyz_(xyz), count_(count), tets_(tets), tet_count_(tets.tet_count()) {
+    for (int a = 0; a < 3; ++a) scale_[a] = geometry.spacing[a];
+  }
+
+  Status validate() const {
+    AIRTREE_FAIL_IF(tets_.tet_v.size() % 4 != 0 || tets_.tet_n.size() != tets_.tet_v.size(),
+                    StatusCode::kInvalidArgument, "carve: tet_v/tet_n sizes do not match");
+    AIRTREE_FAIL_IF(tet_count_ == 0, StatusCode::kInvalidArgument, "carve: no tetrahedra");
+    AIRTREE_FAIL_IF(tet_count_ >= size_t(kNoIndex), StatusCode::kLimitExceeded,
+                    "carve: too many tetrahedra");
+    AIRTREE_FAIL_IF(xyz_ == nullptr && count_ > 0, StatusCode::kInvalidArgument,
+                    "carve: null points");
+    for (int a = 0; a < 3; ++a)
+      AIRTREE_FAIL_IF(!(scale_[a] > 0 && std::isfinite(scale_[a])), StatusCode::kInvalidArgument,
+                      "carve: geometry.spacing[" + std::to_string(a) + "] is not positive");
+    for (size_t k = 0; k < tets_.tet_v.size(); ++k) {
+      AIRTREE_FAIL_IF(tets_.tet_v[k] >= count_, StatusCode::kInvalidArgument,
+                      "carve: tet_v[" + std::to_string(k) + "] = " +
+                          std::to_string(tets_.tet_v[k]) + " is not a point index");
+      const uint32_t n = tets_.tet_n[k];
+      AIRTREE_FAIL_IF(n != kNoIndex && n >= tet_count_, StatusCode::kInvalidArgument,
+                      "carve: tet_n[" + std::to_string(k) + "] is not a tetrahedron index");
+    }
+    return Status::Ok();
+  }
+
+  Vec3 point(uint32_t p) const {
+    return {double(xyz_[3 * size_t(p)]) * scale_[0], double(xyz_[3 * size_t(p) + 1]) * scale_[1],
+            double(xyz_[3 * size_t(p) + 2]) * scale_[2]};
+  }
+  Vec3 tet_point(size_t t, int i) const { return point(tets_.tet_v[4 * t + i]); }
+
+  // Barycentric-style orientations of q against the faces of t: lambda[i] > 0 when q is on the
+  // inner side of the face opposite vertex i. Returns the tetrahedron's own orientation.
+  double lambdas(size_t t, const Vec3& q, double lambda[4]) const {
+    Vec3 v[4];
+    for (int i = 0; i < 4; ++i) v[i] = tet_point(t, i);
+    for (int i = 0; i < 4; ++i) {
+      Vec3 w[4] = {v[0], v[1], v[2], v[3]};
+      w[i] = q;
+      lambda[i] = orient3d(w[0], w[1], w[2], w[3]);
+    }
+    return orient3d(v[0], v[1], v[2], v[3]);
+  }
+  bool degenerate(double vol, const double lambda[4]) const {
+    const double s = std::fabs(lambda[0]) + std::fabs(lambda[1]) + std::fabs(lambda[2]) +
+                     std::fabs(lambda[3]);
+    return !(vol > 1e-12 * s);
+  }
+  bool contains(size_t t, const Vec3& q) const {
+    double lambda[4];
+    const double vol = lambdas(t, q, lambda);
+    if (degenerate(vol, lambda)) return false;
+    const double tol = -1e-12 * vol;
+    return lambda[0] >= tol && lambda[1] >= tol && lambda[2] >= tol && lambda[3] >= tol;
+  }
+
+  // Point location: a visibility walk through tet_n from `start`, with a step limit (zero-volume
+  // tetrahedra and rounding can make it cycle), then brute force. Returns kNoIndex when q lies
+  // outside every non-degenerate tetrahedron, i.e. outside the hull.
+  uint32_t locate(const Vec3& q, uint32_t start) const {
+    uint32_t t = start;
+    const size_t max_steps = 4096 + 4 * size_t(std::cbrt(double(tet_count_))) * 16;
+    for (size_t step = 0; step < max_steps && t != kNoIndex; ++step) {
+      double lambda[4];
+      const double vol = lambdas(t, q, lambda);
+      const bool flat = degenerate(vol, lambda);
+      if (!flat) {
+        const double tol = -1e-12 * vol;
+        if (lambda[0] >= tol && lambda[1] >= tol && lambda[2] >= tol && lambda[3] >= tol) return t;
+      }
+      // Cross a face q is beyond; rotate the first face tried so that a cycle is unlikely.
+      int best = -1;
+      for (int r = 0; r < 4; ++r) {
+        const int i = int((r + step) & 3);
+        if (lambda[i] < 0) {
+          best = i;
+          break;
+        }
+      }
+      if (best < 0) break;
+      const uint32_t n = tets_.tet_n[4 * size_t(t) + best];
+      if (n == kNoIndex) {
+        if (!flat) return kNoIndex;  // beyond a hull face's plane: outside the convex hull
+        break;
+      }
+      t = n;
+    }
+    for (size_t u = 0; u < tet_count_; ++u)
+      if (contains(u, q)) return uint32_t(u);
+    return kNoIndex;
+  }
+
+  Status run(const std::vector<float>& seeds_ijk, const CarveParams& params, TriMesh* mesh,
+             CarveStats* stats) {
+    AIRTREE_TRY(validate());
+    AIRTREE_FAIL_IF(seeds_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
+                    "carve: seeds_ijk size is not a multiple of 3");
+    const size_t seed_count = seeds_ijk.size() / 3;
+
+    // B: tetrahedra with a face on the convex hull.
+    std::vector<uint8_t> cls(tet_count_, kUnclassified);
+    size_t boundary_tets = 0;
+    for (size_t t = 0; t < tet_count_; ++t) {
+      for (int i = 0; i < 4; ++i) {
+        if (tets_.tet_n[4 * t + i] == kNoIndex) {
+          cls[t] = kBoundary;
+          ++boundary_tets;
+          break;
+        }
+      }
+    }
+
+    // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
+    // nearest the seed.
+    std::vector<uint32_t> incident(count_, kNoIndex);
+    for (size_t t = 0; t < tet_count_; ++t)
+      for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
+    size_t seeds_inside = 0, seeds_on_hull = 0, airway_tets = 0;
+    for (size_t s = 0; s < seed_count; ++s) {
+      const float* sp = &seeds_ijk[3 * s];
+      if (!(std::isfinite(sp[0]) && std::isfinite(sp[1]) && std::isfinite(sp[2]))) continue;
+      const Vec3 q = {double(sp[0]) * scale_[0], double(sp[1]) * scale_[1],
+                      double(sp[2]) * scale_[2]};
+      double best_d = std::numeric_limits<double>::infinity();
+      uint32_t start = 0;
+      for (size_t p = 0; p < count_; ++p) {
+        if (incident[p] == kNoIndex) continue;
+        const Vec3 d = sub(point(uint32_t(p)), q);
+        const double dd = dot(d, d);
+        if (dd < best_d) {
+          best_d = dd;
+          start = incident[p];
+        }
+      }
+      const uint32_t t = locate(q, start);
+      if (t == kNoIndex) continue;
+      ++seeds_inside;
+      // A seed tetrahedron on the hull stays in B: the paper requires the airway set and the
+      // boundary set to be disjoint, and only B-vs-rest triangles form a closed surface, so a
+      // seed outside the body's air pocket boundary cannot open the surface to the hull.
+      if (cls[t] == kBoundary) {
+        ++seeds_on_hull;
+        continue;
+      }
+      if (cls[t] != kAirway) ++airway_tets;
+      cls[t] = kAirway;
+    }
+    if (stats) {
+      *stats = CarveStats{};
+      stats->seed_tets = airway_tets;
+      stats->boundary_tets = boundary_tets;
+      stats->seeds_inside_hull = seeds_inside;
+      stats->seeds_on_hull = seeds_on_hull;
+    }
+    AIRTREE_FAIL_IF(seeds_inside == 0, StatusCode::kNoAirway,
+                    "no seed point lies inside the wall-point hull");
+    AIRTREE_FAIL_IF(airway_tets == 0, StatusCode::kNoAirway,
+                    "every seed point lies in a tetrahedron on the wall-point hull");
+
+    // E: one set for O, one for B, singletons elsewhere. cls is meaningful at roots only.
+    DisjointSet sets(tet_count_);
+    uint32_t o_first = kNoIndex, b_first = kNoIndex;
+    for (size_t t = 0; t < tet_count_; ++t) {
+      if (cls[t] == kAirway) {
+        if (o_first == kNoIndex) o_first = uint32_t(t); else sets.unite(o_first, uint32_t(t));
+      } else if (cls[t] == kBoundary) {
+        if (b_first == kNoIndex) b_first = uint32_t(t); else sets.unite(b_first, uint32_t(t));
+      }
+    }
+    cls[sets.find(o_first)] = kAirway;
+    cls[sets.find(b_first)] = kBoundary;
+
+    // Internal triangles, each once (from its lower-index tetrahedron), by decreasing
+    // circumradius; ties by face code 4t+i so the order is a total order.
+    struct Face {
+      double r;
+      uint64_t code;
+    };
+    std::vector<Face> faces;
+    faces.reserve(2 * tet_count_ + 4);
+    for (size_t t = 0; t < tet_count_; ++t) {
+      for (int i = 0; i < 4; ++i) {
+        const uint32_t n = tets_.tet_n[4 * t + i];
+        if (n == kNoIndex || n < t) continue;
+        const double r = circumradius(tet_point(t, kFaceVerts[i][0]), tet_point(t, kFaceVerts[i][1]),
+                                      tet_point(t, kFaceVerts[i][2]));
+        faces.push_back({r, 4 * uint64_t(t) + uint64_t(i)});
+      }
+    }
+    std::sort(faces.begin(), faces.end(), [](const Face& a, const Face& b) {
+      return a.r != b.r ? a.r > b.r : a.code < b.code;
+    });
+    const uint32_t limit = params.max_unclassified_merge;
+    for (const Face& f : faces) {
+      const uint32_t t = uint32_t(f.code >> 2);
+      const uint32_t n = tets_.tet_n[f.code];
+      const uint32_t k = sets.find(t), l = sets.find(n);
+      if (k == l) continue;
+      const uint8_t ck = cls[k], cl = cls[l];
+      if (ck != kUnclassified && cl != kUnclassified) continue;  // O and B never merge
+      if (ck == kBoundary && sets.size_of_root(l) > limit) continue;
+      if (cl == kBoundary && sets.size_of_root(k) > limit) continue;
+      const uint32_t root = sets.unite_roots(k, l);
+      cls[root] = ck != kUnclassified ? ck : cl;
+    }
+    std::vector<Face>().swap(faces);
+
+    // Initial reconstruction: faces of non-B tetrahedra whose neighbour is in B, oriented out of
+    // the non-B tetrahedron, i.e. into B (outward from the airway).
+    const uint32_t b_root = sets.find(b_first);
+    std::vector<uint32_t> tris;
+    for (size_t t = 0; t < tet_count_; ++t) {
+      if (sets.find(uint32_t(t)) == b_root) continue;
+      for (int i = 0; i < 4; ++i) {
+        const uint32_t n = tets_.tet_n[4 * t + i];
+        if (n == kNoIndex || sets.find(n) != b_root) continue;
+        for (int c = 0; c < 3; ++c) tris.push_back(tets_.tet_v[4 * t + kFaceVerts[i][c]]);
+      }
+    }
+    const size_t tri_count = tris.size() / 3;
+    if (stats) stats->initial_triangles = tri_count;
+    AIRTREE_FAIL_IF(tri_count == 0, StatusCode::kNoAirway,
+                    "the carved surface is empty (every tetrahedron joined the boundary set)");
+
+    // Edge-connected components of the initial reconstruction.
+    struct Edge {
+      uint32_t a, b, tri;
+    };
+    std::vector<Edge> edges(3 * tri_count);
+    for (size_t f = 0; f < tri_count; ++f) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t a = tris[3 * f + c], b = tris[3 * f + (c + 1) % 3];
+        edges[3 * f + c] = {std::min(a, b), std::max(a, b), uint32_t(f)};
+      }
+    }
+    std::sort(edges.begin(), edges.end(), [](const Edge& x, const Edge& y) {
+      return x.a != y.a ? x.a < y.a : x.b < y.b;
+    });
+    DisjointSet comps(tri_count);
+    for (size_t e = 1; e < edges.size(); ++e)
+      if (edges[e].a == edges[e - 1].a && edges[e].b == edges[e - 1].b)
+        comps.unite(edges[e].tri, edges[e - 1].tri);
+    std::vector<Edge>().swap(edges);
+    size_t component_count = 0;
+    uint32_t best_root = kNoIndex;
+    for (size_t f = 0; f < tri_count; ++f) {
+      const uint32_t r = comps.find(uint32_t(f));
+      if (r != f) continue;
+      ++component_count;
+      // Largest by triangle count; ties go to the component found first (lowest root index).
+      if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root))
+        best_root = r;
+    }
+    if (stats) stats->components = component_count;
+
+    // Kept triangles with vertices compacted in order of first use.
+    mesh->vertices.clear();
+    mesh->triangles.clear();
+    std::vector<uint32_t> remap(count_, kNoIndex);
+    for (size_t f = 0; f < tri_count; ++f) {
+      if (params.keep_largest_component && comps.find(uint32_t(f)) != best_root) continue;
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t p = tris[3 * f + c];
+        if (remap[p] == kNoIndex) {
+          remap[p] = uint32_t(mesh->vertices.size() / 3);
+          mesh->vertices.push_back(xyz_[3 * size_t(p)]);
+          mesh->vertices.push_back(xyz_[3 * size_t(p) + 1]);
+          mesh->vertices.push_back(xyz_[3 * size_t(p) + 2]);
+        }
+        mesh->triangles.push_back(remap[p]);
+      }
+    }
+    if (stats) stats->kept_triangles = mesh->triangle_count();
+    return Status::Ok();
+  }
+
+ private:
+  const float* xyz_;
+  size_t count_;
+  const Tetrahedralization& tets_;
+  size_t tet_count_;
+  double scale_[3];
+};
+
+}  // namespace
+
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
+                     const CarveParams& params, TriMesh* mesh, CarveStats* stats) {
+  AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
+  try {
+    Carver carver(xyz, count, tets, geometry);
+    Status s = carver.run(seeds_ijk, params, mesh, stats);
+    if (!s.ok()) {
+      mesh->vertices.clear();
+      mesh->triangles.clear();
+    }
+    return s;
+  } catch (const std::bad_alloc&) {
+    mesh->vertices.clear();
+    mesh->triangles.clear();
+    return Status::Error(StatusCode::kLimitExceeded, "carve: out of memory");
+  }
+}
+
+}  // namespace airtree

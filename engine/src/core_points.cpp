@@ -1,0 +1,263 @@
+// Core points of every axis-aligned slice (paper III-A), streaming over the mapped volume.
+//
+// Slices perpendicular to k are read with VolumeView::read_slice and those perpendicular to j
+// row by row (row (j, k) is contiguous): each worker reads its own slice. Slices perpendicular to
+// i touch every row of the volume, so they are gathered B at a time in one pass over the volume
+// (only the B needed voxels of each row are decoded), B from the memory budget. Memory is
+// threads x (scratch + slice) plus the slab, independent of the number of slices.
+#include "airtree/core_points.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+#include <functional>
+#include <new>
+#include <string>
+#include <system_error>
+#include <thread>
+#include <tuple>
+
+#include "slice_topology.h"
+
+namespace airtree {
+
+struct SliceScratch {
+  detail::SliceTopology topology;
+};
+
+SliceScratch* slice_scratch_create() { return new (std::nothrow) SliceScratch(); }
+void slice_scratch_destroy(SliceScratch* scratch) { delete scratch; }
+
+void slice_core_points(const float* pixels, int width, int height, float airway_upper,
+                       SliceScratch* scratch, std::vector<SliceCorePoint>* out) {
+  if (!pixels || !scratch || !out || width <= 0 || height <= 0) return;
+  scratch->topology.reset(pixels, width, height);
+  scratch->topology.run(airway_upper, out);
+}
+
+void sort_core_points_canonical(std::vector<CorePoint>* points) {
+  if (!points) return;
+  std::sort(points->begin(), points->end(), [](const CorePoint& a, const CorePoint& b) {
+    return std::tie(a.orientation, a.z, a.y, a.x, a.uncertainty, a.threshold, a.size) <
+           std::tie(b.orientation, b.z, b.y, b.x, b.uncertainty, b.threshold, b.size);
+  });
+}
+
+namespace {
+
+inline bool host_big_endian() noexcept {
+  const uint16_t one = 1;
+  unsigned char b;
+  std::memcpy(&b, &one, 1);
+  return b == 0;
+}
+
+template <typename T>
+inline T load(const unsigned char* p, bool swap) noexcept {
+  T v;
+  if (!swap) {
+    std::memcpy(&v, p, sizeof(T));
+  } else {
+    unsigned char b[sizeof(T)];
+    for (size_t i = 0; i < sizeof(T); ++i) b[i] = p[sizeof(T) - 1 - i];
+    std::memcpy(&v, b, sizeof(T));
+  }
+  return v;
+}
+
+template <typename T>
+void scatter_span(const unsigned char* p, int64_t n, bool swap, float a, float b, float* out,
+                  size_t stride) noexcept {
+  for (int64_t i = 0; i < n; ++i)
+    out[size_t(i) * stride] = float(load<T>(p + size_t(i) * sizeof(T), swap)) * a + b;
+}
+
+// Voxels i0 .. i0+n-1 of row (j, k), with read_row's arithmetic (so values are bitwise those of
+// read_row), written to out[0], out[stride], ... (one slab slice each).
+void read_span(const VolumeView& vol, int64_t j, int64_t k, int64_t i0, int64_t n, float* out,
+               size_t stride) noexcept {
+  const size_t es = voxel_type_size(vol.type);
+  const unsigned char* p =
+      vol.slices[k] + (size_t(j) * size_t(vol.geometry.dims[0]) + size_t(i0)) * es;
+  const bool swap = vol.big_endian != host_big_endian();
+  const double g = vol.slice_gain ? double(vol.slice_gain[k]) : 1.0;
+  const float a = float(vol.slope * g);
+  const float b = vol.slice_gain ? float((vol.intercept + 1024.0) * g - 1024.0) : float(vol.intercept);
+  switch (vol.type) {
+    case VoxelType::kU8: scatter_span<uint8_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kI8: scatter_span<int8_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kU16: scatter_span<uint16_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kI16: scatter_span<int16_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kU32: scatter_span<uint32_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kI32: scatter_span<int32_t>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kF32: scatter_span<float>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kF64: scatter_span<double>(p, n, swap, a, b, out, stride); break;
+  }
+}
+
+struct Worker {
+  detail::SliceTopology topology;
+  std::vector<float> image;
+  std::vector<SliceCorePoint> slice_points;
+  std::vector<CorePoint> points;
+  bool failed = false;  // bad_alloc inside the thread
+};
+
+// Runs body(worker, item) for items [0, count) on params.threads workers (dynamic scheduling;
+// the result does not depend on which worker took which item after the canonical sort).
+template <typename Body>
+void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body) {
+  std::atomic<int64_t> next{0};
+  auto loop = [&](Worker& w) {
+    try {
+      for (int64_t s; (s = next.fetch_add(1)) < count;) body(w, s);
+    } catch (const std::bad_alloc&) {
+      w.failed = true;
+    }
+  };
+  const int64_t n_threads = std::min<int64_t>(int64_t(workers.size()), count);
+  if (n_threads <= 1) {
+    if (count > 0) loop(workers[0]);
+    return;
+  }
+  std::vector<std::thread> threads;
+  threads.reserve(size_t(n_threads - 1));
+  for (int64_t t = 1; t < n_threads; ++t) threads.emplace_back(loop, std::ref(workers[size_t(t)]));
+  loop(workers[0]);
+  for (auto& t : threads) t.join();
+}
+
+// Maps a slice point of orientation o at slice index s to ijk.
+inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
+  CorePoint c;
+  if (o == kSlicePerpK) {
+    c.x = q.u; c.y = q.v; c.z = float(s);
+  } else if (o == kSlicePerpJ) {
+    c.x = q.u; c.y = float(s); c.z = q.v;
+  } else {
+    c.x = float(s); c.y = q.u; c.z = q.v;
+  }
+  c.uncertainty = q.uncertainty;
+  c.threshold = q.threshold;
+  c.size = q.size;
+  c.orientation = uint8_t(o);
+  return c;
+}
+
+void process_slice(Worker& w, const float* image, int width, int height, float upper, int o,
+                   int64_t s) {
+  w.slice_points.clear();
+  w.topology.reset(image, width, height);
+  w.topology.run(upper, &w.slice_points);
+  for (const SliceCorePoint& q : w.slice_points) w.points.push_back(to_core_point(q, o, s));
+}
+
+Status run_core_points(const VolumeView& vol, const CorePointParams& params,
+                       const Progress& progress, std::vector<CorePoint>* out) {
+  const int64_t* d = vol.geometry.dims;
+  const int threads = std::max(1, std::min(params.threads, 256));
+  std::vector<Worker> workers(static_cast<size_t>(threads));
+  uint64_t total = 0;
+  for (int o = 0; o < 3; ++o)
+    if (params.orientations[o]) total += uint64_t(d[o]);
+  uint64_t done = 0;
+  if (!progress.report(Stage::kCorePoints, 0, total))
+    return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+
+  for (int o = 0; o < 3; ++o) {
+    if (!params.orientations[o]) continue;
+    // Image axes (u, v) of a slice perpendicular to axis o.
+    const int64_t width = o == kSlicePerpI ? d[1] : d[0];
+    const int64_t height = o == kSlicePerpK ? d[1] : d[2];
+    const size_t pixels = size_t(width) * size_t(height);
+    const size_t slice_bytes = pixels * sizeof(float);
+    const size_t scratch = detail::SliceTopology::scratch_bytes(int(width), int(height));
+    const size_t per_thread = scratch + (o == kSlicePerpI ? 0 : slice_bytes);
+    const size_t need = size_t(threads) * (scratch + slice_bytes);
+    AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
+                    "core points: memory budget " + std::to_string(params.memory_budget_bytes) +
+                        " B cannot hold one " + std::to_string(width) + "x" +
+                        std::to_string(height) + " slice per thread (needs " +
+                        std::to_string(need) + " B)");
+    int64_t block;
+    std::vector<float> slab;
+    if (o == kSlicePerpI) {
+      block = int64_t((params.memory_budget_bytes - size_t(threads) * per_thread) / slice_bytes);
+      if (params.max_slab_slices > 0) block = std::min<int64_t>(block, params.max_slab_slices);
+      block = std::max<int64_t>(1, std::min(block, d[0]));
+      slab.resize(size_t(block) * pixels);
+    } else {
+      // Progress granularity only: each worker reads its own slices.
+      block = std::max<int64_t>(1, std::min<int64_t>(d[o], 8 * threads));
+      for (Worker& w : workers) w.image.resize(pixels);
+    }
+    for (int64_t s0 = 0; s0 < d[o]; s0 += block) {
+      const int64_t count = std::min(block, d[o] - s0);
+      if (o == kSlicePerpI) {
+        // One pass over the volume fills the slab: slice b holds (u = j, v = k) of i = s0 + b.
+        float* sl = slab.data();
+        parallel_for(workers, d[2], [&](Worker&, int64_t k) {
+          for (int64_t j = 0; j < d[1]; ++j)
+            read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
+        });
+        parallel_for(workers, count, [&](Worker& w, int64_t b) {
+          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
+                        o, s0 + b);
+        });
+      } else {
+        parallel_for(workers, count, [&](Worker& w, int64_t b) {
+          const int64_t s = s0 + b;
+          if (o == kSlicePerpK) {
+            vol.read_slice(s, w.image.data());
+          } else {
+            for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
+          }
+          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu, o, s);
+        });
+      }
+      for (const Worker& w : workers)
+        if (w.failed) throw std::bad_alloc();
+      done += uint64_t(count);
+      if (!progress.report(Stage::kCorePoints, done, total))
+        return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+    }
+    for (Worker& w : workers) {
+      std::vector<float>().swap(w.image);
+    }
+  }
+  size_t n = 0;
+  for (const Worker& w : workers) n += w.points.size();
+  out->clear();
+  out->reserve(n);
+  for (Worker& w : workers) {
+    out->insert(out->end(), w.points.begin(), w.points.end());
+    std::vector<CorePoint>().swap(w.points);
+  }
+  sort_core_points_canonical(out);
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
+                           const Progress& progress, std::vector<CorePoint>* out) {
+  AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "core points: out is null");
+  const int64_t* d = volume.geometry.dims;
+  AIRTREE_FAIL_IF(d[0] <= 0 || d[1] <= 0 || d[2] <= 0 || volume.slices == nullptr,
+                  StatusCode::kInvalidArgument, "core points: empty volume");
+  AIRTREE_FAIL_IF(d[0] > (int64_t(1) << 15) || d[1] > (int64_t(1) << 15) || d[2] > (int64_t(1) << 15),
+                  StatusCode::kLimitExceeded, "core points: a dimension exceeds 32768");
+  AIRTREE_FAIL_IF(params.threads < 1, StatusCode::kInvalidArgument,
+                  "core points: threads = " + std::to_string(params.threads));
+  try {
+    return run_core_points(volume, params, progress, out);
+  } catch (const std::bad_alloc&) {
+    out->clear();
+    return Status::Error(StatusCode::kLimitExceeded, "core points: out of memory");
+  } catch (const std::system_error& e) {
+    out->clear();
+    return Status::Error(StatusCode::kInternal, std::string("core points: thread: ") + e.what());
+  }
+}
+
+}  // namespace airtree

@@ -1,0 +1,477 @@
+// Per-slice engine of core points (paper III-A): sorted insertion into a union-find with hole
+// counting (the a/b rule), incremental marching-squares area and perimeter, the expansion
+// measure (1) and emission of core points. See slice_topology.h for the model.
+#include "slice_topology.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace airtree {
+namespace detail {
+namespace {
+
+// Ring of the 8 neighbours, bit k: 0 N, 1 NE, 2 E, 3 SE, 4 S, 5 SW, 6 W, 7 NW (cyclic order).
+// For every ring mask: the number b of pieces of (boundary of p) ∩ S — the boundary of the closed
+// pixel is the cycle corner NW, edge N, corner NE, edge E, ...; an edge is covered by its edge
+// neighbour, a corner by the diagonal neighbour or either adjacent edge neighbour — and one
+// neighbour of each piece. The neighbours of one piece touch each other, so only one find() per
+// piece is needed; a = number of distinct roots among them.
+struct RingTable {
+  uint8_t pieces[256];
+  uint8_t rep[256][4];
+};
+
+constexpr RingTable make_ring_table() {
+  RingTable t{};
+  for (int m = 0; m < 256; ++m) {
+    bool cov[8] = {};
+    int rb[8] = {};
+    for (int j = 0; j < 8; ++j) {
+      if (j % 2 == 0) {
+        const int d = (j + 7) % 8, e1 = (j + 6) % 8, e2 = j;
+        if ((m >> d) & 1) { cov[j] = true; rb[j] = d; }
+        else if ((m >> e1) & 1) { cov[j] = true; rb[j] = e1; }
+        else if ((m >> e2) & 1) { cov[j] = true; rb[j] = e2; }
+      } else if ((m >> (j - 1)) & 1) {
+        cov[j] = true;
+        rb[j] = j - 1;
+      }
+    }
+    int start = -1;
+    for (int j = 0; j < 8 && start < 0; ++j)
+      if (!cov[j]) start = j;
+    if (start < 0) {
+      t.pieces[m] = 1;
+      t.rep[m][0] = 0;
+      continue;
+    }
+    int n = 0;
+    for (int s = 1; s <= 8; ++s) {
+      const int j = (start + s) % 8;
+      if (cov[j] && !cov[(j + 7) % 8]) t.rep[m][n++] = uint8_t(rb[j]);
+    }
+    t.pieces[m] = uint8_t(n);
+  }
+  return t;
+}
+
+constexpr RingTable kRing = make_ring_table();
+
+// 1 / (vb - va) for a non-F vertex b and an F vertex a (vb >= va). A tie can only be current
+// while t == va == vb, where the expansion measure is skipped, so any finite value works.
+inline double inv_gap(double d) noexcept { return d > 0 ? 1.0 / d : 0.0; }
+
+// One F vertex a with cycle neighbours b, d (not in F): triangle of legs s_b, s_d, both
+// (t - va) k; the segment has a fixed direction, so its length is exactly linear in t.
+inline ContourSums single_vertex(double va, double vb, double vd) noexcept {
+  const double kb = inv_gap(vb - va), kd = inv_gap(vd - va), kk = kb * kd;
+  const double s = std::sqrt(kb * kb + kd * kd);
+  ContourSums c;
+  c.a2 = 0.5 * kk;
+  c.a1 = -va * kk;
+  c.a0 = 0.5 * va * va * kk;
+  c.p1 = s;
+  c.p0 = -va * s;
+  return c;
+}
+
+// Non-F vertex c whose cycle neighbours b, d are in F: the cut-off triangle (legs (vc - t) k)
+// is subtracted from the square's area (sign -1) and its hypotenuse added to the perimeter.
+inline void cut_corner(double vc, double vb, double vd, ContourSums* c) noexcept {
+  const double kb = inv_gap(vc - vb), kd = inv_gap(vc - vd), kk = kb * kd;
+  const double s = std::sqrt(kb * kb + kd * kd);
+  c->a2 -= 0.5 * kk;
+  c->a1 += vc * kk;
+  c->a0 -= 0.5 * vc * vc * kk;
+  c->p1 -= s;
+  c->p0 += vc * s;
+}
+
+// F edge a-b; d is the other neighbour of a, c that of b. Area (s1 + s2) / 2 is linear; the
+// segment (0, s1)-(1, s2) has length sqrt(1 + (s2 - s1)^2), replaced by its chord over the
+// square's lifetime [max(va, vb), min(vc, vd)] (the only approximation of P).
+inline ContourSums adjacent_pair(double va, double vb, double vc, double vd) noexcept {
+  const double k1 = inv_gap(vd - va), k2 = inv_gap(vc - vb);
+  ContourSums c;
+  c.a1 = 0.5 * (k1 + k2);
+  c.a0 = -0.5 * (k1 * va + k2 * vb);
+  const double ts = std::max(va, vb), te = std::min(vc, vd);
+  const double ds = k2 * (ts - vb) - k1 * (ts - va);
+  const double ls = std::sqrt(1.0 + ds * ds);
+  if (te > ts) {
+    const double de = k2 * (te - vb) - k1 * (te - va);
+    const double le = std::sqrt(1.0 + de * de);
+    c.p1 = (le - ls) / (te - ts);
+    c.p0 = ls - c.p1 * ts;
+  } else {
+    c.p0 = ls;
+  }
+  return c;
+}
+
+inline void add(ContourSums* a, const ContourSums& b, double sign) noexcept {
+  a->a0 += sign * b.a0;
+  a->a1 += sign * b.a1;
+  a->a2 += sign * b.a2;
+  a->p0 += sign * b.p0;
+  a->p1 += sign * b.p1;
+}
+
+inline float clamp_value(float v) noexcept {
+  if (!(v == v)) return 1e7f;
+  v = std::min(std::max(v, -1e7f), 1e7f);
+  return v + 0.0f;  // -0 -> +0, so that equal values get equal keys
+}
+
+// Order-preserving map of a float to uint32 (radix key).
+inline uint32_t float_key(float v) noexcept {
+  uint32_t u;
+  std::memcpy(&u, &v, 4);
+  return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
+}
+
+}  // namespace
+
+namespace {
+
+#if defined(__GNUC__)
+#define AIRTREE_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define AIRTREE_ALWAYS_INLINE inline
+#endif
+
+AIRTREE_ALWAYS_INLINE ContourSums contribution(double q0, double q1, double q2, double q3,
+                                               unsigned m) noexcept {
+  ContourSums c;
+  switch (m & 15u) {
+    case 0: break;
+    case 15: c.a0 = 1; break;
+    case 1: c = single_vertex(q0, q1, q3); break;
+    case 2: c = single_vertex(q1, q2, q0); break;
+    case 4: c = single_vertex(q2, q3, q1); break;
+    case 8: c = single_vertex(q3, q0, q2); break;
+    case 14: c.a0 = 1; cut_corner(q0, q1, q3, &c); break;
+    case 13: c.a0 = 1; cut_corner(q1, q2, q0, &c); break;
+    case 11: c.a0 = 1; cut_corner(q2, q3, q1, &c); break;
+    case 7: c.a0 = 1; cut_corner(q3, q0, q2, &c); break;
+    case 3: c = adjacent_pair(q0, q1, q2, q3); break;
+    case 6: c = adjacent_pair(q1, q2, q3, q0); break;
+    case 12: c = adjacent_pair(q2, q3, q0, q1); break;
+    case 9: c = adjacent_pair(q3, q0, q1, q2); break;
+    // Saddles: F connected through the centre (8-connectivity), so both non-F corners are cut.
+    case 5: c.a0 = 1; cut_corner(q1, q0, q2, &c); cut_corner(q3, q2, q0, &c); break;
+    case 10: c.a0 = 1; cut_corner(q0, q1, q3, &c); cut_corner(q2, q1, q3, &c); break;
+  }
+  return c;
+}
+
+}  // namespace
+
+ContourSums square_contribution(const float v[4], unsigned m) noexcept {
+  return contribution(v[0], v[1], v[2], v[3], m);
+}
+
+size_t SliceTopology::scratch_bytes(int width, int height) noexcept {
+  const size_t n = size_t(width) * size_t(height);
+  const size_t padded = size_t(width + 2) * size_t(height + 2);
+  const size_t comps = size_t((width + 1) / 2) * size_t((height + 1) / 2) + 1;
+  return padded * 8 + n * 16 + comps * sizeof(Comp) + (n + 65537) * 4 + 4096;
+}
+
+void SliceTopology::reset(const float* pixels, int width, int height) {
+  width_ = width;
+  height_ = height;
+  pw_ = width + 2;
+  inv_pw_ = 1.0 / double(pw_);
+  inserted_ = 0;
+  const size_t padded = size_t(width + 2) * size_t(height + 2);
+  val_.assign(padded, 0.0f);
+  par_.assign(padded, kNotIn);
+  for (int y = 0; y < height; ++y) {
+    const float* row = pixels + size_t(y) * size_t(width);
+    float* dst = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
+    for (int x = 0; x < width; ++x) dst[x] = clamp_value(row[x]);
+  }
+  comps_.clear();
+  // At most one live component per 2x2 block (independent sets of the king graph), so this
+  // capacity is never exceeded and references into comps_ stay valid during an insertion.
+  comps_.reserve(size_t((width + 1) / 2) * size_t((height + 1) / 2) + 1);
+  free_comps_.clear();
+  sort_pixels();
+}
+
+// Sorted by (value, index). Integral values of a small range (int16 CT without equalization)
+// use one counting pass; otherwise an LSD radix sort on the float's order-preserving bits,
+// 11/11/10-bit digits, skipping digits where all keys agree. Both are stable over the row-major
+// initial order, which gives the tie rule.
+void SliceTopology::sort_pixels() {
+  const size_t n = pixel_count();
+  order_.resize(n);
+  if (n == 0) return;
+  float lo = std::numeric_limits<float>::max(), hi = -lo;
+  bool integral = true;
+  for (int y = 0; y < height_; ++y) {
+    const float* row = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
+    for (int x = 0; x < width_; ++x) {
+      const float v = row[x];
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+      integral &= (v == std::floor(v));
+    }
+  }
+  if (integral && double(hi) - double(lo) <= double(n) + 65536.0) {
+    const size_t range = size_t(hi - lo) + 1;
+    hist_.assign(range + 1, 0);
+    for (int y = 0; y < height_; ++y) {
+      const float* row = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
+      for (int x = 0; x < width_; ++x) ++hist_[size_t(row[x] - lo) + 1];
+    }
+    for (size_t i = 1; i <= range; ++i) hist_[i] += hist_[i - 1];
+    for (int y = 0; y < height_; ++y) {
+      const uint32_t base = uint32_t(y + 1) * uint32_t(pw_) + 1;
+      const float* row = val_.data() + base;
+      for (int x = 0; x < width_; ++x) order_[hist_[size_t(row[x] - lo)]++] = base + uint32_t(x);
+    }
+    return;
+  }
+  keys_.resize(n);
+  keys_tmp_.resize(n);
+  order_tmp_.resize(n);
+  uint32_t h[3][2048];
+  std::memset(h, 0, sizeof(h));
+  size_t i = 0;
+  for (int y = 0; y < height_; ++y) {
+    const uint32_t base = uint32_t(y + 1) * uint32_t(pw_) + 1;
+    const float* row = val_.data() + base;
+    for (int x = 0; x < width_; ++x, ++i) {
+      const uint32_t k = float_key(row[x]);
+      keys_[i] = k;
+      order_[i] = base + uint32_t(x);
+      ++h[0][k & 2047u];
+      ++h[1][(k >> 11) & 2047u];
+      ++h[2][k >> 22];
+    }
+  }
+  for (int d = 0; d < 3; ++d) {
+    const int shift = 11 * d;
+    if (h[d][(keys_[0] >> shift) & 2047u] == n) continue;
+    uint32_t sum = 0;
+    for (int b = 0; b < 2048; ++b) {
+      const uint32_t c = h[d][b];
+      h[d][b] = sum;
+      sum += c;
+    }
+    for (size_t j = 0; j < n; ++j) {
+      const uint32_t k = keys_[j];
+      const uint32_t dst = h[d][(k >> shift) & 2047u]++;
+      keys_tmp_[dst] = k;
+      order_tmp_[dst] = order_[j];
+    }
+    keys_.swap(keys_tmp_);
+    order_.swap(order_tmp_);
+  }
+}
+
+uint32_t SliceTopology::pixel_at_rank(size_t r) const noexcept {
+  const uint32_t p = order_[r];
+  const uint32_t y = p / uint32_t(pw_);
+  return (y - 1) * uint32_t(width_) + (p - y * uint32_t(pw_) - 1);
+}
+
+uint32_t SliceTopology::find(uint32_t x) noexcept {
+  int32_t* par = par_.data();
+  // Path halving.
+  for (;;) {
+    const int32_t p = par[x];
+    if (p < 0) return x;
+    const int32_t g = par[p];
+    if (g < 0) return uint32_t(p);
+    par[x] = g;
+    x = uint32_t(g);
+  }
+}
+
+void SliceTopology::emit(const Comp& c, float airway_upper, std::vector<SliceCorePoint>* out) {
+  if (!c.measured || !(c.minv <= airway_upper)) return;
+  SliceCorePoint q;
+  q.u = c.mu;
+  q.v = c.mv;
+  q.uncertainty = c.rmin;
+  q.threshold = c.rt;
+  q.size = c.msize;
+  out->push_back(q);
+}
+
+// The 4 grid squares having p as a vertex change configuration when p joins F; all their S
+// vertices are in F (any two vertices of a square are 8-adjacent).
+void SliceTopology::update_squares(uint32_t p, unsigned mask, Comp& c) noexcept {
+  const float* V = val_.data();
+  const int pw = pw_;
+  const float vp = V[p];
+  const float nN = V[p - pw], nNE = V[p - pw + 1], nE = V[p + 1], nSE = V[p + pw + 1];
+  const float nS = V[p + pw], nSW = V[p + pw - 1], nW = V[p - 1], nNW = V[p - pw - 1];
+  const unsigned bN = mask & 1u, bNE = (mask >> 1) & 1u, bE = (mask >> 2) & 1u,
+                 bSE = (mask >> 3) & 1u, bS = (mask >> 4) & 1u, bSW = (mask >> 5) & 1u,
+                 bW = (mask >> 6) & 1u, bNW = (mask >> 7) & 1u;
+  ContourSums s{c.a0, c.a1, c.a2, c.p0, c.p1};
+  auto square = [&s](float q0, float q1, float q2, float q3, unsigned m_old, unsigned pbit) {
+    if (m_old != 0) add(&s, contribution(q0, q1, q2, q3, m_old), -1.0);
+    add(&s, contribution(q0, q1, q2, q3, m_old | pbit), 1.0);
+  };
+  // Vertices in cyclic order TL, TR, BR, BL.
+  square(nNW, nN, vp, nW, bNW | (bN << 1) | (bW << 3), 4u);
+  square(nN, nNE, nE, vp, bN | (bNE << 1) | (bE << 2), 8u);
+  square(vp, nE, nSE, nS, (bE << 1) | (bSE << 2) | (bS << 3), 1u);
+  square(nW, vp, nS, nSW, bW | (bS << 2) | (bSW << 3), 2u);
+  c.a0 = s.a0;
+  c.a1 = s.a1;
+  c.a2 = s.a2;
+  c.p0 = s.p0;
+  c.p1 = s.p1;
+}
+
+void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<SliceCorePoint>* out) {
+  int32_t* par = par_.data();
+  const int pw = pw_;
+  const int32_t off[8] = {-pw, -pw + 1, 1, pw + 1, pw, pw - 1, -1, -pw - 1};
+  unsigned mask = 0;
+  for (int k = 0; k < 8; ++k) mask |= unsigned(par[int64_t(p) + off[k]] != kNotIn) << k;
+  const uint32_t y1 = uint32_t((double(p) + 0.5) * inv_pw_);
+  const int x = int(p - y1 * uint32_t(pw)) - 1, y = int(y1) - 1;
+  const bool pix_border = x == 0 || y == 0 || x == width_ - 1 || y == height_ - 1;
+  const float v = val_[p];
+
+  if (mask == 0) {  // a new component, no holes
+    int32_t ci;
+    if (!free_comps_.empty()) {
+      ci = free_comps_.back();
+      free_comps_.pop_back();
+    } else {
+      ci = int32_t(comps_.size());
+      comps_.emplace_back();
+    }
+    Comp& c = comps_[size_t(ci)];
+    c = Comp{};
+    c.su = x;
+    c.sv = y;
+    c.size = 1;
+    c.holes = 0;
+    c.tlast = v;
+    c.minv = v;
+    c.rmin = std::numeric_limits<float>::infinity();
+    c.border = pix_border;
+    c.measured = 0;
+    par[p] = -ci - 2;
+    if (!pix_border) update_squares(p, 0, c);
+    return;
+  }
+
+  const int b = kRing.pieces[mask];
+  uint32_t roots[4] = {0, 0, 0, 0};
+  int a = 0;
+  for (int i = 0; i < b; ++i) {
+    const uint32_t r = find(uint32_t(int64_t(p) + off[kRing.rep[mask][i]]));
+    bool dup = false;
+    for (int j = 0; j < a; ++j) dup |= roots[j] == r;
+    if (!dup) roots[a++] = r;
+  }
+  int bi = 0;
+  for (int i = 1; i < a; ++i)
+    if (comp_at_root(roots[i]).size > comp_at_root(roots[bi]).size) bi = i;
+  std::swap(roots[0], roots[bi]);
+  Comp& base = comp_at_root(roots[0]);
+  int holes_sum = 0;
+  bool border_any = pix_border;
+  for (int i = 0; i < a; ++i) {
+    const Comp& c = comp_at_root(roots[i]);
+    holes_sum += c.holes;
+    border_any |= c.border != 0;
+  }
+  const bool full4 = (mask & 0x55u) == 0x55u;  // all 4 edge neighbours in S: a hole closes
+  const int holes_new = full4 ? base.holes - 1 : holes_sum + b - a;
+
+  if (a == 1 && holes_new == base.holes && border_any == (base.border != 0)) {
+    // F grows without a topological event: the expansion measure (1), with the contour sums
+    // before p joins (F's squares keep their configuration on [t1, t2)). Since A is quadratic,
+    // (A(t2) - A(t1)) / (t2 - t1) = A'((t1 + t2) / 2) exactly.
+    if (base.holes == 0 && !base.border && v > base.tlast) {
+      const double T = 0.5 * (double(base.tlast) + double(v));
+      const double da = base.a1 + 2.0 * base.a2 * T;
+      const double per = base.p0 + base.p1 * T;
+      if (per > 0) {
+        const double r = da / per;
+        if (std::isfinite(r) && (!base.measured || r < double(base.rmin))) {
+          base.rmin = float(r);
+          base.rt = float(T);
+          base.mu = float(base.su / double(base.size));
+          base.mv = float(base.sv / double(base.size));
+          base.msize = base.size;
+          base.measured = 1;
+        }
+      }
+    }
+  } else {
+    // A topological event ends the life of every admissible component involved; the result
+    // starts tracking afresh.
+    for (int i = 0; i < a; ++i) {
+      const Comp& c = comp_at_root(roots[i]);
+      if (c.holes == 0 && !c.border) emit(c, airway_upper, out);
+    }
+    base.measured = 0;
+    base.rmin = std::numeric_limits<float>::infinity();
+  }
+
+  for (int i = 1; i < a; ++i) {
+    Comp& c = comp_at_root(roots[i]);
+    base.a0 += c.a0;
+    base.a1 += c.a1;
+    base.a2 += c.a2;
+    base.p0 += c.p0;
+    base.p1 += c.p1;
+    base.su += c.su;
+    base.sv += c.sv;
+    base.size += c.size;
+    base.minv = std::min(base.minv, c.minv);
+    free_comps_.push_back(-par[roots[i]] - 2);
+    par[roots[i]] = int32_t(roots[0]);
+  }
+  par[p] = int32_t(roots[0]);
+  base.size += 1;
+  base.su += x;
+  base.sv += y;
+  base.tlast = v;
+  base.holes = holes_new;
+  base.border = border_any;
+  if (!border_any) update_squares(p, mask, base);
+}
+
+void SliceTopology::insert_next(float airway_upper, std::vector<SliceCorePoint>* out) {
+  if (inserted_ < order_.size()) insert_pixel(order_[inserted_++], airway_upper, out);
+}
+
+void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out) {
+  // The last pixel joins everything into one component with the boundary flag, so every
+  // admissible component has ended (and been emitted) by then: nothing to flush.
+  const size_t n = order_.size();
+  const uint32_t* ord = order_.data();
+  for (size_t r = inserted_; r < n; ++r) insert_pixel(ord[r], airway_upper, out);
+  inserted_ = n;
+}
+
+uint32_t SliceTopology::root_of(uint32_t pixel) { return find(pad(pixel)); }
+int SliceTopology::holes(uint32_t pixel) { return comp_at_root(root_of(pixel)).holes; }
+bool SliceTopology::touches_border(uint32_t pixel) { return comp_at_root(root_of(pixel)).border != 0; }
+uint32_t SliceTopology::size(uint32_t pixel) { return comp_at_root(root_of(pixel)).size; }
+double SliceTopology::area(uint32_t pixel, double t) {
+  const Comp& c = comp_at_root(root_of(pixel));
+  return c.a0 + c.a1 * t + c.a2 * t * t;
+}
+double SliceTopology::perimeter(uint32_t pixel, double t) {
+  const Comp& c = comp_at_root(root_of(pixel));
+  return c.p0 + c.p1 * t;
+}
+
+}  // namespace detail
+}  // namespace airtree

@@ -1,0 +1,46 @@
+// airtree — triangle mesh writers (PLY, STL, OBJ) and readers (for tests and round trips).
+#pragma once
+
+#include <string>
+
+#include "airtree/mesh.h"
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+namespace io {
+
+// Coordinates written to a mesh file.
+enum class MeshSpace {
+  kWorld,  // LPS mm through geometry.index_to_world (the convention 3D Slicer assumes for models)
+  kIjk,    // voxel index coordinates, voxel centres at integers
+};
+
+// Writes mesh (vertices in ijk, outward in ijk; see TriMesh) to path, format by extension
+// (case-insensitive): ".ply" binary little endian (float x y z; face list uchar count + int
+// indices; an "LPS"/"ijk" comment in the header), ".stl" binary (per-facet normal, no shared
+// vertices), ".obj" text (1-based indices, "# ... LPS mm" or "# ... ijk" header comment). With
+// kWorld and a direction matrix of negative determinant, the winding is flipped so that normals
+// stay outward in world space (kIjk never flips). The write is atomic: a temporary file in the
+// same directory is renamed over path on success and removed on any failure, so no partial file
+// is left. Returns kOk; kInvalidArgument (unknown extension, a triangle index out of range, more
+// than 2^31-1 vertices for PLY/OBJ indices); kIoError ("PATH: ply: ..." with errno text).
+Status write_mesh(const std::string& path, const TriMesh& mesh, const VolumeGeometry& geometry,
+                  MeshSpace space = MeshSpace::kWorld);
+
+// Readers return the coordinates exactly as stored in the file (no geometry transform). They
+// check every size against the file's length before allocating and are safe on untrusted
+// files. Errors: kIoError (cannot open/read), kInvalidInput ("PATH: ply: what is wrong"),
+// kUnsupported (a PLY format other than the one write_mesh produces: binary little endian with
+// float x y z vertex properties and a uchar/int face list of triangles; extra vertex properties are
+// rejected). On failure *mesh is empty.
+Status read_mesh_ply(const std::string& path, TriMesh* mesh);
+// Binary STL; vertices with bit-identical coordinates are merged (first-occurrence order), so a
+// write/read round trip of a mesh with distinct vertex positions gives back the same mesh.
+Status read_mesh_stl(const std::string& path, TriMesh* mesh);
+// OBJ "v x y z" and "f a b c" lines (1-based, "a/b/c" forms and negative indices accepted;
+// polygons with more than 3 vertices are rejected); other lines are ignored.
+Status read_mesh_obj(const std::string& path, TriMesh* mesh);
+
+}  // namespace io
+}  // namespace airtree

@@ -1,0 +1,429 @@
+// Mesh writers (PLY binary LE, STL binary, OBJ) with atomic replace, and strict readers.
+#include "airtree/io/mesh_io.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <sstream>
+#include <unordered_map>
+#include <vector>
+
+namespace airtree {
+namespace io {
+namespace {
+
+std::string lower_ext(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string e = path.substr(dot);
+  for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+void put_u32(std::string* b, uint32_t v) {
+  unsigned char c[4] = {uint8_t(v), uint8_t(v >> 8), uint8_t(v >> 16), uint8_t(v >> 24)};
+  b->append(reinterpret_cast<char*>(c), 4);
+}
+void put_f32(std::string* b, float f) {
+  uint32_t v;
+  std::memcpy(&v, &f, 4);
+  put_u32(b, v);
+}
+uint32_t get_u32(const unsigned char* p) {
+  return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+}
+float get_f32(const unsigned char* p) {
+  const uint32_t v = get_u32(p);
+  float f;
+  std::memcpy(&f, &v, 4);
+  return f;
+}
+
+// Writes bytes to a temporary file next to path, then renames it over path.
+Status write_atomic(const std::string& path, const std::string& fmt, const std::string& bytes) {
+  std::string tmpl = path + ".tmp.XXXXXX";
+  std::vector<char> name(tmpl.begin(), tmpl.end());
+  name.push_back('\0');
+  const int fd = ::mkstemp(name.data());
+  if (fd < 0)
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot create temporary file: " +
+                                                   std::strerror(errno));
+  const std::string tmp(name.data());
+  auto fail = [&](const char* what) {
+    const int e = errno;
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": " + what + ": " + std::strerror(e));
+  };
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return fail("write failed");
+    }
+    done += size_t(w);
+  }
+  ::fchmod(fd, 0644);
+  if (::fsync(fd) != 0 && errno != EINVAL) return fail("fsync failed");
+  if (::close(fd) != 0) {
+    const int e = errno;
+    ::unlink(tmp.c_str());
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": close failed: " + std::strerror(e));
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int e = errno;
+    ::unlink(tmp.c_str());
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": rename failed: " + std::strerror(e));
+  }
+  return Status::Ok();
+}
+
+Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeometry& g,
+                  MeshSpace space) {
+  const std::string ext = lower_ext(path);
+  const std::string fmt = ext.empty() ? std::string("mesh") : ext.substr(1);
+  AIRTREE_FAIL_IF(ext != ".ply" && ext != ".stl" && ext != ".obj", StatusCode::kInvalidArgument,
+                  path + ": unknown mesh extension '" + ext + "' (use .ply, .stl or .obj)");
+  const size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
+  AIRTREE_FAIL_IF(mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0,
+                  StatusCode::kInvalidArgument, path + ": " + fmt + ": mesh arrays not multiples of 3");
+  AIRTREE_FAIL_IF(nv > 0x7fffffffu || nt > 0x7fffffffu, StatusCode::kInvalidArgument,
+                  path + ": " + fmt + ": too many vertices or triangles");
+  for (size_t k = 0; k < 3 * nt; ++k)
+    AIRTREE_FAIL_IF(mesh.triangles[k] >= nv, StatusCode::kInvalidArgument,
+                    path + ": " + fmt + ": triangle index " + std::to_string(mesh.triangles[k]) +
+                        " out of range");
+
+  // Output coordinates and winding.
+  std::vector<float> out(3 * nv);
+  for (size_t v = 0; v < nv; ++v) {
+    if (space == MeshSpace::kIjk) {
+      for (int a = 0; a < 3; ++a) out[3 * v + a] = mesh.vertices[3 * v + a];
+    } else {
+      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1], mesh.vertices[3 * v + 2]};
+      double w[3];
+      g.index_to_world(ijk, w);
+      for (int a = 0; a < 3; ++a) out[3 * v + a] = float(w[a]);
+    }
+  }
+  const double* d = g.direction;
+  const double det = d[0] * (d[4] * d[8] - d[5] * d[7]) - d[1] * (d[3] * d[8] - d[5] * d[6]) +
+                     d[2] * (d[3] * d[7] - d[4] * d[6]);
+  const bool flip = space == MeshSpace::kWorld && det < 0;
+  auto tri = [&](size_t t, int c) -> uint32_t {
+    if (flip && c > 0) c = 3 - c;  // (a, b, c) -> (a, c, b)
+    return mesh.triangles[3 * t + c];
+  };
+  const char* space_name = space == MeshSpace::kWorld ? "LPS mm" : "ijk voxel index";
+
+  std::string b;
+  if (ext == ".ply") {
+    b += "ply\nformat binary_little_endian 1.0\ncomment airtree airway mesh\n";
+    b += std::string("comment coordinates ") + space_name + "\n";
+    b += "element vertex " + std::to_string(nv) + "\n";
+    b += "property float x\nproperty float y\nproperty float z\n";
+    b += "element face " + std::to_string(nt) + "\n";
+    b += "property list uchar int vertex_indices\nend_header\n";
+    b.reserve(b.size() + 12 * nv + 13 * nt);
+    for (float f : out) put_f32(&b, f);
+    for (size_t t = 0; t < nt; ++t) {
+      b.push_back(char(3));
+      for (int c = 0; c < 3; ++c) put_u32(&b, tri(t, c));
+    }
+  } else if (ext == ".stl") {
+    std::string header = std::string("airtree airway mesh, ") + space_name;
+    header.resize(80, ' ');
+    b += header;
+    AIRTREE_FAIL_IF(nt > 0xffffffffu, StatusCode::kInvalidArgument, path + ": stl: too many triangles");
+    put_u32(&b, uint32_t(nt));
+    b.reserve(84 + 50 * nt);
+    for (size_t t = 0; t < nt; ++t) {
+      const float* p[3] = {&out[3 * size_t(tri(t, 0))], &out[3 * size_t(tri(t, 1))],
+                           &out[3 * size_t(tri(t, 2))]};
+      const double u[3] = {double(p[1][0]) - p[0][0], double(p[1][1]) - p[0][1], double(p[1][2]) - p[0][2]};
+      const double v[3] = {double(p[2][0]) - p[0][0], double(p[2][1]) - p[0][1], double(p[2][2]) - p[0][2]};
+      double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+      const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+      for (double& x : n) x = len > 0 ? x / len : 0;
+      for (double x : n) put_f32(&b, float(x));
+      for (int c = 0; c < 3; ++c)
+        for (int a = 0; a < 3; ++a) put_f32(&b, p[c][a]);
+      b.push_back(0);
+      b.push_back(0);
+    }
+  } else {
+    b += std::string("# airtree airway mesh, coordinates ") + space_name + "\n";
+    b.reserve(b.size() + 40 * nv + 30 * nt);
+    char line[128];
+    for (size_t v = 0; v < nv; ++v) {
+      const int n = std::snprintf(line, sizeof line, "v %.9g %.9g %.9g\n", double(out[3 * v]),
+                                  double(out[3 * v + 1]), double(out[3 * v + 2]));
+      b.append(line, size_t(n));
+    }
+    for (size_t t = 0; t < nt; ++t) {
+      const int n = std::snprintf(line, sizeof line, "f %u %u %u\n", tri(t, 0) + 1, tri(t, 1) + 1,
+                                  tri(t, 2) + 1);
+      b.append(line, size_t(n));
+    }
+  }
+  return write_atomic(path, fmt, b);
+}
+
+constexpr size_t kMaxMeshFileBytes = size_t(1) << 32;
+
+Status read_all(const std::string& path, const char* fmt, std::string* bytes) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0)
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot open: " + std::strerror(errno));
+  struct stat st;
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": not a regular file");
+  }
+  if (uint64_t(st.st_size) > kMaxMeshFileBytes) {
+    ::close(fd);
+    return Status::Error(StatusCode::kLimitExceeded, path + ": " + fmt + ": file too large");
+  }
+  bytes->resize(size_t(st.st_size));
+  size_t done = 0;
+  while (done < bytes->size()) {
+    const ssize_t r = ::read(fd, &(*bytes)[done], bytes->size() - done);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) {
+      ::close(fd);
+      return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": read failed");
+    }
+    done += size_t(r);
+  }
+  ::close(fd);
+  return Status::Ok();
+}
+
+Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mesh) {
+  const std::string pre = path + ": ply: ";
+  AIRTREE_FAIL_IF(bytes.compare(0, 4, "ply\n") != 0, StatusCode::kInvalidInput, pre + "bad magic");
+  const size_t end = bytes.find("end_header\n");
+  AIRTREE_FAIL_IF(end == std::string::npos || end > 65536, StatusCode::kInvalidInput,
+                  pre + "no end_header");
+  std::istringstream hdr(bytes.substr(0, end));
+  std::string line;
+  uint64_t nv = 0, nt = 0;
+  int element = 0;  // 1 vertex, 2 face
+  int vprops = 0, fprops = 0;
+  bool format_ok = false, seen_vertex = false, seen_face = false;
+  std::getline(hdr, line);
+  while (std::getline(hdr, line)) {
+    std::istringstream ls(line);
+    std::string kw;
+    ls >> kw;
+    if (kw == "comment" || kw == "obj_info" || kw.empty()) continue;
+    if (kw == "format") {
+      std::string f, v;
+      ls >> f >> v;
+      AIRTREE_FAIL_IF(f != "binary_little_endian", StatusCode::kUnsupported, pre + "format " + f);
+      format_ok = true;
+    } else if (kw == "element") {
+      std::string name;
+      long long n = -1;
+      ls >> name >> n;
+      AIRTREE_FAIL_IF(n < 0 || n > 0x7fffffffLL, StatusCode::kInvalidInput,
+                      pre + "element " + name + " count " + std::to_string(n));
+      if (name == "vertex" && !seen_vertex && !seen_face) {
+        element = 1;
+        nv = uint64_t(n);
+        seen_vertex = true;
+      } else if (name == "face" && seen_vertex && !seen_face) {
+        element = 2;
+        nt = uint64_t(n);
+        seen_face = true;
+      } else {
+        return Status::Error(StatusCode::kUnsupported, pre + "element " + name);
+      }
+    } else if (kw == "property") {
+      std::string a, b2, c, n;
+      ls >> a;
+      if (element == 1) {
+        ls >> b2;
+        const char* want[3] = {"x", "y", "z"};
+        AIRTREE_FAIL_IF(a != "float" || vprops >= 3 || b2 != want[vprops], StatusCode::kUnsupported,
+                        pre + "vertex property " + a + " " + b2);
+        ++vprops;
+      } else if (element == 2) {
+        ls >> b2 >> c >> n;
+        AIRTREE_FAIL_IF(a != "list" || b2 != "uchar" || c != "int" || fprops > 0,
+                        StatusCode::kUnsupported, pre + "face property " + line);
+        ++fprops;
+      } else {
+        return Status::Error(StatusCode::kInvalidInput, pre + "property before element");
+      }
+    } else {
+      return Status::Error(StatusCode::kInvalidInput, pre + "header keyword '" + kw + "'");
+    }
+  }
+  AIRTREE_FAIL_IF(!format_ok, StatusCode::kInvalidInput, pre + "no format line");
+  AIRTREE_FAIL_IF(!seen_vertex || vprops != 3, StatusCode::kInvalidInput, pre + "vertex x y z missing");
+  AIRTREE_FAIL_IF(seen_face && fprops != 1, StatusCode::kInvalidInput, pre + "face list missing");
+  const size_t body = end + 11;
+  const uint64_t need = 12 * nv + 13 * nt;
+  AIRTREE_FAIL_IF(bytes.size() - body < need, StatusCode::kInvalidInput,
+                  pre + "truncated (" + std::to_string(bytes.size() - body) + " of " +
+                      std::to_string(need) + " bytes)");
+  const unsigned char* p = reinterpret_cast<const unsigned char*>(bytes.data()) + body;
+  mesh->vertices.resize(3 * nv);
+  for (uint64_t k = 0; k < 3 * nv; ++k) mesh->vertices[k] = get_f32(p + 4 * k);
+  p += 12 * nv;
+  mesh->triangles.resize(3 * nt);
+  for (uint64_t t = 0; t < nt; ++t, p += 13) {
+    AIRTREE_FAIL_IF(p[0] != 3, StatusCode::kUnsupported,
+                    pre + "face " + std::to_string(t) + " has " + std::to_string(p[0]) + " vertices");
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t idx = get_u32(p + 1 + 4 * c);
+      AIRTREE_FAIL_IF(idx >= nv, StatusCode::kInvalidInput,
+                      pre + "face " + std::to_string(t) + " index " + std::to_string(int32_t(idx)));
+      mesh->triangles[3 * t + c] = idx;
+    }
+  }
+  return Status::Ok();
+}
+
+Status parse_stl(const std::string& path, const std::string& bytes, TriMesh* mesh) {
+  const std::string pre = path + ": stl: ";
+  AIRTREE_FAIL_IF(bytes.size() < 84, StatusCode::kInvalidInput, pre + "shorter than 84 bytes");
+  const unsigned char* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const uint64_t nt = get_u32(p + 80);
+  AIRTREE_FAIL_IF(bytes.size() - 84 < 50 * nt, StatusCode::kInvalidInput,
+                  pre + "truncated: " + std::to_string(nt) + " triangles declared");
+  struct Key {
+    uint32_t b[3];
+    bool operator==(const Key& o) const { return b[0] == o.b[0] && b[1] == o.b[1] && b[2] == o.b[2]; }
+  };
+  struct Hash {
+    size_t operator()(const Key& k) const {
+      return (size_t(k.b[0]) * 0x9e3779b97f4a7c15ull) ^ (size_t(k.b[1]) * 0xc2b2ae3d27d4eb4full) ^
+             size_t(k.b[2]);
+    }
+  };
+  std::unordered_map<Key, uint32_t, Hash> index;
+  mesh->triangles.resize(3 * nt);
+  for (uint64_t t = 0; t < nt; ++t) {
+    const unsigned char* f = p + 84 + 50 * t + 12;
+    for (int c = 0; c < 3; ++c) {
+      Key k{{get_u32(f + 12 * c), get_u32(f + 12 * c + 4), get_u32(f + 12 * c + 8)}};
+      auto it = index.find(k);
+      uint32_t id;
+      if (it == index.end()) {
+        id = uint32_t(mesh->vertices.size() / 3);
+        index.emplace(k, id);
+        for (int a = 0; a < 3; ++a) mesh->vertices.push_back(get_f32(f + 12 * c + 4 * a));
+      } else {
+        id = it->second;
+      }
+      mesh->triangles[3 * t + c] = id;
+    }
+  }
+  return Status::Ok();
+}
+
+Status parse_obj(const std::string& path, const std::string& bytes, TriMesh* mesh) {
+  const std::string pre = path + ": obj: ";
+  std::vector<long long> face_refs;  // raw 1-based (or negative) references, resolved below
+  std::vector<size_t> face_vcount;   // vertex count at the time of each face (for negatives)
+  size_t pos = 0, line_no = 0;
+  while (pos < bytes.size()) {
+    size_t eol = bytes.find('\n', pos);
+    if (eol == std::string::npos) eol = bytes.size();
+    std::string line = bytes.substr(pos, eol - pos);
+    pos = eol + 1;
+    ++line_no;
+    if (line.size() >= 2 && line[0] == 'v' && (line[1] == ' ' || line[1] == '\t')) {
+      double x, y, z;
+      AIRTREE_FAIL_IF(std::sscanf(line.c_str() + 2, "%lf %lf %lf", &x, &y, &z) != 3,
+                      StatusCode::kInvalidInput, pre + "line " + std::to_string(line_no) + ": bad vertex");
+      mesh->vertices.push_back(float(x));
+      mesh->vertices.push_back(float(y));
+      mesh->vertices.push_back(float(z));
+    } else if (line.size() >= 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
+      std::istringstream ls(line.substr(2));
+      std::string tok;
+      int n = 0;
+      while (ls >> tok) {
+        char* endp = nullptr;
+        errno = 0;
+        const long long r = std::strtoll(tok.c_str(), &endp, 10);
+        AIRTREE_FAIL_IF(endp == tok.c_str() || errno != 0 || r == 0, StatusCode::kInvalidInput,
+                        pre + "line " + std::to_string(line_no) + ": bad face index '" + tok + "'");
+        AIRTREE_FAIL_IF(++n > 3, StatusCode::kUnsupported,
+                        pre + "line " + std::to_string(line_no) + ": polygon with more than 3 vertices");
+        face_refs.push_back(r);
+        face_vcount.push_back(mesh->vertices.size() / 3);
+      }
+      AIRTREE_FAIL_IF(n != 3, StatusCode::kInvalidInput,
+                      pre + "line " + std::to_string(line_no) + ": face with " + std::to_string(n) + " vertices");
+    }
+  }
+  const long long nv = (long long)(mesh->vertices.size() / 3);
+  mesh->triangles.resize(face_refs.size());
+  for (size_t k = 0; k < face_refs.size(); ++k) {
+    const long long r = face_refs[k];
+    const long long idx = r > 0 ? r - 1 : (long long)face_vcount[k] + r;
+    AIRTREE_FAIL_IF(idx < 0 || idx >= nv, StatusCode::kInvalidInput,
+                    pre + "face index " + std::to_string(r) + " out of range");
+    mesh->triangles[k] = uint32_t(idx);
+  }
+  return Status::Ok();
+}
+
+template <typename Parse>
+Status read_with(const std::string& path, const char* fmt, TriMesh* mesh, Parse parse) {
+  if (!mesh) return Status::Error(StatusCode::kInvalidArgument, path + ": " + fmt + ": null mesh");
+  mesh->vertices.clear();
+  mesh->triangles.clear();
+  try {
+    std::string bytes;
+    Status s = read_all(path, fmt, &bytes);
+    if (s.ok()) s = parse(path, bytes, mesh);
+    if (!s.ok()) {
+      mesh->vertices.clear();
+      mesh->triangles.clear();
+    }
+    return s;
+  } catch (const std::bad_alloc&) {
+    mesh->vertices.clear();
+    mesh->triangles.clear();
+    return Status::Error(StatusCode::kLimitExceeded, path + ": " + fmt + ": out of memory");
+  }
+}
+
+}  // namespace
+
+Status write_mesh(const std::string& path, const TriMesh& mesh, const VolumeGeometry& geometry,
+                  MeshSpace space) {
+  try {
+    return write_impl(path, mesh, geometry, space);
+  } catch (const std::bad_alloc&) {
+    return Status::Error(StatusCode::kLimitExceeded, path + ": mesh: out of memory");
+  }
+}
+
+Status read_mesh_ply(const std::string& path, TriMesh* mesh) {
+  return read_with(path, "ply", mesh, parse_ply);
+}
+Status read_mesh_stl(const std::string& path, TriMesh* mesh) {
+  return read_with(path, "stl", mesh, parse_stl);
+}
+Status read_mesh_obj(const std::string& path, TriMesh* mesh) {
+  return read_with(path, "obj", mesh, parse_obj);
+}
+
+}  // namespace io
+}  // namespace airtree

@@ -1,0 +1,444 @@
+// Carving (paper III-D) checked on synthetic point clouds with known surfaces and against a naive
+// relabelling implementation of the same set-merging rules.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "airtree/mesh.h"
+
+using airtree::CarveParams;
+using airtree::CarveStats;
+using airtree::kNoIndex;
+using airtree::StatusCode;
+using airtree::Tetrahedralization;
+using airtree::TriMesh;
+using airtree::VolumeGeometry;
+
+namespace {
+
+const double kPi = 3.14159265358979323846;
+
+// Fibonacci sphere with a small radial jitter (keeps the input off exact cosphericity).
+void add_sphere(std::vector<float>* xyz, double cx, double cy, double cz, double r, int n,
+                std::mt19937* rng, double jitter = 0.02) {
+  std::uniform_real_distribution<double> u(-jitter, jitter);
+  const double golden = kPi * (3 - std::sqrt(5.0));
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / n, rho = std::sqrt(1 - z * z), phi = golden * i;
+    const double rr = r * (1 + u(*rng));
+    xyz->push_back(float(cx + rr * rho * std::cos(phi)));
+    xyz->push_back(float(cy + rr * rho * std::sin(phi)));
+    xyz->push_back(float(cz + rr * z));
+  }
+}
+
+// Hull points on a box's corners and faces, and noise points in the box away from the objects.
+template <typename Outside>
+void add_box_and_noise(std::vector<float>* xyz, double lo, double hi, int noise, Outside outside,
+                       std::mt19937* rng) {
+  for (int c = 0; c < 8; ++c) {
+    xyz->push_back(float(c & 1 ? hi : lo));
+    xyz->push_back(float(c & 2 ? hi : lo));
+    xyz->push_back(float(c & 4 ? hi : lo));
+  }
+  std::uniform_real_distribution<double> u(lo, hi);
+  for (int added = 0; added < noise;) {
+    const double p[3] = {u(*rng), u(*rng), u(*rng)};
+    if (!outside(p)) continue;
+    for (double v : p) xyz->push_back(float(v));
+    ++added;
+  }
+}
+
+struct Result {
+  airtree::Status status;
+  TriMesh mesh;
+  CarveStats stats;
+};
+
+Result carve(const std::vector<float>& xyz, const std::vector<float>& seeds,
+             const VolumeGeometry& g, const CarveParams& params = CarveParams()) {
+  Tetrahedralization t;
+  Result r;
+  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &t);
+  if (!r.status.ok()) return r;
+  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, params, &r.mesh,
+                                    &r.stats);
+  return r;
+}
+
+// Every undirected edge in exactly two triangles, used once in each direction (consistent
+// orientation of a closed 2-manifold-with-pinches).
+bool closed_and_consistent(const TriMesh& m) {
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (size_t t = 0; t < m.triangle_count(); ++t)
+    for (int c = 0; c < 3; ++c) directed[{m.triangles[3 * t + c], m.triangles[3 * t + (c + 1) % 3]}]++;
+  for (const auto& e : directed) {
+    if (e.second != 1) return false;
+    auto rev = directed.find({e.first.second, e.first.first});
+    if (rev == directed.end() || rev->second != 1) return false;
+  }
+  return true;
+}
+
+// Signed enclosed volume in (scaled) ijk by the divergence theorem, computed here from scratch.
+double signed_volume(const TriMesh& m, const double s[3]) {
+  double v6 = 0;
+  for (size_t t = 0; t < m.triangle_count(); ++t) {
+    double p[3][3];
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) p[c][a] = m.vertices[3 * m.triangles[3 * t + c] + a] * s[a];
+    v6 += p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1]) -
+          p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
+          p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0]);
+  }
+  return v6 / 6;
+}
+
+double max_radius_error(const TriMesh& m, const double c[3], double r, const double s[3]) {
+  double worst = 0;
+  for (size_t v = 0; v < m.vertex_count(); ++v) {
+    double d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double d = (m.vertices[3 * v + a] - c[a]) * s[a];
+      d2 += d * d;
+    }
+    worst = std::max(worst, std::fabs(std::sqrt(d2) - r));
+  }
+  return worst;
+}
+
+VolumeGeometry unit_geometry() {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 64;
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("a sampled sphere inside a noisy box is carved into a closed outward surface") {
+  std::mt19937 rng(2024);
+  std::vector<float> xyz;
+  const double c[3] = {30, 30, 30}, r = 10;
+  add_sphere(&xyz, c[0], c[1], c[2], r, 2000, &rng);
+  add_box_and_noise(&xyz, 0, 60, 300, [&](const double* p) {
+    const double d = std::sqrt((p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) +
+                               (p[2] - c[2]) * (p[2] - c[2]));
+    return d > r + 3;
+  }, &rng);
+  const VolumeGeometry g = unit_geometry();
+  Result res = carve(xyz, {30.f, 30.f, 30.f}, g);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  MESSAGE("triangles " << res.mesh.triangle_count() << " components " << res.stats.components
+                       << " initial " << res.stats.initial_triangles);
+  CHECK(closed_and_consistent(res.mesh));
+  CHECK(res.stats.seed_tets == 1);
+  CHECK(max_radius_error(res.mesh, c, r, g.spacing) < 0.03 * r);
+  const double vol = signed_volume(res.mesh, g.spacing);
+  CHECK(vol == doctest::Approx(4.0 / 3.0 * kPi * r * r * r).epsilon(0.03));
+  // A sphere of 2000 samples is a closed surface with 2V - 4 triangles (Euler, genus 0).
+  CHECK(res.mesh.triangle_count() == 2 * res.mesh.vertex_count() - 4);
+}
+
+namespace {
+
+double dist(const double* p, const double* c) {
+  return std::sqrt((p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) +
+                   (p[2] - c[2]) * (p[2] - c[2]));
+}
+
+struct TwoSpheres {
+  std::vector<float> xyz;
+  double a[3] = {22, 30, 30}, b[3] = {45, 30, 30};
+  double ra = 9, rb = 6;
+  TwoSpheres() {
+    std::mt19937 rng(77);
+    add_sphere(&xyz, a[0], a[1], a[2], ra, 1600, &rng);
+    add_sphere(&xyz, b[0], b[1], b[2], rb, 700, &rng);
+    add_box_and_noise(&xyz, 0, 64, 300, [&](const double* p) {
+      return dist(p, a) > ra + 2 && dist(p, b) > rb + 2;
+    }, &rng);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("of two separated spheres only the seeded, larger one is kept") {
+  TwoSpheres s;
+  const VolumeGeometry g = unit_geometry();
+  Result res = carve(s.xyz, {22.f, 30.f, 30.f}, g);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  CHECK(closed_and_consistent(res.mesh));
+  CHECK(max_radius_error(res.mesh, s.a, s.ra, g.spacing) < 0.03 * s.ra);
+  CHECK(signed_volume(res.mesh, g.spacing) ==
+        doctest::Approx(4.0 / 3.0 * kPi * s.ra * s.ra * s.ra).epsilon(0.03));
+  // The unseeded cavity has more than 100 tetrahedra, so the size limit keeps it out of B and it
+  // is a second component of the initial reconstruction, dropped as the smaller one.
+  CHECK(res.stats.components == 2);
+  CHECK(res.stats.initial_triangles > res.stats.kept_triangles);
+}
+
+TEST_CASE("without the size limit the unseeded cavity is swallowed by the boundary set") {
+  TwoSpheres s;
+  const VolumeGeometry g = unit_geometry();
+  CarveParams no_limit;
+  no_limit.max_unclassified_merge = 0xffffffffu;
+  no_limit.keep_largest_component = false;
+  Result res = carve(s.xyz, {22.f, 30.f, 30.f}, g, no_limit);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  CHECK(res.stats.components == 1);
+  CHECK(max_radius_error(res.mesh, s.a, s.ra, g.spacing) < 0.03 * s.ra);
+
+  CarveParams limit;
+  limit.keep_largest_component = false;
+  Result kept = carve(s.xyz, {22.f, 30.f, 30.f}, g, limit);
+  REQUIRE(kept.status.ok());
+  CHECK(kept.stats.components == 2);
+  CHECK(kept.mesh.triangle_count() == kept.stats.initial_triangles);
+  CHECK(closed_and_consistent(kept.mesh));
+  CHECK(signed_volume(kept.mesh, g.spacing) ==
+        doctest::Approx(4.0 / 3.0 * kPi * (s.ra * s.ra * s.ra + s.rb * s.rb * s.rb)).epsilon(0.03));
+}
+
+TEST_CASE("a closed tube is carved with its cylinder volume, anisotropic spacing included") {
+  // Cylinder of radius 5 mm, length 30 mm along k, with flat caps; spacing 0.8 x 0.8 x 1.5 mm.
+  VolumeGeometry g = unit_geometry();
+  g.spacing[0] = g.spacing[1] = 0.8;
+  g.spacing[2] = 1.5;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> jit(-0.01, 0.01);
+  std::vector<float> xyz;
+  const double r = 5, z0 = 10, z1 = 40, cx = 25, cy = 25;  // mm
+  auto push_mm = [&](double x, double y, double z) {
+    xyz.push_back(float(x / g.spacing[0]));
+    xyz.push_back(float(y / g.spacing[1]));
+    xyz.push_back(float(z / g.spacing[2]));
+  };
+  const double step = 0.6;
+  const int ring = int(2 * kPi * r / step);
+  for (double z = z0; z <= z1 + 1e-9; z += step)
+    for (int a = 0; a < ring; ++a) {
+      const double phi = 2 * kPi * (a + 0.5 * (int(z / step) & 1)) / ring;
+      push_mm(cx + r * (1 + jit(rng)) * std::cos(phi), cy + r * (1 + jit(rng)) * std::sin(phi), z);
+    }
+  for (double zc : {z0, z1})
+    for (double x = -r; x <= r; x += step)
+      for (double y = -r; y <= r; y += step)
+        if (std::hypot(x, y) < r - step / 2) push_mm(cx + x + jit(rng), cy + y + jit(rng), zc + jit(rng));
+  const size_t surface_points = xyz.size() / 3;
+  std::uniform_real_distribution<double> u(0, 50);
+  for (int c = 0; c < 8; ++c) push_mm(c & 1 ? 50 : 0, c & 2 ? 50 : 0, c & 4 ? 50 : 0);
+  for (int n = 0; n < 200;) {
+    const double p[3] = {u(rng), u(rng), u(rng)};
+    if (std::hypot(p[0] - cx, p[1] - cy) < r + 2 && p[2] > z0 - 2 && p[2] < z1 + 2) continue;
+    push_mm(p[0], p[1], p[2]);
+    ++n;
+  }
+  const std::vector<float> seed = {float(cx / 0.8), float(cy / 0.8), float(25 / 1.5)};
+  Result res = carve(xyz, seed, g);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  CHECK(closed_and_consistent(res.mesh));
+  CHECK(signed_volume(res.mesh, g.spacing) == doctest::Approx(kPi * r * r * (z1 - z0)).epsilon(0.03));
+  // Only surface samples are used as vertices.
+  std::set<std::vector<float>> surf;
+  for (size_t p = 0; p < surface_points; ++p)
+    surf.insert({xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]});
+  size_t foreign = 0;
+  for (size_t v = 0; v < res.mesh.vertex_count(); ++v)
+    foreign += !surf.count({res.mesh.vertices[3 * v], res.mesh.vertices[3 * v + 1],
+                            res.mesh.vertices[3 * v + 2]});
+  CHECK(foreign == 0);
+}
+
+TEST_CASE("carving is deterministic") {
+  TwoSpheres s;
+  const VolumeGeometry g = unit_geometry();
+  Result a = carve(s.xyz, {22.f, 30.f, 30.f, 45.f, 30.f, 30.f}, g);
+  Result b = carve(s.xyz, {22.f, 30.f, 30.f, 45.f, 30.f, 30.f}, g);
+  REQUIRE(a.status.ok());
+  REQUIRE(b.status.ok());
+  CHECK(a.mesh.vertices == b.mesh.vertices);
+  CHECK(a.mesh.triangles == b.mesh.triangles);
+  CHECK(a.stats.seed_tets == 2);
+}
+
+TEST_CASE("seeds outside the hull or only on hull tetrahedra give no airway") {
+  TwoSpheres s;
+  const VolumeGeometry g = unit_geometry();
+  Result outside = carve(s.xyz, {-5.f, 30.f, 30.f, 100.f, 100.f, 100.f}, g);
+  CHECK(outside.status.code == StatusCode::kNoAirway);
+  CHECK(outside.status.detail == "no seed point lies inside the wall-point hull");
+  CHECK(outside.mesh.triangle_count() == 0);
+  Result none = carve(s.xyz, {}, g);
+  CHECK(none.status.code == StatusCode::kNoAirway);
+  // Just above the middle of the box's bottom face (a hull face spanned by corners only): the
+  // tetrahedron holding it has that hull face.
+  Result corner = carve(s.xyz, {20.f, 30.f, 0.001f}, g);
+  CHECK(corner.status.code == StatusCode::kNoAirway);
+  CHECK(corner.stats.seeds_on_hull == 1);
+}
+
+TEST_CASE("malformed tetrahedralizations are rejected") {
+  std::vector<float> xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+  Tetrahedralization t;
+  t.tet_v = {0, 1, 2, 7};
+  t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
+  TriMesh m;
+  const VolumeGeometry g = unit_geometry();
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+            .code == StatusCode::kInvalidArgument);
+  t.tet_v = {0, 1, 2, 3};
+  t.tet_n = {5, kNoIndex, kNoIndex, kNoIndex};
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+            .code == StatusCode::kInvalidArgument);
+  t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+            .code == StatusCode::kInvalidArgument);
+}
+
+namespace {
+
+// Naive carving: one label per tetrahedron, merging by relabelling every tetrahedron and sizes
+// by counting; circumradius from the circumcentre in the triangle's plane; O = every tetrahedron
+// that contains a seed (brute force). Returns the oriented B-vs-rest triangles as point triples
+// rotated to start at their smallest index.
+std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
+                                                 const Tetrahedralization& t,
+                                                 const std::vector<float>& seeds, uint32_t limit) {
+  const size_t n = t.tet_count();
+  auto P = [&](uint32_t v, int a) { return double(xyz[3 * size_t(v) + a]); };
+  auto orient = [&](const double* a, const double* b, const double* c, const double* d) {
+    const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const double w[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+    return u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) +
+           u[2] * (v[0] * w[1] - v[1] * w[0]);
+  };
+  enum { U = 0, O = 1, B = 2 };
+  std::vector<uint32_t> label(n);
+  std::vector<int> cls(n, U);
+  for (size_t k = 0; k < n; ++k) label[k] = uint32_t(k);
+  const uint32_t lb = uint32_t(n), lo = uint32_t(n + 1);
+  for (size_t k = 0; k < n; ++k)
+    for (int i = 0; i < 4; ++i)
+      if (t.tet_n[4 * k + i] == kNoIndex) label[k] = lb;
+  for (size_t s = 0; s < seeds.size() / 3; ++s)
+    for (size_t k = 0; k < n; ++k) {
+      if (label[k] == lb) continue;
+      double v[4][3], q[3] = {seeds[3 * s], seeds[3 * s + 1], seeds[3 * s + 2]};
+      for (int c = 0; c < 4; ++c)
+        for (int a = 0; a < 3; ++a) v[c][a] = P(t.tet_v[4 * k + c], a);
+      bool inside = orient(v[0], v[1], v[2], v[3]) > 0;
+      for (int c = 0; c < 4 && inside; ++c) {
+        double w[4][3];
+        std::copy(&v[0][0], &v[0][0] + 12, &w[0][0]);
+        std::copy(q, q + 3, w[c]);
+        inside = orient(w[0], w[1], w[2], w[3]) >= 0;
+      }
+      if (inside) label[k] = lo;
+    }
+  std::map<uint32_t, int> cls_of = {{lb, B}, {lo, O}};
+  auto klass = [&](uint32_t l) { auto it = cls_of.find(l); return it == cls_of.end() ? U : it->second; };
+  struct F { double r; size_t k; int i; };
+  std::vector<F> faces;
+  const int fv[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+  for (size_t k = 0; k < n; ++k)
+    for (int i = 0; i < 4; ++i) {
+      const uint32_t m = t.tet_n[4 * k + i];
+      if (m == kNoIndex || m < k) continue;
+      // Circumcentre c = a + alpha u + beta v in the plane of (a, b, c).
+      double a[3], u[3], v[3];
+      for (int x = 0; x < 3; ++x) {
+        a[x] = P(t.tet_v[4 * k + fv[i][0]], x);
+        u[x] = P(t.tet_v[4 * k + fv[i][1]], x) - a[x];
+        v[x] = P(t.tet_v[4 * k + fv[i][2]], x) - a[x];
+      }
+      const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+      const double vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+      const double uv = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+      const double det = 2 * (uu * vv - uv * uv);
+      const double alpha = (uu * vv - vv * uv) / det, beta = (vv * uu - uu * uv) / det;
+      double r2 = 0;
+      for (int x = 0; x < 3; ++x) r2 += (alpha * u[x] + beta * v[x]) * (alpha * u[x] + beta * v[x]);
+      faces.push_back({std::sqrt(r2), k, i});
+    }
+  std::sort(faces.begin(), faces.end(), [](const F& x, const F& y) { return x.r > y.r; });
+  for (const F& f : faces) {
+    const uint32_t kl = label[f.k], ll = label[t.tet_n[4 * f.k + f.i]];
+    if (kl == ll) continue;
+    const int ck = klass(kl), cl = klass(ll);
+    if (ck != U && cl != U) continue;
+    auto size = [&](uint32_t l) { return size_t(std::count(label.begin(), label.end(), l)); };
+    if (ck == B && size(ll) > limit) continue;
+    if (cl == B && size(kl) > limit) continue;
+    const uint32_t keep = ck != U ? kl : ll, drop = keep == kl ? ll : kl;
+    for (uint32_t& l : label) if (l == drop) l = keep;
+  }
+  std::multiset<std::vector<uint32_t>> out;
+  for (size_t k = 0; k < n; ++k) {
+    if (label[k] == lb) continue;
+    for (int i = 0; i < 4; ++i) {
+      const uint32_t m = t.tet_n[4 * k + i];
+      if (m == kNoIndex || label[m] != lb) continue;
+      std::vector<uint32_t> tri = {t.tet_v[4 * k + fv[i][0]], t.tet_v[4 * k + fv[i][1]],
+                                   t.tet_v[4 * k + fv[i][2]]};
+      std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
+      out.insert(tri);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("the disjoint-set carving matches a naive relabelling implementation") {
+  const VolumeGeometry g = unit_geometry();
+  int nonempty = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    std::mt19937 rng(1000 + trial);
+    std::uniform_real_distribution<float> u(0.f, 10.f);
+    std::vector<float> xyz;
+    const int count = 60 + 5 * trial;
+    for (int i = 0; i < 3 * count; ++i) xyz.push_back(u(rng));
+    std::vector<float> seeds;
+    std::uniform_real_distribution<float> us(3.f, 7.f);
+    for (int s = 0; s < 1 + trial % 3; ++s)
+      for (int a = 0; a < 3; ++a) seeds.push_back(us(rng));
+    Tetrahedralization t;
+    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), count, g.spacing, &t).ok());
+    const uint32_t limit = uint32_t(trial % 4 == 0 ? 100 : 1 + trial % 7);
+    CarveParams params;
+    params.max_unclassified_merge = limit;
+    params.keep_largest_component = false;
+    TriMesh m;
+    CarveStats st;
+    airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, &m, &st);
+    const auto expected = naive_carve(xyz, t, seeds, limit);
+    // Map mesh vertices back to input indices by their (unique) coordinates.
+    std::map<std::vector<float>, uint32_t> index;
+    for (int p = 0; p < count; ++p) index[{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}] = uint32_t(p);
+    std::multiset<std::vector<uint32_t>> got;
+    for (size_t f = 0; f < m.triangle_count(); ++f) {
+      std::vector<uint32_t> tri;
+      for (int c = 0; c < 3; ++c) {
+        const float* v = &m.vertices[3 * m.triangles[3 * f + c]];
+        tri.push_back(index.at({v[0], v[1], v[2]}));
+      }
+      std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
+      got.insert(tri);
+    }
+    if (expected.empty()) {
+      CHECK(s.code == StatusCode::kNoAirway);
+    } else {
+      REQUIRE_MESSAGE(s.ok(), s.detail);
+      ++nonempty;
+    }
+    CHECK(got == expected);
+  }
+  CHECK(nonempty >= 10);  // the oracle must actually compare surfaces
+}

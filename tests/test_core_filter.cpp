@@ -1,0 +1,218 @@
+// Core filter (paper III-B): a brute-force re-implementation as oracle, and a synthetic tube
+// phantom where the true streaks are known (precision and recall).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "airtree/core_filter.h"
+#include "airtree/random.h"
+
+using namespace airtree;
+
+namespace {
+
+bool same(const CorePoint& a, const CorePoint& b) {
+  return a.x == b.x && a.y == b.y && a.z == b.z && a.uncertainty == b.uncertainty &&
+         a.threshold == b.threshold && a.size == b.size && a.orientation == b.orientation;
+}
+
+double seg_dist2(const double p[3], const double a[3], const double b[3]) {
+  double ab[3], ap[3], l2 = 0, t = 0;
+  for (int k = 0; k < 3; ++k) {
+    ab[k] = b[k] - a[k], ap[k] = p[k] - a[k];
+    l2 += ab[k] * ab[k], t += ap[k] * ab[k];
+  }
+  t = l2 > 0 ? std::min(1.0, std::max(0.0, t / l2)) : 0.0;
+  double d = 0;
+  for (int k = 0; k < 3; ++k) d += (ap[k] - t * ab[k]) * (ap[k] - t * ab[k]);
+  return d;
+}
+
+// The paper's procedure with O(K^2 D) brute force counting in double precision. Ranks seed
+// the generators as documented (Rng(seed, rank in uncertainty order)). Input uncertainties are
+// distinct here, so the order is simply by uncertainty.
+std::vector<CorePoint> brute_filter(const std::vector<CorePoint>& in, const VolumeGeometry& g,
+                                    const CoreFilterParams& p) {
+  std::vector<size_t> order(in.size());
+  std::iota(order.begin(), order.end(), size_t(0));
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return in[a].uncertainty < in[b].uncertainty; });
+  order.resize(std::min<size_t>(order.size(), size_t(p.selected_count)));
+  const size_t k = order.size();
+  std::vector<double> xyz(3 * k);
+  for (size_t s = 0; s < k; ++s) {
+    xyz[3 * s] = double(float(double(in[order[s]].x) * g.spacing[0]));
+    xyz[3 * s + 1] = double(float(double(in[order[s]].y) * g.spacing[1]));
+    xyz[3 * s + 2] = double(float(double(in[order[s]].z) * g.spacing[2]));
+  }
+  const double lambda = p.length * g.mean_spacing(), eps = p.epsilon * g.mean_spacing();
+  std::vector<uint8_t> marked(k, 0);
+  for (size_t s = 0; s < k; ++s) {
+    Rng rng(p.seed, s);
+    size_t best = 0;
+    double best_b[3] = {0, 0, 0};
+    for (int t = 0; t < p.directions; ++t) {
+      double d[3];
+      rng.unit_vector(d);
+      double b[3];
+      for (int a = 0; a < 3; ++a) b[a] = xyz[3 * s + a] + lambda * d[a];
+      size_t c = 0;
+      for (size_t j = 0; j < k; ++j) c += seg_dist2(&xyz[3 * j], &xyz[3 * s], b) <= eps * eps;
+      if (c > best) best = c, std::copy(b, b + 3, best_b);
+    }
+    if (best > size_t(p.min_count))
+      for (size_t j = 0; j < k; ++j)
+        if (seg_dist2(&xyz[3 * j], &xyz[3 * s], best_b) <= eps * eps) marked[j] = 1;
+  }
+  std::vector<CorePoint> out;
+  for (size_t s = 0; s < k; ++s)
+    if (marked[s]) out.push_back(in[order[s]]);
+  return out;
+}
+
+struct Tube {
+  std::vector<CorePoint> points;
+  std::vector<uint8_t> truth;  // 1 = on an airway axis
+};
+
+// Three streaks (straight along k, straight oblique, an arc), one core point per voxel of
+// length with 0.2-voxel jitter, plus uniformly scattered outliers. Uncertainties are random and
+// distinct; outliers are not systematically worse (the filter must find them by geometry).
+Tube make_tube(uint64_t seed, int outliers, const VolumeGeometry& g) {
+  Rng rng(seed);
+  Tube t;
+  auto add = [&](double x, double y, double z, bool axis) {
+    CorePoint c;
+    c.x = float(x), c.y = float(y), c.z = float(z);
+    c.uncertainty = float(rng.uniform());
+    c.threshold = -600;
+    c.size = 10;
+    t.points.push_back(c);
+    t.truth.push_back(axis ? 1 : 0);
+  };
+  auto jitter = [&] { return 0.4 * rng.uniform() - 0.2; };
+  for (int k = 5; k < 95; ++k) add(30 + jitter(), 30 + jitter(), k + jitter(), true);
+  // Oblique in physical space: step of one mean spacing along (1, 1, 0.5)/1.5.
+  const double m = g.mean_spacing();
+  for (int s = 0; s < 70; ++s) {
+    const double px = 60 * g.spacing[0] + s * m / 1.5, py = 10 * g.spacing[1] + s * m / 1.5,
+                 pz = 10 * g.spacing[2] + s * m * 0.5 / 1.5;
+    add(px / g.spacing[0] + jitter(), py / g.spacing[1] + jitter(), pz / g.spacing[2] + jitter(), true);
+  }
+  for (int s = 0; s < 80; ++s) {  // arc of radius 35 voxels in a plane of constant i
+    const double a = s / 35.0;
+    add(80 + jitter(), 50 + 35 * std::cos(a) + jitter(), 50 + 35 * std::sin(a) + jitter(), true);
+  }
+  for (int i = 0; i < outliers; ++i)
+    add(100 * rng.uniform(), 100 * rng.uniform(), 100 * rng.uniform(), false);
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("default selected count is 15000 at 80 M voxels and scales with the cube root") {
+  CHECK(default_selected_count(80000000) == 15000);
+  CHECK(default_selected_count(640000000) == 30000);
+  CHECK(default_selected_count(10000000) == 7500);
+  CHECK(default_selected_count(8) == 100);  // floor for tiny volumes (formula gives 70)
+}
+
+TEST_CASE("the filter marks the same points as a brute-force implementation") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  g.spacing[0] = g.spacing[1] = 1.0, g.spacing[2] = 1.0;
+  Tube t = make_tube(1, 600, g);
+  CoreFilterParams p;
+  p.selected_count = int64_t(t.points.size());
+  p.directions = 40;
+  p.seed = 77;
+  std::vector<CorePoint> out;
+  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
+  const std::vector<CorePoint> want = brute_filter(t.points, g, p);
+  REQUIRE(out.size() == want.size());
+  for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want[i]));
+  // The selection: with K smaller than the set, only the K lowest-uncertainty points compete.
+  p.selected_count = 300;
+  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
+  const std::vector<CorePoint> want_k = brute_filter(t.points, g, p);
+  REQUIRE(out.size() == want_k.size());
+  for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_k[i]));
+}
+
+TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scattered outliers") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  g.spacing[0] = g.spacing[1] = 0.7, g.spacing[2] = 1.0;  // anisotropic: distances are physical
+  for (uint64_t seed : {2u, 3u}) {
+    Tube t = make_tube(seed, 5000, g);
+    CoreFilterParams p;
+    p.selected_count = int64_t(t.points.size());
+    p.seed = seed;
+    std::vector<CorePoint> out;
+    REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
+    size_t true_total = 0, tp = 0;
+    for (uint8_t v : t.truth) true_total += v;
+    for (const CorePoint& c : out) {
+      for (size_t i = 0; i < t.points.size(); ++i)
+        if (same(c, t.points[i])) {
+          tp += t.truth[i];
+          break;
+        }
+    }
+    const double recall = double(tp) / double(true_total);
+    const double precision = out.empty() ? 0.0 : double(tp) / double(out.size());
+    MESSAGE("seed " << seed << ": recall " << recall << ", precision " << precision << ", kept "
+                    << out.size() << " of " << t.points.size());
+    CHECK(recall >= 0.9);
+    CHECK(precision >= 0.9);
+  }
+}
+
+TEST_CASE("filter output is ordered by uncertainty and identical for one and two threads") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  Tube t = make_tube(4, 3000, g);
+  CoreFilterParams p;
+  p.selected_count = 2000;
+  std::vector<CorePoint> one, two;
+  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &one).ok());
+  p.threads = 2;
+  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &two).ok());
+  REQUIRE(one.size() == two.size());
+  REQUIRE(!one.empty());
+  for (size_t i = 0; i < one.size(); ++i) CHECK(same(one[i], two[i]));
+  for (size_t i = 1; i < one.size(); ++i) CHECK(one[i - 1].uncertainty <= one[i].uncertainty);
+  // The input permutation does not matter either.
+  std::vector<CorePoint> rev(t.points.rbegin(), t.points.rend()), r;
+  REQUIRE(filter_core_points(rev, g, p, Progress{}, &r).ok());
+  REQUIRE(r.size() == one.size());
+  for (size_t i = 0; i < one.size(); ++i) CHECK(same(one[i], r[i]));
+}
+
+namespace {
+bool cancel_now(void*, Stage, uint64_t, uint64_t) { return false; }
+}  // namespace
+
+TEST_CASE("the filter rejects bad parameters and honours cancellation") {
+  VolumeGeometry g;
+  Tube t = make_tube(5, 100, g);
+  std::vector<CorePoint> out;
+  CoreFilterParams p;
+  p.directions = 0;
+  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p = CoreFilterParams{};
+  p.epsilon = -1;
+  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p = CoreFilterParams{};
+  t.points[3].z = NAN;
+  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  t.points[3].z = 1;
+  Progress cancel{cancel_now, nullptr};
+  CHECK(filter_core_points(t.points, g, p, cancel, &out).code == StatusCode::kCancelled);
+  std::vector<CorePoint> empty;
+  CHECK(filter_core_points(empty, g, p, Progress{}, &out).ok());
+  CHECK(out.empty());
+}

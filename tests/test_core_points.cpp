@@ -1,0 +1,275 @@
+// Core points (paper III-A) on images and volumes with known geometry: a dark disk in a bright
+// ring, tubes with known axes (all three orientations), constant images; thread-count and slab
+// size invariance; limits and cancellation.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "airtree/core_points.h"
+
+using namespace airtree;
+
+namespace {
+
+// Radial profile: lumen -1000 up to r0, ramp to the wall +100 over [r0, r0 + 2], wall to
+// r0 + 4, ramp down to the background -600 at r0 + 6.
+float profile(double r, double r0) {
+  if (r <= r0) return -1000.0f;
+  if (r <= r0 + 2) return float(-1000.0 + (r - r0) / 2.0 * 1100.0);
+  if (r <= r0 + 4) return 100.0f;
+  if (r <= r0 + 6) return float(100.0 - (r - r0 - 4) / 2.0 * 700.0);
+  return -600.0f;
+}
+
+struct TestVolume {
+  std::vector<int16_t> vox;
+  std::vector<const unsigned char*> slices;
+  VolumeView view;
+};
+
+void make_view(TestVolume* v, int64_t nx, int64_t ny, int64_t nz) {
+  v->slices.resize(static_cast<size_t>(nz));
+  for (int64_t k = 0; k < nz; ++k)
+    v->slices[size_t(k)] = reinterpret_cast<const unsigned char*>(v->vox.data() + size_t(k * nx * ny));
+  v->view.geometry.dims[0] = nx;
+  v->view.geometry.dims[1] = ny;
+  v->view.geometry.dims[2] = nz;
+  v->view.type = VoxelType::kI16;
+  v->view.slices = v->slices.data();
+}
+
+// A tube through point c along unit direction d (radius r0), plus optional uniform noise.
+void make_tube(TestVolume* v, int64_t nx, int64_t ny, int64_t nz, const double c[3], const double d[3],
+               double r0, int noise, uint32_t seed) {
+  v->vox.assign(size_t(nx * ny * nz), 0);
+  std::mt19937 rng(seed);
+  for (int64_t k = 0; k < nz; ++k)
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        const double q[3] = {i - c[0], j - c[1], k - c[2]};
+        const double a = q[0] * d[0] + q[1] * d[1] + q[2] * d[2];
+        const double e[3] = {q[0] - a * d[0], q[1] - a * d[1], q[2] - a * d[2]};
+        double val = profile(std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), r0);
+        if (noise > 0) val += int(rng() % unsigned(2 * noise + 1)) - noise;
+        v->vox[size_t((k * ny + j) * nx + i)] = int16_t(std::lround(val));
+      }
+  make_view(v, nx, ny, nz);
+}
+
+double distance_to_axis(const CorePoint& p, const double c[3], const double d[3]) {
+  const double q[3] = {p.x - c[0], p.y - c[1], p.z - c[2]};
+  const double a = q[0] * d[0] + q[1] * d[1] + q[2] * d[2];
+  const double e[3] = {q[0] - a * d[0], q[1] - a * d[1], q[2] - a * d[2]};
+  return std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+}
+
+bool same_points(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
+        a[i].uncertainty != b[i].uncertainty || a[i].threshold != b[i].threshold ||
+        a[i].size != b[i].size || a[i].orientation != b[i].orientation)
+      return false;
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("a dark disk in a brighter ring yields a core point at the disk centre") {
+  const int w = 41, h = 37;
+  const double cu = 20.3, cv = 17.6, r0 = 5.0;
+  std::vector<float> img(size_t(w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) img[size_t(y * w + x)] = profile(std::hypot(x - cu, y - cv), r0);
+  SliceScratch* scratch = slice_scratch_create();
+  REQUIRE(scratch != nullptr);
+  std::vector<SliceCorePoint> pts;
+  slice_core_points(img.data(), w, h, -500.0f, scratch, &pts);
+  slice_scratch_destroy(scratch);
+  REQUIRE(!pts.empty());
+  // The disk's point: the largest component (the disk grows until it meets the wall).
+  const SliceCorePoint* best = &pts[0];
+  for (const auto& p : pts)
+    if (p.size > best->size) best = &p;
+  MESSAGE("points " << pts.size() << ", best at (" << best->u << ", " << best->v << ") R "
+                    << best->uncertainty << " T " << best->threshold << " size " << best->size);
+  CHECK(std::hypot(best->u - cu, best->v - cv) < 0.25);
+  CHECK(best->threshold > -1000.0f);
+  CHECK(best->threshold < 100.0f);
+  CHECK(best->size > 50);  // about the disk (pi 5^2 = 78 pixels) at its slowest expansion
+}
+
+TEST_CASE("a constant image and a constant volume yield no core points") {
+  std::vector<float> img(30 * 20, -900.0f);
+  SliceScratch* scratch = slice_scratch_create();
+  std::vector<SliceCorePoint> pts;
+  slice_core_points(img.data(), 30, 20, -500.0f, scratch, &pts);
+  slice_scratch_destroy(scratch);
+  CHECK(pts.empty());
+  TestVolume v;
+  v.vox.assign(16 * 12 * 10, int16_t(-950));
+  make_view(&v, 16, 12, 10);
+  std::vector<CorePoint> out(3);
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+  CHECK(out.empty());
+}
+
+TEST_CASE("a component brighter than the airway bound yields no core point") {
+  const int w = 41, h = 37;
+  std::vector<float> img(size_t(w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) img[size_t(y * w + x)] = profile(std::hypot(x - 20.0, y - 18.0), 5.0) + 700.0f;
+  SliceScratch* scratch = slice_scratch_create();
+  std::vector<SliceCorePoint> pts;
+  slice_core_points(img.data(), w, h, -500.0f, scratch, &pts);  // lumen at -300 > -500
+  CHECK(pts.empty());
+  slice_core_points(img.data(), w, h, -250.0f, scratch, &pts);
+  CHECK(!pts.empty());
+  slice_scratch_destroy(scratch);
+}
+
+TEST_CASE("axis-aligned tubes give core points on their axis in the perpendicular slices, in ijk") {
+  const int64_t n[3] = {30, 26, 22};
+  for (int axis = 0; axis < 3; ++axis) {
+    const double c[3] = {14.3, 12.6, 10.4};
+    double d[3] = {0, 0, 0};
+    d[axis] = 1;
+    TestVolume v;
+    make_tube(&v, n[0], n[1], n[2], c, d, 3.0, 0, 1);
+    std::vector<CorePoint> out;
+    REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+    int on_axis = 0;
+    for (const auto& p : out)
+      if (p.orientation == axis && distance_to_axis(p, c, d) < 0.5) ++on_axis;
+    // Every slice perpendicular to the axis, but the two outermost ones (border pixels), holds
+    // the tube's disk.
+    CHECK(on_axis >= int(n[axis]) - 2);
+  }
+}
+
+TEST_CASE("an oblique noisy tube yields a streak of core points within half a voxel of its axis") {
+  const double c[3] = {24.2, 22.7, 20.5};
+  double d[3] = {0.55, 0.35, 0.76};
+  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (double& x : d) x /= nd;
+  TestVolume v;
+  make_tube(&v, 48, 46, 42, c, d, 3.5, 20, 5);
+  std::vector<CorePoint> out;
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+  // The streak: points of lumen-sized components whose threshold lies in the lumen-to-wall ramp;
+  // the others are noise minima of the lumen (threshold within the noise of -1000) or of the
+  // background (threshold within the noise of -600).
+  int streak = 0, close = 0;
+  for (const auto& p : out) {
+    if (p.size < 15 || p.threshold < -960 || p.threshold > 90 || std::fabs(p.threshold + 600) < 40)
+      continue;
+    ++streak;
+    close += distance_to_axis(p, c, d) < 0.5;
+  }
+  MESSAGE("core points " << out.size() << ", streak " << streak << ", within 0.5 voxel " << close);
+  REQUIRE(streak > 40);  // about 3 x 40 slices cross the tube; noise breaks some
+  CHECK(double(close) >= 0.8 * streak);
+}
+
+TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbounded") {
+  const double c[3] = {20.2, 17.7, 15.5};
+  double d[3] = {0.3, 0.8, 0.5};
+  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (double& x : d) x /= nd;
+  TestVolume v;
+  make_tube(&v, 40, 36, 32, c, d, 3.0, 60, 9);
+  std::vector<float> gains(32);
+  for (size_t k = 0; k < gains.size(); ++k) gains[k] = 1.0f + 0.01f * float(k % 7);
+  v.view.slice_gain = gains.data();  // non-integral values: the radix path
+  CorePointParams p1;
+  std::vector<CorePoint> a, b, s;
+  REQUIRE(compute_core_points(v.view, p1, Progress{}, &a).ok());
+  CorePointParams p3 = p1;
+  p3.threads = 3;
+  REQUIRE(compute_core_points(v.view, p3, Progress{}, &b).ok());
+  CorePointParams ps = p1;
+  ps.max_slab_slices = 1;
+  REQUIRE(compute_core_points(v.view, ps, Progress{}, &s).ok());
+  CHECK(a.size() > 100);
+  CHECK(same_points(a, b));
+  CHECK(same_points(a, s));
+  // A budget just large enough for one slice per thread also gives a slab of one slice.
+  CorePointParams tiny = p1;
+  tiny.memory_budget_bytes = 0;
+  std::vector<CorePoint> t;
+  const Status st = compute_core_points(v.view, tiny, Progress{}, &t);
+  CHECK(st.code == StatusCode::kLimitExceeded);
+  CHECK(!st.detail.empty());
+  for (size_t budget = size_t(1) << 16; budget < (size_t(1) << 24); budget += budget / 8) {
+    tiny.memory_budget_bytes = budget;
+    if (compute_core_points(v.view, tiny, Progress{}, &t).ok()) break;
+  }
+  CHECK(same_points(a, t));
+  // Canonical order.
+  for (size_t i = 1; i < a.size(); ++i) {
+    CHECK(a[i - 1].orientation <= a[i].orientation);
+    if (a[i - 1].orientation == a[i].orientation) CHECK(a[i - 1].z <= a[i].z);
+  }
+}
+
+TEST_CASE("only the enabled orientations are computed") {
+  const double c[3] = {12.2, 11.7, 10.5};
+  const double d[3] = {0.0, 0.6, 0.8};
+  TestVolume v;
+  make_tube(&v, 26, 24, 22, c, d, 3.0, 0, 2);
+  CorePointParams p;
+  p.orientations[0] = p.orientations[2] = false;
+  std::vector<CorePoint> out;
+  REQUIRE(compute_core_points(v.view, p, Progress{}, &out).ok());
+  REQUIRE(!out.empty());
+  for (const auto& q : out) CHECK(q.orientation == kSlicePerpJ);
+}
+
+namespace {
+struct CancelAfter {
+  int calls = 0, limit = 0;
+};
+bool cancel_after(void* user, Stage stage, uint64_t done, uint64_t total) {
+  auto* c = static_cast<CancelAfter*>(user);
+  CHECK(stage == Stage::kCorePoints);
+  CHECK(done <= total);
+  return ++c->calls <= c->limit;
+}
+}  // namespace
+
+TEST_CASE("the progress callback can cancel and is called with growing counts") {
+  const double c[3] = {12.2, 11.7, 10.5};
+  const double d[3] = {0.0, 0.6, 0.8};
+  TestVolume v;
+  make_tube(&v, 26, 24, 22, c, d, 3.0, 0, 2);
+  CancelAfter ca;
+  ca.limit = 2;
+  Progress pr{cancel_after, &ca};
+  std::vector<CorePoint> out;
+  const Status st = compute_core_points(v.view, CorePointParams{}, pr, &out);
+  CHECK(st.code == StatusCode::kCancelled);
+  CHECK(ca.calls == 3);
+  ca.calls = 0;
+  ca.limit = 1 << 30;
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, pr, &out).ok());
+  CHECK(ca.calls >= 3);
+}
+
+TEST_CASE("invalid arguments are rejected with a status") {
+  TestVolume v;
+  v.vox.assign(8, 0);
+  make_view(&v, 2, 2, 2);
+  std::vector<CorePoint> out;
+  CHECK(compute_core_points(v.view, CorePointParams{}, Progress{}, nullptr).code ==
+        StatusCode::kInvalidArgument);
+  CorePointParams p;
+  p.threads = 0;
+  CHECK(compute_core_points(v.view, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  v.view.geometry.dims[2] = 0;
+  CHECK(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).code ==
+        StatusCode::kInvalidArgument);
+}

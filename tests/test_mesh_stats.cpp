@@ -1,0 +1,54 @@
+// mesh_stats against closed-form volumes and areas of boxes and octahedra in world space.
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+#include "airtree/mesh.h"
+#include "mesh_test_shapes.h"
+
+TEST_CASE("a box with anisotropic spacing has its closed-form volume and area") {
+  airtree::VolumeGeometry g;
+  g.spacing[0] = 0.5;
+  g.spacing[1] = 1.0;
+  g.spacing[2] = 2.0;
+  g.origin[0] = -100;
+  g.origin[1] = 250;
+  g.origin[2] = 40;
+  const float lo[3] = {1, 2, 3}, hi[3] = {21, 12, 8};  // 10 x 10 x 10 mm
+  const airtree::TriMesh m = airtree_test::box_mesh(lo, hi);
+  const airtree::MeshStats st = airtree::mesh_stats(m, g);
+  CHECK(st.triangle_count == 12);
+  CHECK(st.vertex_count == 8);
+  CHECK(st.closed);
+  CHECK(st.volume_ml == doctest::Approx(1.0).epsilon(1e-9));
+  CHECK(st.area_mm2 == doctest::Approx(600.0).epsilon(1e-9));
+}
+
+TEST_CASE("a mirroring direction matrix keeps the volume of an outward mesh positive") {
+  airtree::VolumeGeometry g;
+  // Rotation about z by 30 degrees, then x negated: determinant -1.
+  const double c = std::cos(0.5235987755982988), s = std::sin(0.5235987755982988);
+  const double d[9] = {-c, s, 0, s, c, 0, 0, 0, 1};
+  for (int k = 0; k < 9; ++k) g.direction[k] = d[k];
+  const float centre[3] = {5, 5, 5};
+  const airtree::TriMesh m = airtree_test::octahedron_mesh(centre, 3);
+  const airtree::MeshStats st = airtree::mesh_stats(m, g);
+  CHECK(st.closed);
+  CHECK(st.volume_ml == doctest::Approx(4.0 / 3.0 * 27 / 1000).epsilon(1e-9));
+  CHECK(st.area_mm2 == doctest::Approx(4 * std::sqrt(3.0) * 9).epsilon(1e-9));
+}
+
+TEST_CASE("an inward mesh has negative volume and a mesh with a hole is not closed") {
+  airtree::VolumeGeometry g;
+  const float centre[3] = {0, 0, 0};
+  airtree::TriMesh m = airtree_test::octahedron_mesh(centre, 10);
+  for (size_t t = 0; t < m.triangle_count(); ++t) std::swap(m.triangles[3 * t + 1], m.triangles[3 * t + 2]);
+  CHECK(airtree::mesh_stats(m, g).volume_ml == doctest::Approx(-4.0 / 3.0).epsilon(1e-9));
+  m.triangles.resize(m.triangles.size() - 3);
+  const airtree::MeshStats st = airtree::mesh_stats(m, g);
+  CHECK_FALSE(st.closed);
+  CHECK(st.triangle_count == 7);
+  const airtree::MeshStats empty = airtree::mesh_stats(airtree::TriMesh(), g);
+  CHECK(empty.volume_ml == 0);
+  CHECK_FALSE(empty.closed);
+}

@@ -1,0 +1,400 @@
+// The synthetic phantom: region intensities, tree structure, determinism, grid independence,
+// the painted lumen against the truth, the gain model and the truth JSON.
+#include <doctest/doctest.h>
+#include <unistd.h>
+
+#include <algorithm>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "airtree/io/volume_file.h"
+#include "airtree/phantom.h"
+#include "test_util.h"
+
+using namespace airtree;
+
+namespace {
+
+using V3 = std::array<double, 3>;
+
+double seg_dist(const double w[3], const V3& a, const V3& b) {
+  double ab[3], ap[3], l2 = 0, dp = 0;
+  for (int d = 0; d < 3; ++d) ab[d] = b[d] - a[d], ap[d] = w[d] - a[d], l2 += ab[d] * ab[d], dp += ab[d] * ap[d];
+  const double t = std::fmin(1.0, std::fmax(0.0, l2 > 0 ? dp / l2 : 0.0));
+  double d2 = 0;
+  for (int d = 0; d < 3; ++d) d2 += (ap[d] - ab[d] * t) * (ap[d] - ab[d] * t);
+  return std::sqrt(d2);
+}
+
+double branch_dist(const PhantomBranch& b, const double w[3]) {
+  double best = 1e300;
+  for (size_t s = 0; s + 1 < b.centreline_mm.size(); ++s)
+    best = std::fmin(best, seg_dist(w, b.centreline_mm[s], b.centreline_mm[s + 1]));
+  return best;
+}
+
+double tree_dist(const PhantomTruth& t, const double w[3]) {
+  double best = 1e300;
+  for (const PhantomBranch& b : t.branches) best = std::fmin(best, branch_dist(b, w));
+  return best;
+}
+
+struct Volume {
+  std::vector<int16_t> hu;
+  VolumeGeometry g;
+  PhantomTruth truth;
+  explicit Volume(const PhantomParams& p) {
+    const Status s = make_phantom(p, &hu, &g, &truth);
+    REQUIRE_MESSAGE(s.ok(), s.detail);
+    REQUIRE(hu.size() == g.voxel_count());
+  }
+  uint64_t index(int64_t i, int64_t j, int64_t k) const {
+    return (uint64_t(k) * uint64_t(g.dims[1]) + uint64_t(j)) * uint64_t(g.dims[0]) + uint64_t(i);
+  }
+  // Undoes the documented per-slice gain so that region means are comparable with nominal HU.
+  double ungained(int64_t i, int64_t j, int64_t k) const {
+    return (double(hu[index(i, j, k)]) + 1024.0) / double(truth.slice_gain[size_t(k)]) - 1024.0;
+  }
+  // Mean and standard deviation (ungained) over the voxels of a world box that satisfy keep(w).
+  template <typename Keep>
+  void box_stats(V3 lo, V3 hi, Keep keep, double* mean, double* sd, int64_t* count) const {
+    double s = 0, s2 = 0;
+    int64_t n = 0;
+    for (int64_t k = 0; k < g.dims[2]; ++k)
+      for (int64_t j = 0; j < g.dims[1]; ++j)
+        for (int64_t i = 0; i < g.dims[0]; ++i) {
+          const double ijk[3] = {double(i), double(j), double(k)};
+          double w[3];
+          g.index_to_world(ijk, w);
+          if (w[0] < lo[0] || w[0] > hi[0] || w[1] < lo[1] || w[1] > hi[1] || w[2] < lo[2] || w[2] > hi[2]) continue;
+          if (!keep(w)) continue;
+          const double v = ungained(i, j, k);
+          s += v, s2 += v * v, ++n;
+        }
+    *count = n;
+    *mean = n ? s / double(n) : 0;
+    *sd = n > 1 ? std::sqrt(std::fmax(0.0, s2 / double(n) - (*mean) * (*mean))) : 0;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("region intensities of the default phantom match the anatomy") {
+  const Volume v(PhantomParams{});
+  const PhantomBranch& trachea = v.truth.branches[0];
+  double mean, sd;
+  int64_t n;
+  // Trachea lumen, more than 3 voxels inside its wall (no partial volume), below the top slices.
+  v.box_stats({-20, -20, 40}, {20, 20, 95}, [&](const double* w) { return branch_dist(trachea, w) < trachea.radius_mm - 3 * 1.25; },
+              &mean, &sd, &n);
+  REQUIRE(n > 1000);
+  MESSAGE("trachea lumen mean " << mean << " sd " << sd << " n " << n);
+  CHECK(mean == doctest::Approx(-1000).epsilon(0.015));  // within 15 HU; -1024 clamping lifts it slightly
+  CHECK(sd == doctest::Approx(25).epsilon(0.3));          // the noise
+  // Right lower lung, far below the tree (checked from the truth).
+  const V3 lung_lo{-52, -2, -76}, lung_hi{-40, 10, -64};
+  const double lung_c[3] = {-46, 4, -70};
+  REQUIRE(tree_dist(v.truth, lung_c) > 25);
+  v.box_stats(lung_lo, lung_hi, [](const double*) { return true; }, &mean, &sd, &n);
+  REQUIRE(n > 500);
+  MESSAGE("lung mean " << mean << " sd " << sd << " n " << n);
+  CHECK(mean == doctest::Approx(-860).epsilon(0.04));  // within ~35 HU (texture amplitude 30)
+  // Left lateral chest wall (soft tissue between the lung and the skin).
+  v.box_stats({84, -4, -40}, {88, 4, 40}, [](const double*) { return true; }, &mean, &sd, &n);
+  REQUIRE(n > 500);
+  MESSAGE("chest wall mean " << mean << " sd " << sd << " n " << n);
+  CHECK(std::fabs(mean - 40) < 6);
+  // Air outside the body, in the anterior corners.
+  v.box_stats({-100, -90, -100}, {-90, -84, 100}, [](const double*) { return true; }, &mean, &sd, &n);
+  REQUIRE(n > 500);
+  CHECK(std::fabs(mean - (-1000)) < 15);
+}
+
+TEST_CASE("the painted lumen is exactly the truth's lumen mask, walls surround it") {
+  PhantomParams p;
+  p.noise_hu = 0;
+  p.blur_sigma_vox = 0;
+  p.gain_drift = 0;
+  const Volume v(p);
+  std::vector<uint8_t> mask;
+  REQUIRE(phantom_lumen_mask(v.truth, v.g, &mask).ok());
+  int64_t lumen = 0, wrong = 0;
+  for (size_t i = 0; i < mask.size(); ++i)
+    if (mask[i]) ++lumen, wrong += v.hu[i] != -1000;
+  CHECK(lumen > 10000);
+  CHECK(wrong == 0);
+  // Trachea wall: strictly between lumen and outer radius, along its upper half.
+  const PhantomBranch& t = v.truth.branches[0];
+  int64_t wall = 0, bad_wall = 0;
+  for (int64_t k = 0; k < v.g.dims[2]; ++k)
+    for (int64_t j = 0; j < v.g.dims[1]; ++j)
+      for (int64_t i = 0; i < v.g.dims[0]; ++i) {
+        const double ijk[3] = {double(i), double(j), double(k)};
+        double w[3];
+        v.g.index_to_world(ijk, w);
+        if (w[2] < 50 || w[2] > 95) continue;
+        const double d = branch_dist(t, w);
+        if (d > t.radius_mm + 0.05 && d < t.radius_mm + t.wall_mm - 0.05) {
+          ++wall;
+          const int16_t h = v.hu[v.index(i, j, k)];
+          bad_wall += h < 20 || h > 60;
+        }
+      }
+  CHECK(wall > 500);
+  CHECK(bad_wall == 0);
+  // The esophageal air pocket is air, and more than 2 voxels away from every airway lumen.
+  REQUIRE(v.truth.has_esophagus_air);
+  int64_t pocket = 0, pocket_bad = 0;
+  for (int64_t k = 0; k < v.g.dims[2]; ++k)
+    for (int64_t j = 0; j < v.g.dims[1]; ++j)
+      for (int64_t i = 0; i < v.g.dims[0]; ++i) {
+        const double ijk[3] = {double(i), double(j), double(k)};
+        double w[3];
+        v.g.index_to_world(ijk, w);
+        if (seg_dist(w, v.truth.esophagus_air_mm[0], v.truth.esophagus_air_mm[1]) > v.truth.esophagus_air_radius_mm) continue;
+        ++pocket;
+        pocket_bad += v.hu[v.index(i, j, k)] != -1000;
+        for (const PhantomBranch& b : v.truth.branches) CHECK(branch_dist(b, w) - b.radius_mm > 2 * 1.25);
+      }
+  CHECK(pocket > 100);
+  CHECK(pocket_bad == 0);
+}
+
+TEST_CASE("the tree has the documented structure: generations, radii, angles and lengths") {
+  PhantomParams p;
+  PhantomTruth t;
+  VolumeGeometry g;
+  REQUIRE(make_phantom_truth(p, &t, &g).ok());
+  const auto& b = t.branches;
+  // At most a full binary tree to generation 6; the lungs and collisions drop only a few.
+  CHECK(b.size() <= 127);
+  CHECK(b.size() >= 100);
+  REQUIRE(b[0].parent == -1);
+  CHECK(b[0].generation == 0);
+  CHECK(b[0].radius_mm == p.trachea_radius_mm);
+  // Trachea enters from the top face of the field of view.
+  CHECK(b[0].centreline_mm.front()[2] == doctest::Approx(0.5 * double(g.dims[2]) * g.spacing[2]));
+  int children_of_root = 0;
+  for (size_t i = 1; i < b.size(); ++i) {
+    CAPTURE(i);
+    REQUIRE(b[i].id == int32_t(i));
+    REQUIRE(b[i].parent >= 0);
+    REQUIRE(b[i].parent < b[i].id);
+    const PhantomBranch& par = b[size_t(b[i].parent)];
+    children_of_root += b[i].parent == 0;
+    CHECK(b[i].generation == par.generation + 1);
+    CHECK(b[i].generation <= p.generations);
+    CHECK(b[i].radius_mm < par.radius_mm);
+    CHECK(b[i].radius_mm / par.radius_mm >= 0.70);
+    CHECK(b[i].radius_mm / par.radius_mm <= 0.88);
+    CHECK(b[i].radius_mm >= p.min_radius_mm);
+    CHECK(b[i].wall_mm >= 0.6 - 1e-12);
+    CHECK(b[i].wall_mm >= 0.18 * b[i].radius_mm - 1e-12);
+    // Continuity: a child starts where its parent ends.
+    for (int d = 0; d < 3; ++d) CHECK(b[i].centreline_mm.front()[d] == par.centreline_mm.back()[d]);
+    if (b[i].generation >= 2) {
+      const V3 &a0 = par.centreline_mm[par.centreline_mm.size() - 2], &a1 = par.centreline_mm.back();
+      const V3 &c0 = b[i].centreline_mm.front(), &c1 = b[i].centreline_mm.back();
+      double pd[3], cd[3], pl = 0, cl = 0, dp = 0;
+      for (int d = 0; d < 3; ++d) pd[d] = a1[d] - a0[d], cd[d] = c1[d] - c0[d], pl += pd[d] * pd[d], cl += cd[d] * cd[d], dp += pd[d] * cd[d];
+      const double angle = std::acos(dp / std::sqrt(pl * cl)) * 180 / 3.14159265358979323846;
+      CHECK(angle >= 25 - 1e-9);
+      CHECK(angle <= 45 + 1e-9);
+      const double len_over_r = std::sqrt(cl) / b[i].radius_mm;
+      CHECK(len_over_r >= 0.7 * 2.6 - 1e-9);
+      CHECK(len_over_r <= 3.4 + 1e-9);
+    }
+    // Every centreline point lies inside the field of view.
+    for (const V3& q : b[i].centreline_mm) {
+      const V3 ijk = phantom_to_ijk(g, q);
+      for (int d = 0; d < 3; ++d) {
+        CHECK(ijk[d] >= 0);
+        CHECK(ijk[d] <= double(g.dims[d] - 1));
+      }
+    }
+  }
+  CHECK(children_of_root == 2);
+  CHECK(t.slice_gain.size() == size_t(g.dims[2]));
+  for (float gk : t.slice_gain) CHECK(std::fabs(gk - 1.0f) <= p.gain_drift + 1e-6);
+}
+
+TEST_CASE("a fixed seed gives identical volumes and another seed another tree") {
+  const PhantomParams p = phantom_params_for_dims(80, 72, 80);
+  const Volume a(p), b(p);
+  CHECK(a.hu == b.hu);
+  PhantomParams q = p;
+  q.seed = 2;
+  const Volume c(q);
+  CHECK(a.hu != c.hu);
+  bool same_tree = a.truth.branches.size() == c.truth.branches.size();
+  for (size_t i = 0; same_tree && i < a.truth.branches.size(); ++i)
+    same_tree = a.truth.branches[i].radius_mm == c.truth.branches[i].radius_mm;
+  CHECK_FALSE(same_tree);
+}
+
+TEST_CASE("a twice finer grid holds the same anatomy in millimetres") {
+  const PhantomParams coarse = phantom_params_for_dims(160, 144, 160);
+  const PhantomParams fine = phantom_params_for_dims(320, 288, 320);
+  CHECK(coarse.spacing[0] == 1.25);
+  CHECK(fine.spacing[1] == 0.625);
+  const Volume a(coarse), b(fine);
+  REQUIRE(a.truth.branches.size() == b.truth.branches.size());
+  for (size_t i = 0; i < a.truth.branches.size(); ++i) {
+    const auto& x = a.truth.branches[i];
+    const auto& y = b.truth.branches[i];
+    CHECK(x.radius_mm == y.radius_mm);
+    REQUIRE(x.centreline_mm.size() == y.centreline_mm.size());
+    for (size_t k = 0; k < x.centreline_mm.size(); ++k)
+      for (int d = 0; d < 3; ++d) CHECK(x.centreline_mm[k][d] == doctest::Approx(y.centreline_mm[k][d]).epsilon(1e-12));
+  }
+  // Both grids cover the same box.
+  for (int d = 0; d < 3; ++d) {
+    CHECK(a.g.origin[d] - 0.5 * a.g.spacing[d] == doctest::Approx(b.g.origin[d] - 0.5 * b.g.spacing[d]));
+  }
+  // Lumen volume (mL) and its centroid (mm) agree between the grids.
+  double vol[2], cen[2][3];
+  const Volume* vs[2] = {&a, &b};
+  for (int s = 0; s < 2; ++s) {
+    std::vector<uint8_t> m;
+    REQUIRE(phantom_lumen_mask(vs[s]->truth, vs[s]->g, &m).ok());
+    double n = 0, c[3] = {0, 0, 0};
+    for (int64_t k = 0; k < vs[s]->g.dims[2]; ++k)
+      for (int64_t j = 0; j < vs[s]->g.dims[1]; ++j)
+        for (int64_t i = 0; i < vs[s]->g.dims[0]; ++i)
+          if (m[vs[s]->index(i, j, k)]) {
+            const double ijk[3] = {double(i), double(j), double(k)};
+            double w[3];
+            vs[s]->g.index_to_world(ijk, w);
+            n += 1, c[0] += w[0], c[1] += w[1], c[2] += w[2];
+          }
+    vol[s] = n * vs[s]->g.spacing[0] * vs[s]->g.spacing[1] * vs[s]->g.spacing[2] / 1000.0;
+    for (int d = 0; d < 3; ++d) cen[s][d] = c[d] / n;
+  }
+  MESSAGE("lumen volume " << vol[0] << " / " << vol[1] << " mL, centroid dz " << cen[0][2] - cen[1][2] << " mm");
+  CHECK(vol[0] == doctest::Approx(vol[1]).epsilon(0.05));
+  for (int d = 0; d < 3; ++d) CHECK(std::fabs(cen[0][d] - cen[1][d]) < 0.2);  // a sixth of a voxel
+  // The mean HU over the whole box (a volume integral) agrees too.
+  double mean[2];
+  for (int s = 0; s < 2; ++s) {
+    double sum = 0;
+    for (int16_t h : vs[s]->hu) sum += h;
+    mean[s] = sum / double(vs[s]->hu.size());
+  }
+  CHECK(std::fabs(mean[0] - mean[1]) < 3.0);
+}
+
+TEST_CASE("the slice gain is applied to HU + 1024 as documented") {
+  PhantomParams p = phantom_params_for_dims(80, 72, 80);
+  p.noise_hu = 0;
+  PhantomParams flat = p;
+  flat.gain_drift = 0;
+  const Volume a(p), b(flat);
+  int64_t bad = 0;
+  for (int64_t k = 0; k < a.g.dims[2]; ++k) {
+    const double gk = a.truth.slice_gain[size_t(k)];
+    for (int64_t j = 0; j < a.g.dims[1]; ++j)
+      for (int64_t i = 0; i < a.g.dims[0]; ++i) {
+        const double expect = std::fmax(-1024.0, (double(b.hu[b.index(i, j, k)]) + 1024.0) * gk - 1024.0);
+        bad += std::fabs(double(a.hu[a.index(i, j, k)]) - expect) > 0.5 + 1e-9;
+      }
+  }
+  CHECK(bad == 0);
+  bool varies = false;
+  for (float g : a.truth.slice_gain) varies = varies || std::fabs(g - 1.0f) > 0.01f;
+  CHECK(varies);
+}
+
+TEST_CASE("the truth JSON lists every branch with both centreline forms") {
+  PhantomTruth t;
+  VolumeGeometry g;
+  REQUIRE(make_phantom_truth(PhantomParams{}, &t, &g).ok());
+  const std::string dir = airtree_test::temp_dir();
+  const std::string path = dir + "/truth.json";
+  REQUIRE(write_truth_json(path, t, g).ok());
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string s = ss.str();
+  auto count = [&s](const std::string& key) {
+    size_t n = 0;
+    for (size_t p = s.find(key); p != std::string::npos; p = s.find(key, p + 1)) ++n;
+    return n;
+  };
+  CHECK(count("\"id\": ") == t.branches.size());
+  CHECK(count("\"centreline_ijk\": ") == t.branches.size());
+  CHECK(count("\"centreline_mm\": ") == t.branches.size());
+  CHECK(s.find("\"dims\": [160,144,160]") != std::string::npos);
+  CHECK(s.find("\"parent\": -1") != std::string::npos);
+  // Braces and brackets balance (a cheap structural check; no JSON parser in the tests).
+  int depth = 0, min_depth = 0;
+  for (char c : s) {
+    depth += (c == '{' || c == '[') - (c == '}' || c == ']');
+    min_depth = std::min(min_depth, depth);
+  }
+  CHECK(depth == 0);
+  CHECK(min_depth == 0);
+  std::remove(path.c_str());
+  const Status bad = write_truth_json(dir + "/missing/dir/truth.json", t, g);
+  CHECK(bad.code == StatusCode::kIoError);
+  ::rmdir(dir.c_str());
+}
+
+TEST_CASE("invalid phantom parameters are rejected with invalid_argument") {
+  PhantomParams p;
+  std::vector<int16_t> hu;
+  VolumeGeometry g;
+  PhantomTruth t;
+  p.dims[1] = 0;
+  CHECK(make_phantom(p, &hu, &g, &t).code == StatusCode::kInvalidArgument);
+  p = PhantomParams{};
+  p.spacing[2] = -1;
+  CHECK(make_phantom_truth(p, &t, &g).code == StatusCode::kInvalidArgument);
+  p = PhantomParams{};
+  p.generations = -1;
+  CHECK(make_phantom_truth(p, &t, &g).code == StatusCode::kInvalidArgument);
+}
+
+TEST_CASE("the bundled LIDC crop is an exact sub-block of the shared scan, geometry included") {
+  AIRTREE_REQUIRE_SHARED(full_path, "lidc-idri-0001/ct_small.nii.gz");
+  io::VolumeFile crop, full, labels;
+  Status s = io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &crop);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  s = io::open_volume(full_path, io::ReadOptions{}, &full);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  s = io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{}, &labels);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  const VolumeView& c = crop.view();
+  const VolumeView& f = full.view();
+  // The box written by tools/phantom/make_bundled_crop.py.
+  const int64_t off[3] = {35, 25, 40};
+  REQUIRE(c.geometry.dims[0] == 121);
+  REQUIRE(c.geometry.dims[1] == 91);
+  REQUIRE(c.geometry.dims[2] == 78);
+  const double corner[3] = {double(off[0]), double(off[1]), double(off[2])};
+  double expect[3];
+  f.geometry.index_to_world(corner, expect);
+  for (int d = 0; d < 3; ++d) {
+    CHECK(c.geometry.spacing[d] == doctest::Approx(f.geometry.spacing[d]).epsilon(1e-6));
+    CHECK(c.geometry.origin[d] == doctest::Approx(expect[d]).epsilon(1e-6));
+  }
+  for (int e = 0; e < 9; ++e) CHECK(c.geometry.direction[e] == doctest::Approx(f.geometry.direction[e]));
+  int64_t differ = 0;
+  for (int64_t k = 0; k < c.geometry.dims[2]; ++k)
+    for (int64_t j = 0; j < c.geometry.dims[1]; ++j)
+      for (int64_t i = 0; i < c.geometry.dims[0]; ++i)
+        differ += c.hu(i, j, k) != f.hu(i + off[0], j + off[1], k + off[2]);
+  CHECK(differ == 0);
+  // All 4546 trachea voxels of the input (count by nibabel on labels_small.nii.gz) are in the crop.
+  int64_t trachea = 0;
+  const VolumeView& l = labels.view();
+  for (int64_t k = 0; k < l.geometry.dims[2]; ++k)
+    for (int64_t j = 0; j < l.geometry.dims[1]; ++j)
+      for (int64_t i = 0; i < l.geometry.dims[0]; ++i) trachea += l.hu(i, j, k) == 16.0f;
+  CHECK(trachea == 4546);
+}

@@ -1,0 +1,273 @@
+// White-box oracles for the per-slice engine of core points (paper III-A): insertion order vs
+// std::sort, hole counts vs a from-scratch labelling, A(t) and P(t) vs a from-scratch
+// marching-squares contour, after every single insertion on random small images.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "../engine/src/slice_topology.h"
+
+using airtree::SliceCorePoint;
+using airtree::detail::SliceTopology;
+
+namespace {
+
+struct Image {
+  int w = 0, h = 0;
+  std::vector<float> v;
+};
+
+// Few distinct levels force ties and saddles; `levels` <= 0 gives arbitrary floats.
+Image random_image(std::mt19937& rng, int levels) {
+  Image im;
+  im.w = 6 + int(rng() % 7);
+  im.h = 6 + int(rng() % 7);
+  im.v.resize(size_t(im.w * im.h));
+  std::uniform_real_distribution<float> u(-1200.0f, 400.0f);
+  for (float& x : im.v) x = levels > 0 ? float(int(rng() % unsigned(levels)) * 100 - 1000) : u(rng);
+  return im;
+}
+
+// 8-connected labelling of `in` (row-major); returns the number of components.
+int label8(const std::vector<char>& in, int w, int h, std::vector<int>* lab) {
+  lab->assign(in.size(), -1);
+  int n = 0;
+  std::vector<int> stack;
+  for (int s = 0; s < w * h; ++s) {
+    if (!in[size_t(s)] || (*lab)[size_t(s)] >= 0) continue;
+    (*lab)[size_t(s)] = n;
+    stack.assign(1, s);
+    while (!stack.empty()) {
+      const int p = stack.back();
+      stack.pop_back();
+      const int x = p % w, y = p / w;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
+          const int q = yy * w + xx;
+          if (in[size_t(q)] && (*lab)[size_t(q)] < 0) {
+            (*lab)[size_t(q)] = n;
+            stack.push_back(q);
+          }
+        }
+    }
+    ++n;
+  }
+  return n;
+}
+
+// Holes of the set C (closed pixels): bounded 4-connected components of its complement; a
+// complement pixel on the image border belongs to the unbounded component.
+int holes_of(const std::vector<char>& c, int w, int h) {
+  std::vector<char> seen(c.size(), 0);
+  int holes = 0;
+  std::vector<int> stack;
+  for (int s = 0; s < w * h; ++s) {
+    if (c[size_t(s)] || seen[size_t(s)]) continue;
+    bool bounded = true;
+    seen[size_t(s)] = 1;
+    stack.assign(1, s);
+    while (!stack.empty()) {
+      const int p = stack.back();
+      stack.pop_back();
+      const int x = p % w, y = p / w;
+      if (x == 0 || y == 0 || x == w - 1 || y == h - 1) bounded = false;
+      const int nx[4] = {x + 1, x - 1, x, x}, ny[4] = {y, y, y + 1, y - 1};
+      for (int k = 0; k < 4; ++k) {
+        if (nx[k] < 0 || ny[k] < 0 || nx[k] >= w || ny[k] >= h) continue;
+        const int q = ny[k] * w + nx[k];
+        if (!c[size_t(q)] && !seen[size_t(q)]) {
+          seen[size_t(q)] = 1;
+          stack.push_back(q);
+        }
+      }
+    }
+    holes += bounded;
+  }
+  return holes;
+}
+
+// From-scratch marching squares of F (mask over pixels) at isovalue t: the F polygon of every
+// grid square, walked around the square (F vertices and interval crossings), area by the
+// shoelace formula; contour = polygon edges joining two consecutive crossings. Returns false
+// when an interval has equal values at both ends (then t equals both and the crossing is
+// undefined: the engine may place it anywhere on the interval).
+bool marching_squares(const Image& im, const std::vector<char>& f, double t, double* area,
+                      double* perim) {
+  *area = 0;
+  *perim = 0;
+  for (int y = 0; y + 1 < im.h; ++y)
+    for (int x = 0; x + 1 < im.w; ++x) {
+      const int px[4] = {x, x + 1, x + 1, x}, py[4] = {y, y, y + 1, y + 1};
+      bool in[4];
+      double val[4];
+      int count = 0;
+      for (int k = 0; k < 4; ++k) {
+        const size_t idx = size_t(py[k] * im.w + px[k]);
+        in[k] = f[idx] != 0;
+        val[k] = im.v[idx];
+        count += in[k];
+      }
+      if (count == 0) continue;
+      double qx[8], qy[8];
+      bool cross[8];
+      int n = 0;
+      for (int k = 0; k < 4; ++k) {
+        const int k1 = (k + 1) % 4;
+        if (in[k]) { qx[n] = px[k]; qy[n] = py[k]; cross[n++] = false; }
+        if (in[k] != in[k1]) {
+          const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
+          if (!(val[b] > val[a])) return false;
+          const double s = (t - val[a]) / (val[b] - val[a]);
+          qx[n] = px[a] + s * (px[b] - px[a]);
+          qy[n] = py[a] + s * (py[b] - py[a]);
+          cross[n++] = true;
+        }
+      }
+      double sa = 0;
+      for (int i = 0; i < n; ++i) {
+        const int j = (i + 1) % n;
+        sa += qx[i] * qy[j] - qx[j] * qy[i];
+        if (cross[i] && cross[j]) *perim += std::hypot(qx[j] - qx[i], qy[j] - qy[i]);
+      }
+      *area += 0.5 * std::fabs(sa);
+    }
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("insertion order is increasing value with ties broken by row-major index") {
+  std::mt19937 rng(11);
+  for (int it = 0; it < 60; ++it) {
+    Image im = random_image(rng, it % 3 == 0 ? 0 : 4 + it % 5);
+    if (it % 4 == 1)  // non-integral values of few levels: the radix path with ties
+      for (float& x : im.v) x = x * 0.37f + 0.25f;
+    SliceTopology topo;
+    topo.reset(im.v.data(), im.w, im.h);
+    std::vector<uint32_t> expect(im.v.size());
+    for (size_t i = 0; i < expect.size(); ++i) expect[i] = uint32_t(i);
+    std::sort(expect.begin(), expect.end(), [&](uint32_t a, uint32_t b) {
+      return im.v[a] != im.v[b] ? im.v[a] < im.v[b] : a < b;
+    });
+    for (size_t r = 0; r < expect.size(); ++r) REQUIRE(topo.pixel_at_rank(r) == expect[r]);
+  }
+}
+
+TEST_CASE("hole counts, sizes and border flags match a from-scratch labelling after every insertion") {
+  std::mt19937 rng(12345);
+  int checked_with_holes = 0;
+  for (int it = 0; it < 150; ++it) {
+    const Image im = random_image(rng, it % 4 == 0 ? 0 : 2 + it % 4);
+    SliceTopology topo;
+    topo.reset(im.v.data(), im.w, im.h);
+    std::vector<SliceCorePoint> out;
+    std::vector<char> s(im.v.size(), 0), c(im.v.size(), 0);
+    std::vector<int> lab;
+    for (size_t r = 0; r < topo.pixel_count(); ++r) {
+      s[topo.pixel_at_rank(r)] = 1;
+      topo.insert_next(-500.0f, &out);
+      const int n = label8(s, im.w, im.h, &lab);
+      std::vector<int> rep(size_t(n), -1), size(size_t(n), 0);
+      std::vector<char> border(size_t(n), 0);
+      for (int p = 0; p < im.w * im.h; ++p) {
+        if (lab[size_t(p)] < 0) continue;
+        const int l = lab[size_t(p)];
+        if (rep[size_t(l)] < 0) rep[size_t(l)] = p;
+        ++size[size_t(l)];
+        const int x = p % im.w, y = p / im.w;
+        if (x == 0 || y == 0 || x == im.w - 1 || y == im.h - 1) border[size_t(l)] = 1;
+        // Same component in the union-find iff same label.
+        REQUIRE(topo.root_of(uint32_t(p)) == topo.root_of(uint32_t(rep[size_t(l)])));
+      }
+      for (int l = 0; l < n; ++l) {
+        for (size_t p = 0; p < c.size(); ++p) c[p] = lab[p] == l;
+        const int expect = holes_of(c, im.w, im.h);
+        const uint32_t p = uint32_t(rep[size_t(l)]);
+        REQUIRE(topo.holes(p) == expect);
+        REQUIRE(topo.size(p) == uint32_t(size[size_t(l)]));
+        REQUIRE(topo.touches_border(p) == (border[size_t(l)] != 0));
+        checked_with_holes += expect > 0;
+      }
+      // Distinct labels have distinct roots.
+      for (int l = 1; l < n; ++l)
+        REQUIRE(topo.root_of(uint32_t(rep[size_t(l)])) != topo.root_of(uint32_t(rep[0])));
+    }
+  }
+  CHECK(checked_with_holes > 1000);  // the oracle actually saw holes
+}
+
+TEST_CASE("contour area is exact and perimeter within the documented chord error after every insertion") {
+  std::mt19937 rng(777);
+  double worst_rel = 0, sum_rel = 0;
+  long checked = 0, exact_p = 0, skipped = 0;
+  for (int it = 0; it < 200; ++it) {
+    const Image im = random_image(rng, it % 2 == 0 ? 0 : 3 + it % 5);
+    SliceTopology topo;
+    topo.reset(im.v.data(), im.w, im.h);
+    std::vector<SliceCorePoint> out;
+    std::vector<char> s(im.v.size(), 0), f(im.v.size(), 0);
+    std::vector<int> lab;
+    const size_t n_pix = topo.pixel_count();
+    for (size_t r = 0; r < n_pix; ++r) {
+      const uint32_t pr = topo.pixel_at_rank(r);
+      s[pr] = 1;
+      topo.insert_next(-500.0f, &out);
+      const double tcur = topo.value(pr);
+      const double tnext = r + 1 < n_pix ? topo.value(topo.pixel_at_rank(r + 1)) : tcur;
+      const int n = label8(s, im.w, im.h, &lab);
+      for (int l = 0; l < n; ++l) {
+        int rep = -1;
+        for (size_t p = 0; p < f.size(); ++p) {
+          f[p] = lab[p] == l;
+          if (f[p] && rep < 0) rep = int(p);
+        }
+        if (topo.touches_border(uint32_t(rep))) continue;
+        for (double t : {tcur, 0.5 * (tcur + tnext), tnext}) {
+          double a, per;
+          if (!marching_squares(im, f, t, &a, &per)) {
+            ++skipped;
+            continue;
+          }
+          REQUIRE(topo.area(uint32_t(rep), t) == doctest::Approx(a).epsilon(1e-9).scale(1e3));
+          const double pi = topo.perimeter(uint32_t(rep), t);
+          REQUIRE(pi >= per - 1e-6);  // the chord of a convex function lies above it
+          if (per < 1e-6) {  // the contour of F at its own value can be a point
+            REQUIRE(pi == doctest::Approx(per).scale(1.0).epsilon(1e-6));
+            continue;
+          }
+          const double rel = (pi - per) / per;
+          worst_rel = std::max(worst_rel, rel);
+          sum_rel += rel;
+          exact_p += rel < 1e-9;
+          ++checked;
+        }
+      }
+    }
+  }
+  MESSAGE("perimeter checks: " << checked << ", exact: " << exact_p << ", tie-skipped: " << skipped
+                               << ", worst relative error of the chord scheme: " << worst_rel
+                               << ", mean: " << sum_rel / double(checked));
+  CHECK(checked > 10000);
+  CHECK(exact_p > checked / 2);  // most contours have no 2-adjacent-vertex square in use
+  // Measured 0.052 worst (seed 777, random noise, the hardest case: large value swings between
+  // neighbouring squares); documented in slice_topology.h.
+  CHECK(worst_rel < 0.08);
+}
+
+TEST_CASE("square contributions reproduce the unit square and a single vertex triangle") {
+  // Hand-computed: F = {q0} with va = 0, vb = vd = 10, at t = 5: legs 0.5, area 0.125,
+  // segment length sqrt(0.5).
+  const float v[4] = {0, 10, 20, 10};
+  const auto c = airtree::detail::square_contribution(v, 1u);
+  CHECK(c.a0 + c.a1 * 5 + c.a2 * 25 == doctest::Approx(0.125));
+  CHECK(c.p0 + c.p1 * 5 == doctest::Approx(std::sqrt(0.5)));
+  const auto full = airtree::detail::square_contribution(v, 15u);
+  CHECK(full.a0 == 1.0);
+  CHECK(full.p0 == 0.0);
+}

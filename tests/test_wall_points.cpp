@@ -1,0 +1,243 @@
+// Wall points (paper III-C) on phantoms whose isosurface is known analytically.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "airtree/wall_points.h"
+
+using namespace airtree;
+
+namespace {
+
+// An in-memory float32 volume; value = f(physical distance to centre).
+struct Phantom {
+  std::vector<float> voxels;
+  std::vector<const unsigned char*> slices;
+  VolumeView view;
+  double centre[3];  // ijk
+
+  template <typename F>
+  Phantom(int64_t n0, int64_t n1, int64_t n2, const double spacing[3], const double c[3], F f) {
+    voxels.resize(size_t(n0 * n1 * n2));
+    for (int64_t k = 0; k < n2; ++k)
+      for (int64_t j = 0; j < n1; ++j)
+        for (int64_t i = 0; i < n0; ++i) {
+          const double dx = (i - c[0]) * spacing[0], dy = (j - c[1]) * spacing[1], dz = (k - c[2]) * spacing[2];
+          voxels[size_t((k * n1 + j) * n0 + i)] = float(f(std::sqrt(dx * dx + dy * dy + dz * dz)));
+        }
+    for (int64_t k = 0; k < n2; ++k)
+      slices.push_back(reinterpret_cast<const unsigned char*>(&voxels[size_t(k * n1 * n0)]));
+    view.geometry.dims[0] = n0, view.geometry.dims[1] = n1, view.geometry.dims[2] = n2;
+    for (int a = 0; a < 3; ++a) view.geometry.spacing[a] = spacing[a], centre[a] = c[a];
+    view.type = VoxelType::kF32;
+    view.slices = slices.data();
+  }
+  double radius(const WallPoint& w) const {
+    const double dx = (w.x - centre[0]) * view.geometry.spacing[0], dy = (w.y - centre[1]) * view.geometry.spacing[1],
+                 dz = (w.z - centre[2]) * view.geometry.spacing[2];
+    return std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+};
+
+// Dark ball, bright outside, smooth (logistic) radial profile: the -500 isosurface is r = R.
+double ball_profile(double r, double R) { return -1000.0 + 1000.0 / (1.0 + std::exp(-(r - R) / 1.5)); }
+
+CorePoint core_at(const double c[3], float threshold, float uncertainty) {
+  CorePoint p;
+  p.x = float(c[0]), p.y = float(c[1]), p.z = float(c[2]);
+  p.threshold = threshold;
+  p.uncertainty = uncertainty;
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("wall points from the centre of a ball lie on the threshold isosurface") {
+  const double sp[3] = {0.8, 0.8, 1.5};  // anisotropic: the ball is round in physical space
+  const double c[3] = {31.3, 30.8, 17.4};
+  const double R = 14.0;  // mm
+  Phantom ph(64, 64, 36, sp, c, [R](double r) { return ball_profile(r, R); });
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 0.25f)};
+  WallPointParams p;
+  p.rays = 2000;
+  std::vector<WallPoint> out;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  REQUIRE(out.size() == 2000);
+  double worst_v = 0, worst_r = 0, mean[3] = {0, 0, 0};
+  size_t equatorial = 0;
+  for (const WallPoint& w : out) {
+    CHECK(w.uncertainty == 0.25f);
+    worst_v = std::max(worst_v, std::fabs(double(ph.view.sample(w.x, w.y, w.z)) + 500.0));
+    const double r = ph.radius(w);
+    worst_r = std::max(worst_r, std::fabs(r - R));
+    const double u[3] = {(w.x - c[0]) * sp[0] / r, (w.y - c[1]) * sp[1] / r, (w.z - c[2]) * sp[2] / r};
+    for (int a = 0; a < 3; ++a) mean[a] += u[a] / double(out.size());
+    equatorial += std::fabs(u[2]) < 0.5;
+  }
+  MESSAGE("max |sample - T| = " << worst_v << " HU, max |r - R| = " << worst_r << " mm");
+  // Bisection to 1e-3 mean spacing; the profile's slope at R is ~170 HU/mm, so |sample - T|
+  // stays well below 1 HU. Trilinear interpolation of the sampled profile moves the isosurface by
+  // much less than a tenth of a voxel.
+  CHECK(worst_v < 1.0);
+  CHECK(worst_r < 0.1);
+  // Directions are uniform in physical space: the mean direction is ~0 (sd 0.013 per axis) and,
+  // by Archimedes' theorem, |u_z| < 0.5 for half of them (sd 0.011).
+  for (int a = 0; a < 3; ++a) CHECK(std::fabs(mean[a]) < 0.06);
+  CHECK(std::fabs(double(equatorial) / double(out.size()) - 0.5) < 0.05);
+}
+
+TEST_CASE("wall points stop at the first crossing of a thin bright shell") {
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {25, 25, 25};
+  // Dark inside r < 8, a bright shell 8..10, dark again outside: rays must stop near r = 8.
+  Phantom ph(51, 51, 51, sp, c, [](double r) { return (r > 8.0 && r < 10.0) ? 0.0 : -1000.0; });
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
+  std::vector<WallPoint> out;
+  REQUIRE(compute_wall_points(ph.view, cores, WallPointParams{}, Progress{}, &out).ok());
+  REQUIRE(out.size() == 200);
+  for (const WallPoint& w : out) {
+    CHECK(ph.radius(w) > 7.0);
+    CHECK(ph.radius(w) < 9.5);
+    CHECK(std::fabs(ph.view.sample(w.x, w.y, w.z) + 500.0f) < 1.0f);
+  }
+}
+
+TEST_CASE("rays that never reach the threshold end exactly on the volume box") {
+  const double sp[3] = {0.6, 0.9, 2.0};
+  const double c[3] = {10.2, 7.7, 5.1};
+  Phantom ph(30, 20, 12, sp, c, [](double) { return -1000.0; });
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
+  std::vector<WallPoint> out;
+  REQUIRE(compute_wall_points(ph.view, cores, WallPointParams{}, Progress{}, &out).ok());
+  REQUIRE(out.size() == 200);
+  const double hi[3] = {29, 19, 11};
+  for (const WallPoint& w : out) {
+    const double p[3] = {w.x, w.y, w.z};
+    int on_face = 0;
+    for (int a = 0; a < 3; ++a) {
+      CHECK(p[a] >= 0.0);
+      CHECK(p[a] <= hi[a]);
+      on_face += std::fabs(p[a]) < 1e-4 || std::fabs(p[a] - hi[a]) < 1e-4;
+    }
+    CHECK(on_face >= 1);
+  }
+}
+
+TEST_CASE("core points that are bright or outside emit nothing; order follows the input") {
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {20, 20, 20};
+  Phantom ph(41, 41, 41, sp, c, [](double r) { return ball_profile(r, 10.0); });
+  const double c2[3] = {21, 19, 20}, far[3] = {1, 1, 1}, outside[3] = {-3, 5, 5};
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 3.0f), core_at(far, -500.0f, 4.0f),
+                                  core_at(outside, -500.0f, 5.0f), core_at(c2, -500.0f, 6.0f)};
+  WallPointParams p;
+  p.rays = 50;
+  std::vector<WallPoint> one, two;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
+  REQUIRE(one.size() == 100);  // (1,1,1) is bright, (-3,5,5) is outside the box
+  for (size_t i = 0; i < 100; ++i) CHECK(one[i].uncertainty == (i < 50 ? 3.0f : 6.0f));
+  p.threads = 2;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  REQUIRE(two.size() == one.size());
+  for (size_t i = 0; i < one.size(); ++i)
+    CHECK((one[i].x == two[i].x && one[i].y == two[i].y && one[i].z == two[i].z));
+  // A different seed gives different rays.
+  p.seed = 2;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  CHECK(two[0].x != one[0].x);
+}
+
+TEST_CASE("many core points give identical wall points for one and two threads") {
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {20, 20, 20};
+  Phantom ph(41, 41, 41, sp, c, [](double r) { return ball_profile(r, 12.0); });
+  std::vector<CorePoint> cores;
+  for (int i = 0; i < 300; ++i) {
+    const double q[3] = {14.0 + (i % 13), 15.0 + (i % 7), 13.0 + (i % 11)};
+    cores.push_back(core_at(q, -500.0f, float(i)));
+  }
+  WallPointParams p;
+  p.rays = 20;
+  std::vector<WallPoint> one, two;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
+  p.threads = 2;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  REQUIRE(one.size() == two.size());
+  REQUIRE(one.size() == 300u * 20u);
+  for (size_t i = 0; i < one.size(); ++i)
+    REQUIRE((one[i].x == two[i].x && one[i].y == two[i].y && one[i].z == two[i].z &&
+             one[i].uncertainty == two[i].uncertainty));
+}
+
+TEST_CASE("wall points reject bad parameters") {
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {5, 5, 5};
+  Phantom ph(11, 11, 11, sp, c, [](double r) { return ball_profile(r, 3.0); });
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
+  std::vector<WallPoint> out;
+  WallPointParams p;
+  p.rays = 0;
+  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p = WallPointParams{};
+  p.step = 0;
+  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p = WallPointParams{};
+  VolumeView empty = ph.view;
+  empty.slices = nullptr;
+  CHECK(compute_wall_points(empty, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+}
+
+// White-box: the ray marcher's type-specialised sampler must equal VolumeView::sample() bit for
+// bit, so that the wall points are defined by the public sampling semantics.
+#include <cstring>
+
+#include "../engine/src/trilinear.h"
+#include "airtree/random.h"
+
+namespace {
+
+template <typename T>
+void check_sampler(VoxelType type, uint64_t seed) {
+  const int64_t n0 = 7, n1 = 5, n2 = 4;
+  Rng rng(seed);
+  std::vector<T> buf(size_t(n0 * n1 * n2));
+  for (T& v : buf) v = T(double(rng.next_u64() % 200) - (T(-1) < T(0) ? 100.0 : 0.0));
+  std::vector<const unsigned char*> sl;
+  for (int64_t k = 0; k < n2; ++k) sl.push_back(reinterpret_cast<const unsigned char*>(&buf[size_t(k * n0 * n1)]));
+  const float gain[4] = {1.0f, 0.9f, 1.13f, 1.01f};
+  for (int variant = 0; variant < 4; ++variant) {
+    VolumeView v;
+    v.geometry.dims[0] = n0, v.geometry.dims[1] = n1, v.geometry.dims[2] = n2;
+    v.type = type;
+    v.slices = sl.data();
+    v.slope = variant & 1 ? 1.5 : 1.0;
+    v.intercept = variant & 1 ? -1024.0 : 0.0;
+    v.slice_gain = variant & 2 ? gain : nullptr;
+    v.big_endian = variant == 3 && sizeof(T) == 2;  // swapped integers stay finite
+    detail::TrilinearSampler<T> s(v);
+    for (int it = 0; it < 2000; ++it) {
+      double p[3];
+      for (int a = 0; a < 3; ++a) p[a] = -1.0 + (double(v.geometry.dims[a]) + 1.0) * rng.uniform();
+      if (it % 7 == 0) p[it % 3] = std::floor(p[it % 3]);  // integer positions and upper faces
+      const float a = v.sample(p[0], p[1], p[2]), b = s.sample(p[0], p[1], p[2]);
+      uint32_t ua, ub;
+      std::memcpy(&ua, &a, 4);
+      std::memcpy(&ub, &b, 4);
+      REQUIRE(ua == ub);
+    }
+  }
+}
+
+}  // namespace
+
+TEST_CASE("the specialised sampler equals VolumeView::sample for every voxel type") {
+  check_sampler<uint8_t>(VoxelType::kU8, 1);
+  check_sampler<int8_t>(VoxelType::kI8, 2);
+  check_sampler<uint16_t>(VoxelType::kU16, 3);
+  check_sampler<int16_t>(VoxelType::kI16, 4);
+  check_sampler<uint32_t>(VoxelType::kU32, 5);
+  check_sampler<int32_t>(VoxelType::kI32, 6);
+  check_sampler<float>(VoxelType::kF32, 7);
+  check_sampler<double>(VoxelType::kF64, 8);
+}

@@ -1,0 +1,122 @@
+// airtree — a synthetic chest CT with a known airway tree (the ground truth for quality targets).
+//
+// Conventions (LPS world, as the rest of airtree):
+//   index i -> world +x (patient left), j -> +y (posterior), k -> +z (superior); direction is the
+//   identity, so the top slice k = dims[2]-1 is the most superior one and the trachea enters there.
+//   The field of view is centred on the world origin: origin = -(dims-1)/2 * spacing, so the box
+//   covered by the voxels is [-dims*spacing/2, +dims*spacing/2] on each axis.
+//
+// The anatomy is defined in millimetres relative to that centre and depends only on the seed and
+// the anatomical parameters, never on dims or spacing: phantom_params_for_dims() keeps the field of
+// view (kPhantomFieldOfViewMm) and changes the spacing, so a phantom twice as fine holds the same
+// tree in mm. Only the image effects that are naturally per voxel (partial-volume blur in voxels,
+// per-voxel noise) change with the grid.
+//
+// Anatomy: air outside an elliptic body (-1000 HU); soft tissue (40 HU); mediastinal fat (-90 HU)
+// around trachea and esophagus; two ellipsoidal lungs (-860 HU with a smooth texture); the airway
+// tree (lumen -1000 HU, wall 20..60 HU, wall thickness 0.18 r but at least 0.6 mm) from the top slice
+// down to a carina, main bronchi, then random bifurcations kept inside the lungs; pulmonary vessels
+// (40 HU, no wall) beside every bronchus from generation 1; an esophagus (soft tissue) behind the
+// trachea with an air pocket. Then a Gaussian partial-volume blur, a per-slice gain drift
+// (value = (HU + 1024) * gain[k] - 1024) and noise (sum of 4 uniforms, i.e. nearly Gaussian, with
+// the given standard deviation), clamped to [-1024, 3071] and stored as int16.
+//
+// Cost: every primitive is rasterized only inside its bounding box, the blur is separable, so a
+// 512x512x400 volume takes a few seconds on one core.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+
+// Field of view (mm) of the default phantom and of phantom_params_for_dims().
+constexpr double kPhantomFieldOfViewMm[3] = {200.0, 180.0, 200.0};
+
+struct PhantomParams {
+  // Grid. The default is 160 x 144 x 160 voxels of 1.25 mm = kPhantomFieldOfViewMm.
+  int64_t dims[3] = {160, 144, 160};
+  double spacing[3] = {1.25, 1.25, 1.25};
+  uint64_t seed = 1;
+  // Deepest generation generated (trachea = 0, main bronchi = 1). Branching also stops when a
+  // child's lumen radius would fall below min_radius_mm (in mm so that the tree is grid-independent).
+  int generations = 6;
+  double min_radius_mm = 1.2;
+  double trachea_radius_mm = 8.5;
+  // Image effects.
+  double noise_hu = 25.0;         // standard deviation of the additive noise (0: none)
+  double blur_sigma_vox = 0.7;    // partial-volume Gaussian, in voxels of each axis (0: none)
+  double gain_drift = 0.03;       // amplitude of the per-slice gain variation (0: gain 1)
+  double lung_texture_hu = 30.0;  // peak amplitude of the smooth lung texture
+  bool esophagus = true;          // esophagus with an air pocket behind the trachea
+  bool vessels = true;            // pulmonary vessels beside the bronchi
+};
+
+// The default anatomy on a grid of the given dims: spacing = kPhantomFieldOfViewMm / dims (so it
+// may be anisotropic), everything else default. E.g. 512 x 512 x 400 -> 0.39 x 0.35 x 0.5 mm.
+PhantomParams phantom_params_for_dims(int64_t nx, int64_t ny, int64_t nz);
+
+struct PhantomBranch {
+  int32_t id = 0;       // index in PhantomTruth::branches (parents come before children)
+  int32_t parent = -1;  // -1 for the trachea
+  int32_t generation = 0;
+  double radius_mm = 0;  // lumen radius, constant along the branch
+  double wall_mm = 0;    // wall thickness
+  // Centreline polyline, world mm (LPS), from the branch's proximal end to its distal end. A child
+  // starts exactly at its parent's last point. The trachea starts on the top face of the field of
+  // view (half a voxel above the centre of the top slice).
+  std::vector<std::array<double, 3>> centreline_mm;
+};
+
+struct PhantomTruth {
+  std::vector<PhantomBranch> branches;
+  std::vector<float> slice_gain;  // dims[2] gains applied (1 when gain_drift = 0)
+  // The esophageal air pocket (not airway): a capsule between two points, world mm.
+  bool has_esophagus_air = false;
+  std::array<double, 3> esophagus_air_mm[2] = {};
+  double esophagus_air_radius_mm = 0;
+};
+
+// Geometry of the phantom grid for these params (identity direction, centred origin).
+// Returns kInvalidArgument for dims < 8 or > 4096 on any axis or a spacing that is not finite and
+// positive.
+Status phantom_geometry(const PhantomParams& params, VolumeGeometry* geometry);
+
+// The anatomy only (tree, gains, esophagus), without the voxels: cheap, for scoring a mask on the
+// phantom grid without regenerating the volume. Same result as make_phantom for the same params.
+// Statuses as phantom_geometry.
+Status make_phantom_truth(const PhantomParams& params, PhantomTruth* truth, VolumeGeometry* geometry);
+
+// Generates the phantom: hu receives dims[0]*dims[1]*dims[2] int16 HU values (i fastest, resized by
+// the call; the caller owns it), geometry and truth as make_phantom_truth. Deterministic for a
+// given params (whatever the platform: own RNG, no std distributions).
+// Returns kInvalidArgument as phantom_geometry, kLimitExceeded when the allocation fails.
+Status make_phantom(const PhantomParams& params, std::vector<int16_t>* hu, VolumeGeometry* geometry,
+                    PhantomTruth* truth);
+
+// The truth's lumen as a label volume on geometry: mask[v] = 1 where the voxel centre lies within
+// radius_mm of a branch centreline (the exact rule make_phantom paints the lumen with), else 0.
+// mask is resized to the voxel count (caller owns it). Works for any geometry (general direction).
+// Returns kInvalidArgument for an empty or singular geometry, kLimitExceeded if allocation fails.
+Status phantom_lumen_mask(const PhantomTruth& truth, const VolumeGeometry& geometry,
+                          std::vector<uint8_t>* mask);
+
+// World mm -> continuous ijk on geometry (convenience for the truth's centrelines).
+std::array<double, 3> phantom_to_ijk(const VolumeGeometry& geometry, const std::array<double, 3>& mm);
+
+// Writes the truth as JSON (the only file io of this library):
+//   {"convention": "...", "geometry": {"dims", "spacing", "origin", "direction"},
+//    "branches": [{"id", "parent", "generation", "radius_mm", "wall_mm",
+//                  "centreline_ijk": [[i,j,k],...], "centreline_mm": [[x,y,z],...]}],
+//    "slice_gain": [...], "esophagus_air": {"a_mm", "b_mm", "radius_mm"} (when present)}
+// The file is written to a temporary name next to path and renamed, so no partial file remains.
+// Returns kIoError (with the path and errno text) when it cannot be written.
+Status write_truth_json(const std::string& path, const PhantomTruth& truth,
+                        const VolumeGeometry& geometry);
+
+}  // namespace airtree
