@@ -442,3 +442,36 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
   }
   CHECK(nonempty >= 10);  // the oracle must actually compare surfaces
 }
+
+TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with the cube's volume") {
+  std::vector<float> xyz;
+  const int lo = 10, hi = 20;
+  for (int k = lo; k <= hi; ++k)
+    for (int j = lo; j <= hi; ++j)
+      for (int i = lo; i <= hi; ++i) {
+        const bool face = i == lo || i == hi || j == lo || j == hi || k == lo || k == hi;
+        if (!face) continue;
+        xyz.push_back(float(i));
+        xyz.push_back(float(j));
+        xyz.push_back(float(k));
+      }
+  // Lattice-like outside points (the box hull), away from the cube.
+  for (int k = 0; k <= 30; k += 5)
+    for (int j = 0; j <= 30; j += 5)
+      for (int i = 0; i <= 30; i += 5)
+        if (i < lo - 2 || i > hi + 2 || j < lo - 2 || j > hi + 2 || k < lo - 2 || k > hi + 2) {
+          xyz.push_back(float(i));
+          xyz.push_back(float(j));
+          xyz.push_back(float(k));
+        }
+  const VolumeGeometry g = unit_geometry();
+  Result res = carve(xyz, {15.2f, 14.9f, 15.1f}, g);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  CHECK(closed_and_consistent(res.mesh));
+  CHECK(signed_volume(res.mesh, g.spacing) == doctest::Approx(1000.0).epsilon(1e-6));
+  for (size_t v = 0; v < res.mesh.vertex_count(); ++v) {
+    const float* p = &res.mesh.vertices[3 * v];
+    const bool on_shell = p[0] == lo || p[0] == hi || p[1] == lo || p[1] == hi || p[2] == lo || p[2] == hi;
+    CHECK(on_shell);
+  }
+}

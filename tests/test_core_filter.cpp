@@ -140,6 +140,16 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   const std::vector<CorePoint> want_k = brute_filter(t.points, g, p);
   REQUIRE(out.size() == want_k.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_k[i]));
+  // Few directions, a low N and a wide eps: many tied best counts with different point sets,
+  // so the tie rule (first best direction wins) is exercised.
+  p.selected_count = int64_t(t.points.size());
+  p.directions = 6;
+  p.min_count = 2;
+  p.epsilon = 4.0;
+  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
+  const std::vector<CorePoint> want_t = brute_filter(t.points, g, p);
+  REQUIRE(out.size() == want_t.size());
+  for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_t[i]));
 }
 
 TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scattered outliers") {

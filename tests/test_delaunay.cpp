@@ -107,6 +107,16 @@ void check_structure(const Tetrahedralization& t, const std::vector<P3>& p) {
       }
       REQUIRE(back >= 0);
       CHECK(t.tet_n[4 * size_t(u) + back] == k);
+      // Consistent combinatorial orientation, zero-volume tets included: the shared face,
+      // oriented outward from each tet, appears with opposite windings in the two.
+      static const int fv[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+      const uint32_t f0[3] = {v[fv[i][0]], v[fv[i][1]], v[fv[i][2]]};
+      const uint32_t f1[3] = {w[fv[back][0]], w[fv[back][1]], w[fv[back][2]]};
+      int start = -1;
+      for (int c = 0; c < 3; ++c) if (f1[c] == f0[0]) start = c;
+      REQUIRE(start >= 0);
+      CHECK(f1[(start + 2) % 3] == f0[1]);  // reversed cyclic order
+      CHECK(f1[(start + 1) % 3] == f0[2]);
     }
   }
   for (auto it = faces.begin(); it != faces.end(); it = faces.upper_bound(*it)) {
@@ -184,6 +194,13 @@ TEST_CASE("a cubic lattice (cospherical input) is tetrahedralized with the cube'
   CHECK(empty_sphere_violations(t, p) == 0);
   const double side = (n - 1) * 1.5;
   CHECK(total_volume(t, p) == doctest::Approx(side * side * side).epsilon(1e-9));
+  // The lattice is cospherical: Qhull's 'Qt' split must have produced zero-volume tets, which
+  // check_structure above verified for consistent orientation.
+  size_t flat = 0;
+  for (size_t k = 0; k < t.tet_count(); ++k)
+    flat += std::fabs(orient(p[t.tet_v[4 * k]], p[t.tet_v[4 * k + 1]], p[t.tet_v[4 * k + 2]],
+                             p[t.tet_v[4 * k + 3]])) < 1e-9;
+  CHECK(flat > 0);
   // Hull faces cover the cube's surface: 6 sides of (n-1)^2 squares, each 2 triangles, area check.
   double hull_area = 0;
   for (size_t k = 0; k < t.tet_count(); ++k)

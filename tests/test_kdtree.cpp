@@ -185,3 +185,28 @@ TEST_CASE("radius queries on an integer lattice with ties match brute force exac
   // Axis-aligned segment queries with eps = 1 on the lattice: ties at exactly distance 1.
   check_all_queries(pts, 23, -1, 12, 1e-5);
 }
+
+TEST_CASE("segment queries on an integer lattice report every point at exactly eps") {
+  // Axis-aligned segments with eps = 1 on the unit lattice: the ring of points at distance
+  // exactly 1 (and the two end caps) evaluates to 1.0f exactly, so the inclusive bound must
+  // report all of them. Oracle: double-precision brute force.
+  std::vector<float> pts;
+  for (int z = 0; z < 10; ++z)
+    for (int y = 0; y < 10; ++y)
+      for (int x = 0; x < 10; ++x) pts.insert(pts.end(), {float(x), float(y), float(z)});
+  const size_t n = pts.size() / 3;
+  KdTree tree;
+  tree.build(pts.data(), n);
+  const float segs[3][6] = {{2, 2, 2, 8, 2, 2}, {5, 1, 7, 5, 9, 7}, {3, 3, 0, 3, 3, 9}};
+  for (const auto& s : segs) {
+    std::vector<uint32_t> want, got;
+    for (size_t i = 0; i < n; ++i)
+      if (seg_dist2(&pts[3 * i], s, s + 3) <= 1.0) want.push_back(uint32_t(i));
+    tree.near_segment(s, s + 3, 1.0f, &got);
+    std::sort(got.begin(), got.end());
+    CHECK(got == want);
+    CHECK(tree.count_near_segment(s, s + 3, 1.0f) == want.size());
+  }
+  const float a[3] = {2, 2, 2}, b[3] = {8, 2, 2};
+  CHECK(tree.count_near_segment(a, b, 1.0f) == 37);  // 7 x (centre + 4 ring) + 2 end caps
+}

@@ -185,6 +185,8 @@ void SliceTopology::reset(const float* pixels, int width, int height) {
   height_ = height;
   pw_ = width + 2;
   inv_pw_ = 1.0 / double(pw_);
+  const int32_t off[8] = {-pw_, -pw_ + 1, 1, pw_ + 1, pw_, pw_ - 1, -1, -pw_ - 1};
+  std::memcpy(off_, off, sizeof(off_));
   inserted_ = 0;
   const size_t padded = size_t(width + 2) * size_t(height + 2);
   val_.assign(padded, 0.0f);
@@ -218,7 +220,7 @@ void SliceTopology::sort_pixels() {
       const float v = row[x];
       lo = std::min(lo, v);
       hi = std::max(hi, v);
-      integral &= (v == std::floor(v));
+      integral &= (float(int32_t(v)) == v);  // |v| <= 1e7 after clamping
     }
   }
   if (integral && double(hi) - double(lo) <= double(n) + 65536.0) {
@@ -335,9 +337,12 @@ void SliceTopology::update_squares(uint32_t p, unsigned mask, Comp& c) noexcept 
 void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<SliceCorePoint>* out) {
   int32_t* par = par_.data();
   const int pw = pw_;
-  const int32_t off[8] = {-pw, -pw + 1, 1, pw + 1, pw, pw - 1, -1, -pw - 1};
-  unsigned mask = 0;
-  for (int k = 0; k < 8; ++k) mask |= unsigned(par[int64_t(p) + off[k]] != kNotIn) << k;
+  const int32_t* off = off_;
+  const int32_t* q = par + p;
+  const unsigned mask = unsigned(q[-pw] != kNotIn) | (unsigned(q[-pw + 1] != kNotIn) << 1) |
+                        (unsigned(q[1] != kNotIn) << 2) | (unsigned(q[pw + 1] != kNotIn) << 3) |
+                        (unsigned(q[pw] != kNotIn) << 4) | (unsigned(q[pw - 1] != kNotIn) << 5) |
+                        (unsigned(q[-1] != kNotIn) << 6) | (unsigned(q[-pw - 1] != kNotIn) << 7);
   const uint32_t y1 = uint32_t((double(p) + 0.5) * inv_pw_);
   const int x = int(p - y1 * uint32_t(pw)) - 1, y = int(y1) - 1;
   const bool pix_border = x == 0 || y == 0 || x == width_ - 1 || y == height_ - 1;

@@ -106,6 +106,7 @@ class SliceTopology {
 
   int width_ = 0, height_ = 0, pw_ = 0;
   double inv_pw_ = 0;
+  int32_t off_[8] = {};  // padded offsets of the ring N, NE, E, SE, S, SW, W, NW
   size_t inserted_ = 0;
   std::vector<float> val_;      // padded (width+2) x (height+2)
   std::vector<int32_t> par_;    // padded; the frame stays kNotIn forever

@@ -89,6 +89,7 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
   if (gz) {
     Inflater inf(data, n, ctx);
     Status st = inf.read(inflated_header, kHeaderSize);
+    if (!st.ok() && st.detail.find("corrupt") != std::string::npos) return st;
     if (!st.ok())
       return Status::Error(StatusCode::kInvalidInput,
                            ctx + ": header truncated: compressed stream holds " + std::to_string(inf.produced()) +

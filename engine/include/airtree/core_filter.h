@@ -21,13 +21,20 @@ struct CoreFilterParams {
   int threads = 1;
 };
 
-// K used for a volume of voxel_count voxels when selected_count == 0.
+// K used for a volume of voxel_count voxels when selected_count == 0:
+// round(15000 * cbrt(voxel_count / 80e6)), at least 100 (so that small volumes keep a usable C).
 int64_t default_selected_count(uint64_t voxel_count) noexcept;
 
 // Selects the K lowest-uncertainty points of `in` and keeps those marked by a best segment.
-// Distances are measured in physical ijk (ijk * spacing). Output order: increasing uncertainty
-// (ties by canonical order), identical for any thread count.
-// Returns kOk, kInvalidArgument, kCancelled.
+// Distances are measured in physical ijk (ijk * spacing); a point is "within eps" when its
+// squared distance is <= eps^2. Selection order: (uncertainty, then the canonical order of
+// sort_core_points_canonical, then input index). The directions of the point of rank s come
+// from Rng(seed, s) (airtree/random.h), uniform in physical space; the first best direction
+// wins ties. Output order: selection order (increasing uncertainty), identical for any thread
+// count and any permutation of distinct input points. Only `in` is read; *out is replaced.
+// Returns kOk, kInvalidArgument (a parameter out of range, spacing not positive, a non-finite
+// coordinate, uncertainty or threshold), kLimitExceeded (2^32 points or out of memory),
+// kCancelled.
 Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
                           const CoreFilterParams& params, const Progress& progress,
                           std::vector<CorePoint>* out);
