@@ -9,7 +9,7 @@ airtree_warnings(airtree_phantom)
 if(AIRTREE_BUILD_TOOLS)
   file(GLOB AIRTREE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
   add_executable(airtree ${AIRTREE_CLI_SOURCES})
-  target_link_libraries(airtree PRIVATE airtree::io airtree::engine airtree::phantom)
+  target_link_libraries(airtree PRIVATE airtree::io airtree::engine airtree::phantom ZLIB::ZLIB)
   airtree_warnings(airtree)
 
   # Benchmarks (measure, never assert timing): tools/bench/<name>.cpp -> <name>.

@@ -3,16 +3,20 @@
 // A synthetic airway tree (a trachea and five generations of binary branches, dark lumen,
 // bright wall, lung-like background) in a 512x512x400 int16 volume held in memory; 150k core
 // points: points along the branch axes (low uncertainty) and uniformly scattered outliers.
-// Reports the median of 5 runs per stage for 1 and 2 threads (wall clock, and process CPU
+// Usage: bench_points [--phantom]. Reports the median of 5 runs per stage for 1 and 2 threads (wall clock, and process CPU
 // time, which is the better figure when the machine is shared). Measures only; asserts nothing.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <string>
 #include <ctime>
 #include <vector>
 
 #include "airtree/core_filter.h"
+#include "airtree/core_points.h"
+#include "airtree/equalize.h"
+#include "airtree/phantom.h"
 #include "airtree/random.h"
 #include "airtree/wall_points.h"
 
@@ -53,9 +57,83 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores) {
+  for (int threads : {1, 2}) {
+    std::vector<double> tf, tw, td, tt, cf, cw, cd;
+    size_t n_f = 0, n_w = 0, n_d = 0;
+    for (int run = 0; run < 5; ++run) {
+      CoreFilterParams fp;
+      fp.threads = threads;
+      WallPointParams wp;
+      wp.threads = threads;
+      std::vector<CorePoint> filtered;
+      std::vector<WallPoint> wall, kept;
+      const double t0 = now(), u0 = cpu();
+      if (!filter_core_points(cores, view.geometry, fp, Progress{}, &filtered).ok()) { std::printf("stage failed\n"); return; }
+      const double t1 = now(), u1 = cpu();
+      if (!compute_wall_points(view, filtered, wp, Progress{}, &wall).ok()) { std::printf("stage failed\n"); return; }
+      const double t2 = now(), u2 = cpu();
+      if (!decimate_points(wall, view.geometry, DecimateParams{}, &kept).ok()) { std::printf("stage failed\n"); return; }
+      const double t3 = now(), u3 = cpu();
+      cf.push_back(u1 - u0), cw.push_back(u2 - u1), cd.push_back(u3 - u2);
+      tf.push_back(t1 - t0), tw.push_back(t2 - t1), td.push_back(t3 - t2), tt.push_back(t3 - t0);
+      n_f = filtered.size(), n_w = wall.size(), n_d = kept.size();
+    }
+    std::printf("threads %d: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
+                "total %.3f s (median of 5)\n",
+                threads, median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt));
+    std::printf("           process CPU: filter %.3f s, wall %.3f s, decimate %.3f s\n", median(cf),
+                median(cw), median(cd));
+  }
+}
+
+// --phantom: the project's synthetic chest CT (tools/phantom) at 512x512x400, core points from
+// compute_core_points (with slice equalization), then the three stages; also reports the
+// fraction of filtered core points inside the true lumen.
+int run_phantom() {
+  const PhantomParams pp = phantom_params_for_dims(512, 512, 400);
+  std::vector<int16_t> hu;
+  VolumeGeometry g;
+  PhantomTruth truth;
+  double t = now();
+  if (!make_phantom(pp, &hu, &g, &truth).ok()) return 1;
+  std::printf("phantom %.1f s\n", now() - t);
+  std::vector<const unsigned char*> slices(static_cast<size_t>(g.dims[2]));
+  for (int64_t k = 0; k < g.dims[2]; ++k)
+    slices[size_t(k)] = reinterpret_cast<const unsigned char*>(&hu[size_t(k * g.dims[0] * g.dims[1])]);
+  VolumeView view;
+  view.geometry = g;
+  view.type = VoxelType::kI16;
+  view.slices = slices.data();
+  std::vector<float> gains;
+  if (!compute_slice_gains(view, EqualizeParams{}, Progress{}, &gains).ok()) return 1;
+  view.slice_gain = gains.data();
+  std::vector<CorePoint> cores;
+  CorePointParams cp;
+  cp.threads = 2;
+  t = now();
+  if (!compute_core_points(view, cp, Progress{}, &cores).ok()) return 1;
+  std::printf("core points %.1f s: %zu, K = %lld\n", now() - t, cores.size(),
+              (long long)default_selected_count(g.voxel_count()));
+  std::vector<CorePoint> filtered;
+  if (!filter_core_points(cores, g, CoreFilterParams{}, Progress{}, &filtered).ok()) return 1;
+  std::vector<uint8_t> mask;
+  if (phantom_lumen_mask(truth, g, &mask).ok()) {
+    size_t inside = 0;
+    for (const CorePoint& c : filtered) {
+      const int64_t i = std::llround(c.x), j = std::llround(c.y), k = std::llround(c.z);
+      inside += mask[size_t((k * g.dims[1] + j) * g.dims[0] + i)] != 0;
+    }
+    std::printf("filtered core points inside the true lumen: %zu of %zu\n", inside, filtered.size());
+  }
+  time_stages(view, cores);
+  return 0;
+}
+
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--phantom") return run_phantom();
   const int64_t n0 = 512, n1 = 512, n2 = 400;
   const double t_build = now();
   std::vector<int16_t> vox(size_t(n0 * n1 * n2), int16_t(-850));
@@ -130,32 +208,6 @@ int main() {
               segs.size(), cores.size(), axis_count,
               (long long)default_selected_count(view.geometry.voxel_count()));
 
-  for (int threads : {1, 2}) {
-    std::vector<double> tf, tw, td, tt, cf, cw, cd;
-    size_t n_f = 0, n_w = 0, n_d = 0;
-    for (int run = 0; run < 5; ++run) {
-      CoreFilterParams fp;
-      fp.threads = threads;
-      WallPointParams wp;
-      wp.threads = threads;
-      std::vector<CorePoint> filtered;
-      std::vector<WallPoint> wall, kept;
-      const double t0 = now(), u0 = cpu();
-      if (!filter_core_points(cores, view.geometry, fp, Progress{}, &filtered).ok()) return 1;
-      const double t1 = now(), u1 = cpu();
-      if (!compute_wall_points(view, filtered, wp, Progress{}, &wall).ok()) return 1;
-      const double t2 = now(), u2 = cpu();
-      if (!decimate_points(wall, view.geometry, DecimateParams{}, &kept).ok()) return 1;
-      const double t3 = now(), u3 = cpu();
-      cf.push_back(u1 - u0), cw.push_back(u2 - u1), cd.push_back(u3 - u2);
-      tf.push_back(t1 - t0), tw.push_back(t2 - t1), td.push_back(t3 - t2), tt.push_back(t3 - t0);
-      n_f = filtered.size(), n_w = wall.size(), n_d = kept.size();
-    }
-    std::printf("threads %d: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
-                "total %.3f s (median of 5)\n",
-                threads, median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt));
-    std::printf("           process CPU: filter %.3f s, wall %.3f s, decimate %.3f s\n", median(cf),
-                median(cw), median(cd));
-  }
+  time_stages(view, cores);
   return 0;
 }

@@ -76,5 +76,6 @@ int cmd_core_points(Args& args);
 int cmd_wall_points(Args& args);
 int cmd_reconstruct(Args& args);
 int cmd_phantom(Args& args);
+int cmd_render(Args& args);
 
 }  // namespace airtree::cli

@@ -71,9 +71,10 @@ int cmd_info(Args& args) {
               (long long)g.dims[2], (unsigned long long)g.voxel_count());
   std::printf("spacing    %.6g x %.6g x %.6g mm\n", g.spacing[0], g.spacing[1], g.spacing[2]);
   std::printf("origin     %.6g %.6g %.6g mm (LPS)\n", g.origin[0], g.origin[1], g.origin[2]);
-  std::printf("direction  %.6g %.6g %.6g / %.6g %.6g %.6g / %.6g %.6g %.6g (rows)\n", g.direction[0],
-              g.direction[1], g.direction[2], g.direction[3], g.direction[4], g.direction[5],
-              g.direction[6], g.direction[7], g.direction[8]);
+  double dir[9];
+  for (int i = 0; i < 9; ++i) dir[i] = g.direction[i] + 0.0;  // no "-0"
+  std::printf("direction  %.6g %.6g %.6g / %.6g %.6g %.6g / %.6g %.6g %.6g (rows)\n", dir[0], dir[1],
+              dir[2], dir[3], dir[4], dir[5], dir[6], dir[7], dir[8]);
   std::printf("type       %s, HU = %.6g * stored + %.6g\n", voxel_type_name(v.type), v.slope, v.intercept);
   std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
   std::printf("memory     volume %.1f MB (mapped), reconstruction about %.1f MB more\n",

@@ -19,6 +19,7 @@ const char kUsage[] =
     "  airtree wall-points INPUT -o WALL.ply [--filtered FILTERED.ply] [--seed N] [--threads N]\n"
     "  airtree phantom OUT.nii.gz --truth TRUTH.json [--dims I,J,K] [--spacing MM] [--seed N]\n"
     "          [--generations N] [--noise HU] [--no-vessels] [--no-esophagus]\n"
+    "  airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX]   (anterior, left, superior)\n"
     "  airtree help | version\n"
     "\n"
     "INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, or a DICOM series folder.\n"
@@ -50,5 +51,6 @@ int main(int argc, char** argv) {
   if (cmd == "core-points") return cmd_core_points(args);
   if (cmd == "wall-points") return cmd_wall_points(args);
   if (cmd == "phantom") return cmd_phantom(args);
+  if (cmd == "render") return cmd_render(args);
   return usage_error("unknown command '" + cmd + "'");
 }

@@ -34,17 +34,41 @@ struct SliceCorePoint {
 };
 
 // Core points of one 2D image of width*height pixels (row-major, u fastest). Appends to *out.
-// Reusable scratch lives in *scratch (opaque, grows to O(width*height)).
+// Reusable scratch lives in *scratch (opaque, grows to O(width*height), about 60 bytes per
+// pixel). Does nothing when an argument is null or a size is <= 0. Any float input is safe
+// (non-finite values are clamped to [-1e7, 1e7], NaN to 1e7). May throw std::bad_alloc (it is
+// the building block of compute_core_points, which catches it).
+//
+// Decisions beyond the paper (see engine/src/slice_topology.h for the contour model):
+// - R is measured only on growth steps without a topological event (p joins one admissible
+//   component, its hole count unchanged, p not on the image border), with t1 < t2; the step
+//   that causes an event is not measured. T = (t1 + t2) / 2; M and size are those of F before p
+//   joins (F at threshold T).
+// - Emission at the end of admissibility (merge, new hole, border pixel) if R was measured and
+//   the component's minimum <= airway_upper. A component whose last hole closes becomes
+//   admissible and starts afresh, as does the result of a merge.
+// - The last pixel leaves one component touching the border, so no component is still
+//   admissible at the end: nothing is flushed.
+// - P(t) uses a chord approximation for one square configuration (worst relative error 5.2 %
+//   measured on random images, most contours exact); A(t) is exact.
+// Returns nullptr on allocation failure.
 struct SliceScratch;
 SliceScratch* slice_scratch_create();
-void slice_scratch_destroy(SliceScratch* scratch);
+void slice_scratch_destroy(SliceScratch* scratch);  // accepts nullptr
 void slice_core_points(const float* pixels, int width, int height, float airway_upper,
                        SliceScratch* scratch, std::vector<SliceCorePoint>* out);
 
 // All slices of the volume in the enabled orientations, with volume.value() semantics (so
 // equalization applies when slice_gain is set). Output is in canonical order (see
-// sort_core_points_canonical), identical for any thread count.
-// Returns kOk, kCancelled, or kLimitExceeded when the budget cannot hold one slice per thread.
+// sort_core_points_canonical), identical for any thread count and slab size. *out is replaced.
+// Memory: threads x (scratch + one slice) plus, for slices perpendicular to i, a slab of B
+// slices filled in one pass over the volume (B from memory_budget_bytes); it does not grow with
+// the number of slices, only with the output. The volume's bytes are only read.
+// Progress: Stage::kCorePoints, counted in slices, from the calling thread between blocks.
+// Returns kOk; kInvalidArgument (out null, empty volume, threads < 1); kLimitExceeded when the
+// budget cannot hold one slice plus scratch per thread, a dimension exceeds 32768, or memory
+// runs out; kCancelled when the progress callback returns false; kInternal if a thread cannot
+// be started.
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
                            const Progress& progress, std::vector<CorePoint>* out);
 
