@@ -231,3 +231,27 @@ TEST_CASE("every committed fuzz seed is a valid file, so that fuzzing starts dee
     CHECK(n >= 3);
   }
 }
+
+TEST_CASE("files without a known extension are recognised by their content") {
+  const struct {
+    const char* name;
+    Bytes bytes;
+    const char* format;
+  } cases[] = {{"sniff_a", nifti_file(nifti_header()), "nifti"},
+               {"sniff_b", io_test::gzip_bytes(nifti_file(nifti_header())), "nifti"},
+               {"sniff_c", mha(kMeta), "metaimage"},
+               {"sniff_d", nrrd("encoding: raw\n"), "nrrd"}};
+  for (const auto& c : cases) {
+    const std::string path = dir() + "/" + c.name;
+    io_test::write_file(path, c.bytes);
+    VolumeFile vf;
+    const Status st = open_volume(path, ReadOptions{}, &vf);
+    CHECK_MESSAGE(st.ok(), st.detail);
+    CHECK(vf.format() == c.format);
+  }
+  io_test::write_text(dir() + "/sniff_e", "hello, world");
+  VolumeFile vf;
+  const Status st = open_volume(dir() + "/sniff_e", ReadOptions{}, &vf);
+  CHECK(st.code == StatusCode::kUnsupported);
+  CHECK(st.detail.find("unknown format") != std::string::npos);
+}

@@ -241,3 +241,62 @@ TEST_CASE("the specialised sampler equals VolumeView::sample for every voxel typ
   check_sampler<float>(VoxelType::kF32, 7);
   check_sampler<double>(VoxelType::kF64, 8);
 }
+
+TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
+  // int16 volume, anisotropic, with slice gain: noisy dark "lung" (-900 +- 40), dark tubes with
+  // bright walls, a few bright specks. Core points in the tubes and scattered in the lung, whose
+  // rays cross many dark blocks (skipped) before meeting a wall or leaving the box.
+  const int64_t n0 = 70, n1 = 61, n2 = 45;
+  std::vector<int16_t> vox(size_t(n0 * n1 * n2));
+  Rng rng(31);
+  for (int64_t k = 0; k < n2; ++k)
+    for (int64_t j = 0; j < n1; ++j)
+      for (int64_t i = 0; i < n0; ++i) {
+        double v = -900 + 80 * (rng.uniform() - 0.5);
+        const double dx = i - 20.0, dy = j - 30.0;  // tube along k, radius 5, wall to 7
+        const double r = std::sqrt(dx * dx + dy * dy);
+        if (r < 5) v = -1000;
+        else if (r < 7) v = 20;
+        const double ex = i - 50.0, ez = k - 20.0;  // tube along j, radius 3, wall to 4.5
+        const double s = std::sqrt(ex * ex + ez * ez);
+        if (s < 3) v = -1000;
+        else if (s < 4.5) v = 30;
+        if (rng.uniform() < 0.0005) v = 200;
+        vox[size_t((k * n1 + j) * n0 + i)] = int16_t(v);
+      }
+  std::vector<const unsigned char*> sl;
+  for (int64_t k = 0; k < n2; ++k) sl.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n0 * n1)]));
+  std::vector<float> gain(size_t(n2));
+  for (size_t k = 0; k < gain.size(); ++k) gain[k] = float(1.0 + 0.02 * std::sin(double(k)));
+  VolumeView v;
+  v.geometry.dims[0] = n0, v.geometry.dims[1] = n1, v.geometry.dims[2] = n2;
+  v.geometry.spacing[0] = 0.7, v.geometry.spacing[1] = 0.7, v.geometry.spacing[2] = 1.3;
+  v.type = VoxelType::kI16;
+  v.slices = sl.data();
+  v.slice_gain = gain.data();
+  std::vector<CorePoint> cores;
+  for (int n = 0; n < 40; ++n) {
+    const double q[3] = {20 + 2 * (rng.uniform() - 0.5), 30 + 2 * (rng.uniform() - 0.5), 44 * rng.uniform()};
+    cores.push_back(core_at(q, -500.0f, float(n)));
+  }
+  for (int n = 0; n < 40; ++n) {
+    const double q[3] = {69 * rng.uniform(), 60 * rng.uniform(), 44 * rng.uniform()};
+    cores.push_back(core_at(q, float(-500 + 300 * rng.uniform()), float(100 + n)));
+  }
+  WallPointParams p;
+  p.rays = 100;
+  std::vector<WallPoint> plain, skipped;
+  p.space_skipping = 0;
+  REQUIRE(compute_wall_points(v, cores, p, Progress{}, &plain).ok());
+  p.space_skipping = 1;
+  p.threads = 2;
+  REQUIRE(compute_wall_points(v, cores, p, Progress{}, &skipped).ok());
+  REQUIRE(plain.size() == skipped.size());
+  REQUIRE(plain.size() > 4000);
+  size_t long_rays = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    REQUIRE((plain[i].x == skipped[i].x && plain[i].y == skipped[i].y && plain[i].z == skipped[i].z));
+    long_rays += std::fabs(plain[i].x - 35.0f) > 20.0f;  // far from the start: crossed dark blocks
+  }
+  CHECK(long_rays > 200);
+}

@@ -31,8 +31,15 @@ void slice_scratch_destroy(SliceScratch* scratch) { delete scratch; }
 void slice_core_points(const float* pixels, int width, int height, float airway_upper,
                        SliceScratch* scratch, std::vector<SliceCorePoint>* out) {
   if (!pixels || !scratch || !out || width <= 0 || height <= 0) return;
-  scratch->topology.reset(pixels, width, height);
-  scratch->topology.run(airway_upper, out);
+  // Padded pixel indices and union-find links are 32-bit.
+  if ((uint64_t(width) + 2) * (uint64_t(height) + 2) >= (uint64_t(1) << 31)) return;
+  const size_t before = out->size();
+  try {
+    scratch->topology.reset(pixels, width, height);
+    scratch->topology.run(airway_upper, out);
+  } catch (const std::bad_alloc&) {
+    out->resize(before);
+  }
 }
 
 void sort_core_points_canonical(std::vector<CorePoint>* points) {
@@ -228,8 +235,15 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   size_t n = 0;
   for (const Worker& w : workers) n += w.points.size();
   out->clear();
+  // Merge into the largest worker's vector: the peak is the output plus the smaller vectors.
+  size_t big = 0;
+  for (size_t t = 1; t < workers.size(); ++t)
+    if (workers[t].points.size() > workers[big].points.size()) big = t;
+  out->swap(workers[big].points);
   out->reserve(n);
-  for (Worker& w : workers) {
+  for (size_t t = 0; t < workers.size(); ++t) {
+    if (t == big) continue;
+    Worker& w = workers[t];
     out->insert(out->end(), w.points.begin(), w.points.end());
     std::vector<CorePoint>().swap(w.points);
   }

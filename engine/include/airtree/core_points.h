@@ -35,9 +35,9 @@ struct SliceCorePoint {
 
 // Core points of one 2D image of width*height pixels (row-major, u fastest). Appends to *out.
 // Reusable scratch lives in *scratch (opaque, grows to O(width*height), about 60 bytes per
-// pixel). Does nothing when an argument is null or a size is <= 0. Any float input is safe
-// (non-finite values are clamped to [-1e7, 1e7], NaN to 1e7). May throw std::bad_alloc (it is
-// the building block of compute_core_points, which catches it).
+// pixel). Does nothing when an argument is null, a size is <= 0 or (width+2)(height+2) >= 2^31.
+// Any float input is safe (non-finite values are clamped to [-1e7, 1e7], NaN to 1e7). Never
+// throws: on allocation failure it appends nothing (compute_core_points reports kLimitExceeded).
 //
 // Decisions beyond the paper (see engine/src/slice_topology.h for the contour model):
 // - R is measured only on growth steps without a topological event (p joins one admissible

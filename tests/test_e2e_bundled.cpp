@@ -1,0 +1,39 @@
+// End to end on the bundled crop of LIDC-IDRI-0001 (tests/data, committed): the README's main job.
+#include <doctest/doctest.h>
+
+#include <vector>
+
+#include "airtree/io/volume_file.h"
+#include "airtree/pipeline.h"
+#include "test_util.h"
+
+using namespace airtree;
+
+TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its trachea label") {
+  io::VolumeFile ct, labels;
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &ct).ok());
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{}, &labels).ok());
+  const VolumeGeometry& g = ct.view().geometry;
+  REQUIRE(labels.view().geometry.voxel_count() == g.voxel_count());
+  ReconstructResult r;
+  Status s = reconstruct(ct.view(), ReconstructParams{}, Progress{}, &r);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  CHECK(r.mesh_stats.closed);
+  std::vector<uint8_t> mask;
+  REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
+  int64_t trachea = 0, covered = 0, inside = 0, mask_count = 0;
+  const VolumeView& lv = labels.view();
+  for (int64_t k = 0; k < g.dims[2]; ++k)
+    for (int64_t j = 0; j < g.dims[1]; ++j)
+      for (int64_t i = 0; i < g.dims[0]; ++i) {
+        const size_t v = size_t(i + g.dims[0] * (j + g.dims[1] * k));
+        const int l = int(lv.hu(i, j, k));
+        const bool airway_or_lung = l == 16 || (l >= 10 && l <= 14);
+        if (l == 16) ++trachea, covered += mask[v] != 0;
+        if (mask[v]) ++mask_count, inside += airway_or_lung;
+      }
+  MESSAGE("trachea label covered " << double(covered) / double(trachea) << ", mask in lungs or trachea "
+                                   << double(inside) / double(mask_count) << ", " << r.mesh_stats.volume_ml << " mL");
+  CHECK(double(covered) / double(trachea) >= 0.85);
+  CHECK(double(inside) / double(mask_count) >= 0.95);
+}

@@ -1,0 +1,115 @@
+// End to end on the synthetic phantom: reconstruct, scan-convert, score against the ground truth
+// (ATM'22-style), and check determinism across thread counts.
+#include <doctest/doctest.h>
+
+#include <cstdio>
+#include <vector>
+
+#include "airtree/phantom.h"
+#include "airtree/pipeline.h"
+#include "airtree/score.h"
+#include "e2e_util.h"
+
+using namespace airtree;
+
+namespace {
+
+struct PhantomRun {
+  airtree_test::MemoryVolume volume;
+  PhantomTruth truth;
+  ReconstructResult result;
+  Status status;
+};
+
+void run_default_phantom(int threads, PhantomRun* run) {
+  PhantomParams pp;
+  VolumeGeometry g;
+  REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
+  run->volume.attach(g);
+  ReconstructParams rp;
+  rp.threads = threads;
+  run->status = reconstruct(run->volume.view, rp, Progress{}, &run->result);
+}
+
+}  // namespace
+
+TEST_CASE("the default phantom's airway tree is recovered with little leakage") {
+  PhantomRun run;
+  run_default_phantom(2, &run);
+  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+  const VolumeGeometry& g = run.volume.view.geometry;
+  std::vector<uint8_t> mask;
+  REQUIRE(rasterize_mesh(run.result.mesh, g, &mask).ok());
+  AirwayScore score;
+  REQUIRE(score_airway_mask(mask.data(), g, run.truth, ScoreParams{}, &score).ok());
+  for (const GenerationScore& gs : score.per_generation)
+    MESSAGE("generation " << gs.generation << ": length " << gs.tree_length_detected << ", branches "
+                          << gs.branches_detected_count << "/" << gs.branch_count);
+  MESSAGE("tree length detected " << score.tree_length_detected << ", branches detected "
+                                  << score.branches_detected << ", leakage " << score.leakage
+                                  << ", mesh " << run.result.mesh.triangle_count() << " triangles");
+  CHECK(run.result.mesh_stats.closed);
+  CHECK(score.tree_length_detected >= 0.80);
+  CHECK(score.branches_detected >= 0.70);
+  CHECK(score.leakage <= 0.03);
+}
+
+TEST_CASE("one and two threads give the same mesh on the phantom") {
+  PhantomRun one, two;
+  run_default_phantom(1, &one);
+  run_default_phantom(2, &two);
+  REQUIRE(one.status.ok());
+  REQUIRE(two.status.ok());
+  CHECK(one.result.mesh.vertices == two.result.mesh.vertices);
+  CHECK(one.result.mesh.triangles == two.result.mesh.triangles);
+}
+
+TEST_CASE("cancelling from the progress callback stops the pipeline with cancelled") {
+  PhantomParams pp;
+  pp.dims[0] = pp.dims[1] = pp.dims[2] = 48;
+  pp.spacing[0] = pp.spacing[1] = pp.spacing[2] = 4.0;
+  airtree_test::MemoryVolume v;
+  VolumeGeometry g;
+  PhantomTruth truth;
+  REQUIRE(make_phantom(pp, &v.voxels, &g, &truth).ok());
+  v.attach(g);
+  int calls = 0;
+  Progress p;
+  p.user = &calls;
+  p.fn = [](void* user, Stage stage, uint64_t, uint64_t) {
+    ++*static_cast<int*>(user);
+    return stage != Stage::kFilter;  // stop when filtering starts
+  };
+  ReconstructResult r;
+  Status s = reconstruct(v.view, ReconstructParams{}, p, &r);
+  CHECK(s.code == StatusCode::kCancelled);
+  CHECK(calls > 0);
+  CHECK(r.mesh.triangle_count() == 0);
+}
+
+TEST_CASE("a constant volume has no airway") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 24;
+  airtree_test::MemoryVolume v;
+  v.voxels.assign(size_t(g.voxel_count()), int16_t(40));
+  v.attach(g);
+  ReconstructResult r;
+  Status s = reconstruct(v.view, ReconstructParams{}, Progress{}, &r);
+  CHECK(s.code == StatusCode::kNoAirway);
+  CHECK(s.detail.find("core points") != std::string::npos);
+}
+
+TEST_CASE("a memory limit below the estimate of a stage stops before the stage runs") {
+  PhantomParams pp;
+  airtree_test::MemoryVolume v;
+  VolumeGeometry g;
+  PhantomTruth truth;
+  REQUIRE(make_phantom(pp, &v.voxels, &g, &truth).ok());
+  v.attach(g);
+  ReconstructParams rp;
+  rp.memory_limit_bytes = uint64_t(8) << 20;  // below the core-point slab budget
+  ReconstructResult r;
+  Status s = reconstruct(v.view, rp, Progress{}, &r);
+  CHECK(s.code == StatusCode::kLimitExceeded);
+  CHECK(s.detail.find("memory limit") != std::string::npos);
+}
