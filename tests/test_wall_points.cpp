@@ -266,7 +266,7 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
       }
   std::vector<const unsigned char*> sl;
   for (int64_t k = 0; k < n2; ++k) sl.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n0 * n1)]));
-  std::vector<float> gain(size_t(n2));
+  std::vector<float> gain(static_cast<size_t>(n2));
   for (size_t k = 0; k < gain.size(); ++k) gain[k] = float(1.0 + 0.02 * std::sin(double(k)));
   VolumeView v;
   v.geometry.dims[0] = n0, v.geometry.dims[1] = n1, v.geometry.dims[2] = n2;

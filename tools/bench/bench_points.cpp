@@ -3,7 +3,7 @@
 // A synthetic airway tree (a trachea and five generations of binary branches, dark lumen,
 // bright wall, lung-like background) in a 512x512x400 int16 volume held in memory; 150k core
 // points: points along the branch axes (low uncertainty) and uniformly scattered outliers.
-// Usage: bench_points [--phantom]. Reports the median of 5 runs per stage for 1 and 2 threads (wall clock, and process CPU
+// Usage: bench_points [--phantom]. Reports the median of 5 runs (3 with --phantom) per stage for 1 and 2 threads (wall clock, and process CPU
 // time, which is the better figure when the machine is shared). Measures only; asserts nothing.
 #include <algorithm>
 #include <chrono>
@@ -57,11 +57,11 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores) {
+void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, int runs) {
   for (int threads : {1, 2}) {
     std::vector<double> tf, tw, td, tt, cf, cw, cd;
     size_t n_f = 0, n_w = 0, n_d = 0;
-    for (int run = 0; run < 5; ++run) {
+    for (int run = 0; run < runs; ++run) {
       CoreFilterParams fp;
       fp.threads = threads;
       WallPointParams wp;
@@ -80,8 +80,8 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores) {
       n_f = filtered.size(), n_w = wall.size(), n_d = kept.size();
     }
     std::printf("threads %d: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
-                "total %.3f s (median of 5)\n",
-                threads, median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt));
+                "total %.3f s (median of %d)\n",
+                threads, median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt), runs);
     std::printf("           process CPU: filter %.3f s, wall %.3f s, decimate %.3f s\n", median(cf),
                 median(cw), median(cd));
   }
@@ -126,7 +126,7 @@ int run_phantom() {
     }
     std::printf("filtered core points inside the true lumen: %zu of %zu\n", inside, filtered.size());
   }
-  time_stages(view, cores);
+  time_stages(view, cores, 3);
   return 0;
 }
 
@@ -208,6 +208,6 @@ int main(int argc, char** argv) {
               segs.size(), cores.size(), axis_count,
               (long long)default_selected_count(view.geometry.voxel_count()));
 
-  time_stages(view, cores);
+  time_stages(view, cores, 5);
   return 0;
 }
