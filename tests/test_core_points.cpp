@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <tuple>
 #include <vector>
 
 #include "airtree/core_points.h"
@@ -213,6 +214,43 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
   for (size_t i = 1; i < a.size(); ++i) {
     CHECK(a[i - 1].orientation <= a[i].orientation);
     if (a[i - 1].orientation == a[i].orientation) CHECK(a[i - 1].z <= a[i].z);
+  }
+}
+
+TEST_CASE("bounded output is the max_points lowest of the full output for any threads and slab") {
+  const double c[3] = {20.2, 17.7, 15.5};
+  double d[3] = {0.3, 0.8, 0.5};
+  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (double& x : d) x /= nd;
+  TestVolume v;
+  make_tube(&v, 40, 36, 32, c, d, 3.0, 60, 9);
+  std::vector<CorePoint> full;
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &full).ok());
+  REQUIRE(full.size() > 200);
+  // Oracle: sort the full output by (uncertainty, canonical order), take the first M, sort
+  // canonically.
+  std::vector<CorePoint> by_r = full;
+  std::sort(by_r.begin(), by_r.end(), [](const CorePoint& a, const CorePoint& b) {
+    return std::tie(a.uncertainty, a.orientation, a.z, a.y, a.x, a.threshold, a.size) <
+           std::tie(b.uncertainty, b.orientation, b.z, b.y, b.x, b.threshold, b.size);
+  });
+  for (uint64_t m : {uint64_t(1), uint64_t(7), uint64_t(60), uint64_t(full.size() - 1),
+                     uint64_t(full.size()), uint64_t(full.size() + 5)}) {
+    std::vector<CorePoint> expect(by_r.begin(), by_r.begin() + std::ptrdiff_t(std::min<uint64_t>(m, by_r.size())));
+    sort_core_points_canonical(&expect);
+    for (int threads : {1, 2}) {
+      for (int slab : {0, 1}) {
+        CorePointParams p;
+        p.max_points = m;
+        p.threads = threads;
+        p.max_slab_slices = slab;
+        if (slab == 1) p.memory_budget_bytes = size_t(1) << 20;
+        std::vector<CorePoint> got;
+        REQUIRE(compute_core_points(v.view, p, Progress{}, &got).ok());
+        INFO("max_points " << m << " threads " << threads << " slab " << slab);
+        CHECK(same_points(got, expect));
+      }
+    }
   }
 }
 

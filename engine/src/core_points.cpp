@@ -52,6 +52,21 @@ void sort_core_points_canonical(std::vector<CorePoint>* points) {
 
 namespace {
 
+// The total order of bounded output: uncertainty first, then the canonical order.
+inline bool lower_uncertainty(const CorePoint& a, const CorePoint& b) noexcept {
+  return std::tie(a.uncertainty, a.orientation, a.z, a.y, a.x, a.threshold, a.size) <
+         std::tie(b.uncertainty, b.orientation, b.z, b.y, b.x, b.threshold, b.size);
+}
+
+// Keeps the m lowest of *v under lower_uncertainty (m > 0). The m lowest of a union are among
+// the union of the m lowest of its parts, so trimming per worker and again after the merge
+// gives the m lowest overall, whatever the split into workers and slabs.
+void keep_lowest(std::vector<CorePoint>* v, size_t m) {
+  if (v->size() <= m) return;
+  std::nth_element(v->begin(), v->begin() + std::ptrdiff_t(m - 1), v->end(), lower_uncertainty);
+  v->resize(m);
+}
+
 inline bool host_big_endian() noexcept {
   const uint16_t one = 1;
   unsigned char b;
@@ -152,17 +167,26 @@ inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
 }
 
 void process_slice(Worker& w, const float* image, int width, int height, float upper, int o,
-                   int64_t s) {
+                   int64_t s, size_t max_points) {
   w.slice_points.clear();
   w.topology.reset(image, width, height);
   w.topology.run(upper, &w.slice_points);
+  const size_t need = w.points.size() + w.slice_points.size();
+  if (max_points > 0 && need > w.points.capacity()) {
+    // Geometric growth, but never past what trimming needs (2 x max_points + one slice).
+    const size_t cap = std::max(need, 2 * max_points + w.slice_points.size());
+    w.points.reserve(std::min(cap, std::max(need, 2 * w.points.capacity())));
+  }
   for (const SliceCorePoint& q : w.slice_points) w.points.push_back(to_core_point(q, o, s));
+  if (max_points > 0 && w.points.size() > 2 * max_points) keep_lowest(&w.points, max_points);
 }
 
 Status run_core_points(const VolumeView& vol, const CorePointParams& params,
                        const Progress& progress, std::vector<CorePoint>* out) {
   const int64_t* d = vol.geometry.dims;
   const int threads = std::max(1, std::min(params.threads, 256));
+  // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
+  const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
   std::vector<Worker> workers(static_cast<size_t>(threads));
   uint64_t total = 0;
   for (int o = 0; o < 3; ++o)
@@ -209,7 +233,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
-                        o, s0 + b);
+                        o, s0 + b, max_points);
         });
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
@@ -219,7 +243,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
           } else {
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
-          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu, o, s);
+          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu, o, s,
+                        max_points);
         });
       }
       for (const Worker& w : workers)
@@ -247,6 +272,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     out->insert(out->end(), w.points.begin(), w.points.end());
     std::vector<CorePoint>().swap(w.points);
   }
+  if (max_points > 0) keep_lowest(out, max_points);
   sort_core_points_canonical(out);
   return Status::Ok();
 }

@@ -8,7 +8,9 @@
 #include "airtree/wall_points.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <new>
 #include <string>
 
@@ -44,79 +46,74 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
   return Status::Ok();
 }
 
-// Per-block maxima of value() over 8^3-voxel blocks. Block b of an axis covers the sample
-// positions whose (clamped) floor index lies in [8b, 8b+7]; trilinear samples there use voxels
-// [8b, 8b+8], so the block's maximum is taken over that closed range (shared faces counted in both
-// neighbours). A convex combination never exceeds its largest corner, so a block whose maximum is
-// below a threshold holds no sample at or above it.
-struct BlockGrid {
+// Per-block maxima of value() over 8^3-voxel blocks, computed lazily on first use. Block b of an
+// axis covers the sample positions whose (clamped) floor index lies in [8b, 8b+7]; trilinear
+// samples there use voxels [8b, 8b+8], so the block's maximum is taken over that closed range.
+// A convex combination never exceeds its largest corner, so a block whose maximum is below a
+// threshold holds no sample at or above it. Threads may compute the same block concurrently;
+// they store the same value, published through relaxed atomics (no torn floats, no locks).
+template <typename Sampler>
+class BlockGrid {
+ public:
   static constexpr int kShift = 3, kSize = 1 << kShift;
-  std::vector<float> max;
-  int64_t nb[3] = {0, 0, 0};
-  int64_t dims[3] = {0, 0, 0};
 
-  int64_t block_index(const double p[3]) const noexcept {
-    int64_t b[3];
+  BlockGrid(const Sampler& sampler, const int64_t dims[3])
+      : sampler_(sampler) {
+    for (int a = 0; a < 3; ++a) {
+      dims_[a] = dims[a];
+      nb_[a] = std::max<int64_t>(dims[a] - 2, 0) / kSize + 1;
+    }
+    max_ = std::vector<std::atomic<uint32_t>>(size_t(nb_[0] * nb_[1] * nb_[2]));
+    for (auto& m : max_) m.store(kUnknown, std::memory_order_relaxed);
+  }
+
+  // Block of a position inside the box, and that block's [lo, up) index range per axis.
+  int64_t block_of(const double p[3], int64_t b[3]) const noexcept {
     for (int a = 0; a < 3; ++a) {
       int64_t i = int64_t(std::floor(p[a]));
-      if (i >= dims[a] - 1) i = std::max<int64_t>(dims[a] - 2, 0);
+      if (i >= dims_[a] - 1) i = std::max<int64_t>(dims_[a] - 2, 0);
       b[a] = std::max<int64_t>(i, 0) >> kShift;
     }
-    return (b[2] * nb[1] + b[1]) * nb[0] + b[0];
+    return (b[2] * nb_[1] + b[1]) * nb_[0] + b[0];
   }
-};
 
-Status build_block_grid(const VolumeView& v, int threads, BlockGrid* grid) {
-  const VolumeGeometry& g = v.geometry;
-  for (int a = 0; a < 3; ++a) {
-    grid->dims[a] = g.dims[a];
-    grid->nb[a] = std::max<int64_t>(g.dims[a] - 2, 0) / BlockGrid::kSize + 1;
-  }
-  const int64_t nbx = grid->nb[0], nby = grid->nb[1];
-  // Pass 1 (parallel over slices): per-slice 2D block maxima. read_row's rounding differs from
-  // value()'s by a few ulps, hence the small upward margin.
-  std::vector<float> slice_max(size_t(g.dims[2] * nbx * nby), -INFINITY);
-  AIRTREE_TRY(detail::parallel_chunks(size_t(g.dims[2]), threads, Stage::kWallPoints, Progress{},
-                                      "wall points", [&](size_t b, size_t e) {
-    std::vector<float> row(size_t(g.dims[0]));
-    for (size_t k = b; k < e; ++k) {
-      float* sm = &slice_max[k * size_t(nbx * nby)];
-      for (int64_t j = 0; j < g.dims[1]; ++j) {
-        v.read_row(j, int64_t(k), row.data());
-        const int64_t by0 = std::min(j >> BlockGrid::kShift, nby - 1);
-        const bool shared_j = (j & (BlockGrid::kSize - 1)) == 0 && j > 0;
-        for (int64_t i = 0; i < g.dims[0]; ++i) {
-          const float x = row[size_t(i)];
-          const float m = std::isnan(x) ? INFINITY : x + std::fabs(x) * 1e-5f + 1e-3f;
-          const int64_t bx0 = std::min(i >> BlockGrid::kShift, nbx - 1);
-          const bool shared_i = (i & (BlockGrid::kSize - 1)) == 0 && i > 0;
-          for (int dj = 0; dj <= (shared_j ? 1 : 0); ++dj)
-            for (int di = 0; di <= (shared_i ? 1 : 0); ++di) {
-              float& c = sm[size_t((by0 - dj) * nbx + (bx0 - di))];
-              c = std::max(c, m);
-            }
-        }
+  float max_of(int64_t index, const int64_t b[3]) const noexcept {
+    uint32_t bits = max_[size_t(index)].load(std::memory_order_relaxed);
+    if (bits == kUnknown) {
+      float m = -INFINITY;
+      int64_t lo[3], hi[3];
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = b[a] << kShift;
+        hi[a] = std::min(lo[a] + kSize, dims_[a] - 1);
       }
+      for (int64_t k = lo[2]; k <= hi[2]; ++k)
+        for (int64_t j = lo[1]; j <= hi[1]; ++j)
+          for (int64_t i = lo[0]; i <= hi[0]; ++i) {
+            const float v = sampler_.value(i, j, k);
+            m = std::isnan(v) ? INFINITY : std::max(m, v);
+          }
+      std::memcpy(&bits, &m, 4);
+      if (bits == kUnknown) bits = kUnknown - 1;  // that NaN pattern cannot come from max()
+      max_[size_t(index)].store(bits, std::memory_order_relaxed);
     }
-  }));
-  grid->max.assign(size_t(grid->nb[2] * nbx * nby), -INFINITY);
-  for (int64_t k = 0; k < g.dims[2]; ++k) {
-    const int64_t bz0 = std::min(k >> BlockGrid::kShift, grid->nb[2] - 1);
-    const bool shared_k = (k & (BlockGrid::kSize - 1)) == 0 && k > 0;
-    for (int dk = 0; dk <= (shared_k ? 1 : 0); ++dk) {
-      float* dst = &grid->max[size_t((bz0 - dk) * nbx * nby)];
-      const float* src = &slice_max[size_t(k * nbx * nby)];
-      for (int64_t n = 0; n < nbx * nby; ++n) dst[n] = std::max(dst[n], src[n]);
-    }
+    float m;
+    std::memcpy(&m, &bits, 4);
+    return m;
   }
-  return Status::Ok();
-}
+
+ private:
+  static constexpr uint32_t kUnknown = 0xffffffffu;  // a NaN bit pattern
+  const Sampler& sampler_;
+  int64_t dims_[3], nb_[3];
+  mutable std::vector<std::atomic<uint32_t>> max_;
+};
 
 // Casts one ray from q (ijk, inside the box) along dir (ijk units per unit physical length).
 // Invariant of the march: sample(t_prev) < threshold (true at t = 0 by the caller's check).
 template <typename Sampler>
 void cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
-              double step, double tol, const double hi[3], const BlockGrid* grid, WallPoint* w) {
+              double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
+              WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -140,14 +137,14 @@ void cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
     if (last) t = t_exit;
     at(t, p);
     if (grid != nullptr && !last) {
-      const int64_t bi = grid->block_index(p);
-      if (grid->max[size_t(bi)] < skip_below) {
+      int64_t b[3];
+      const int64_t bi = grid->block_of(p, b);
+      if (grid->max_of(bi, b) < skip_below) {
         // Leave-time of this block along the ray; samples strictly before (m - 1) * step, with
         // m = ceil(t_leave / step) - 1, are at least one step inside it: all below threshold.
-        const int64_t b[3] = {bi % grid->nb[0], (bi / grid->nb[0]) % grid->nb[1], bi / (grid->nb[0] * grid->nb[1])};
         double t_leave = INFINITY;
         for (int a = 0; a < 3; ++a) {
-          const double lo = double(b[a] << BlockGrid::kShift), up = double((b[a] + 1) << BlockGrid::kShift);
+          const double lo = double(b[a] * 8), up = double((b[a] + 1) * 8);
           if (dir[a] > 0) t_leave = std::min(t_leave, (up - q[a]) / dir[a]);
           else if (dir[a] < 0) t_leave = std::min(t_leave, (lo - q[a]) / dir[a]);
         }
@@ -185,12 +182,9 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
            const Progress& progress, std::vector<WallPoint>* out) {
   const detail::TrilinearSampler<T> v(view);
   const VolumeGeometry& g = view.geometry;
-  // Skipping pays for its one pass over the volume when rays are many per voxel: about one ray
-  // per 200 voxels (the pass costs roughly what 200 voxels' worth of ray samples cost).
-  BlockGrid grid;
-  const uint64_t ray_count = uint64_t(cores.size()) * uint64_t(p.rays);
-  const bool skip = p.space_skipping > 0 || (p.space_skipping < 0 && ray_count * 200 >= g.voxel_count());
-  if (skip) AIRTREE_TRY(build_block_grid(view, p.threads, &grid));
+  // Blocks are computed only where rays go, so skipping is on unless disabled.
+  const bool skip = p.space_skipping != 0;
+  const BlockGrid<detail::TrilinearSampler<T>> grid(v, g.dims);
   const double unit = g.mean_spacing();
   const double step = p.step * unit, tol = p.tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};

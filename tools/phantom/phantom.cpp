@@ -198,13 +198,19 @@ class VascularBuilder {
     // mediastinum so that the trunks emerge from the soft tissue.
     std::vector<V3> hilum;
     for (int r = 0; r < roots; ++r) {
-      const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) + rng_.range(-0.3, 0.3);
-      const double dist = rng_.range(14, 20);
-      const double y = main_bronchus_end_[1] + dist * std::cos(ang);
-      const double z = main_bronchus_end_[2] + 1.3 * dist * std::sin(ang);
-      const double ly = (y - kLungCy) / kLungAy, lz = (z - kLungCz) / kLungAz;
-      const double medial = kLungCx - kLungAx * std::sqrt(std::max(0.0, 1 - ly * ly - lz * lz));
-      hilum.push_back(V3{side * (medial - 2.0), y, z});
+      // Retry around the nominal spot until a trunk of 5 mm fits beside the bronchi.
+      V3 h{0, 0, 0};
+      for (int attempt = 0; attempt < 16; ++attempt) {
+        const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) + rng_.range(-0.3, 0.3) * (1 + 0.2 * attempt);
+        const double dist = rng_.range(14, 20) + 1.0 * attempt;
+        const double y = main_bronchus_end_[1] + dist * std::cos(ang);
+        const double z = main_bronchus_end_[2] + 1.3 * dist * std::sin(ang);
+        const double ly = (y - kLungCy) / kLungAy, lz = (z - kLungCz) / kLungAz;
+        const double medial = kLungCx - kLungAx * std::sqrt(std::max(0.0, 1 - ly * ly - lz * lz));
+        h = V3{side_ * (medial - 2.0), y, z};
+        if (clear_of_airways(h, h, 5.0)) break;
+      }
+      hilum.push_back(h);
     }
     // Territories: nearest hilar point (a sort by owner keeps each territory contiguous).
     std::vector<int> owner(pts_.size());
@@ -307,15 +313,24 @@ class VascularBuilder {
     const V3 c = centroid(begin, end);
     const double reach = std::sqrt(dot(sub(c, start), sub(c, start)));
     const double len = std::min(8 * r, std::max(4 * r, rng_.range(0.5, 0.7) * reach));
-    static const double kRolls[] = {0, 30, -30, 60, -60, 90, -90, 135, -135, 180};
-    const bool root = parent < 0;
+    // Candidate directions: a child keeps its bifurcation angle and rolls about the parent axis;
+    // a trunk tilts by 25 degrees around its nominal direction.
+    std::vector<V3> cands;
+    if (parent >= 0) {
+      for (double roll : {0, 30, -30, 60, -60, 90, -90, 135, -135, 180})
+        cands.push_back(normalized(rotate(nominal, parent_dir, roll * kPi / 180)));
+    } else {
+      cands.push_back(nominal);
+      V3 perp = cross(nominal, V3{0, 0, 1});
+      perp = normalized(dot(perp, perp) < 1e-12 ? V3{1, 0, 0} : perp);
+      const V3 tilted = rotate(nominal, perp, 25 * kPi / 180);
+      for (int roll = 0; roll < 8; ++roll) cands.push_back(normalized(rotate(tilted, nominal, roll * kPi / 4)));
+    }
     V3 end_pt{0, 0, 0}, dir{0, 0, 0};
     bool placed = false;
     for (int attempt = 0; attempt < 3 && !placed; ++attempt) {
       const double l = len * (attempt == 0 ? 1.0 : attempt == 1 ? 0.7 : 0.5);
-      for (double roll : kRolls) {
-        if (root && roll != 0) break;
-        const V3 d = root ? nominal : normalized(rotate(nominal, parent_dir, roll * kPi / 180));
+      for (const V3& d : cands) {
         const V3 e = add(start, mul(d, l));
         if (lung_value(side_, e, r + kVesselLungMarginMm) > 1.0) continue;
         if (!clear_of_airways(start, e, r)) continue;
@@ -730,6 +745,9 @@ Status check_params(const PhantomParams& p) {
   AIRTREE_FAIL_IF(!(p.trachea_radius_mm >= 2 && p.trachea_radius_mm <= 15), StatusCode::kInvalidArgument,
                   "phantom: trachea_radius_mm out of range (2..15)");
   AIRTREE_FAIL_IF(!(p.min_radius_mm > 0), StatusCode::kInvalidArgument, "phantom: min_radius_mm must be > 0");
+  AIRTREE_FAIL_IF(!(p.vessel_density >= 0 && p.vessel_density <= 20 && p.vessel_min_radius_mm >= 0.2 &&
+                    p.vessel_min_radius_mm <= 5 && p.vessel_roots >= 1 && p.vessel_roots <= 12),
+                  StatusCode::kInvalidArgument, "phantom: a vessel parameter is out of range");
   AIRTREE_FAIL_IF(!(p.noise_hu >= 0 && p.noise_hu <= 1000 && p.blur_sigma_vox >= 0 && p.blur_sigma_vox <= 10 &&
                     p.gain_drift >= 0 && p.gain_drift <= 0.5 && p.lung_texture_hu >= 0 && p.lung_texture_hu <= 500),
                   StatusCode::kInvalidArgument, "phantom: an image-effect parameter is out of range");
@@ -771,6 +789,7 @@ namespace {
 void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& an, PhantomTruth* truth) {
   truth->branches.clear();
   for (const Node& n : an.nodes) truth->branches.push_back(n.branch);
+  truth->vessels = an.vessels;
   // Slice gain: a slow wave along z (in mm, grid-independent) plus slice-to-slice jitter.
   truth->slice_gain.assign(size_t(g.dims[2]), 1.0f);
   Rng rng(params.seed, 4);

@@ -23,6 +23,12 @@ struct CorePointParams {
   // Upper bound on the slices perpendicular to i gathered per pass (0: as many as the budget
   // allows). Only for tests and tuning: the output does not depend on it.
   int max_slab_slices = 0;
+  // Keep only the max_points core points of lowest uncertainty (0: keep all), under the total
+  // order (uncertainty, then the canonical order of sort_core_points_canonical), so the kept set
+  // does not depend on threads or slab size. Memory is then O(threads x max_points) for the
+  // points instead of growing with the (noise-driven) number of emitted points. The core filter
+  // only uses the K lowest, so the pipeline sets max_points = K.
+  uint64_t max_points = 0;
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).
@@ -61,9 +67,11 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
 // All slices of the volume in the enabled orientations, with volume.value() semantics (so
 // equalization applies when slice_gain is set). Output is in canonical order (see
 // sort_core_points_canonical), identical for any thread count and slab size. *out is replaced.
+// With params.max_points > 0 only the max_points lowest under (uncertainty, canonical order) are
+// kept (all of them when fewer are found), still canonically sorted.
 // Memory: threads x (scratch + one slice) plus, for slices perpendicular to i, a slab of B
 // slices filled in one pass over the volume (B from memory_budget_bytes); it does not grow with
-// the number of slices, only with the output. The volume's bytes are only read.
+// the number of slices, only with the output (at most 2 x max_points per thread when bounded). The volume's bytes are only read.
 // Progress: Stage::kCorePoints, counted in slices, from the calling thread between blocks.
 // Returns kOk; kInvalidArgument (out null, empty volume, threads < 1); kLimitExceeded when the
 // budget cannot hold one slice plus scratch per thread, a dimension exceeds 32768, or memory

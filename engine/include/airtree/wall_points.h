@@ -17,11 +17,10 @@ struct WallPointParams {
   double tolerance = 1e-3; // bisection stops below this length (mean-spacing units)
   uint64_t seed = 1;
   int threads = 1;
-  // Empty-space skipping: a grid of per-8^3-block maxima lets a ray jump over blocks that are
-  // entirely below its threshold. It never changes the output (the skipped samples are provably
-  // below the threshold); it costs one pass over the volume. -1: when the ray count makes it
-  // worthwhile, 0: never, 1: always.
-  int space_skipping = -1;
+  // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
+  // over blocks entirely below its threshold. It never changes the output (the skipped samples
+  // are provably below the threshold). 0: off (for tests and comparisons), otherwise on.
+  int space_skipping = 1;
 };
 
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()

@@ -54,7 +54,12 @@ struct PhantomParams {
   double gain_drift = 0.03;       // amplitude of the per-slice gain variation (0: gain 1)
   double lung_texture_hu = 30.0;  // peak amplitude of the smooth lung texture
   bool esophagus = true;          // esophagus with an air pocket behind the trachea
-  bool vessels = true;            // pulmonary vessels beside the bronchi
+  // Pulmonary vessels (40 HU): arteries beside the bronchi plus, in each lung, a vascular tree
+  // from vessel_roots hilar trunks down to vessel_min_radius_mm (see the header comment).
+  bool vessels = true;            // false: no vessels at all
+  double vessel_density = 1.5;    // terminal vessels per mL of lung (0: only the beside-bronchus arteries)
+  double vessel_min_radius_mm = 0.7;
+  int vessel_roots = 4;           // hilar trunks per lung
 };
 
 // The default anatomy on a grid of the given dims: spacing = kPhantomFieldOfViewMm / dims (so it
@@ -73,8 +78,18 @@ struct PhantomBranch {
   std::vector<std::array<double, 3>> centreline_mm;
 };
 
+// One straight vessel segment (a capsule: every point within radius_mm of segment a-b is vessel).
+struct PhantomVessel {
+  int32_t parent = -1;      // index in PhantomTruth::vessels, -1 for a trunk
+  int32_t generation = 0;   // 0 for a trunk
+  bool beside_bronchus = false;  // artery running beside a bronchus (not part of a lung tree)
+  double radius_mm = 0;
+  std::array<double, 3> a_mm{}, b_mm{};  // proximal and distal end, world mm; a = parent's b
+};
+
 struct PhantomTruth {
   std::vector<PhantomBranch> branches;
+  std::vector<PhantomVessel> vessels;  // empty when vessels = false; parents before children
   std::vector<float> slice_gain;  // dims[2] gains applied (1 when gain_drift = 0)
   // The esophageal air pocket (not airway): a capsule between two points, world mm.
   bool has_esophagus_air = false;
