@@ -131,15 +131,20 @@ void cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
   while (double(n_exit) * step < t_exit) ++n_exit;
   // A lower threshold margin covers the rounding of the trilinear sums above the block maximum.
   const float skip_below = threshold - std::fabs(threshold) * 1e-5f - 1e-3f;
+  // Most rays from airway centres end within a few voxels: skipping starts after kSkipAfter
+  // samples, so short rays never pay for computing block maxima. A block that was found not
+  // skippable is not looked up again while the ray stays in it.
+  constexpr uint64_t kSkipAfter = 12;
+  int64_t last_block = -1;
   for (uint64_t n = 1;; ++n) {
     double t = double(n) * step;
     const bool last = t >= t_exit;
     if (last) t = t_exit;
     at(t, p);
-    if (grid != nullptr && !last) {
+    if (grid != nullptr && !last && n >= kSkipAfter) {
       int64_t b[3];
       const int64_t bi = grid->block_of(p, b);
-      if (grid->max_of(bi, b) < skip_below) {
+      if (bi != last_block && grid->max_of(bi, b) < skip_below) {
         // Leave-time of this block along the ray; samples strictly before (m - 1) * step, with
         // m = ceil(t_leave / step) - 1, are at least one step inside it: all below threshold.
         double t_leave = INFINITY;
@@ -157,6 +162,7 @@ void cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
           continue;
         }
       }
+      last_block = bi;
     }
     if (v.sample(p[0], p[1], p[2]) >= threshold) {
       double lo = t_prev, up = t;

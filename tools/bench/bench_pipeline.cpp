@@ -238,10 +238,14 @@ void print_stage_table(const Summary& s) {
     return;
   }
   std::printf("| stage | wall s | share | in | out | peak RSS MB |\n|---|---:|---:|---:|---:|---:|\n");
-  for (int i = 0; i < kStages; ++i)
-    std::printf("| %s | %.3f | %.1f %% | %llu | %llu | %.0f |\n", stage_name(Stage(i)), s.seconds[i],
+  for (int i = 0; i < kStages; ++i) {
+    // A stage that reports no progress (decimation) is measured together with the one before it.
+    char peak[32] = "with the previous";
+    if (s.stage_peak[i] > 0) std::snprintf(peak, sizeof peak, "%.0f", double(s.stage_peak[i]) / 1048576.0);
+    std::printf("| %s | %.3f | %.1f %% | %llu | %llu | %s |\n", stage_name(Stage(i)), s.seconds[i],
                 100.0 * s.seconds[i] / std::max(1e-9, s.total), (unsigned long long)s.in[i],
-                (unsigned long long)s.out[i], double(s.stage_peak[i]) / 1048576.0);
+                (unsigned long long)s.out[i], peak);
+  }
   std::printf("| **total** | **%.3f** | | | | **%.0f** (volume %.0f MB + %.0f MB) |\n", s.total,
               double(s.peak) / 1048576.0, double(s.volume_bytes) / 1048576.0,
               (double(s.peak) - double(s.volume_bytes)) / 1048576.0);

@@ -291,6 +291,19 @@ class VascularBuilder {
     return v;
   }
 
+  // Splits the territory at a random quantile along its principal axis (ties broken by index: a
+  // total order, so the result is the same with any sort implementation). Returns the cut.
+  size_t split(size_t begin, size_t end, const V3& c, V3* axis_out) {
+    const size_t n = end - begin;
+    const V3 axis = principal_axis(begin, end, c);
+    std::vector<std::pair<double, uint32_t>> key(n);
+    for (size_t q = 0; q < n; ++q) key[q] = {dot(sub(pts_[idx_[begin + q]], c), axis), idx_[begin + q]};
+    std::sort(key.begin(), key.end());
+    for (size_t q = 0; q < n; ++q) idx_[begin + q] = key[q].second;
+    if (axis_out) *axis_out = axis;
+    return begin + std::max<size_t>(1, std::min(n - 1, size_t(std::llround(rng_.range(0.35, 0.65) * double(n)))));
+  }
+
   bool clear_of_airways(const V3& a, const V3& b, double r) const {
     const V3 mid = mul(add(a, b), 0.5);
     const double half = 0.5 * std::sqrt(dot(sub(b, a), sub(b, a)));
@@ -338,7 +351,15 @@ class VascularBuilder {
         break;
       }
     }
-    if (!placed) return;  // the territory stays unserved (rare: next to a bronchus)
+    if (!placed) {
+      // Blocked (next to a bronchus or the lung boundary): serve the two halves of the territory
+      // by thinner branches from the same point, so that no lung region is left without vessels.
+      if (n < size_t(2 * kPointsPerTerminal)) return;
+      const size_t cut = split(begin, end, c, nullptr);
+      grow(start, nominal, parent_dir, begin, cut, parent, generation);
+      grow(start, nominal, parent_dir, cut, end, parent, generation);
+      return;
+    }
     PhantomVessel v;
     v.parent = parent;
     v.generation = generation;
@@ -348,13 +369,8 @@ class VascularBuilder {
     const int32_t id = int32_t(out_->size());
     out_->push_back(v);
     if (n < size_t(2 * kPointsPerTerminal)) return;  // children would be below r_min: terminal
-    // Split at a random quantile along the principal axis (ties broken by index: a total order).
-    const V3 axis = principal_axis(begin, end, c);
-    std::vector<std::pair<double, uint32_t>> key(n);
-    for (size_t q = 0; q < n; ++q) key[q] = {dot(sub(pts_[idx_[begin + q]], c), axis), idx_[begin + q]};
-    std::sort(key.begin(), key.end());
-    for (size_t q = 0; q < n; ++q) idx_[begin + q] = key[q].second;
-    const size_t cut = begin + std::max<size_t>(1, std::min(n - 1, size_t(std::llround(rng_.range(0.35, 0.65) * double(n)))));
+    V3 axis;
+    const size_t cut = split(begin, end, c, &axis);
     const size_t range[2][2] = {{begin, cut}, {cut, end}};
     V3 child_dir[2];
     for (int ch = 0; ch < 2; ++ch) {

@@ -57,8 +57,8 @@ struct PhantomParams {
   // Pulmonary vessels (40 HU): arteries beside the bronchi plus, in each lung, a vascular tree
   // from vessel_roots hilar trunks down to vessel_min_radius_mm (see the header comment).
   bool vessels = true;            // false: no vessels at all
-  double vessel_density = 1.5;    // terminal vessels per mL of lung (0: only the beside-bronchus arteries)
-  double vessel_min_radius_mm = 0.7;
+  double vessel_density = 3.0;    // terminal vessels per mL of lung (0: only the beside-bronchus arteries)
+  double vessel_min_radius_mm = 0.6;
   int vessel_roots = 4;           // hilar trunks per lung
 };
 
