@@ -45,6 +45,22 @@ double tree_dist(const PhantomTruth& t, const double w[3]) {
   return best;
 }
 
+double vessel_dist(const PhantomVessel& v, const double w[3]) { return seg_dist(w, v.a_mm, v.b_mm); }
+
+// Distance from w to the nearest vessel surface (negative inside a vessel).
+double vessel_clearance(const PhantomTruth& t, const double w[3]) {
+  double best = 1e300;
+  for (const PhantomVessel& v : t.vessels) best = std::fmin(best, vessel_dist(v, w) - v.radius_mm);
+  return best;
+}
+
+// The lung ellipsoids documented in phantom.h: centres (+-46, 4, -2) mm, semi-axes (33, 60, 90) mm.
+double lung_value(int side, double x, double y, double z, double margin = 0) {
+  const double dx = (x - side * 46.0) / (33.0 - margin), dy = (y - 4.0) / (60.0 - margin),
+               dz = (z + 2.0) / (90.0 - margin);
+  return dx * dx + dy * dy + dz * dz;
+}
+
 struct Volume {
   std::vector<int16_t> hu;
   VolumeGeometry g;
@@ -97,14 +113,22 @@ TEST_CASE("region intensities of the default phantom match the anatomy") {
   MESSAGE("trachea lumen mean " << mean << " sd " << sd << " n " << n);
   CHECK(mean == doctest::Approx(-1000).epsilon(0.015));  // within 15 HU; -1024 clamping lifts it slightly
   CHECK(sd == doctest::Approx(25).epsilon(0.3));          // the noise
-  // Right lower lung, far below the tree (checked from the truth).
-  const V3 lung_lo{-52, -2, -76}, lung_hi{-40, 10, -64};
+  // Right lower lung parenchyma, far below the airway tree (checked from the truth) and more than
+  // 2.5 mm (two voxels) from every vessel surface, so that neither vessels nor their blur count.
+  const V3 lung_lo{-56, -6, -80}, lung_hi{-36, 14, -60};
   const double lung_c[3] = {-46, 4, -70};
   REQUIRE(tree_dist(v.truth, lung_c) > 25);
-  v.box_stats(lung_lo, lung_hi, [](const double*) { return true; }, &mean, &sd, &n);
+  REQUIRE(v.truth.vessels.size() > 1000);
+  v.box_stats(lung_lo, lung_hi, [&](const double* w) { return vessel_clearance(v.truth, w) > 2.5; }, &mean, &sd, &n);
   REQUIRE(n > 500);
-  MESSAGE("lung mean " << mean << " sd " << sd << " n " << n);
+  MESSAGE("lung parenchyma mean " << mean << " sd " << sd << " n " << n);
   CHECK(mean == doctest::Approx(-860).epsilon(0.04));  // within ~35 HU (texture amplitude 30)
+  // The same box with its vessels: brighter by about the vessel share times 900 HU.
+  double mean_all, sd_all;
+  v.box_stats(lung_lo, lung_hi, [](const double*) { return true; }, &mean_all, &sd_all, &n);
+  MESSAGE("lung mean with vessels " << mean_all << " n " << n);
+  CHECK(mean_all > mean + 10);
+  CHECK(mean_all < -700);
   // Left lateral chest wall (soft tissue between the lung and the skin).
   v.box_stats({84, -4, -40}, {88, 4, 40}, [](const double*) { return true; }, &mean, &sd, &n);
   REQUIRE(n > 500);
@@ -397,4 +421,198 @@ TEST_CASE("the bundled LIDC crop is an exact sub-block of the shared scan, geome
     for (int64_t j = 0; j < l.geometry.dims[1]; ++j)
       for (int64_t i = 0; i < l.geometry.dims[0]; ++i) trachea += l.hu(i, j, k) == 16.0f;
   CHECK(trachea == 4546);
+}
+
+namespace {
+
+// Bright 2D "holes" of one lung in a slice: 4-connected components of pixels above -500 HU none of
+// whose 4-neighbours lies outside the lung ellipse (so they are enclosed by dark lung pixels, i.e.
+// holes of the dark lung component in the sense of paper III-A). Flood fill from scratch.
+// axis: the slice normal (0: sagittal x = c, 1: coronal y = c, 2: axial z = c).
+int count_lung_holes(const Volume& v, int axis, double c_mm, int side) {
+  const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;
+  const VolumeGeometry& g = v.g;
+  const int64_t nu = g.dims[ua], nv = g.dims[va];
+  const int64_t w0 = int64_t(std::lround((c_mm - g.origin[axis]) / g.spacing[axis]));
+  auto at = [&](int64_t u, int64_t q, int16_t* hu, double* w) {
+    int64_t ijk[3];
+    ijk[axis] = w0, ijk[ua] = u, ijk[va] = q;
+    const double f[3] = {double(ijk[0]), double(ijk[1]), double(ijk[2])};
+    g.index_to_world(f, w);
+    *hu = v.hu[v.index(ijk[0], ijk[1], ijk[2])];
+  };
+  std::vector<uint8_t> bright(size_t(nu * nv)), inside(size_t(nu * nv));
+  for (int64_t q = 0; q < nv; ++q)
+    for (int64_t u = 0; u < nu; ++u) {
+      int16_t h;
+      double w[3];
+      at(u, q, &h, w);
+      bright[size_t(q * nu + u)] = h > -500;
+      inside[size_t(q * nu + u)] = lung_value(side, w[0], w[1], w[2]) < 1.0;
+    }
+  std::vector<uint8_t> seen(bright.size(), 0);
+  std::vector<int64_t> stack;
+  int holes = 0;
+  for (int64_t s = 0; s < nu * nv; ++s) {
+    if (!bright[size_t(s)] || seen[size_t(s)] || !inside[size_t(s)]) continue;
+    bool enclosed = true;
+    stack.assign(1, s);
+    seen[size_t(s)] = 1;
+    while (!stack.empty()) {
+      const int64_t p = stack.back();
+      stack.pop_back();
+      const int64_t u = p % nu, q = p / nu;
+      const int64_t nb[4][2] = {{u - 1, q}, {u + 1, q}, {u, q - 1}, {u, q + 1}};
+      for (const auto& n : nb) {
+        if (n[0] < 0 || n[1] < 0 || n[0] >= nu || n[1] >= nv) {
+          enclosed = false;
+          continue;
+        }
+        const int64_t m = n[1] * nu + n[0];
+        if (!inside[size_t(m)]) enclosed = false;
+        if (bright[size_t(m)] && !seen[size_t(m)]) seen[size_t(m)] = 1, stack.push_back(m);
+      }
+    }
+    holes += enclosed;
+  }
+  return holes;
+}
+
+}  // namespace
+
+TEST_CASE("every lung slice of the default phantom is riddled with vessel sections (holes)") {
+  // Real chest CT: a lung cross-section is never hole-free, so it yields no core point (III-A).
+  const Volume v(PhantomParams{});
+  for (int side = -1; side <= 1; side += 2) {
+    CAPTURE(side);
+    for (double z : {-30.0, -15.0, 0.0}) {
+      CAPTURE(z);
+      const int h = count_lung_holes(v, 2, z, side);
+      MESSAGE("axial z " << z << " side " << side << ": " << h << " holes");
+      CHECK(h > 15);
+    }
+    const int cor = count_lung_holes(v, 1, 4.0, side);
+    MESSAGE("coronal y 4 side " << side << ": " << cor << " holes");
+    CHECK(cor > 20);
+    const int sag = count_lung_holes(v, 0, side * 50.0, side);
+    MESSAGE("sagittal x " << side * 50 << ": " << sag << " holes");
+    CHECK(sag > 30);
+  }
+  // Without vessels the lungs are homogeneous: the only holes are the bronchial walls cut by the
+  // slice (5 and 3 at z = -30 for seed 1).
+  PhantomParams none;
+  none.vessels = false;
+  const Volume w(none);
+  CHECK(w.truth.vessels.empty());
+  for (int side = -1; side <= 1; side += 2) CHECK(count_lung_holes(w, 2, -30.0, side) <= 6);
+}
+
+TEST_CASE("vessels fill a realistic share of the lungs and keep clear of the airways") {
+  PhantomParams p;
+  p.noise_hu = 0;
+  p.blur_sigma_vox = 0;
+  p.gain_drift = 0;
+  const Volume v(p);
+  // Share of lung-ellipsoid voxels painted as vessel (exactly 40 HU: the parenchyma texture stays
+  // within -860 +- 30), excluding voxels within an airway's outer radius (walls may be 40 HU).
+  // Real lungs: vessels incl. partial volume are ~5-12 % of the lung volume in CT (blood ~0.45 L
+  // in 5-6 L of lung, of which capillaries are parenchyma); we accept 6-12 %.
+  int64_t lung = 0, vessel = 0;
+  for (int64_t k = 0; k < v.g.dims[2]; ++k)
+    for (int64_t j = 0; j < v.g.dims[1]; ++j)
+      for (int64_t i = 0; i < v.g.dims[0]; ++i) {
+        const double ijk[3] = {double(i), double(j), double(k)};
+        double w[3];
+        v.g.index_to_world(ijk, w);
+        if (lung_value(-1, w[0], w[1], w[2]) >= 1 && lung_value(1, w[0], w[1], w[2]) >= 1) continue;
+        bool in_airway = false;
+        for (const PhantomBranch& b : v.truth.branches)
+          if (branch_dist(b, w) < b.radius_mm + b.wall_mm + 0.01) {
+            in_airway = true;
+            break;
+          }
+        if (in_airway) continue;
+        ++lung;
+        vessel += v.hu[v.index(i, j, k)] == 40;
+      }
+  const double share = double(vessel) / double(lung);
+  MESSAGE("vessel share of the lungs " << share << " (" << vessel << " / " << lung << " voxels)");
+  CHECK(share > 0.06);
+  CHECK(share < 0.12);
+  // Clearance: every lung-tree vessel surface stays at least the airway wall + 1 mm outside every
+  // airway lumen. Oracle: the vessel axis sampled every 0.2 mm against every airway segment.
+  int64_t tree = 0, violations = 0, outside_lung = 0;
+  double worst = 1e300;
+  for (const PhantomVessel& s : v.truth.vessels) {
+    if (s.beside_bronchus) continue;
+    ++tree;
+    const double len = seg_dist(s.a_mm.data(), s.b_mm, s.b_mm);
+    const int steps = std::max(1, int(std::ceil(len / 0.2)));
+    for (int q = 0; q <= steps; ++q) {
+      double w[3];
+      for (int d = 0; d < 3; ++d) w[d] = s.a_mm[d] + (s.b_mm[d] - s.a_mm[d]) * q / steps;
+      for (const PhantomBranch& b : v.truth.branches) {
+        const double margin = branch_dist(b, w) - s.radius_mm - b.radius_mm - b.wall_mm - 1.0;
+        worst = std::fmin(worst, margin);
+        violations += margin < -1e-9;
+      }
+    }
+    // The distal end lies inside the lung, the vessel surface 1 mm inside its boundary (trunks
+    // start in the mediastinum, so only the distal end is checked).
+    const int side = s.b_mm[0] < 0 ? -1 : 1;
+    outside_lung += lung_value(side, s.b_mm[0], s.b_mm[1], s.b_mm[2], s.radius_mm + 1.0) > 1.0 + 1e-9;
+  }
+  MESSAGE(tree << " tree vessels, worst airway clearance margin " << worst << " mm");
+  CHECK(tree > 2000);
+  CHECK(violations == 0);
+  CHECK(outside_lung == 0);
+}
+
+TEST_CASE("the vascular trees branch like pulmonary vessels") {
+  PhantomTruth t;
+  VolumeGeometry g;
+  const PhantomParams p;
+  REQUIRE(make_phantom_truth(p, &t, &g).ok());
+  int64_t children = 0, ratio_ok = 0, roots[2] = {0, 0}, terminals = 0;
+  std::vector<int> kids(t.vessels.size(), 0);
+  for (size_t i = 0; i < t.vessels.size(); ++i) {
+    const PhantomVessel& v = t.vessels[i];
+    CAPTURE(i);
+    CHECK(v.radius_mm >= p.vessel_min_radius_mm - 1e-12);
+    const double len = seg_dist(v.a_mm.data(), v.b_mm, v.b_mm);
+    if (v.parent < 0) {
+      if (!v.beside_bronchus) ++roots[v.b_mm[0] < 0 ? 0 : 1];
+      continue;
+    }
+    REQUIRE(size_t(v.parent) < i);
+    const PhantomVessel& par = t.vessels[size_t(v.parent)];
+    ++kids[size_t(v.parent)];
+    CHECK(v.beside_bronchus == par.beside_bronchus);
+    CHECK(v.generation == par.generation + 1);
+    for (int d = 0; d < 3; ++d) CHECK(v.a_mm[d] == par.b_mm[d]);
+    if (v.beside_bronchus) continue;
+    ++children;
+    const double ratio = v.radius_mm / par.radius_mm;
+    CHECK(ratio < 0.95);
+    ratio_ok += ratio >= 0.68 && ratio <= 0.9;
+    double dp = 0, pl = 0, cl = 0;
+    for (int d = 0; d < 3; ++d) {
+      const double a = par.b_mm[d] - par.a_mm[d], b = v.b_mm[d] - v.a_mm[d];
+      dp += a * b, pl += a * a, cl += b * b;
+    }
+    const double angle = std::acos(std::fmax(-1.0, std::fmin(1.0, dp / std::sqrt(pl * cl)))) * 180 / 3.14159265358979323846;
+    CHECK(angle >= 20 - 1e-6);
+    CHECK(angle <= 50 + 1e-6);
+    CHECK(len >= 2 * v.radius_mm - 1e-9);  // 4-6 r, shortened to 0.7 or 0.5 when blocked
+    CHECK(len <= 6 * v.radius_mm + 1e-9);
+  }
+  for (size_t i = 0; i < t.vessels.size(); ++i) terminals += !t.vessels[i].beside_bronchus && kids[i] == 0;
+  MESSAGE(children << " child vessels, " << terminals << " terminals, trunks " << roots[0] << " / " << roots[1]);
+  CHECK(double(ratio_ok) > 0.9 * double(children));
+  CHECK(roots[0] >= p.vessel_roots);
+  CHECK(roots[1] >= p.vessel_roots);
+  // Roughly vessel_density terminals per mL of lung (each lung: 4/3 pi 33 60 90 mm^3 = 746 mL);
+  // a terminal serves 6..11 territory points, so about 0.55-1 terminals per density unit.
+  CHECK(double(terminals) > 0.5 * p.vessel_density * 2 * 746);
+  CHECK(double(terminals) < 1.0 * p.vessel_density * 2 * 746);
 }

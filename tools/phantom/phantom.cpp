@@ -200,15 +200,17 @@ class VascularBuilder {
     for (int r = 0; r < roots; ++r) {
       // Retry around the nominal spot until a trunk of 5 mm fits beside the bronchi.
       V3 h{0, 0, 0};
-      for (int attempt = 0; attempt < 16; ++attempt) {
-        const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) + rng_.range(-0.3, 0.3) * (1 + 0.2 * attempt);
-        const double dist = rng_.range(14, 20) + 1.0 * attempt;
+      for (int attempt = 0; attempt < 32; ++attempt) {
+        const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) + rng_.range(-0.3, 0.3) * (1 + 0.1 * attempt);
+        const double dist = rng_.range(14, 20) + 0.7 * attempt;
         const double y = main_bronchus_end_[1] + dist * std::cos(ang);
         const double z = main_bronchus_end_[2] + 1.3 * dist * std::sin(ang);
         const double ly = (y - kLungCy) / kLungAy, lz = (z - kLungCz) / kLungAz;
         const double medial = kLungCx - kLungAx * std::sqrt(std::max(0.0, 1 - ly * ly - lz * lz));
         h = V3{side_ * (medial - 2.0), y, z};
-        if (clear_of_airways(h, h, 5.0)) break;
+        // Probe: a 5 mm trunk heading laterally into the lung, toward this root's sector.
+        const V3 probe = add(h, mul(normalized(V3{double(side_), 0.5 * std::cos(ang), 0.8 * std::sin(ang)}), 20.0));
+        if (clear_of_airways(h, probe, 5.0)) break;
       }
       hilum.push_back(h);
     }
@@ -325,7 +327,7 @@ class VascularBuilder {
     const double r = radius_for(n);
     const V3 c = centroid(begin, end);
     const double reach = std::sqrt(dot(sub(c, start), sub(c, start)));
-    const double len = std::min(8 * r, std::max(4 * r, rng_.range(0.5, 0.7) * reach));
+    const double len = std::min(6 * r, std::max(4 * r, rng_.range(0.85, 1.0) * reach));
     // Candidate directions: a child keeps its bifurcation angle and rolls about the parent axis;
     // a trunk tilts by 25 degrees around its nominal direction.
     std::vector<V3> cands;
@@ -336,8 +338,10 @@ class VascularBuilder {
       cands.push_back(nominal);
       V3 perp = cross(nominal, V3{0, 0, 1});
       perp = normalized(dot(perp, perp) < 1e-12 ? V3{1, 0, 0} : perp);
-      const V3 tilted = rotate(nominal, perp, 25 * kPi / 180);
-      for (int roll = 0; roll < 8; ++roll) cands.push_back(normalized(rotate(tilted, nominal, roll * kPi / 4)));
+      for (double tilt : {20.0, 40.0}) {
+        const V3 tilted = rotate(nominal, perp, tilt * kPi / 180);
+        for (int roll = 0; roll < 8; ++roll) cands.push_back(normalized(rotate(tilted, nominal, roll * kPi / 4)));
+      }
     }
     V3 end_pt{0, 0, 0}, dir{0, 0, 0};
     bool placed = false;

@@ -16,13 +16,31 @@
 // around trachea and esophagus; two ellipsoidal lungs (-860 HU with a smooth texture); the airway
 // tree (lumen -1000 HU, wall 20..60 HU, wall thickness 0.18 r but at least 0.6 mm) from the top slice
 // down to a carina, main bronchi, then random bifurcations kept inside the lungs; pulmonary vessels
-// (40 HU, no wall) beside every bronchus from generation 1; an esophagus (soft tissue) behind the
-// trachea with an air pocket. Then a Gaussian partial-volume blur, a per-slice gain drift
+// (40 HU, no wall); an esophagus (soft tissue) behind the trachea with an air pocket. The lungs are
+// the ellipsoids centred at (-46, 4, -2) mm (right) and (+46, 4, -2) mm (left), semi-axes
+// (33, 60, 90) mm.
+//
+// Vessels: an artery beside every bronchus from generation 1 and, in each lung, a vascular tree
+// that fills the parenchyma, because the paper's core points (III-A) rely on real lung slices never
+// being hole-free: every axial/coronal/sagittal lung slice must show dozens of bright vessel
+// sections. vessel_roots trunks per lung enter at the hilum (2 mm inside the mediastinum, around
+// the end of the main bronchus); the lung is sampled with 6 points per terminal vessel
+// (vessel_density terminals per mL) and each branch serves a territory of points: Murray's law
+// r = vessel_min_radius_mm * cbrt(points / 6), so a split at share q gives the ratio cbrt(q)
+// (q in 0.35..0.65: ~0.70-0.87, ~0.79 typical); a branch runs 85-100 % of the way to its
+// territory's centroid, limited to 4-6 r; the territory is split along its principal axis and
+// each child turns 20-50 degrees toward its half. Every tree vessel keeps its surface at least the
+// airway wall + 1 mm outside every airway lumen and 1 mm inside the lung (blocked branches roll
+// about the parent axis, then shorten to 0.7 and 0.5, then hand their two halves to thinner
+// branches). Default: ~6800 tree segments, ~3400 terminals of 0.6-0.75 mm radius, trunks ~5 mm;
+// ~10 % of the lung volume is vessel (real CT: ~5-12 % incl. partial volume); 20-30 vessel holes
+// per lung in a mid-lung axial slice at 1.25 mm (30-45 at 0.39 x 0.35 x 0.5 mm). Then a Gaussian partial-volume blur, a per-slice gain drift
 // (value = (HU + 1024) * gain[k] - 1024) and noise (sum of 4 uniforms, i.e. nearly Gaussian, with
 // the given standard deviation), clamped to [-1024, 3071] and stored as int16.
 //
 // Cost: every primitive is rasterized only inside its bounding box, the blur is separable, so a
-// 512x512x400 volume takes a few seconds on one core.
+// 512x512x400 volume takes about 2.5 s on one core (without writing it); the anatomy with the
+// vascular trees ~0.1 s.
 #pragma once
 
 #include <array>
