@@ -226,9 +226,11 @@ TEST_CASE("duplicate points are left out of the tetrahedralization without harm"
   REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 50, scale, &t).ok());
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
-  // Of each duplicate pair exactly one index is used.
+  // Of each duplicate pair exactly one index is used: the lowest (duplicates are removed before
+  // Qhull, keeping the first occurrence), and every distinct point in general position is used.
   std::set<uint32_t> used(t.tet_v.begin(), t.tet_v.end());
   for (uint32_t i = 0; i < 10; ++i) CHECK(used.count(i) + used.count(i + 40) == 1);
+  for (uint32_t i = 0; i < 40; ++i) CHECK(used.count(i) == 1);
   std::vector<P3> first40(p.begin(), p.begin() + 40);
   CHECK(total_volume(t, p) == doctest::Approx(brute_hull_volume(first40)).epsilon(1e-9));
 }
@@ -241,6 +243,14 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
     airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 3, scale, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("at least 4") != std::string::npos);
+  }
+  SUBCASE("many points but fewer than four distinct ones") {
+    std::vector<float> xyz;
+    for (int r = 0; r < 20; ++r)
+      for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) xyz.push_back(v);
+    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, &t);
+    CHECK(s.code == StatusCode::kInvalidArgument);
+    CHECK(s.detail.find("3 distinct points") != std::string::npos);
   }
   SUBCASE("all points coplanar") {
     std::vector<float> xyz;

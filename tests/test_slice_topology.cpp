@@ -204,10 +204,21 @@ TEST_CASE("hole counts, sizes and border flags match a from-scratch labelling af
 
 TEST_CASE("contour area is exact and perimeter within the documented chord error after every insertion") {
   std::mt19937 rng(777);
+  // Low enough that the components below it rarely reach the border before merging with
+  // brighter (untracked) ones, which exercises the rebuild of sums.
+  const float kUpper = -1000.0f;
   double worst_rel = 0, sum_rel = 0;
   long checked = 0, exact_p = 0, skipped = 0;
+  uint64_t rebuilt = 0;
   for (int it = 0; it < 200; ++it) {
-    const Image im = random_image(rng, it % 2 == 0 ? 0 : 3 + it % 5);
+    Image im = random_image(rng, it % 2 == 0 ? 0 : 3 + it % 5);
+    if (it % 3 == 2) {
+      // A bright frame: interior components reach the border last, so many untracked ones
+      // merge into tracked ones first.
+      for (int y = 0; y < im.h; ++y)
+        for (int x = 0; x < im.w; ++x)
+          if (x == 0 || y == 0 || x == im.w - 1 || y == im.h - 1) im.v[size_t(y * im.w + x)] = 400.0f;
+    }
     SliceTopology topo;
     topo.reset(im.v.data(), im.w, im.h);
     std::vector<SliceCorePoint> out;
@@ -217,7 +228,7 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
     for (size_t r = 0; r < n_pix; ++r) {
       const uint32_t pr = topo.pixel_at_rank(r);
       s[pr] = 1;
-      topo.insert_next(-500.0f, &out);
+      topo.insert_next(kUpper, &out);
       const double tcur = topo.value(pr);
       const double tnext = r + 1 < n_pix ? topo.value(topo.pixel_at_rank(r + 1)) : tcur;
       const int n = label8(s, im.w, im.h, &lab);
@@ -227,7 +238,12 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
           f[p] = lab[p] == l;
           if (f[p] && rep < 0) rep = int(p);
         }
-        if (topo.touches_border(uint32_t(rep))) continue;
+        float minv = 1e30f;
+        for (size_t p = 0; p < f.size(); ++p)
+          if (f[p]) minv = std::min(minv, im.v[p]);
+        const bool border = topo.touches_border(uint32_t(rep));
+        REQUIRE(topo.tracked(uint32_t(rep)) == (!border && minv <= kUpper));
+        if (!topo.tracked(uint32_t(rep))) continue;
         for (double t : {tcur, 0.5 * (tcur + tnext), tnext}) {
           double a, per;
           if (!marching_squares(im, f, t, &a, &per)) {
@@ -249,11 +265,16 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
         }
       }
     }
+    rebuilt += topo.rebuilt_pixels();
   }
   MESSAGE("perimeter checks: " << checked << ", exact: " << exact_p << ", tie-skipped: " << skipped
                                << ", worst relative error of the chord scheme: " << worst_rel
                                << ", mean: " << sum_rel / double(checked));
   CHECK(checked > 10000);
+  // Untracked components (minimum above kUpper) merged into tracked ones, so rebuilt sums were
+  // checked too.
+  MESSAGE("pixels whose squares were rebuilt: " << rebuilt);
+  CHECK(rebuilt > 100);  // 269 with these seeds
   CHECK(exact_p > checked / 2);  // most contours have no 2-adjacent-vertex square in use
   // Measured 0.052 worst (seed 777, random noise, the hardest case: large value swings between
   // neighbouring squares); documented in slice_topology.h.

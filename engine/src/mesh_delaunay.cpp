@@ -4,7 +4,9 @@
 // longjmp to the setjmp inside qh_new_qhull, which then returns a nonzero exit code; outside that
 // window qh_errexit would call exit(), so after qh_new_qhull returns we only read Qhull's data
 // structures (no Qhull call that can fail) and free them on every path.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -57,16 +59,18 @@ class QhullSession {
     qh_ = static_cast<qhT*>(std::calloc(1, sizeof(qhT)));
     if (qh_) qh_zero(qh_, err);
   }
-  ~QhullSession() {
+  ~QhullSession() { reset(); }
+  QhullSession(const QhullSession&) = delete;
+  QhullSession& operator=(const QhullSession&) = delete;
+  qhT* get() const { return qh_; }
+  void reset() {
     if (!qh_) return;
     int curlong = 0, totlong = 0;
     qh_freeqhull(qh_, !qh_ALL);
     qh_memfreeshort(qh_, &curlong, &totlong);
     std::free(qh_);
+    qh_ = nullptr;
   }
-  QhullSession(const QhullSession&) = delete;
-  QhullSession& operator=(const QhullSession&) = delete;
-  qhT* get() const { return qh_; }
 
  private:
   qhT* qh_ = nullptr;
@@ -77,6 +81,24 @@ inline double orient3d(const double* a, const double* b, const double* c, const 
   const double cx = c[0] - a[0], cy = c[1] - a[1], cz = c[2] - a[2];
   const double dx = d[0] - a[0], dy = d[1] - a[1], dz = d[2] - a[2];
   return bx * (cy * dz - cz * dy) - by * (cx * dz - cz * dx) + bz * (cx * dy - cy * dx);
+}
+
+#ifndef AIRTREE_QHULL_OPTIONS
+#define AIRTREE_QHULL_OPTIONS "qhull d Qbb Qt Qz"
+#endif
+#ifndef AIRTREE_QHULL_PRESORT
+#define AIRTREE_QHULL_PRESORT 1
+#endif
+
+// Spreads the low 21 bits of v so that bit b lands on bit 3b (for a 63-bit Morton key).
+inline uint64_t spread3(uint64_t v) {
+  v &= 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffULL;
+  v = (v | v << 16) & 0x1f0000ff0000ffULL;
+  v = (v | v << 8) & 0x100f00f00f00f00fULL;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+  v = (v | v << 2) & 0x1249249249249249ULL;
+  return v;
 }
 
 Status run(const float* xyz, size_t count, const double scale[3], Tetrahedralization* out) {
@@ -94,15 +116,65 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
   AIRTREE_FAIL_IF(count > size_t(std::numeric_limits<int>::max() / 4), StatusCode::kLimitExceeded,
                   "delaunay: " + std::to_string(count) + " points exceed Qhull's limit");
 
-  std::vector<coordT> pts(3 * count);
+  double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
   for (size_t p = 0; p < count; ++p) {
     for (int a = 0; a < 3; ++a) {
       const float v = xyz[3 * p + a];
       AIRTREE_FAIL_IF(!std::isfinite(v), StatusCode::kInvalidArgument,
                       "delaunay: point " + std::to_string(p) + " is not finite");
-      pts[3 * p + a] = double(v) * scale[a];
+      const double s = double(v) * scale[a];
+      lo[a] = std::fmin(lo[a], s);
+      hi[a] = std::fmax(hi[a], s);
     }
   }
+
+  // Exact duplicates are removed here (the lowest index is kept) so that Qhull never sees them;
+  // the survivors are handed to Qhull in Morton (Z-curve) order of their physical coordinates,
+  // which keeps the points Qhull partitions together close in memory. Sorting by (key, x, y, z,
+  // index) is a total order, so the result depends only on the input values.
+  double extent = 0;
+  for (int a = 0; a < 3; ++a) extent = std::fmax(extent, hi[a] - lo[a]);
+  const double to_grid = extent > 0 ? double((1u << 21) - 1) / extent : 0.0;
+  struct Key {
+    uint64_t morton;
+    uint32_t index;
+  };
+  std::vector<Key> keys(count);
+  for (size_t p = 0; p < count; ++p) {
+    uint64_t m = 0;
+    if (AIRTREE_QHULL_PRESORT) {
+      for (int a = 0; a < 3; ++a) {
+        const double g = (double(xyz[3 * p + a]) * scale[a] - lo[a]) * to_grid;
+        m |= spread3(uint64_t(std::fmin(std::fmax(g, 0.0), double((1u << 21) - 1)))) << a;
+      }
+    }
+    keys[p] = {m, uint32_t(p)};
+  }
+  std::sort(keys.begin(), keys.end(), [xyz](const Key& a, const Key& b) {
+    if (a.morton != b.morton) return a.morton < b.morton;
+    for (int c = 0; c < 3; ++c) {
+      const float u = xyz[3 * size_t(a.index) + c], v = xyz[3 * size_t(b.index) + c];
+      if (u != v) return u < v;
+    }
+    return a.index < b.index;
+  });
+  std::vector<uint32_t> original;  // Qhull point id -> input index
+  original.reserve(count);
+  for (size_t r = 0; r < count; ++r) {
+    if (r > 0) {
+      const float* a = &xyz[3 * size_t(keys[r - 1].index)];
+      const float* b = &xyz[3 * size_t(keys[r].index)];
+      if (a[0] == b[0] && a[1] == b[1] && a[2] == b[2]) continue;  // a later duplicate
+    }
+    original.push_back(keys[r].index);
+  }
+  std::vector<Key>().swap(keys);
+  const size_t unique = original.size();
+  AIRTREE_FAIL_IF(unique < 4, StatusCode::kInvalidArgument,
+                  "delaunay: " + std::to_string(unique) + " distinct points, at least 4 needed");
+  std::vector<coordT> pts(3 * unique);
+  for (size_t q = 0; q < unique; ++q)
+    for (int a = 0; a < 3; ++a) pts[3 * q + a] = double(xyz[3 * size_t(original[q]) + a]) * scale[a];
 
   MemFile err;
   AIRTREE_FAIL_IF(err.get() == nullptr, StatusCode::kLimitExceeded,
@@ -111,12 +183,8 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
   qhT* qh = session.get();
   AIRTREE_FAIL_IF(qh == nullptr, StatusCode::kLimitExceeded, "delaunay: cannot allocate Qhull");
 
-  // d: Delaunay; Qt: triangulated output (cospherical lattice-like input gives non-simplicial
-  // facets, split into possibly zero-volume tetrahedra); Qbb: scale the paraboloid coordinate for
-  // precision; Qc: keep coplanar points with their facets; Qz: a point at infinity, which keeps
-  // cospherical input well conditioned (its facets are all upper-Delaunay and dropped below).
-  char options[] = "qhull d Qt Qbb Qc Qz";
-  const int exitcode = qh_new_qhull(qh, 3, int(count), pts.data(), False, options, nullptr,
+  char options[] = AIRTREE_QHULL_OPTIONS;
+  const int exitcode = qh_new_qhull(qh, 3, int(unique), pts.data(), False, options, nullptr,
                                     err.get());
   if (exitcode != 0) {
     std::string msg = err.first_line();
@@ -141,8 +209,9 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
   size_t tet_count = 0;
   FORALLfacets {
     if (facet->upperdelaunay) continue;
-    AIRTREE_FAIL_IF(qh_setsize(qh, facet->vertices) != 4, StatusCode::kInternal,
-                    "delaunay: qhull returned a non-simplicial facet despite 'Qt'");
+    AIRTREE_FAIL_IF(!facet->simplicial || qh_setsize(qh, facet->vertices) != 4 ||
+                        qh_setsize(qh, facet->neighbors) != 4,
+                    StatusCode::kInternal, "delaunay: qhull returned a non-simplicial facet");
     AIRTREE_FAIL_IF(facet->id >= facet_id_bound, StatusCode::kInternal,
                     "delaunay: qhull facet id out of range");
     AIRTREE_FAIL_IF(tet_count >= size_t(kNoIndex), StatusCode::kLimitExceeded,
@@ -158,35 +227,36 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
   tn.assign(4 * tet_count, kNoIndex);
   std::vector<uint8_t> toporient(tet_count, 0);
 
+  // Qhull's point id is the offset of the (lifted) point in its own array; inlined qh_pointid.
+  const pointT* first_point = qh->first_point;
+  const ptrdiff_t dim = qh->hull_dim;
   FORALLfacets {
     if (facet->upperdelaunay) continue;
     const uint32_t t = tet_of_facet[facet->id];
     toporient[t] = facet->toporient ? 1 : 0;
-    vertexT *vertex, **vertexp;
-    int i = 0;
-    FOREACHvertex_(facet->vertices) {
-      const int id = qh_pointid(qh, vertex->point);
-      AIRTREE_FAIL_IF(id < 0 || size_t(id) >= count, StatusCode::kInternal,
-                      "delaunay: qhull vertex id " + std::to_string(id) + " out of range");
-      tv[4 * t + i++] = uint32_t(id);
+    vertexT* fv[4];
+    for (int i = 0; i < 4; ++i) {
+      fv[i] = static_cast<vertexT*>(facet->vertices->e[i].p);
+      const ptrdiff_t off = fv[i]->point - first_point;
+      AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= unique,
+                      StatusCode::kInternal, "delaunay: qhull vertex outside the input points");
+      tv[4 * t + i] = uint32_t(off / dim);
     }
-    // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i.
+    // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i
+    // (for simplicial facets Qhull stores it at position i, but it is verified, not assumed).
     // Upper-Delaunay neighbours mean the face lies on the convex hull (kNoIndex).
-    facetT *neighbor, **neighborp;
-    FOREACHneighbor_(facet) {
+    for (int n = 0; n < 4; ++n) {
+      const facetT* neighbor = static_cast<facetT*>(facet->neighbors->e[n].p);
+      // Qhull sets are NULL-terminated; a neighbour has at most a few vertices after 'Qt'.
+      void* const* nv = &neighbor->vertices->e[0].p;
       int missing = -1, missing_count = 0;
       for (int k = 0; k < 4; ++k) {
+        const int want = (n + k) & 3;  // try vertex n first: usually the missing one
         bool found = false;
-        vertexT *v2, **v2p;
-        FOREACHsetelement_(vertexT, neighbor->vertices, v2) {
-          if (qh_pointid(qh, v2->point) == int(tv[4 * t + k])) {
-            found = true;
-            break;
-          }
-        }
+        for (int m = 0; nv[m] != nullptr && !found; ++m) found = nv[m] == fv[want];
         if (!found) {
-          missing = k;
-          ++missing_count;
+          missing = want;
+          if (++missing_count > 1) break;
         }
       }
       AIRTREE_FAIL_IF(missing_count != 1, StatusCode::kInternal,
@@ -198,7 +268,7 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
       }
     }
   }
-
+  session.reset();  // Qhull's memory is no longer needed
   // Orientation: make det(v1-v0, v2-v0, v3-v0) > 0 in physical ijk. Zero-volume tetrahedra
   // (cospherical input split by 'Qt') have no geometric sign; they take their combinatorial one
   // from the lifted facet's orientation (toporient), whose relation to the geometric sign is
@@ -241,6 +311,7 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
       AIRTREE_FAIL_IF(!back, StatusCode::kInternal, "delaunay: asymmetric tetrahedron adjacency");
     }
   }
+  for (uint32_t& v : tv) v = original[v];
   return Status::Ok();
 }
 

@@ -177,7 +177,7 @@ size_t SliceTopology::scratch_bytes(int width, int height) noexcept {
   const size_t n = size_t(width) * size_t(height);
   const size_t padded = size_t(width + 2) * size_t(height + 2);
   const size_t comps = size_t((width + 1) / 2) * size_t((height + 1) / 2) + 1;
-  return padded * 8 + n * 16 + comps * sizeof(Comp) + (n + 65537) * 4 + 4096;
+  return padded * 12 + n * 16 + comps * sizeof(Comp) + (n + 65537) * 4 + 4096;
 }
 
 void SliceTopology::reset(const float* pixels, int width, int height) {
@@ -191,6 +191,8 @@ void SliceTopology::reset(const float* pixels, int width, int height) {
   const size_t padded = size_t(width + 2) * size_t(height + 2);
   val_.assign(padded, 0.0f);
   par_.assign(padded, kNotIn);
+  next_.resize(padded);
+  rebuilt_pixels_ = 0;
   for (int y = 0; y < height; ++y) {
     const float* row = pixels + size_t(y) * size_t(width);
     float* dst = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
@@ -334,6 +336,44 @@ void SliceTopology::update_squares(uint32_t p, unsigned mask, Comp& c) noexcept 
   c.p1 = s.p1;
 }
 
+// Contour sums of an untracked component from scratch, at the current S: every square with an
+// S vertex is counted once, by its S vertex inserted last (largest (value, index)), which is in
+// the component (all S vertices of a square are 8-adjacent).
+void SliceTopology::rebuild_sums(Comp& c) noexcept {
+  const float* V = val_.data();
+  const int32_t* par = par_.data();
+  const int32_t pw = pw_;
+  ContourSums s;
+  // Top-left corner offset of the 4 squares around q, relative to q.
+  const int32_t tl[4] = {-pw - 1, -pw, -1, 0};
+  uint32_t n = 0;
+  for (uint32_t q = c.head;; q = next_[q]) {
+    ++n;
+    const float vq = V[q];
+    for (int k = 0; k < 4; ++k) {
+      const uint32_t t0 = uint32_t(int32_t(q) + tl[k]);
+      // Cyclic order TL, TR, BR, BL.
+      const uint32_t vx[4] = {t0, t0 + 1, t0 + uint32_t(pw) + 1, t0 + uint32_t(pw)};
+      unsigned m = 0;
+      bool last = true;
+      for (int j = 0; j < 4; ++j) {
+        const uint32_t r = vx[j];
+        if (par[r] == kNotIn) continue;
+        m |= 1u << j;
+        last &= r == q || V[r] < vq || (V[r] == vq && r < q);
+      }
+      if (last) add(&s, contribution(V[vx[0]], V[vx[1]], V[vx[2]], V[vx[3]], m), 1.0);
+    }
+    if (q == c.tail) break;
+  }
+  rebuilt_pixels_ += n;
+  c.a0 = s.a0;
+  c.a1 = s.a1;
+  c.a2 = s.a2;
+  c.p0 = s.p0;
+  c.p1 = s.p1;
+}
+
 void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<SliceCorePoint>* out) {
   int32_t* par = par_.data();
   const int pw = pw_;
@@ -368,8 +408,16 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     c.rmin = std::numeric_limits<float>::infinity();
     c.border = pix_border;
     c.measured = 0;
+    // A component whose minimum is above airway_upper cannot emit; its sums are only needed
+    // if it merges into one that can, and are then rebuilt from its pixel list (each pixel at
+    // most once, since tracked stays tracked until the boundary flag).
+    c.tracked = !pix_border && v <= airway_upper;
     par[p] = -ci - 2;
-    if (!pix_border) update_squares(p, 0, c);
+    if (c.tracked) {
+      update_squares(p, 0, c);
+    } else if (!pix_border) {
+      c.head = c.tail = p;
+    }
     return;
   }
 
@@ -388,12 +436,15 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
   std::swap(roots[0], roots[bi]);
   Comp& base = comp_at_root(roots[0]);
   int holes_sum = 0;
-  bool border_any = pix_border;
+  bool border_any = pix_border, tracked_any = false;
   for (int i = 0; i < a; ++i) {
     const Comp& c = comp_at_root(roots[i]);
     holes_sum += c.holes;
     border_any |= c.border != 0;
+    tracked_any |= c.tracked != 0;
   }
+  // Tracked iff !border and min <= airway_upper; the new pixel is not below the minimum.
+  const bool tracked_new = !border_any && tracked_any;
   const bool full4 = (mask & 0x55u) == 0x55u;  // all 4 edge neighbours in S: a hole closes
   const int holes_new = full4 ? base.holes - 1 : holes_sum + b - a;
 
@@ -401,7 +452,7 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     // F grows without a topological event: the expansion measure (1), with the contour sums
     // before p joins (F's squares keep their configuration on [t1, t2)). Since A is quadratic,
     // (A(t2) - A(t1)) / (t2 - t1) = A'((t1 + t2) / 2) exactly.
-    if (base.holes == 0 && !base.border && v > base.tlast) {
+    if (base.holes == 0 && base.tracked && v > base.tlast) {
       const double T = 0.5 * (double(base.tlast) + double(v));
       const double da = base.a1 + 2.0 * base.a2 * T;
       const double per = base.p0 + base.p1 * T;
@@ -428,6 +479,21 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     base.rmin = std::numeric_limits<float>::infinity();
   }
 
+  if (tracked_new) {
+    for (int i = 0; i < a; ++i) {
+      Comp& c = comp_at_root(roots[i]);
+      if (!c.tracked) rebuild_sums(c);
+    }
+  } else if (!border_any) {
+    // All parts untracked and without the boundary flag: concatenate their lists, then p.
+    for (int i = 1; i < a; ++i) {
+      const Comp& c = comp_at_root(roots[i]);
+      next_[base.tail] = c.head;
+      base.tail = c.tail;
+    }
+    next_[base.tail] = p;
+    base.tail = p;
+  }
   for (int i = 1; i < a; ++i) {
     Comp& c = comp_at_root(roots[i]);
     base.a0 += c.a0;
@@ -449,7 +515,8 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
   base.tlast = v;
   base.holes = holes_new;
   base.border = border_any;
-  if (!border_any) update_squares(p, mask, base);
+  base.tracked = tracked_new;
+  if (tracked_new) update_squares(p, mask, base);
 }
 
 void SliceTopology::insert_next(float airway_upper, std::vector<SliceCorePoint>* out) {
@@ -468,6 +535,7 @@ void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out) {
 uint32_t SliceTopology::root_of(uint32_t pixel) { return find(pad(pixel)); }
 int SliceTopology::holes(uint32_t pixel) { return comp_at_root(root_of(pixel)).holes; }
 bool SliceTopology::touches_border(uint32_t pixel) { return comp_at_root(root_of(pixel)).border != 0; }
+bool SliceTopology::tracked(uint32_t pixel) { return comp_at_root(root_of(pixel)).tracked != 0; }
 uint32_t SliceTopology::size(uint32_t pixel) { return comp_at_root(root_of(pixel)).size; }
 double SliceTopology::area(uint32_t pixel, double t) {
   const Comp& c = comp_at_root(root_of(pixel));

@@ -22,9 +22,19 @@
 //                                             every insertion on 200 random 6..12 px noise
 //                                             images: worst relative error 5.2 %, most
 //                                             contours exact (tests/test_slice_topology.cpp).
-// Sums are kept only for components without the boundary flag: such a component can never be
-// admissible again, so its contour is never needed (it saves most of the work of a CT slice,
-// whose air outside the body and, later, the body itself form one boundary component).
+// Sums are kept only for "tracked" components: no boundary flag (such a component can never be
+// admissible again; the air outside the body and, later, the body itself form one boundary
+// component) and minimum <= airway_upper (otherwise it can never emit: body tissue). An
+// untracked component without the boundary flag keeps a pixel list (next_); when it merges into
+// a tracked one its sums are rebuilt from scratch from the list (each pixel at most once per
+// slice, since the minimum only decreases and the boundary flag is final). The output is the
+// same as with sums everywhere: a merge is a topological event, so R tracking restarts anyway.
+//
+// Cost (callgrind, bench_core_points 256x256x100 with the earlier white-noise generator, slice
+// gains attached, 3 x 6.55 M insertions per run, whole compute_core_points): 461 instructions
+// per insertion before the tracking rule, 454 after (-1.7 %: the body's noise blobs mostly merge
+// into lung components before reaching the border, so their sums are rebuilt). Split after:
+// insertion/union-find/rebuild 173, square updates 157, sort 64, canonical sort 14, reset 12.
 #pragma once
 
 #include <cstddef>
@@ -75,7 +85,12 @@ class SliceTopology {
   int holes(uint32_t pixel);
   bool touches_border(uint32_t pixel);
   uint32_t size(uint32_t pixel);
-  // Valid only for a component without the boundary flag, at t in [its latest value, next value].
+  // Whether the component's contour sums are maintained (no boundary flag and minimum <= the
+  // airway_upper of the insertions).
+  bool tracked(uint32_t pixel);
+  // Pixels whose squares were summed from scratch when an untracked component became tracked.
+  uint64_t rebuilt_pixels() const noexcept { return rebuilt_pixels_; }
+  // Valid only for a tracked component, at t in [its latest value, next value].
   double area(uint32_t pixel, double t);
   double perimeter(uint32_t pixel, double t);
 
@@ -91,7 +106,8 @@ class SliceTopology {
     float minv;   // minimum intensity (= the value of its first pixel, by insertion order)
     float rmin, rt, mu, mv;  // minimum R since the last event, its T and centroid
     uint32_t msize;
-    uint8_t border, measured;
+    uint32_t head, tail;  // pixel list (via next_), kept only while untracked and !border
+    uint8_t border, measured, tracked;
   };
 
   uint32_t pad(uint32_t pixel) const noexcept {
@@ -102,6 +118,7 @@ class SliceTopology {
   void insert_pixel(uint32_t p, float airway_upper, std::vector<SliceCorePoint>* out);
   void emit(const Comp& c, float airway_upper, std::vector<SliceCorePoint>* out);
   void update_squares(uint32_t p, unsigned mask, Comp& c) noexcept;
+  void rebuild_sums(Comp& c) noexcept;
   void sort_pixels();
 
   int width_ = 0, height_ = 0, pw_ = 0;
@@ -110,6 +127,8 @@ class SliceTopology {
   size_t inserted_ = 0;
   std::vector<float> val_;      // padded (width+2) x (height+2)
   std::vector<int32_t> par_;    // padded; the frame stays kNotIn forever
+  std::vector<uint32_t> next_;  // padded; next pixel of an untracked component's list
+  uint64_t rebuilt_pixels_ = 0;
   std::vector<uint32_t> order_; // padded indices in insertion order
   std::vector<uint32_t> keys_, keys_tmp_, order_tmp_, hist_;
   std::vector<Comp> comps_;

@@ -188,7 +188,6 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
            const Progress& progress, std::vector<WallPoint>* out) {
   const detail::TrilinearSampler<T> v(view);
   const VolumeGeometry& g = view.geometry;
-  // Blocks are computed only where rays go, so skipping is on unless disabled.
   const bool skip = p.space_skipping != 0;
   const BlockGrid<detail::TrilinearSampler<T>> grid(v, g.dims);
   const double unit = g.mean_spacing();

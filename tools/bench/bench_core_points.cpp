@@ -1,8 +1,11 @@
 // Benchmark of the core-points stage (paper III-A) on an in-memory synthetic chest-like volume:
-// 512 x 512 x 400 int16 (105 M voxels): air outside, a body at ~40 HU, two lungs at ~-850 HU with
-// noise, dark tubes with bright walls in several directions. Runs compute_core_points with 1 and 2
-// threads (3 runs each, slice equalization attached as in the pipeline) and prints the median
-// wall time, voxels/s/core, the core point count and the peak RSS.
+// 512 x 512 x 400 int16 (105 M voxels): air outside, a body at ~40 HU, two lungs at ~-850 HU,
+// dark tubes with bright walls in several directions, and spatially correlated noise. Runs
+// compute_core_points with 1 and 2 threads (3 runs each, slice equalization attached as in the
+// pipeline), first with max_points = 15000 cbrt(voxels / 80e6) (what the pipeline uses: the
+// filter's K) then with max_points = 0 (all points), and prints for each the median wall time,
+// voxels/s/core, the core points emitted and the peak RSS minus the volume's size (ru_maxrss is
+// a process peak, so the bounded configuration is measured first).
 //
 // Usage: bench_core_points [nx ny nz] [runs]
 #include <sys/resource.h>
@@ -70,35 +73,79 @@ int main(int argc, char** argv) {
     tb.r = 3 + t;
     tubes.push_back(tb);
   }
+  // Noise: reconstructed CT noise is spatially correlated (the reconstruction kernel filters the
+  // projection noise; its correlation length is about a voxel), so white per-voxel noise would
+  // overstate the local minima, and hence the union-find events and core points, of real scans.
+  // White Gaussian-like noise (sum of 4 uniforms) is blurred with binomial kernels (about a
+  // Gaussian of sigma 1 voxel in-plane, 0.7 through-plane) and rescaled to unit variance, then
+  // scaled per tissue: ~20 HU in the body, ~25 HU in the lungs, ~10 HU in the air. Only three
+  // in-plane fields are kept (a ring over k), so the bench's peak RSS stays the volume's.
+  const size_t plane = size_t(nx * ny);
+  std::vector<float> white(plane), tmp(plane), ring[3];
+  for (auto& r : ring) r.resize(plane);
   uint32_t seed = 12345;
-  for (int64_t k = 0; k < nz; ++k)
+  auto blurred_plane = [&](std::vector<float>* dst) {
+    for (float& w : white) {
+      uint32_t acc = 0;
+      for (int t = 0; t < 4; ++t) acc += xorshift(&seed) >> 20;
+      w = float((double(acc) - 2.0 * 4095.0) / (4096.0 * std::sqrt(4.0 / 12.0)));  // ~N(0, 1)
+    }
+    const float kb[5] = {1 / 16.f, 4 / 16.f, 6 / 16.f, 4 / 16.f, 1 / 16.f};
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        float a = 0;
+        for (int t = -2; t <= 2; ++t) a += kb[t + 2] * white[size_t(j * nx + std::min(nx - 1, std::max<int64_t>(0, i + t)))];
+        tmp[size_t(j * nx + i)] = a;
+      }
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        float a = 0;
+        for (int t = -2; t <= 2; ++t) a += kb[t + 2] * tmp[size_t(std::min(ny - 1, std::max<int64_t>(0, j + t)) * nx + i)];
+        (*dst)[size_t(j * nx + i)] = a;
+      }
+  };
+  // Variance of the blur: (70/256)^2 in-plane, 6/16 through-plane.
+  const float unit = float(1.0 / std::sqrt((70.0 / 256.0) * (70.0 / 256.0) * (6.0 / 16.0)));
+  blurred_plane(&ring[0]);
+  for (int64_t k = 0; k < nz; ++k) {
+    // Plane m lives in ring[m % 3]; plane k+1 overwrites plane k-2.
+    if (k + 1 < nz) blurred_plane(&ring[(k + 1) % 3]);
+    const std::vector<float>& prev = ring[(k + 2) % 3];
+    const std::vector<float>& cur = ring[k % 3];
+    const std::vector<float>& next = k + 1 < nz ? ring[(k + 1) % 3] : cur;
+    const std::vector<float>& before = k > 0 ? prev : cur;
     for (int64_t j = 0; j < ny; ++j) {
       int16_t* row = vox.data() + size_t((k * ny + j) * nx);
       for (int64_t i = 0; i < nx; ++i) {
+        const size_t q = size_t(j * nx + i);
+        const double noise = unit * (0.25f * before[q] + 0.5f * cur[q] + 0.25f * next[q]);
         const double x = (i - cx) / (nx * 0.45), y = (j - cy) / (ny * 0.35);
-        const double noise = (double(xorshift(&seed) % 1000) - 500.0) * 0.08;  // ~ +-40 HU
         double v;
         if (x * x + y * y > 1) {
-          v = -1000 + noise * 0.5;
+          v = -1000 + 10 * noise;
         } else {
-          v = 40 + noise;
+          v = 40 + 20 * noise;
           for (int s = -1; s <= 1; s += 2) {
             const double lx = (i - (cx + s * nx * 0.2)) / (nx * 0.16), ly = (j - cy) / (ny * 0.27);
             const double lz = (k - cz) / (nz * 0.48);
-            if (lx * lx + ly * ly + lz * lz < 1) v = -850 + noise;
+            if (lx * lx + ly * ly + lz * lz < 1) v = -850 + 25 * noise;
           }
           for (const Tube& tb : tubes) {
-            const double q[3] = {i - tb.p[0], j - tb.p[1], k - tb.p[2]};
-            const double along = q[0] * tb.d[0] + q[1] * tb.d[1] + q[2] * tb.d[2];
-            const double e[3] = {q[0] - along * tb.d[0], q[1] - along * tb.d[1], q[2] - along * tb.d[2]};
+            const double q3[3] = {i - tb.p[0], j - tb.p[1], k - tb.p[2]};
+            const double along = q3[0] * tb.d[0] + q3[1] * tb.d[1] + q3[2] * tb.d[2];
+            const double e[3] = {q3[0] - along * tb.d[0], q3[1] - along * tb.d[1], q3[2] - along * tb.d[2]};
             const double dist = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
-            if (dist < tb.r) v = -1000 + noise * 0.5;
-            else if (dist < tb.r + 1.5) v = 100 + noise;
+            if (dist < tb.r) v = -1000 + 10 * noise;
+            else if (dist < tb.r + 1.5) v = 100 + 20 * noise;
           }
         }
-        row[i] = int16_t(std::lround(v));
+        row[i] = int16_t(std::lround(std::min(3000.0, std::max(-1024.0, v))));
       }
     }
+  }
+  std::vector<float>().swap(white);
+  std::vector<float>().swap(tmp);
+  for (auto& r : ring) std::vector<float>().swap(r);
   std::vector<const unsigned char*> slices(static_cast<size_t>(nz));
   for (int64_t k = 0; k < nz; ++k)
     slices[size_t(k)] = reinterpret_cast<const unsigned char*>(vox.data() + size_t(k * nx * ny));
@@ -118,31 +165,39 @@ int main(int argc, char** argv) {
   view.slice_gain = gains.data();
 
   const uint64_t voxels = view.geometry.voxel_count();
-  for (int threads : {1, 2}) {
-    std::vector<double> times;
-    size_t count = 0;
-    for (int r = 0; r < runs; ++r) {
-      airtree::CorePointParams params;
-      params.threads = threads;
-      std::vector<airtree::CorePoint> pts;
-      t0 = now();
-      const airtree::Status st = airtree::compute_core_points(view, params, airtree::Progress{}, &pts);
-      times.push_back(now() - t0);
-      if (!st.ok()) {
-        std::printf("error: %s\n", st.detail.c_str());
-        return 1;
+  const uint64_t k_pipeline = uint64_t(std::lround(15000.0 * std::cbrt(double(voxels) / 80e6)));
+  for (uint64_t max_points : {k_pipeline, uint64_t(0)}) {
+    for (int threads : {1, 2}) {
+      std::vector<double> times;
+      size_t count = 0;
+      for (int r = 0; r < runs; ++r) {
+        airtree::CorePointParams params;
+        params.threads = threads;
+        params.max_points = max_points;
+        std::vector<airtree::CorePoint> pts;
+        t0 = now();
+        const airtree::Status st = airtree::compute_core_points(view, params, airtree::Progress{}, &pts);
+        times.push_back(now() - t0);
+        if (!st.ok()) {
+          std::printf("error: %s\n", st.detail.c_str());
+          return 1;
+        }
+        count = pts.size();
       }
-      count = pts.size();
+      std::sort(times.begin(), times.end());
+      const double med = times[times.size() / 2];
+      std::printf("max_points %llu, threads %d: median %.3f s over %d runs (min %.3f), %.2f M "
+                  "voxels/s/core (each voxel is visited in 3 orientations), %zu core points\n",
+                  (unsigned long long)max_points, threads, med, runs, times.front(),
+                  double(voxels) / med / threads / 1e6, count);
+      std::fflush(stdout);
     }
-    std::sort(times.begin(), times.end());
-    const double med = times[times.size() / 2];
-    std::printf("threads %d: median %.3f s over %d runs (min %.3f), %.1f M voxels/s/core "
-                "(each voxel is visited in 3 orientations), %zu core points\n",
-                threads, med, runs, times.front(), double(voxels) / med / threads / 1e6, count);
+    const long rss = peak_rss_kb();
+    std::printf("after max_points %llu: peak RSS %.1f MB (%.1f MB after building the volume), "
+                "peak RSS - volume = %.1f MB (volume %.1f MB)\n",
+                (unsigned long long)max_points, rss / 1024.0, rss_volume_kb / 1024.0,
+                rss / 1024.0 - vol_mb, vol_mb);
+    std::fflush(stdout);
   }
-  const long rss = peak_rss_kb();
-  std::printf("volume %.1f MB; peak RSS %.1f MB (after building the volume %.1f MB); "
-              "peak RSS - volume = %.1f MB\n",
-              vol_mb, rss / 1024.0, rss_volume_kb / 1024.0, rss / 1024.0 - vol_mb);
   return 0;
 }

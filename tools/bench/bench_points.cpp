@@ -58,7 +58,9 @@ double median(std::vector<double> v) {
 }
 
 void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, int runs) {
-  for (int threads : {1, 2}) {
+  for (int config = 0; config < 3; ++config) {
+    const int threads = config == 1 ? 2 : 1;
+    const int skipping = config == 2 ? 1 : 0;  // config 2: 1 thread, empty-space skipping on
     std::vector<double> tf, tw, td, tt, cf, cw, cd;
     size_t n_f = 0, n_w = 0, n_d = 0;
     for (int run = 0; run < runs; ++run) {
@@ -66,6 +68,7 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, in
       fp.threads = threads;
       WallPointParams wp;
       wp.threads = threads;
+      wp.space_skipping = skipping;
       std::vector<CorePoint> filtered;
       std::vector<WallPoint> wall, kept;
       const double t0 = now(), u0 = cpu();
@@ -79,9 +82,9 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, in
       tf.push_back(t1 - t0), tw.push_back(t2 - t1), td.push_back(t3 - t2), tt.push_back(t3 - t0);
       n_f = filtered.size(), n_w = wall.size(), n_d = kept.size();
     }
-    std::printf("threads %d: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
+    std::printf("threads %d%s: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
                 "total %.3f s (median of %d)\n",
-                threads, median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt), runs);
+                threads, skipping ? " (space skipping)" : "", median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt), runs);
     std::printf("           process CPU: filter %.3f s, wall %.3f s, decimate %.3f s\n", median(cf),
                 median(cw), median(cd));
   }

@@ -19,8 +19,10 @@ struct WallPointParams {
   int threads = 1;
   // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
   // over blocks entirely below its threshold. It never changes the output (the skipped samples
-  // are provably below the threshold). 0: off (for tests and comparisons), otherwise on.
-  int space_skipping = 1;
+  // are provably below the threshold). 0: off, otherwise on. Off by default: on the benchmark
+  // sets it was no faster (synthetic tubes) or 20% slower (the 512x512x400 phantom), since most
+  // rays are short; it may pay off on scans where many rays cross large dark regions.
+  int space_skipping = 0;
 };
 
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
