@@ -9,6 +9,15 @@
 using namespace airtree;
 
 namespace {
+// The paper's unbounded rays (these tests use core points without a component size).
+WallPointParams paper_params() {
+  WallPointParams p;
+  p.max_length_factor = 0;
+  return p;
+}
+}  // namespace
+
+namespace {
 
 // An in-memory float32 volume; value = f(physical distance to centre).
 struct Phantom {
@@ -59,7 +68,7 @@ TEST_CASE("wall points from the centre of a ball lie on the threshold isosurface
   const double R = 14.0;  // mm
   Phantom ph(64, 64, 36, sp, c, [R](double r) { return ball_profile(r, R); });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 0.25f)};
-  WallPointParams p;
+  WallPointParams p = paper_params();
   p.rays = 2000;
   std::vector<WallPoint> out;
   REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
@@ -94,7 +103,7 @@ TEST_CASE("wall points stop at the first crossing of a thin bright shell") {
   Phantom ph(51, 51, 51, sp, c, [](double r) { return (r > 8.0 && r < 10.0) ? 0.0 : -1000.0; });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, WallPointParams{}, Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Progress{}, &out).ok());
   REQUIRE(out.size() == 200);
   for (const WallPoint& w : out) {
     CHECK(ph.radius(w) > 7.0);
@@ -109,7 +118,7 @@ TEST_CASE("rays that never reach the threshold end exactly on the volume box") {
   Phantom ph(30, 20, 12, sp, c, [](double) { return -1000.0; });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, WallPointParams{}, Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Progress{}, &out).ok());
   REQUIRE(out.size() == 200);
   const double hi[3] = {29, 19, 11};
   for (const WallPoint& w : out) {
@@ -131,7 +140,7 @@ TEST_CASE("core points that are bright or outside emit nothing; order follows th
   const double c2[3] = {21, 19, 20}, far[3] = {1, 1, 1}, outside[3] = {-3, 5, 5};
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 3.0f), core_at(far, -500.0f, 4.0f),
                                   core_at(outside, -500.0f, 5.0f), core_at(c2, -500.0f, 6.0f)};
-  WallPointParams p;
+  WallPointParams p = paper_params();
   p.rays = 50;
   std::vector<WallPoint> one, two;
   REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
@@ -157,7 +166,7 @@ TEST_CASE("many core points give identical wall points for one and two threads")
     const double q[3] = {14.0 + (i % 13), 15.0 + (i % 7), 13.0 + (i % 11)};
     cores.push_back(core_at(q, -500.0f, float(i)));
   }
-  WallPointParams p;
+  WallPointParams p = paper_params();
   p.rays = 20;
   std::vector<WallPoint> one, two;
   REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
@@ -176,13 +185,13 @@ TEST_CASE("wall points reject bad parameters") {
   Phantom ph(11, 11, 11, sp, c, [](double r) { return ball_profile(r, 3.0); });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   std::vector<WallPoint> out;
-  WallPointParams p;
+  WallPointParams p = paper_params();
   p.rays = 0;
   CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
-  p = WallPointParams{};
+  p = paper_params();
   p.step = 0;
   CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
-  p = WallPointParams{};
+  p = paper_params();
   VolumeView empty = ph.view;
   empty.slices = nullptr;
   CHECK(compute_wall_points(empty, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
@@ -283,7 +292,7 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
     const double q[3] = {69 * rng.uniform(), 60 * rng.uniform(), 44 * rng.uniform()};
     cores.push_back(core_at(q, float(-500 + 300 * rng.uniform()), float(100 + n)));
   }
-  WallPointParams p;
+  WallPointParams p = paper_params();
   p.rays = 100;
   std::vector<WallPoint> plain, skipped;
   p.space_skipping = 0;
@@ -299,4 +308,31 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
     long_rays += std::fabs(plain[i].x - 35.0f) > 20.0f;  // far from the start: crossed dark blocks
   }
   CHECK(long_rays > 200);
+}
+
+TEST_CASE("rays longer than the bound from the core point's component size are dropped") {
+  // A dark ball of radius 10 voxels: a core point whose component is a disk of radius 10 keeps
+  // every ray (they end at 10 < 3*10 + 2); one from a 1-pixel component (bound 3*0.56 + 2 = 3.7)
+  // keeps none; a 12-pixel component (radius 1.95, bound 7.9, one step of 0.5 past it is still
+  // sampled) keeps none either.
+  const double sp[3] = {1, 1, 1}, c[3] = {24, 24, 24};
+  Phantom ph(48, 48, 48, sp, c, [](double r) { return ball_profile(r, 10.0); });
+  std::vector<CorePoint> cores(3);
+  const uint32_t sizes[3] = {314, 1, 12};
+  for (int c = 0; c < 3; ++c) {
+    cores[c].x = cores[c].y = cores[c].z = 24.0f;
+    cores[c].threshold = -500.0f;
+    cores[c].size = sizes[c];
+    cores[c].orientation = kSlicePerpK;
+  }
+  WallPointParams p;
+  p.rays = 50;
+  std::vector<WallPoint> out;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  CHECK(out.size() == 50);
+  p.max_length_factor = 0;  // the paper: every ray ends somewhere
+  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  CHECK(out.size() == 150);
+  p.max_length_factor = -1;
+  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
 }

@@ -4,6 +4,34 @@
 // longjmp to the setjmp inside qh_new_qhull, which then returns a nonzero exit code; outside that
 // window qh_errexit would call exit(), so after qh_new_qhull returns we only read Qhull's data
 // structures (no Qhull call that can fail) and free them on every path.
+//
+// Options "d Qbb Qt Qz": d Delaunay (lift to the paraboloid), Qbb scale the lifted coordinate,
+// Qt triangulate merged (cospherical, lattice-like) facets into possibly zero-volume tets, Qz a
+// point at infinity that keeps cospherical input well conditioned (its facets are upper-Delaunay
+// and dropped). 'Qc' was dropped: it only keeps coplanar (non-vertex) points in facet lists,
+// which we never read, at a few % of time.
+// Performance (2-core shared machine, CPU seconds, median of 3, tools/bench/bench_delaunay):
+//   input            before (Qc, std qh_pointid matching)   after        qdelaunay Qt Qz Fv
+//   63,360 CT wall   3.05 s                                 2.49 s       3.03 s
+//   50k tubes        2.29 s                                 1.64 s       2.07 s
+//   100k tubes       5.37 s                                 3.57 s       4.47 s
+//   200k tubes      11.13 s                                 8.72 s      10.44 s   (466 MB RSS)
+// (wall time under load was up to 2-3x these). What helped: Morton pre-sort of the points (Qhull
+// partitions points by facet; locality cuts cache misses, ~10-20 %, more for larger inputs),
+// neighbour matching by vertex pointers with inlined point ids (our extraction was ~15 % of the
+// time through qh_pointid/qh_setsize calls), no 'Qc'. Qhull itself is ~85 % of the time
+// (qh_distplane, vertex-neighbour upkeep for merging, qh_findgood_all): ~20-30k points/s here,
+// growing slightly super-linearly; no option changes that by more than ~25 %.
+// 'QJ' (joggle, no merging) measured 2.31/1.35/3.05/6.78 s for the rows above (15-25 % faster,
+// 15 % less memory) but was not chosen: tets are then Delaunay only for the joggled points (the
+// exact input may violate the empty sphere by ~1e-11 relative), near-duplicates become vertices
+// of tiny tets, and Qhull may retry with larger joggle; the gain does not reach the pipeline's
+// budget either. A few-second Delaunay of 300k points needs an incremental (Bowyer-Watson,
+// BRIO/Hilbert order) tetrahedralizer instead of Qhull.
+//
+// Duplicates: exact duplicate input points are removed before Qhull (the lowest index is kept,
+// later copies appear in no tet); points Qhull finds within its precision of another vertex are
+// likewise not vertices. Point ids are mapped back to input indices at the end.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -83,7 +111,8 @@ inline double orient3d(const double* a, const double* b, const double* c, const 
   return bx * (cy * dz - cz * dy) - by * (cx * dz - cz * dx) + bz * (cx * dy - cy * dx);
 }
 
-#ifndef AIRTREE_QHULL_OPTIONS
+// See the top of the file for why these options (and no 'Qc', no 'QJ').
+#ifndef AIRTREE_QHULL_OPTIONS  // overridable only for benchmarking experiments
 #define AIRTREE_QHULL_OPTIONS "qhull d Qbb Qt Qz"
 #endif
 #ifndef AIRTREE_QHULL_PRESORT

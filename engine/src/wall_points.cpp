@@ -22,6 +22,8 @@ namespace airtree {
 
 namespace {
 
+constexpr double kPi = 3.14159265358979323846;
+
 Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const WallPointParams& p) {
   const VolumeGeometry& g = v.geometry;
   for (int a = 0; a < 3; ++a) {
@@ -38,6 +40,8 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
                   "wall points: step = " + std::to_string(p.step));
   AIRTREE_FAIL_IF(!(p.tolerance >= 1e-9 && p.tolerance <= 1e3), StatusCode::kInvalidArgument,
                   "wall points: tolerance = " + std::to_string(p.tolerance));
+  AIRTREE_FAIL_IF(!(p.max_length_factor >= 0 && p.max_length_factor < 1e6), StatusCode::kInvalidArgument,
+                  "wall points: max_length_factor = " + std::to_string(p.max_length_factor));
   AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
                   "wall points: threads = " + std::to_string(p.threads));
   AIRTREE_FAIL_IF(cores.size() > (size_t(1) << 40) / size_t(p.rays), StatusCode::kLimitExceeded,
@@ -111,9 +115,9 @@ class BlockGrid {
 // Casts one ray from q (ijk, inside the box) along dir (ijk units per unit physical length).
 // Invariant of the march: sample(t_prev) < threshold (true at t = 0 by the caller's check).
 template <typename Sampler>
-void cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
+bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
-              WallPoint* w) {
+              double t_max, WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -176,11 +180,13 @@ void cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
       break;
     }
     if (last) break;  // p is the exit point on the box
+    if (t > t_max) return false;  // too long for this core point's airway: dropped
     t_prev = t;
   }
   w->x = float(p[0]);
   w->y = float(p[1]);
   w->z = float(p[2]);
+  return true;
 }
 
 template <typename T>
@@ -195,7 +201,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
   const size_t rays = size_t(p.rays);
   std::vector<WallPoint> slots(cores.size() * rays);
-  std::vector<uint8_t> emitted(cores.size(), 0);
+  std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
   AIRTREE_TRY(detail::parallel_chunks(cores.size(), p.threads, Stage::kWallPoints, progress,
                                       "wall points", [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) {
@@ -205,24 +211,33 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
       // march invariant fails at t = 0) emits nothing: every ray would stop at q itself.
       if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
       if (!(v.sample(q[0], q[1], q[2]) < c.threshold)) continue;
+      // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
+      const int o = c.orientation < 3 ? c.orientation : 2;
+      const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
+      const double t_max = p.max_length_factor > 0
+                               ? p.max_length_factor * std::sqrt(double(c.size) * pixel_area / kPi) + 2.0 * unit
+                               : INFINITY;
       Rng rng(p.seed, i);
+      uint32_t kept = 0;
       for (size_t r = 0; r < rays; ++r) {
         double d[3];
         rng.unit_vector(d);
         const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
-        WallPoint& w = slots[i * rays + r];
-        cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, &w);
-        w.uncertainty = c.uncertainty;
+        WallPoint& w = slots[i * rays + kept];
+        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, &w)) {
+          w.uncertainty = c.uncertainty;
+          ++kept;
+        }
       }
-      emitted[i] = 1;
+      emitted[i] = kept;
     }
   }));
   size_t n = 0;
-  for (uint8_t e : emitted) n += e;
-  out->reserve(n * rays);
+  for (uint32_t e : emitted) n += e;
+  out->reserve(n);
   for (size_t i = 0; i < cores.size(); ++i)
-    if (emitted[i]) out->insert(out->end(), slots.begin() + std::ptrdiff_t(i * rays),
-                                slots.begin() + std::ptrdiff_t((i + 1) * rays));
+    out->insert(out->end(), slots.begin() + std::ptrdiff_t(i * rays),
+                slots.begin() + std::ptrdiff_t(i * rays + emitted[i]));
   return Status::Ok();
 }
 

@@ -23,12 +23,19 @@ struct WallPointParams {
   // sets it was no faster (synthetic tubes) or 20% slower (the 512x512x400 phantom), since most
   // rays are short; it may pay off on scans where many rays cross large dark regions.
   int space_skipping = 0;
+  // Ours, beyond the paper: a ray longer than max_length_factor * r + 2 mean spacings, with r
+  // the radius of the disk of the core point's component area (size pixels of its slice), is
+  // dropped instead of marching on. Where an airway wall is thin or blurred below the threshold,
+  // the paper's unbounded rays escape into the lung and scatter wall points over the lung
+  // surface, and the carving then takes the whole lung as airway. 0 = unbounded (the paper).
+  double max_length_factor = 3.0;
 };
 
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
 // semantics). A ray stops where the intensity first reaches the point's threshold (bisection
-// between the last two samples), or at its exit from [0, dims-1]^3. Output: rays per point in
-// input order, identical for any thread count. Ray directions of core point i come from
+// between the last two samples), or at its exit from [0, dims-1]^3; a ray longer than the
+// max_length_factor bound is dropped. Output: the kept rays per point in input order, identical
+// for any thread count. Ray directions of core point i come from
 // Rng(seed, i) (airtree/random.h), uniform in physical space.
 // A core point that is outside the box, non-finite, or whose own sample is already >= its
 // threshold emits no wall point (all its rays would stop at the point itself).
