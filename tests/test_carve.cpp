@@ -309,7 +309,8 @@ namespace {
 // rotated to start at their smallest index.
 std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
                                                  const Tetrahedralization& t,
-                                                 const std::vector<float>& seeds, uint32_t limit) {
+                                                 const std::vector<float>& seeds, uint32_t limit,
+                                                 double max_tet_radius = 0) {
   const size_t n = t.tet_count();
   auto P = [&](uint32_t v, int a) { return double(xyz[3 * size_t(v) + a]); };
   auto orient = [&](const double* a, const double* b, const double* c, const double* d) {
@@ -327,6 +328,38 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
   for (size_t k = 0; k < n; ++k)
     for (int i = 0; i < 4; ++i)
       if (t.tet_n[4 * k + i] == kNoIndex) label[k] = lb;
+  // Oversized tetrahedra join B: circumcentre x from the linear system 2 (p_c - p_0) . x =
+  // |p_c|^2 - |p_0|^2 (c = 1..3), solved by Cramer's rule (the engine uses a closed form).
+  if (max_tet_radius > 0)
+    for (size_t k = 0; k < n; ++k) {
+      if (label[k] == lb) continue;
+      double A[3][3], r[3], p0[3];
+      for (int a = 0; a < 3; ++a) p0[a] = P(t.tet_v[4 * k], a);
+      for (int c = 1; c < 4; ++c) {
+        r[c - 1] = 0;
+        for (int a = 0; a < 3; ++a) {
+          const double pc = P(t.tet_v[4 * k + c], a);
+          A[c - 1][a] = 2 * (pc - p0[a]);
+          r[c - 1] += pc * pc - p0[a] * p0[a];
+        }
+      }
+      auto det3 = [](const double M[3][3]) {
+        return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+               M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
+      };
+      const double d = det3(A);
+      if (d == 0) continue;
+      double x[3];
+      for (int col = 0; col < 3; ++col) {
+        double M[3][3];
+        for (int row = 0; row < 3; ++row)
+          for (int a = 0; a < 3; ++a) M[row][a] = a == col ? r[row] : A[row][a];
+        x[col] = det3(M) / d;
+      }
+      const double rad = std::sqrt((x[0] - p0[0]) * (x[0] - p0[0]) + (x[1] - p0[1]) * (x[1] - p0[1]) +
+                                   (x[2] - p0[2]) * (x[2] - p0[2]));
+      if (rad > max_tet_radius) label[k] = lb;
+    }
   for (size_t s = 0; s < seeds.size() / 3; ++s)
     for (size_t k = 0; k < n; ++k) {
       if (label[k] == lb) continue;
@@ -399,6 +432,7 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
 TEST_CASE("the disjoint-set carving matches a naive relabelling implementation") {
   const VolumeGeometry g = unit_geometry();
   int nonempty = 0;
+  size_t oversized_seen = 0;
   for (int trial = 0; trial < 40; ++trial) {
     std::mt19937 rng(1000 + trial);
     std::uniform_real_distribution<float> u(0.f, 10.f);
@@ -415,10 +449,13 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     CarveParams params;
     params.max_unclassified_merge = limit;
     params.keep_largest_component = false;
+    // Odd trials also exercise the oversized-tetrahedron rule (radii here span about 0.5..10).
+    params.max_airway_tet_radius_mm = trial % 2 ? 2.5 : 0.0;
     TriMesh m;
     CarveStats st;
     airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, &m, &st);
-    const auto expected = naive_carve(xyz, t, seeds, limit);
+    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_airway_tet_radius_mm);
+    if (trial % 2) oversized_seen += st.oversized_tets;
     // Map mesh vertices back to input indices by their (unique) coordinates.
     std::map<std::vector<float>, uint32_t> index;
     for (int p = 0; p < count; ++p) index[{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}] = uint32_t(p);
@@ -441,6 +478,7 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     CHECK(got == expected);
   }
   CHECK(nonempty >= 10);  // the oracle must actually compare surfaces
+  CHECK(oversized_seen > 0);
 }
 
 TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with the cube's volume") {

@@ -50,6 +50,21 @@ double circumradius(const Vec3& a, const Vec3& b, const Vec3& c) {
   return std::isfinite(r) ? r : std::numeric_limits<double>::infinity();
 }
 
+// Circumradius of a tetrahedron; +inf when it is flat (zero volume up to rounding), so that
+// degenerate tetrahedra of cospherical input are never taken as oversized.
+double tet_circumradius(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const Vec3 u = sub(b, a), v = sub(c, a), w = sub(d, a);
+  const double det = dot(u, cross(v, w));
+  const double scale = std::sqrt(dot(u, u) * dot(v, v) * dot(w, w));
+  if (!(std::fabs(det) > 1e-9 * scale)) return std::numeric_limits<double>::infinity();
+  // Circumcentre offset from a: (|u|^2 (v x w) + |v|^2 (w x u) + |w|^2 (u x v)) / (2 det).
+  const Vec3 vw = cross(v, w), wu = cross(w, u), uv = cross(u, v);
+  const double uu = dot(u, u), vv = dot(v, v), ww = dot(w, w);
+  const Vec3 o = {(uu * vw.x + vv * wu.x + ww * uv.x) / (2 * det), (uu * vw.y + vv * wu.y + ww * uv.y) / (2 * det),
+                  (uu * vw.z + vv * wu.z + ww * uv.z) / (2 * det)};
+  return std::sqrt(dot(o, o));
+}
+
 class Carver {
  public:
   Carver(const float* xyz, size_t count, const Tetrahedralization& tets,
@@ -167,6 +182,22 @@ class Carver {
       }
     }
 
+    // Oversized tetrahedra join B from the start (CarveParams::max_airway_tet_radius_mm).
+    size_t oversized = 0;
+    if (params.max_airway_tet_radius_mm > 0) {
+      const double r_max = params.max_airway_tet_radius_mm;
+      for (size_t t = 0; t < tet_count_; ++t) {
+        if (cls[t] == kBoundary) continue;
+        const double r = tet_circumradius(tet_point(uint32_t(t), 0), tet_point(uint32_t(t), 1),
+                                          tet_point(uint32_t(t), 2), tet_point(uint32_t(t), 3));
+        if (std::isfinite(r) && r > r_max) {
+          cls[t] = kBoundary;
+          ++boundary_tets;
+          ++oversized;
+        }
+      }
+    }
+
     // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
     // nearest the seed.
     std::vector<uint32_t> incident(count_, kNoIndex);
@@ -208,6 +239,7 @@ class Carver {
       stats->boundary_tets = boundary_tets;
       stats->seeds_inside_hull = seeds_inside;
       stats->seeds_on_hull = seeds_on_hull;
+      stats->oversized_tets = oversized;
     }
     AIRTREE_FAIL_IF(seeds_inside == 0, StatusCode::kNoAirway,
                     "no seed point lies inside the wall-point hull");

@@ -54,6 +54,12 @@ Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scal
 struct CarveParams {
   uint32_t max_unclassified_merge = 100;  // an unclassified set larger than this never joins B
   bool keep_largest_component = true;
+  // Ours, beyond the paper: a non-degenerate tetrahedron whose circumsphere is wider than any
+  // airway (radius in mm, physical ijk) starts in B, like a hull tetrahedron. Outlier wall points
+  // far from the tree (the air under the back, the shoulders) span huge, sparse tetrahedra
+  // that otherwise form unclassified sets too large to join B, which then leak into O through
+  // the first gap in an airway wall. An adult trachea is at most ~14 mm in radius. 0 = off.
+  double max_airway_tet_radius_mm = 20.0;
 };
 
 struct CarveStats {
@@ -64,6 +70,7 @@ struct CarveStats {
   size_t kept_triangles = 0;
   size_t seeds_inside_hull = 0;    // seeds located in some non-degenerate tet
   size_t seeds_on_hull = 0;        // of those, seeds whose tet is in B (they do not join O)
+  size_t oversized_tets = 0;       // tets put in B for exceeding max_airway_tet_radius_mm
 };
 
 // Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk (the
