@@ -35,6 +35,29 @@ constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
 constexpr uint64_t kDelaunayBytesPerPoint = 2048;                 // Qhull facets + our tets
 constexpr uint64_t kCoreFractionOfVoxels = 40;                    // at most 1 core point / 40 voxels
 
+// Ours, beyond the paper: 26 points on a box a margin outside the volume (its corners, edge
+// midpoints and face centres). Rays that leave the volume put their wall points on its faces
+// (paper III-C), so where an airway is cut by the field of view (the trachea at the top slice)
+// those exit points form a lid on the volume's face. Without the frame that lid lies on the
+// convex hull, every lumen tetrahedron touching it starts in B, and B eats the lumen from the
+// cut end inwards (a fifth of the trachea on the phantom). With the frame the hull lies outside
+// the volume and the lid separates the lumen from B like any other wall.
+void append_frame_points(const VolumeGeometry& g, std::vector<float>* xyz) {
+  double lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    const double margin = std::max(5.0, 0.1 * double(g.dims[a]));
+    lo[a] = -margin;
+    hi[a] = double(g.dims[a] - 1) + margin;
+  }
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) {
+        if (i == 1 && j == 1 && k == 1) continue;
+        const int c[3] = {i, j, k};
+        for (int a = 0; a < 3; ++a) xyz->push_back(float(c[a] == 0 ? lo[a] : c[a] == 2 ? hi[a] : 0.5 * (lo[a] + hi[a])));
+      }
+}
+
 Status check_limit(const ReconstructParams& p, uint64_t need, const char* stage) {
   if (p.memory_limit_bytes != 0 && need > p.memory_limit_bytes)
     return Status::Error(StatusCode::kLimitExceeded,
@@ -140,8 +163,9 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
     xyz[3 * i + 1] = decimated[i].y;
     xyz[3 * i + 2] = decimated[i].z;
   }
+  append_frame_points(g, &xyz);
   Tetrahedralization tets;
-  AIRTREE_TRY(delaunay_tetrahedralize(xyz.data(), decimated.size(), g.spacing, &tets));
+  AIRTREE_TRY(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &tets));
   r->tet_count = tets.tet_count();
   st[int(Stage::kDelaunay)] = {seconds_since(t0), decimated.size(), tets.tet_count()};
   if (!progress.report(Stage::kDelaunay, 1, 1)) return Status::Error(StatusCode::kCancelled, "cancelled");

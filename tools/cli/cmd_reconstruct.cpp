@@ -67,6 +67,18 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_int(v, 1, 100000, &n)) return bad("--rays");
     p.wall.rays = int(n);
   }
+  if (a.take("--ray-length", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--ray-length");
+    p.wall.max_length_factor = d;
+  }
+  if (a.take("--max-tet-radius", &v)) {
+    if (!parse_double(v, &d) || d < 0) return bad("--max-tet-radius");
+    p.carve.max_airway_tet_radius_mm = d;
+  }
+  if (a.take("--max-area", &v)) {
+    if (!parse_double(v, &d) || d < 0) return bad("--max-area");
+    p.filter.max_component_area_mm2 = d;
+  }
   if (a.take("--size-limit", &v)) {
     if (!parse_int(v, 0, UINT32_MAX, &n)) return bad("--size-limit");
     p.carve.max_unclassified_merge = uint32_t(n);
