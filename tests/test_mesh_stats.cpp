@@ -20,6 +20,7 @@ TEST_CASE("a box with anisotropic spacing has its closed-form volume and area") 
   CHECK(st.triangle_count == 12);
   CHECK(st.vertex_count == 8);
   CHECK(st.closed);
+  CHECK(st.manifold);
   CHECK(st.volume_ml == doctest::Approx(1.0).epsilon(1e-9));
   CHECK(st.area_mm2 == doctest::Approx(600.0).epsilon(1e-9));
 }
@@ -34,6 +35,7 @@ TEST_CASE("a mirroring direction matrix keeps the volume of an outward mesh posi
   const airtree::TriMesh m = airtree_test::octahedron_mesh(centre, 3);
   const airtree::MeshStats st = airtree::mesh_stats(m, g);
   CHECK(st.closed);
+  CHECK(st.manifold);
   CHECK(st.volume_ml == doctest::Approx(4.0 / 3.0 * 27 / 1000).epsilon(1e-9));
   CHECK(st.area_mm2 == doctest::Approx(4 * std::sqrt(3.0) * 9).epsilon(1e-9));
 }
@@ -51,4 +53,30 @@ TEST_CASE("an inward mesh has negative volume and a mesh with a hole is not clos
   const airtree::MeshStats empty = airtree::mesh_stats(airtree::TriMesh(), g);
   CHECK(empty.volume_ml == 0);
   CHECK_FALSE(empty.closed);
+}
+
+TEST_CASE("two boxes sharing one edge are closed but not manifold; a flipped face is not closed") {
+  // Box A = [0,1]^3 and box B = [1,2] x [1,2] x [0,1] touch along the edge x = y = 1.
+  const float alo[3] = {0, 0, 0}, ahi[3] = {1, 1, 1}, blo[3] = {1, 1, 0}, bhi[3] = {2, 2, 1};
+  airtree::TriMesh a = airtree_test::box_mesh(alo, ahi), b = airtree_test::box_mesh(blo, bhi);
+  airtree::TriMesh both = a;
+  const uint32_t off = uint32_t(both.vertex_count());
+  both.vertices.insert(both.vertices.end(), b.vertices.begin(), b.vertices.end());
+  for (uint32_t t : b.triangles) both.triangles.push_back(t + off);
+  // Weld the shared edge's vertices so that the edge is really shared.
+  for (size_t v = off; v < both.vertex_count(); ++v)
+    for (size_t u = 0; u < off; ++u)
+      if (both.vertices[3 * v] == both.vertices[3 * u] && both.vertices[3 * v + 1] == both.vertices[3 * u + 1] &&
+          both.vertices[3 * v + 2] == both.vertices[3 * u + 2])
+        for (uint32_t& t : both.triangles)
+          if (t == v) t = uint32_t(u);
+  airtree::VolumeGeometry g;
+  airtree::MeshStats st = airtree::mesh_stats(both, g);
+  CHECK(st.closed);
+  CHECK_FALSE(st.manifold);
+  CHECK(st.volume_ml == doctest::Approx(2e-3));
+  std::swap(a.triangles[0], a.triangles[1]);
+  st = airtree::mesh_stats(a, g);
+  CHECK_FALSE(st.closed);
+  CHECK_FALSE(st.manifold);
 }

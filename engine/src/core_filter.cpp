@@ -68,8 +68,6 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const
                   "core filter: min_count = " + std::to_string(p.min_count));
   AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
                   "core filter: threads = " + std::to_string(p.threads));
-  AIRTREE_FAIL_IF(!(p.max_component_area_mm2 >= 0), StatusCode::kInvalidArgument,
-                  "core filter: max_component_area_mm2 = " + std::to_string(p.max_component_area_mm2));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
                   "core filter: " + std::to_string(in.size()) + " points");
   for (size_t i = 0; i < in.size(); ++i)
@@ -83,16 +81,10 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   AIRTREE_TRY(validate(in, g, p));
   out->clear();
   const int64_t k_want = p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
-  const size_t k_all = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
+  const size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
 
-  std::vector<uint32_t> order;
-  order.reserve(in.size());
-  const double pixel_area[3] = {g.spacing[1] * g.spacing[2], g.spacing[0] * g.spacing[2], g.spacing[0] * g.spacing[1]};
-  for (uint32_t i = 0; i < uint32_t(in.size()); ++i) {
-    const double area = double(in[i].size) * pixel_area[in[i].orientation < 3 ? in[i].orientation : 2];
-    if (p.max_component_area_mm2 <= 0 || area <= p.max_component_area_mm2) order.push_back(i);
-  }
-  const size_t k = std::min(k_all, order.size());
+  std::vector<uint32_t> order(in.size());
+  std::iota(order.begin(), order.end(), 0u);
   if (k < order.size()) {
     std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(), ByUncertainty{&in});
     order.resize(k);

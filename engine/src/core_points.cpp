@@ -8,6 +8,7 @@
 #include "airtree/core_points.h"
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <cstring>
 #include <functional>
@@ -167,10 +168,14 @@ inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
 }
 
 void process_slice(Worker& w, const float* image, int width, int height, float upper, int o,
-                   int64_t s, size_t max_points) {
+                   int64_t s, size_t max_points, uint64_t max_size) {
   w.slice_points.clear();
   w.topology.reset(image, width, height);
   w.topology.run(upper, &w.slice_points);
+  if (max_size > 0)
+    w.slice_points.erase(std::remove_if(w.slice_points.begin(), w.slice_points.end(),
+                                        [&](const SliceCorePoint& q) { return q.size > max_size; }),
+                         w.slice_points.end());
   const size_t need = w.points.size() + w.slice_points.size();
   if (max_points > 0 && need > w.points.capacity()) {
     // Geometric growth, but never past what trimming needs (2 x max_points + one slice).
@@ -187,6 +192,14 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   const int threads = std::max(1, std::min(params.threads, 256));
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
   const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
+  // Largest admissible component per orientation, in pixels (0 = no limit).
+  uint64_t max_size[3] = {0, 0, 0};
+  if (params.max_component_area_mm2 > 0)
+    for (int o = 0; o < 3; ++o) {
+      const double* sp = vol.geometry.spacing;
+      const double pixel_area = sp[0] * sp[1] * sp[2] / sp[o];
+      max_size[o] = uint64_t(std::max(1.0, std::floor(params.max_component_area_mm2 / pixel_area)));
+    }
   std::vector<Worker> workers(static_cast<size_t>(threads));
   uint64_t total = 0;
   for (int o = 0; o < 3; ++o)
@@ -233,7 +246,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
-                        o, s0 + b, max_points);
+                        o, s0 + b, max_points, max_size[o]);
         });
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
@@ -244,7 +257,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
           process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu, o, s,
-                        max_points);
+                        max_points, max_size[o]);
         });
       }
       for (const Worker& w : workers)

@@ -49,27 +49,32 @@ MeshStats mesh_stats(const TriMesh& mesh, const VolumeGeometry& geometry) {
   st.area_mm2 = 0.5 * twice_area;
   st.volume_ml = mirror * six_volume / 6.0 / 1000.0;
 
-  // Closed: every undirected edge used by exactly two triangles.
+  // Closed (watertight, consistently oriented): every directed edge a->b is matched by as many
+  // b->a. Manifold as well: every undirected edge is used by exactly two triangles. The carved
+  // surface is always closed; where two airway pieces touch along an edge it is not manifold.
   if (!indices_ok || st.triangle_count == 0) return st;
   try {
-    std::vector<uint64_t> edges;
+    std::vector<uint64_t> edges;  // undirected key << 1 | (a > b)
     edges.reserve(3 * st.triangle_count);
     for (size_t t = 0; t < st.triangle_count; ++t)
       for (int c = 0; c < 3; ++c) {
         const uint64_t a = mesh.triangles[3 * t + c], b = mesh.triangles[3 * t + (c + 1) % 3];
-        edges.push_back(std::min(a, b) << 32 | std::max(a, b));
+        edges.push_back((std::min(a, b) << 32 | std::max(a, b)) << 1 | (a > b ? 1 : 0));
       }
     std::sort(edges.begin(), edges.end());
-    bool closed = true;
-    for (size_t e = 0; e < edges.size() && closed;) {
+    bool closed = true, manifold = true;
+    for (size_t e = 0; e < edges.size();) {
       size_t f = e;
-      while (f < edges.size() && edges[f] == edges[e]) ++f;
-      closed = (f - e) == 2;
+      int64_t balance = 0;
+      while (f < edges.size() && (edges[f] >> 1) == (edges[e] >> 1)) balance += (edges[f++] & 1) ? 1 : -1;
+      closed &= balance == 0;
+      manifold &= (f - e) == 2;
       e = f;
     }
     st.closed = closed;
+    st.manifold = closed && manifold;
   } catch (const std::bad_alloc&) {
-    st.closed = false;
+    st.closed = st.manifold = false;
   }
   return st;
 }

@@ -96,6 +96,11 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   std::vector<CorePoint> core;
   CorePointParams cp = params.core;
   cp.threads = threads;
+  // The filter only reads the K lowest-uncertainty core points: keep no more (bounded memory,
+  // identical output).
+  if (cp.max_points == 0 && !params.keep_intermediates)
+    cp.max_points = uint64_t(params.filter.selected_count > 0 ? params.filter.selected_count
+                                                             : default_selected_count(g.voxel_count()));
   AIRTREE_TRY(compute_core_points(volume, cp, progress, &core));
   st[int(Stage::kCorePoints)] = {seconds_since(t0), g.voxel_count(), core.size()};
   AIRTREE_FAIL_IF(core.empty(), StatusCode::kNoAirway,
@@ -201,8 +206,11 @@ Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
 
 uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructParams& p) {
   const uint64_t voxels = g.voxel_count();
-  const uint64_t core = voxels / kCoreFractionOfVoxels * kCoreBytes;
   const int64_t k = p.filter.selected_count > 0 ? p.filter.selected_count : default_selected_count(voxels);
+  // Core points are bounded by K (at most 2K per thread before each trim), unless all are kept.
+  const uint64_t threads = uint64_t(p.threads > 0 ? p.threads : int(std::max(1u, std::thread::hardware_concurrency())));
+  const uint64_t core = p.keep_intermediates ? voxels / kCoreFractionOfVoxels * kCoreBytes
+                                             : (2 * threads + 1) * uint64_t(k) * sizeof(CorePoint);
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;
   // Decimation keeps at most one point per cell of a third of the mean spacing on the walls; a
   // conservative bound is a tenth of the wall points.

@@ -77,7 +77,7 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   }
   if (a.take("--max-area", &v)) {
     if (!parse_double(v, &d) || d < 0) return bad("--max-area");
-    p.filter.max_component_area_mm2 = d;
+    p.core.max_component_area_mm2 = d;
   }
   if (a.take("--size-limit", &v)) {
     if (!parse_int(v, 0, UINT32_MAX, &n)) return bad("--size-limit");
@@ -412,6 +412,7 @@ int cmd_reconstruct(Args& a) {
         .key("volume_ml").value(ms.volume_ml)
         .key("area_mm2").value(ms.area_mm2)
         .key("closed").value(ms.closed)
+        .key("manifold").value(ms.manifold)
         .end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
     w.end_object();

@@ -19,20 +19,13 @@ struct CoreFilterParams {
   int min_count = 8;           // N: the best count must exceed this
   uint64_t seed = 1;
   int threads = 1;
-  // Ours, beyond the paper: core points whose component area (size pixels of its slice, in mm^2)
-  // exceeds this are not candidates. No airway cross-section is larger (an adult trachea is at
-  // most ~27 mm wide, ~600 mm^2, ~750 mm^2 when cut at 35 degrees), while hole-free pockets of
-  // lung cut lengthwise in coronal or sagittal slices are, and their rays reach the whole lung
-  // surface. 0 = no limit (the paper).
-  double max_component_area_mm2 = 1200.0;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
 // round(15000 * cbrt(voxel_count / 80e6)), at least 100 (so that small volumes keep a usable C).
 int64_t default_selected_count(uint64_t voxel_count) noexcept;
 
-// Selects the K lowest-uncertainty points of `in` (among those within max_component_area_mm2)
-// and keeps those marked by a best segment.
+// Selects the K lowest-uncertainty points of `in` and keeps those marked by a best segment.
 // Distances are measured in physical ijk (ijk * spacing); a point is "within eps" when its
 // squared distance is <= eps^2. Selection order: (uncertainty, then the canonical order of
 // sort_core_points_canonical, then input index). The directions of the point of rank s come

@@ -29,6 +29,12 @@ struct CorePointParams {
   // points instead of growing with the (noise-driven) number of emitted points. The core filter
   // only uses the K lowest, so the pipeline sets max_points = K.
   uint64_t max_points = 0;
+  // Ours, beyond the paper: a component whose area (size pixels x the slice's pixel area, mm^2)
+  // exceeds this yields no core point, like one above airway_upper_hu. No airway cross-section is
+  // larger (an adult trachea is at most ~27 mm wide, ~600 mm^2, ~750 mm^2 cut at 35 degrees),
+  // while hole-free pockets of lung cut lengthwise by coronal or sagittal slices are, and the
+  // rays of their core points reach the whole lung surface. 0 = no limit (the paper).
+  double max_component_area_mm2 = 1200.0;
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).

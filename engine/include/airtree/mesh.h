@@ -95,7 +95,8 @@ struct MeshStats {
   size_t triangle_count = 0, vertex_count = 0;
   double volume_ml = 0;   // enclosed volume (world), mL
   double area_mm2 = 0;    // surface area (world)
-  bool closed = false;    // every edge shared by exactly two triangles
+  bool closed = false;    // watertight: every directed edge matched by its reverse
+  bool manifold = false;  // closed, and every edge shared by exactly two triangles
 };
 // Statistics in world space (ijk -> world through geometry). volume_ml is the signed divergence-
 // theorem volume / 1000, positive for an outward-oriented closed mesh whatever the sign of the
