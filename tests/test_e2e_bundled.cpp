@@ -21,19 +21,24 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
   CHECK(r.mesh_stats.closed);
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
-  int64_t trachea = 0, covered = 0, inside = 0, mask_count = 0;
+  int64_t trachea = 0, covered = 0, in_other_organ = 0, mask_count = 0;
   const VolumeView& lv = labels.view();
   for (int64_t k = 0; k < g.dims[2]; ++k)
     for (int64_t j = 0; j < g.dims[1]; ++j)
       for (int64_t i = 0; i < g.dims[0]; ++i) {
         const size_t v = size_t(i + g.dims[0] * (j + g.dims[1] * k));
         const int l = int(lv.hu(i, j, k));
-        const bool airway_or_lung = l == 16 || (l >= 10 && l <= 14);
+        // 0 is unlabelled: the lobe labels leave the intrapulmonary bronchi out as holes.
+        const bool other_organ = l != 0 && l != 16 && !(l >= 10 && l <= 14);
         if (l == 16) ++trachea, covered += mask[v] != 0;
-        if (mask[v]) ++mask_count, inside += airway_or_lung;
+        if (mask[v]) ++mask_count, in_other_organ += other_organ;
       }
-  MESSAGE("trachea label covered " << double(covered) / double(trachea) << ", mask in lungs or trachea "
-                                   << double(inside) / double(mask_count) << ", " << r.mesh_stats.volume_ml << " mL");
+  MESSAGE("trachea label covered " << double(covered) / double(trachea) << ", mask in other organs "
+                                   << double(in_other_organ) / double(mask_count) << ", " << r.mesh_stats.volume_ml << " mL");
   CHECK(double(covered) / double(trachea) >= 0.85);
-  CHECK(double(inside) / double(mask_count) >= 0.95);
+  CHECK(double(in_other_organ) / double(mask_count) <= 0.01);
+  // An adult trachea and main and lobar bronchi hold some 20 to 60 mL; a leak into a lung is
+  // hundreds.
+  CHECK(r.mesh_stats.volume_ml > 15);
+  CHECK(r.mesh_stats.volume_ml < 60);
 }
