@@ -417,13 +417,15 @@ int main(int argc, char** argv) {
       std::vector<RunRecord> recs;
       for (int r = 0; r < runs; ++r) {
         RunRecord rec;
-        std::string dump;
-        if (r == 0 && t == threads.back()) {
-          dump = work + "/decimated_" + std::to_string(all.size()) + ".ply";
-          dumped[in.name] = dump;
-        }
-        if (run_once(in.path, t, dump, &rec)) recs.push_back(rec);
+        if (run_once(in.path, t, "", &rec)) recs.push_back(rec);
         std::fprintf(stderr, "%s, %d threads, run %d: %s\n", in.name.c_str(), t, r + 1, rec.ok ? "ok" : rec.error);
+      }
+      if (t == threads.back()) {
+        // One more, unmeasured run keeps the intermediates to dump the decimated points for the
+        // Delaunay comparison (keeping them changes memory, not results).
+        RunRecord rec;
+        const std::string dump = work + "/decimated_" + std::to_string(all.size()) + ".ply";
+        if (run_once(in.path, t, dump, &rec) && rec.ok) dumped[in.name] = dump;
       }
       all.push_back(summarise(in.name, t, recs));
       print_stage_table(all.back());
