@@ -38,9 +38,9 @@ struct Tetrahedralization {
 };
 
 // Delaunay of points (3*count floats, caller-owned, only read) scaled per axis by scale[3] (pass
-// spacing for physical ijk). Qhull's reentrant API ("d Qt Qbb Qc Qz"), inside its error window;
+// spacing for physical ijk). Qhull's reentrant API ("d Qbb Qt Qz", points pre-sorted along a Morton curve), inside its error window;
 // its messages are captured in memory and the first line goes into the detail (nothing is
-// printed, the host never exits). Vertex indices refer to the input points. Duplicate points, and
+// printed, the host never exits). Vertex indices refer to the input points. Exact duplicates keep the lowest index; duplicates, and
 // points Qhull finds within its precision of another vertex, are not vertices of any tet: such
 // an index simply appears in no tet_v (the tetrahedralization of the remaining points covers the
 // same hull). On failure *out is empty.
