@@ -12,6 +12,8 @@
 
 #include "airtree/io/volume_file.h"
 
+#include "fuzz_common.h"
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const int fd = ::memfd_create("fuzz_dicom", MFD_CLOEXEC);
   if (fd < 0) return 0;
@@ -29,20 +31,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.max_voxels = uint64_t(1) << 24;
   airtree::io::VolumeFile volume;
   const airtree::Status st = airtree::io::read_dicom_files({path}, options, &volume);
-  if (st.ok()) {
-    const airtree::VolumeView& v = volume.view();
-    std::vector<float> row(size_t(v.geometry.dims[0]));
-    float sink = 0;
-    for (int64_t k = 0; k < v.geometry.dims[2]; ++k)
-      for (int64_t j = 0; j < v.geometry.dims[1]; ++j) {
-        v.read_row(j, k, row.data());
-        for (float x : row) sink += x;
-      }
-    volatile float keep = sink;
-    (void)keep;
-  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos) {
-    __builtin_trap();  // every failure must carry a one-line message
-  }
+  fuzz_check(st, volume);
   volume.reset();
   ::close(fd);
   return 0;

@@ -19,6 +19,7 @@
 #include <tuple>
 
 #include "slice_topology.h"
+#include "voxel_decode.h"
 
 namespace airtree {
 
@@ -68,24 +69,11 @@ void keep_lowest(std::vector<CorePoint>* v, size_t m) {
   v->resize(m);
 }
 
-inline bool host_big_endian() noexcept {
-  const uint16_t one = 1;
-  unsigned char b;
-  std::memcpy(&b, &one, 1);
-  return b == 0;
-}
+using detail::host_big_endian;
 
 template <typename T>
 inline T load(const unsigned char* p, bool swap) noexcept {
-  T v;
-  if (!swap) {
-    std::memcpy(&v, p, sizeof(T));
-  } else {
-    unsigned char b[sizeof(T)];
-    for (size_t i = 0; i < sizeof(T); ++i) b[i] = p[sizeof(T) - 1 - i];
-    std::memcpy(&v, b, sizeof(T));
-  }
-  return v;
+  return detail::load_voxel<T>(p, swap);
 }
 
 template <typename T>

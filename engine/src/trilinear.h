@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "airtree/volume.h"
+#include "voxel_decode.h"
 
 namespace airtree {
 namespace detail {
@@ -22,23 +23,13 @@ class TrilinearSampler {
   explicit TrilinearSampler(const VolumeView& v) noexcept
       : slices_(v.slices), gain_(v.slice_gain), slope_(v.slope), intercept_(v.intercept) {
     for (int a = 0; a < 3; ++a) dims_[a] = v.geometry.dims[a];
-    const uint16_t one = 1;
-    unsigned char b;
-    std::memcpy(&b, &one, 1);
-    swap_ = v.big_endian != (b == 0);
+    swap_ = v.big_endian != host_big_endian();
   }
 
   // VolumeView::value() semantics.
   float value(int64_t i, int64_t j, int64_t k) const noexcept {
     const unsigned char* p = slices_[k] + (size_t(j) * size_t(dims_[0]) + size_t(i)) * sizeof(T);
-    T s;
-    if (!swap_) {
-      std::memcpy(&s, p, sizeof(T));
-    } else {
-      unsigned char r[sizeof(T)];
-      for (size_t n = 0; n < sizeof(T); ++n) r[n] = p[sizeof(T) - 1 - n];
-      std::memcpy(&s, r, sizeof(T));
-    }
+    const T s = load_voxel<T>(p, swap_);
     const float h = float(double(s) * slope_ + intercept_);
     return gain_ ? (h + 1024.0f) * gain_[k] - 1024.0f : h;
   }
@@ -76,14 +67,7 @@ class TrilinearSampler {
 
  private:
   float decode(const unsigned char* p, float g) const noexcept {
-    T s;
-    if (!swap_) {
-      std::memcpy(&s, p, sizeof(T));
-    } else {
-      unsigned char r[sizeof(T)];
-      for (size_t n = 0; n < sizeof(T); ++n) r[n] = p[sizeof(T) - 1 - n];
-      std::memcpy(&s, r, sizeof(T));
-    }
+    const T s = load_voxel<T>(p, swap_);
     const float h = float(double(s) * slope_ + intercept_);
     return gain_ ? (h + 1024.0f) * g - 1024.0f : h;
   }

@@ -1,6 +1,8 @@
 // Volume model: voxel decoding (type, byte order, rescale, slice gain) and trilinear sampling.
 #include "airtree/volume.h"
 
+#include "voxel_decode.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -59,24 +61,11 @@ bool VolumeGeometry::world_to_index(const double world[3], double ijk[3]) const 
 
 namespace {
 
+using detail::host_big_endian;
+
 template <typename T>
 inline T load(const unsigned char* p, bool swap) noexcept {
-  T v;
-  if (!swap) {
-    std::memcpy(&v, p, sizeof(T));
-  } else {
-    unsigned char b[sizeof(T)];
-    for (size_t i = 0; i < sizeof(T); ++i) b[i] = p[sizeof(T) - 1 - i];
-    std::memcpy(&v, b, sizeof(T));
-  }
-  return v;
-}
-
-inline bool host_big_endian() noexcept {
-  const uint16_t one = 1;
-  unsigned char b;
-  std::memcpy(&b, &one, 1);
-  return b == 0;
+  return detail::load_voxel<T>(p, swap);
 }
 
 inline double stored(const unsigned char* p, VoxelType t, bool swap) noexcept {
