@@ -196,6 +196,19 @@ std::string count_note(uint64_t in, uint64_t out, const char* what) {
   return std::to_string(in) + " -> " + std::to_string(out) + " " + what;
 }
 
+int resolved_threads(const ReconstructParams& p) {
+  return p.threads > 0 ? p.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+// The input view with the slice gains of [IV] attached (gains owned by the caller).
+Status equalized_view(const io::VolumeFile& file, const ReconstructParams& p, ProgressDisplay& display,
+                      std::vector<float>* gains, VolumeView* view) {
+  AIRTREE_TRY(compute_slice_gains(file.view(), p.equalize, display.progress(), gains));
+  *view = file.view();
+  view->slice_gain = gains->data();
+  return Status::Ok();
+}
+
 }  // namespace
 
 int cmd_core_points(Args& a) {
@@ -208,12 +221,11 @@ int cmd_core_points(Args& a) {
   if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
   ProgressDisplay display(quiet);
   std::vector<float> gains;
-  Status s = compute_slice_gains(file.view(), o.params.equalize, display.progress(), &gains);
+  VolumeView v;
+  Status s = equalized_view(file, o.params, display, &gains, &v);
   if (!s.ok()) return fail(s);
-  VolumeView v = file.view();
-  v.slice_gain = gains.data();
   CorePointParams cp = o.params.core;
-  cp.threads = o.params.threads;
+  cp.threads = resolved_threads(o.params);
   std::vector<CorePoint> core;
   const double t0 = now_seconds();
   s = compute_core_points(v, cp, display.progress(), &core);
@@ -235,29 +247,27 @@ int cmd_wall_points(Args& a) {
   if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
   ProgressDisplay display(quiet);
   const ReconstructParams& p = o.params;
+  const int threads = resolved_threads(p);
   std::vector<float> gains;
-  Status s = compute_slice_gains(file.view(), p.equalize, display.progress(), &gains);
+  VolumeView v;
+  Status s = equalized_view(file, p, display, &gains, &v);
   if (!s.ok()) return fail(s);
-  VolumeView v = file.view();
-  v.slice_gain = gains.data();
   // The same stages and derived seeds as reconstruct(), stopped after decimation.
-  ReconstructParams rp = p;
-  rp.keep_intermediates = true;
   std::vector<CorePoint> core, filtered;
   std::vector<WallPoint> wall, decimated;
   CorePointParams cp = p.core;
-  cp.threads = p.threads;
+  cp.threads = threads;
   double t0 = now_seconds();
   if (!(s = compute_core_points(v, cp, display.progress(), &core)).ok()) return fail(s);
   display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
   CoreFilterParams fp = p.filter;
-  fp.threads = p.threads;
+  fp.threads = threads;
   fp.seed = derive_stage_seed(p.seed, 1);
   t0 = now_seconds();
   if (!(s = filter_core_points(core, v.geometry, fp, display.progress(), &filtered)).ok()) return fail(s);
   display.stage_done(Stage::kFilter, now_seconds() - t0, count_note(core.size(), filtered.size(), "core points"));
   WallPointParams wp = p.wall;
-  wp.threads = p.threads;
+  wp.threads = threads;
   wp.seed = derive_stage_seed(p.seed, 2);
   t0 = now_seconds();
   if (!(s = compute_wall_points(v, filtered, wp, display.progress(), &wall)).ok()) return fail(s);
@@ -312,7 +322,7 @@ int cmd_reconstruct(Args& a) {
     for (double c : ijk) o.params.seed_points_ijk.push_back(float(c));
   }
   o.params.keep_intermediates = !dump_dir.empty();
-  int threads = o.params.threads > 0 ? o.params.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = resolved_threads(o.params);
 
   ProgressDisplay display(quiet);
   display.stage_done(Stage::kRead, read_seconds,
