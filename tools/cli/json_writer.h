@@ -35,7 +35,7 @@ class JsonWriter {
       out_ += "null";
     } else {
       char buf[64];
-      std::snprintf(buf, sizeof buf, "%.10g", d);
+      std::snprintf(buf, sizeof buf, "%.10g", d + 0.0);  // + 0.0: no "-0"
       out_ += buf;
     }
     return *this;
