@@ -32,7 +32,7 @@ namespace {
 // Bytes per item, measured on the bundled CT and phantoms (rounded up): the estimate errs high.
 constexpr uint64_t kCoreBytes = sizeof(CorePoint) * 2;           // vector growth
 constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
-constexpr uint64_t kDelaunayBytesPerPoint = 2048;                 // Qhull facets + our tets
+constexpr uint64_t kDelaunayBytesPerPoint = 2300;  // Qhull facets + our tets + carving (measured ~2.1 KB)
 constexpr uint64_t kCoreFractionOfVoxels = 40;                    // at most 1 core point / 40 voxels
 
 // Ours, beyond the paper: 26 points on a box a margin outside the volume (its corners, edge
@@ -212,9 +212,9 @@ uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructP
   const uint64_t core = p.keep_intermediates ? voxels / kCoreFractionOfVoxels * kCoreBytes
                                              : (2 * threads + 1) * uint64_t(k) * sizeof(CorePoint);
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;
-  // Decimation keeps at most one point per cell of a third of the mean spacing on the walls; a
-  // conservative bound is a tenth of the wall points.
-  const uint64_t delaunay = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 10 * kDelaunayBytesPerPoint;
+  // Decimation kept 15 % of K x rays on the phantoms (25-105 M voxels) and on LIDC-IDRI-0001;
+  // a sixth errs high.
+  const uint64_t delaunay = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6 * kDelaunayBytesPerPoint;
   return p.core.memory_budget_bytes + core + std::max(wall, delaunay);
 }
 
