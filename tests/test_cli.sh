@@ -44,6 +44,16 @@ python_free_constant
 "$bin" reconstruct "$tmp/c.mhd" -o "$tmp/c.ply" 2>"$tmp/err"; check "constant volume: no airway" 4 $?
 [ ! -e "$tmp/c.ply" ]; check "no output without airway" 0 $?
 
+# An output that cannot be written: exit 1, nothing left behind.
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/no/such/dir/m.ply" --quiet 2>"$tmp/err"; check "unwritable output" 1 $?
+expect_line "unwritable output message" "$tmp/err" "m.ply"
+[ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?
+
+# A volume one voxel thick cannot hold an airway tree: exit 4.
+printf 'ObjectType = Image\nNDims = 3\nDimSize = 1 16 16\nElementType = MET_SHORT\nElementDataFile = f.raw\n' >"$tmp/f.mhd"
+head -c $((16 * 16 * 2)) /dev/zero >"$tmp/f.raw"
+"$bin" reconstruct "$tmp/f.mhd" -o "$tmp/f.ply" 2>"$tmp/err"; check "one voxel thick" 4 $?
+
 # info --json is one JSON object with the documented keys.
 "$bin" info "$tmp/c.mhd" --json >"$tmp/info.json"; check "info json" 0 $?
 for k in '"dims"' '"spacing"' '"origin"' '"direction"' '"type": "int16"' '"rescale"' '"hu"'; do

@@ -73,8 +73,8 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   AIRTREE_FAIL_IF(input.slice_gain != nullptr, StatusCode::kInvalidArgument,
                   "reconstruct: the volume already carries slice gains");
   const VolumeGeometry& g = input.geometry;
-  AIRTREE_FAIL_IF(g.dims[0] < 2 || g.dims[1] < 2 || g.dims[2] < 2, StatusCode::kInvalidArgument,
-                  "reconstruct: the volume must have at least 2 voxels along every axis");
+  AIRTREE_FAIL_IF(g.dims[0] < 2 || g.dims[1] < 2 || g.dims[2] < 2, StatusCode::kNoAirway,
+                  "the volume is a single voxel thick along an axis: no airway tree can be traced");
   AIRTREE_FAIL_IF(params.seed_points_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
                   "reconstruct: seed_points_ijk must hold 3 floats per seed");
   AIRTREE_FAIL_IF(params.seed_count < 1 && params.seed_points_ijk.empty(),

@@ -24,6 +24,9 @@ enum ExitCode : int {
 int exit_code_for(const Status& s);
 // Prints "airtree: DETAIL" on stderr and returns the exit code for s.
 int fail(const Status& s);
+// For failures writing an output: prints the detail and returns kExitFailure (exit code 3 is for
+// the input only).
+int fail_output(const Status& s);
 // Prints "airtree: MESSAGE" plus a hint on stderr and returns kExitUsage.
 int usage_error(const std::string& message);
 

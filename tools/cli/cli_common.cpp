@@ -30,6 +30,11 @@ int fail(const Status& s) {
   return exit_code_for(s);
 }
 
+int fail_output(const Status& s) {
+  fail(s);
+  return s.code == StatusCode::kLimitExceeded ? kExitLimit : kExitFailure;
+}
+
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "airtree: %s\n(run 'airtree help' for usage)\n", message.c_str());
   return kExitUsage;

@@ -52,10 +52,10 @@ int cmd_phantom(Args& a) {
   PhantomTruth truth;
   Status s = make_phantom(p, &hu, &g, &truth);
   if (!s.ok()) return fail(s);
-  if (!(s = io::write_nifti(pos[0], g, VoxelType::kI16, hu.data())).ok()) return fail(s);
+  if (!(s = io::write_nifti(pos[0], g, VoxelType::kI16, hu.data())).ok()) return fail_output(s);
   if (!truth_path.empty() && !(s = write_truth_json(truth_path, truth, g)).ok()) {
     ::unlink(pos[0].c_str());
-    return fail(s);
+    return fail_output(s);
   }
   std::fprintf(stderr, "phantom: %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, %zu branches\n",
                (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2], g.spacing[0],

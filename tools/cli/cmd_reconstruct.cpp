@@ -232,7 +232,7 @@ int cmd_core_points(Args& a) {
   if (!s.ok()) return fail(s);
   display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
   s = io::write_core_points_ply(out, core);
-  if (!s.ok()) return fail(s);
+  if (!s.ok()) return fail_output(s);
   return kExitOk;
 }
 
@@ -276,11 +276,11 @@ int cmd_wall_points(Args& a) {
   if (!(s = decimate_points(wall, v.geometry, p.decimate, &decimated)).ok()) return fail(s);
   display.stage_done(Stage::kDecimate, now_seconds() - t0, count_note(wall.size(), decimated.size(), "wall points"));
   OutputSet outputs;
-  if (!(s = io::write_wall_points_ply(out, decimated)).ok()) return fail(s);
+  if (!(s = io::write_wall_points_ply(out, decimated)).ok()) return fail_output(s);
   outputs.add(out);
   if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, filtered)).ok()) {
     outputs.discard();
-    return fail(s);
+    return fail_output(s);
   }
   return kExitOk;
 }
@@ -339,14 +339,14 @@ int cmd_reconstruct(Args& a) {
 
   OutputSet outputs;
   const double t_out = now_seconds();
-  if (!(s = io::write_mesh(out, r.mesh, g, mesh_space)).ok()) return fail(s);
+  if (!(s = io::write_mesh(out, r.mesh, g, mesh_space)).ok()) return fail_output(s);
   outputs.add(out);
   if (!mask_path.empty()) {
     std::vector<uint8_t> mask;
     if (!(s = rasterize_mesh(r.mesh, g, &mask)).ok() ||
         !(s = io::write_nifti(mask_path, g, VoxelType::kU8, mask.data(), 1.0, 0.0)).ok()) {
       outputs.discard();
-      return fail(s);
+      return fail_output(s);
     }
     outputs.add(mask_path);
   }
@@ -354,7 +354,7 @@ int cmd_reconstruct(Args& a) {
     std::string err;
     if (!make_dir(dump_dir, &err)) {
       outputs.discard();
-      return fail(Status::Error(StatusCode::kIoError, err));
+      return fail_output(Status::Error(StatusCode::kIoError, err));
     }
     std::vector<WallPoint> seeds;
     for (size_t i = 0; i + 2 < r.seeds_ijk.size(); i += 3) seeds.push_back({r.seeds_ijk[i], r.seeds_ijk[i + 1], r.seeds_ijk[i + 2], 0.0f});
@@ -366,7 +366,7 @@ int cmd_reconstruct(Args& a) {
         !(ws = io::write_wall_points_ply(d + "decimated.ply", r.decimated_points)).ok() ||
         !(ws = io::write_wall_points_ply(d + "seeds.ply", seeds)).ok()) {
       outputs.discard();
-      return fail(ws);
+      return fail_output(ws);
     }
     for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"}) outputs.add(d + n);
   }
@@ -432,7 +432,7 @@ int cmd_reconstruct(Args& a) {
     w.end_object();
     if (!(s = write_text_file(report_path, w.str())).ok()) {
       outputs.discard();
-      return fail(s);
+      return fail_output(s);
     }
   }
   return kExitOk;

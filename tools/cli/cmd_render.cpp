@@ -159,7 +159,7 @@ int cmd_render(Args& a) {
     const double l2[2] = {proj_lo(ax) - ((sz / scale) - proj_len(ax)) / 2, proj_lo(ay) - ((sz / scale) - proj_len(ay)) / 2};
     render_view(m, ax, ay, az, l2, scale, vi * sz, sz, &im);
   }
-  if (!write_png(out, im)) return fail(Status::Error(StatusCode::kIoError, out + ": cannot write"));
+  if (!write_png(out, im)) return fail_output(Status::Error(StatusCode::kIoError, out + ": cannot write"));
   return kExitOk;
 }
 

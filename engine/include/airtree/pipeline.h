@@ -70,8 +70,8 @@ struct ReconstructResult {
 
 // Runs the pipeline. volume.slice_gain must be null (the pipeline computes and attaches its own
 // gains to a private copy of the view). Never throws, prints or exits.
-// Returns kOk; kInvalidArgument (bad parameters); kNoAirway (no core point, nothing survived the
-// filter, no wall point, or an empty surface — the detail says which); kLimitExceeded (memory
+// Returns kOk; kInvalidArgument (bad parameters); kNoAirway (a volume one voxel thick, no core
+// point, nothing survived the filter, no wall point, or an empty surface — the detail says which); kLimitExceeded (memory
 // limit, or bad_alloc); kCancelled (progress returned false); kInternal (Qhull failure).
 // On failure *result holds whatever was computed before the failing stage.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
