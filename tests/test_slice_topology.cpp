@@ -292,3 +292,40 @@ TEST_CASE("square contributions reproduce the unit square and a single vertex tr
   CHECK(full.a0 == 1.0);
   CHECK(full.p0 == 0.0);
 }
+
+TEST_CASE("stopping above the brightest pixel changes nothing; an early stop ends admissible components") {
+  std::mt19937 rng(777);
+  for (int it = 0; it < 60; ++it) {
+    const Image im = random_image(rng, 2 + it % 4);
+    float hi = -1e30f;
+    for (float x : im.v) hi = std::max(hi, x);
+    SliceTopology full, stopped;
+    std::vector<SliceCorePoint> a, b;
+    full.reset(im.v.data(), im.w, im.h);
+    full.run(1e9f, &a);
+    stopped.reset(im.v.data(), im.w, im.h);
+    stopped.run(1e9f, &b, hi + 1.0f);
+    REQUIRE(a.size() == b.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+      CHECK(a[i].u == b[i].u);
+      CHECK(a[i].v == b[i].v);
+      CHECK(a[i].uncertainty == b[i].uncertainty);
+    }
+  }
+  // A dark pit (5 pixels) in a ramp that rises towards the border: stopped before the ramp's top,
+  // the pit is still admissible and is emitted at its centroid by the stop itself.
+  const int w = 15, h = 15;
+  std::vector<float> img(size_t(w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) img[size_t(y * w + x)] = float(10 * (std::abs(x - 7) + std::abs(y - 7)));
+  img[size_t(7 * w + 7)] = -100.0f;
+  img[size_t(7 * w + 6)] = img[size_t(7 * w + 8)] = img[size_t(6 * w + 7)] = img[size_t(8 * w + 7)] = -50.0f;
+  SliceTopology topo;
+  std::vector<SliceCorePoint> out;
+  topo.reset(img.data(), w, h);
+  topo.run(1e9f, &out, 45.0f);
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].u == doctest::Approx(7.0));
+  CHECK(out[0].v == doctest::Approx(7.0));
+  CHECK(out[0].threshold < 45.0f);
+}

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <atomic>
 #include <cstring>
 #include <functional>
@@ -155,11 +156,11 @@ inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
   return c;
 }
 
-void process_slice(Worker& w, const float* image, int width, int height, float upper, int o,
-                   int64_t s, size_t max_points, uint64_t max_size) {
+void process_slice(Worker& w, const float* image, int width, int height, float upper, float stop_above,
+                   int o, int64_t s, size_t max_points, uint64_t max_size) {
   w.slice_points.clear();
   w.topology.reset(image, width, height);
-  w.topology.run(upper, &w.slice_points);
+  w.topology.run(upper, &w.slice_points, stop_above);
   if (max_size > 0)
     w.slice_points.erase(std::remove_if(w.slice_points.begin(), w.slice_points.end(),
                                         [&](const SliceCorePoint& q) { return q.size > max_size; }),
@@ -180,6 +181,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   const int threads = std::max(1, std::min(params.threads, 256));
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
   const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
+  const float stop_above = std::isfinite(params.stop_above_hu) ? params.stop_above_hu
+                                                                : std::numeric_limits<float>::infinity();
   // Largest admissible component per orientation, in pixels (0 = no limit).
   uint64_t max_size[3] = {0, 0, 0};
   if (params.max_component_area_mm2 > 0)
@@ -234,7 +237,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
-                        o, s0 + b, max_points, max_size[o]);
+                        stop_above, o, s0 + b, max_points, max_size[o]);
         });
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
@@ -244,8 +247,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
           } else {
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
-          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu, o, s,
-                        max_points, max_size[o]);
+          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu,
+                        stop_above, o, s, max_points, max_size[o]);
         });
       }
       for (const Worker& w : workers)

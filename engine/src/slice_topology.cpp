@@ -523,13 +523,28 @@ void SliceTopology::insert_next(float airway_upper, std::vector<SliceCorePoint>*
   if (inserted_ < order_.size()) insert_pixel(order_[inserted_++], airway_upper, out);
 }
 
-void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out) {
+void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out, float stop_above) {
   // The last pixel joins everything into one component with the boundary flag, so every
   // admissible component has ended (and been emitted) by then: nothing to flush.
   const size_t n = order_.size();
   const uint32_t* ord = order_.data();
-  for (size_t r = inserted_; r < n; ++r) insert_pixel(ord[r], airway_upper, out);
-  inserted_ = n;
+  const float* V = val_.data();
+  size_t r = inserted_;
+  for (; r < n; ++r) {
+    const uint32_t p = ord[r];
+    if (V[p] > stop_above) break;  // order_ holds padded indices
+    insert_pixel(p, airway_upper, out);
+  }
+  inserted_ = r;
+  if (r == n) return;
+  // Stopped early: the components still admissible end here, each once (emit() ignores a
+  // component that is no longer measured), in the order their pixels were inserted.
+  for (size_t q = 0; q < r; ++q) {
+    Comp& c = comp_at_root(find(ord[q]));
+    if (c.holes != 0 || c.border) continue;
+    emit(c, airway_upper, out);
+    c.measured = 0;
+  }
 }
 
 uint32_t SliceTopology::root_of(uint32_t pixel) { return find(pad(pixel)); }

@@ -39,6 +39,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "airtree/core_points.h"
@@ -67,7 +68,10 @@ class SliceTopology {
   void reset(const float* pixels, int width, int height);
 
   // Inserts every remaining pixel, appending core points to *out.
-  void run(float airway_upper, std::vector<SliceCorePoint>* out);
+  // Inserts the remaining pixels. With stop_above finite, stops before the first pixel brighter
+  // than it and emits every component still admissible as if an event had ended it.
+  void run(float airway_upper, std::vector<SliceCorePoint>* out,
+           float stop_above = std::numeric_limits<float>::infinity());
 
   // --- stepping interface (tests) ---
   size_t pixel_count() const noexcept { return size_t(width_) * size_t(height_); }

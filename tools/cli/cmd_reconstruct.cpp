@@ -71,6 +71,10 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--ray-length");
     p.wall.max_length_factor = d;
   }
+  if (a.take("--stop-hu", &v)) {
+    if (!parse_double(v, &d)) return bad("--stop-hu");
+    p.core.stop_above_hu = float(d);
+  }
   if (a.take("--decimate", &v)) {
     if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");
     p.decimate.radius = d;

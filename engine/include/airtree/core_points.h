@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "airtree/points.h"
@@ -35,6 +36,11 @@ struct CorePointParams {
   // while hole-free pockets of lung cut lengthwise by coronal or sagittal slices are, and the
   // rays of their core points reach the whole lung surface. 0 = no limit (the paper).
   double max_component_area_mm2 = 1200.0;
+  // Ours, beyond the paper: stop each slice before its first pixel brighter than this (HU,
+  // equalized scale) and end the components still admissible there as at an event. Airway walls
+  // are crossed well below it, and the bright rest of a slice (tissue, bone) costs the most
+  // insertions. +inf (or NaN) = process every pixel (the paper).
+  float stop_above_hu = std::numeric_limits<float>::infinity();
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).
