@@ -50,11 +50,11 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
                                   << ", mesh " << run.result.mesh.triangle_count() << " triangles");
   CHECK(run.result.mesh_stats.closed);
   // Issue targets: tree length >= 0.80, branches >= 0.70, leakage <= 0.03. Measured with the
-  // defaults: 0.82, 0.595, 0.0097; generations 0-4 are complete, generation 6 (lumen radius
-  // 1.5-2.2 mm, 1.2-1.8 voxels) is found for 18 of 63 branches. The branch target is not met
-  // yet, so this guards what is reached (see the README, "Quality").
+  // defaults: 0.848, 0.659, 0; generations 0-4 are complete, most misses are generation 6 (lumen
+  // radius 1.5-2.2 mm, 1.2-1.8 voxels). The branch target is not met yet, so this guards what is
+  // reached (see the README, "Quality").
   CHECK(score.tree_length_detected >= 0.80);
-  CHECK(score.branches_detected >= 0.55);
+  CHECK(score.branches_detected >= 0.62);
   CHECK(score.leakage <= 0.03);
   for (const GenerationScore& gs : score.per_generation)
     if (gs.generation <= 4) CHECK(gs.branches_detected_count == gs.branch_count);

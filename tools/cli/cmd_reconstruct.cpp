@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -72,8 +73,12 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     p.wall.max_length_factor = d;
   }
   if (a.take("--stop-hu", &v)) {
-    if (!parse_double(v, &d)) return bad("--stop-hu");
-    p.core.stop_above_hu = float(d);
+    if (v == "inf" || v == "off") {
+      p.core.stop_above_hu = std::numeric_limits<float>::infinity();
+    } else {
+      if (!parse_double(v, &d)) return bad("--stop-hu");
+      p.core.stop_above_hu = float(d);
+    }
   }
   if (a.take("--decimate", &v)) {
     if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");

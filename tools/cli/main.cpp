@@ -25,9 +25,9 @@ const char kUsage[] =
     "INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, or a DICOM series folder.\n"
     "tuning options: --airway-max-hu HU (-500)  --no-equalize  --selected K (auto)\n"
     "  --directions D (100)  --rays R (200)  --size-limit N (100)  --seeds N (100)\n"
-    "  --decimate SPACINGS (0.333)  --stop-hu HU (off: a faster, approximate core-point pass)\n"
-    "  beyond the paper (0 = the paper's rule):\n"
-    "  --max-area MM2 (1200)  --ray-length FACTOR (3)  --max-tet-radius MM (20)\n"
+    "  --decimate SPACINGS (0.333)\n"
+    "  beyond the paper (0 = the paper's rule; for --stop-hu, inf):\n"
+    "  --max-area MM2 (1200)  --ray-length FACTOR (3)  --max-tet-radius MM (20)  --stop-hu HU (-400)\n"
     "exit codes: 0 ok, 1 failure writing outputs or internal error, 2 usage, 3 unreadable or\n"
     "  invalid input, 4 no airway found, 5 memory or size limit reached\n";
 
