@@ -58,6 +58,13 @@ void append_frame_points(const VolumeGeometry& g, std::vector<float>* xyz) {
       }
 }
 
+// For the stages that report no progress of their own (one Qhull call, the carving).
+Status report_or_cancel(const Progress& progress, Stage stage, uint64_t done) {
+  if (!progress.report(stage, done, 1))
+    return Status::Error(StatusCode::kCancelled, std::string(stage_name(stage)) + ": cancelled");
+  return Status::Ok();
+}
+
 Status check_limit(const ReconstructParams& p, uint64_t need, const char* stage) {
   if (p.memory_limit_bytes != 0 && need > p.memory_limit_bytes)
     return Status::Error(StatusCode::kLimitExceeded,
@@ -160,7 +167,7 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
 
   // [III-D] Delaunay.
   AIRTREE_TRY(check_limit(params, uint64_t(decimated.size()) * kDelaunayBytesPerPoint, "delaunay"));
-  if (!progress.report(Stage::kDelaunay, 0, 1)) return Status::Error(StatusCode::kCancelled, "cancelled");
+  AIRTREE_TRY(report_or_cancel(progress, Stage::kDelaunay, 0));
   t0 = Clock::now();
   std::vector<float> xyz(decimated.size() * 3);
   for (size_t i = 0; i < decimated.size(); ++i) {
@@ -173,17 +180,17 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   AIRTREE_TRY(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &tets));
   r->tet_count = tets.tet_count();
   st[int(Stage::kDelaunay)] = {seconds_since(t0), decimated.size(), tets.tet_count()};
-  if (!progress.report(Stage::kDelaunay, 1, 1)) return Status::Error(StatusCode::kCancelled, "cancelled");
+  AIRTREE_TRY(report_or_cancel(progress, Stage::kDelaunay, 1));
   if (params.keep_intermediates) r->decimated_points = std::move(decimated);
   std::vector<WallPoint>().swap(decimated);
 
   // [III-D] carving.
-  if (!progress.report(Stage::kCarve, 0, 1)) return Status::Error(StatusCode::kCancelled, "cancelled");
+  AIRTREE_TRY(report_or_cancel(progress, Stage::kCarve, 0));
   t0 = Clock::now();
   AIRTREE_TRY(carve_surface(xyz.data(), xyz.size() / 3, tets, r->seeds_ijk, g, params.carve,
                             &r->mesh, &r->carve_stats));
   st[int(Stage::kCarve)] = {seconds_since(t0), tets.tet_count(), r->mesh.triangle_count()};
-  if (!progress.report(Stage::kCarve, 1, 1)) return Status::Error(StatusCode::kCancelled, "cancelled");
+  AIRTREE_TRY(report_or_cancel(progress, Stage::kCarve, 1));
   r->mesh_stats = mesh_stats(r->mesh, g);
   AIRTREE_FAIL_IF(r->mesh.triangle_count() == 0, StatusCode::kNoAirway, "the carved surface is empty");
   return Status::Ok();
