@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <vector>
 
@@ -14,8 +15,10 @@ namespace {
 
 // The paper's description, literally: all valid; scan by increasing uncertainty; each valid
 // point invalidates the others closer than r. Returns kept indices in scan order.
-std::vector<size_t> naive(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius) {
-  const double r = radius * g.mean_spacing();
+std::vector<size_t> naive(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius,
+                          double feature_fraction = 0) {
+  const double r0 = radius * g.mean_spacing();
+  auto r_of = [&](size_t i) { return std::max(r0, feature_fraction * double(in[i].feature_mm)); };
   std::vector<size_t> order(in.size());
   std::iota(order.begin(), order.end(), size_t(0));
   std::stable_sort(order.begin(), order.end(),
@@ -31,6 +34,7 @@ std::vector<size_t> naive(const std::vector<WallPoint>& in, const VolumeGeometry
       if (j == i) continue;
       const double ex = px - double(in[j].x) * g.spacing[0], ey = py - double(in[j].y) * g.spacing[1],
                    ez = pz - double(in[j].z) * g.spacing[2];
+      const double r = std::min(r_of(i), r_of(j));
       if (ex * ex + ey * ey + ez * ez < r * r) valid[j] = 0;
     }
   }
@@ -41,12 +45,14 @@ bool same_point(const WallPoint& a, const WallPoint& b) {
   return a.x == b.x && a.y == b.y && a.z == b.z && a.uncertainty == b.uncertainty;
 }
 
-void compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius) {
+void compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius,
+             double feature_fraction = 0) {
   std::vector<WallPoint> out;
   DecimateParams p;
   p.radius = radius;
+  p.feature_fraction = feature_fraction;
   REQUIRE(decimate_points(in, g, p, &out).ok());
-  const std::vector<size_t> want = naive(in, g, radius);
+  const std::vector<size_t> want = naive(in, g, radius, feature_fraction);
   REQUIRE(out.size() == want.size());
   for (size_t i = 0; i < want.size(); ++i) REQUIRE(same_point(out[i], in[want[i]]));
 }
@@ -106,4 +112,68 @@ TEST_CASE("decimation rejects a non-positive radius and non-finite points") {
   std::vector<WallPoint> empty;
   CHECK(decimate_points(empty, g, DecimateParams{}, &out).ok());
   CHECK(out.empty());
+}
+
+TEST_CASE("decimation by local feature size keeps the same set as the naive scan") {
+  VolumeGeometry g;
+  g.spacing[0] = 0.7, g.spacing[1] = 0.7, g.spacing[2] = 1.25;
+  Rng rng(17);
+  std::vector<WallPoint> in(5000);
+  for (size_t i = 0; i < in.size(); ++i) {
+    WallPoint& w = in[i];
+    w.x = float(30 * rng.uniform()), w.y = float(30 * rng.uniform()), w.z = float(15 * rng.uniform());
+    w.uncertainty = float(rng.next_u64() % 40);
+    // Feature sizes from 0 to 40 mm spanning several radius classes, some exactly on a class
+    // boundary (0.1 * 2.667 mm = the grid radius 0.2667 mm times 1).
+    const uint64_t kind = rng.next_u64() % 4;
+    w.feature_mm = kind == 0 ? 0.0f : kind == 1 ? 2.6666667f : float(40 * rng.uniform() * rng.uniform());
+  }
+  for (double ff : {0.05, 0.1, 0.3, 1.0}) {
+    CAPTURE(ff);
+    compare(in, g, 1.0 / 3.0, ff);
+  }
+  // feature_fraction 0 ignores the feature sizes: the paper's rule.
+  compare(in, g, 1.0 / 3.0, 0.0);
+  std::vector<WallPoint> out_paper, out_zero;
+  DecimateParams p0;
+  p0.feature_fraction = 0;
+  REQUIRE(decimate_points(in, g, p0, &out_paper).ok());
+  std::vector<WallPoint> flat = in;
+  for (WallPoint& w : flat) w.feature_mm = 0;
+  REQUIRE(decimate_points(flat, g, DecimateParams{}, &out_zero).ok());
+  CHECK(out_paper.size() == out_zero.size());
+  // ... and a positive fraction really thins the set (the comparisons above are not vacuous).
+  std::vector<WallPoint> out_ff;
+  DecimateParams p3;
+  p3.feature_fraction = 0.3;
+  REQUIRE(decimate_points(in, g, p3, &out_ff).ok());
+  CHECK(out_ff.size() < out_paper.size() * 9 / 10);
+}
+
+TEST_CASE("a wide-lumen point thins its neighbourhood but never a thin branch's own samples") {
+  VolumeGeometry g;  // 1 mm voxels: grid radius 1/3 mm
+  DecimateParams p;
+  p.feature_fraction = 0.1;
+  // u: kept first (lowest uncertainty), shot from a 20 mm lumen: r_u = 2 mm.
+  // a: 1 mm from u, also from the wide lumen: removed. b: 1 mm from u but from a 2 mm branch
+  // (r_b = 1/3 mm): kept. c: 0.2 mm from b, same thin branch: removed by b.
+  std::vector<WallPoint> in = {{10, 10, 10, 0, 20}, {11, 10, 10, 1, 20}, {10, 11, 10, 2, 2},
+                               {10, 11.2f, 10, 3, 2}};
+  std::vector<WallPoint> out;
+  REQUIRE(decimate_points(in, g, p, &out).ok());
+  REQUIRE(out.size() == 2);
+  CHECK(out[0].uncertainty == 0);
+  CHECK(out[1].uncertainty == 2);
+}
+
+TEST_CASE("decimation rejects a negative feature fraction and non-finite feature sizes") {
+  VolumeGeometry g;
+  std::vector<WallPoint> in = {{1, 1, 1, 0, 1}}, out;
+  DecimateParams p;
+  p.feature_fraction = -1;
+  CHECK(decimate_points(in, g, p, &out).code == StatusCode::kInvalidArgument);
+  in[0].feature_mm = INFINITY;
+  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  in[0].feature_mm = -2;
+  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
 }

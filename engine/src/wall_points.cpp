@@ -214,9 +214,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
       // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
       const int o = c.orientation < 3 ? c.orientation : 2;
       const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
-      const double t_max = p.max_length_factor > 0
-                               ? p.max_length_factor * std::sqrt(double(c.size) * pixel_area / kPi) + 2.0 * unit
-                               : INFINITY;
+      const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
+      const double t_max = p.max_length_factor > 0 ? p.max_length_factor * disk_radius + 2.0 * unit : INFINITY;
       Rng rng(p.seed, i);
       uint32_t kept = 0;
       for (size_t r = 0; r < rays; ++r) {
@@ -226,6 +225,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
         WallPoint& w = slots[i * rays + kept];
         if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, &w)) {
           w.uncertainty = c.uncertainty;
+          w.feature_mm = float(disk_radius);
           ++kept;
         }
       }

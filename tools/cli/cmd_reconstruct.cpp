@@ -84,6 +84,10 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");
     p.decimate.radius = d;
   }
+  if (a.take("--decimate-feature", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--decimate-feature");
+    p.decimate.feature_fraction = d;
+  }
   if (a.take("--max-tet-radius", &v)) {
     if (!parse_double(v, &d) || d < 0) return bad("--max-tet-radius");
     p.carve.max_airway_tet_radius_mm = d;
@@ -182,6 +186,7 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
       .key("tolerance").value(p.wall.tolerance)
       .end_object();
   w.key("decimate_radius").value(p.decimate.radius);
+  w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);
   w.key("carve_size_limit").value(uint64_t(p.carve.max_unclassified_merge));
   w.key("seed_count").value(p.seed_count);
   w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));

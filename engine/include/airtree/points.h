@@ -24,6 +24,9 @@ struct CorePoint {
 struct WallPoint {
   float x = 0, y = 0, z = 0;  // ijk
   float uncertainty = 0;      // inherited from its core point
+  // Local feature size estimate (mm): the radius of the disk with the area of the core point's
+  // component (the lumen cross-section its ray started in); 0 = unknown. Used by decimation.
+  float feature_mm = 0;
 };
 
 }  // namespace airtree
