@@ -1,6 +1,7 @@
 // End to end on the bundled crop of LIDC-IDRI-0001 (tests/data, committed): the README's main job.
 #include <doctest/doctest.h>
 
+#include <string>
 #include <vector>
 
 #include "airtree/io/volume_file.h"
@@ -41,4 +42,30 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
   // hundreds.
   CHECK(r.mesh_stats.volume_ml > 15);
   CHECK(r.mesh_stats.volume_ml < 60);
+}
+
+TEST_CASE("unmapping the voxels in volume_done changes nothing: the pipeline never reads them again") {
+  const std::string path = airtree_test::test_data("lidc0001_crop.nii.gz");
+  io::VolumeFile a, b;
+  REQUIRE(io::open_volume(path, io::ReadOptions{}, &a).ok());
+  REQUIRE(io::open_volume(path, io::ReadOptions{}, &b).ok());
+  ReconstructResult ra, rb;
+  REQUIRE(reconstruct(a.view(), ReconstructParams{}, Progress{}, &ra).ok());
+  struct Host {
+    io::VolumeFile* file;
+    int calls = 0;
+  } host{&b};
+  ReconstructParams p;
+  p.volume_done = [](void* u) {
+    Host* h = static_cast<Host*>(u);
+    ++h->calls;
+    h->file->release_voxels();  // a later voxel read would now fault
+  };
+  p.volume_done_user = &host;
+  REQUIRE(reconstruct(b.view(), p, Progress{}, &rb).ok());
+  CHECK(host.calls == 1);
+  CHECK_FALSE(b.has_voxels());
+  CHECK(b.view().geometry.voxel_count() == a.view().geometry.voxel_count());
+  CHECK(ra.mesh.vertices == rb.mesh.vertices);
+  CHECK(ra.mesh.triangles == rb.mesh.triangles);
 }

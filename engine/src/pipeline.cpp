@@ -79,7 +79,8 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   AIRTREE_FAIL_IF(input.slices == nullptr, StatusCode::kInvalidArgument, "volume has no voxels");
   AIRTREE_FAIL_IF(input.slice_gain != nullptr, StatusCode::kInvalidArgument,
                   "reconstruct: the volume already carries slice gains");
-  const VolumeGeometry& g = input.geometry;
+  // A copy: the host may release the volume (and its view) in params.volume_done.
+  const VolumeGeometry g = input.geometry;
   AIRTREE_FAIL_IF(g.dims[0] < 2 || g.dims[1] < 2 || g.dims[2] < 2, StatusCode::kNoAirway,
                   "the volume is a single voxel thick along an axis: no airway tree can be traced");
   AIRTREE_FAIL_IF(params.seed_points_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
@@ -137,6 +138,9 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   wp.seed = derive_stage_seed(params.seed, 2);
   wp.threads = threads;
   AIRTREE_TRY(compute_wall_points(volume, filtered, wp, progress, &wall));
+  // The last voxel read: from here on only point sets, so the host may drop the volume's pages
+  // before the Delaunay stage, which holds the memory peak.
+  if (params.volume_done) params.volume_done(params.volume_done_user);
   st[int(Stage::kWallPoints)] = {seconds_since(t0), filtered.size(), wall.size()};
   AIRTREE_FAIL_IF(wall.empty(), StatusCode::kNoAirway, "no wall points were found");
 

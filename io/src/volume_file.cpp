@@ -27,6 +27,14 @@ void VolumeFile::set_slices(std::vector<const unsigned char*> slices, const Volu
   format_ = std::move(format);
 }
 
+void VolumeFile::release_voxels() noexcept {
+  view_.slices = nullptr;
+  view_.slice_gain = nullptr;
+  slice_ptrs_.clear();
+  slice_ptrs_.shrink_to_fit();
+  mappings_.clear();  // unmaps: the file's pages and any inflated copy leave this process
+}
+
 void VolumeFile::reset() {
   view_ = VolumeView{};
   slice_ptrs_.clear();

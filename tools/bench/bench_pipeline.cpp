@@ -123,6 +123,9 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
     ReconstructParams p;
     p.threads = threads;
     p.keep_intermediates = !dump_points.empty();
+    // As the CLI does: the voxels are unmapped once the wall points are cast.
+    p.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
+    p.volume_done_user = &file;
     Progress progress;
     progress.fn = &on_progress;
     progress.user = &watch;

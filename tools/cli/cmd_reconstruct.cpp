@@ -336,6 +336,10 @@ int cmd_reconstruct(Args& a) {
     for (double c : ijk) o.params.seed_points_ijk.push_back(float(c));
   }
   o.params.keep_intermediates = !dump_dir.empty();
+  // Once the wall points are cast the voxels are no longer needed (outputs use the geometry
+  // only): unmapping them before the Delaunay stage lowers the run's peak memory by the volume.
+  o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
+  o.params.volume_done_user = &file;
   const int threads = resolved_threads(o.params);
 
   ProgressDisplay display(quiet);

@@ -44,6 +44,13 @@ struct ReconstructParams {
 
   // When false, the intermediate point sets are released as soon as the next stage has them.
   bool keep_intermediates = false;
+
+  // Optional: called once, right after the wall points (the last read of voxels) and before the
+  // Delaunay stage, which holds the memory peak. From then on reconstruct() never touches the
+  // volume or its view again, so a host that owns the mapping may unmap it or drop its pages
+  // here (the CLI closes the input file). Not called when a stage before it fails.
+  void (*volume_done)(void* user) = nullptr;
+  void* volume_done_user = nullptr;
 };
 
 struct StageRecord {

@@ -33,6 +33,11 @@ class VolumeFile {
   const VolumeView& view() const noexcept { return view_; }
   // "nifti", "metaimage", "nrrd", "dicom", or "" when nothing is open.
   const std::string& format() const noexcept { return format_; }
+  // Unmaps the voxels (file mappings and inflated copies) but keeps the view's geometry, type
+  // and rescale; view().slices becomes null, so the view must not be read any more. For a host
+  // that is done with the voxels (ReconstructParams::volume_done) and wants the memory back.
+  void release_voxels() noexcept;
+  bool has_voxels() const noexcept { return view_.slices != nullptr; }
 
   // --- for readers ---
   // Sets up a contiguous volume of dims[2] slices starting at base (within a mapping owned here).
