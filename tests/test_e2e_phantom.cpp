@@ -21,8 +21,9 @@ struct PhantomRun {
   Status status;
 };
 
-void run_default_phantom(int threads, PhantomRun* run) {
+void run_default_phantom(int threads, PhantomRun* run, uint64_t seed = 1) {
   PhantomParams pp;
+  pp.seed = seed;
   VolumeGeometry g;
   REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
   run->volume.attach(g);
@@ -31,12 +32,7 @@ void run_default_phantom(int threads, PhantomRun* run) {
   run->status = reconstruct(run->volume.view, rp, Progress{}, &run->result);
 }
 
-}  // namespace
-
-TEST_CASE("the default phantom's airway tree is recovered with little leakage") {
-  PhantomRun run;
-  run_default_phantom(2, &run);
-  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+AirwayScore score_run(PhantomRun& run) {
   const VolumeGeometry& g = run.volume.view.geometry;
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(run.result.mesh, g, &mask).ok());
@@ -48,16 +44,43 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
   MESSAGE("tree length detected " << score.tree_length_detected << ", branches detected "
                                   << score.branches_detected << ", leakage " << score.leakage
                                   << ", mesh " << run.result.mesh.triangle_count() << " triangles");
+  return score;
+}
+
+}  // namespace
+
+TEST_CASE("the default phantom's airway tree is recovered with little leakage") {
+  PhantomRun run;
+  run_default_phantom(2, &run);
+  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+  const AirwayScore score = score_run(run);
   CHECK(run.result.mesh_stats.closed);
   // Issue targets: tree length >= 0.80, branches >= 0.70, leakage <= 0.03. Measured with the
-  // defaults: 0.848, 0.659, 0; generations 0-4 are complete, most misses are generation 6 (lumen
-  // radius 1.5-2.2 mm, 1.2-1.8 voxels). The branch target is not met yet, so this guards what is
-  // reached (see the README, "Quality").
+  // defaults: 0.936, 0.825, 0.012; generations 0-5 are complete, the misses are generation 6
+  // (lumen radius 1.5-2.7 mm, 4-8 mm long). Without the half-maximum edge of the wall points
+  // (WallPointParams::edge_window = 0) branches fall to 0.64.
   CHECK(score.tree_length_detected >= 0.80);
-  CHECK(score.branches_detected >= 0.62);
+  CHECK(score.branches_detected >= 0.70);
   CHECK(score.leakage <= 0.03);
   for (const GenerationScore& gs : score.per_generation)
     if (gs.generation <= 4) CHECK(gs.branches_detected_count == gs.branch_count);
+}
+
+TEST_CASE("the quality targets hold on phantoms of other seeds, but for one known leak") {
+  // Measured: seed 2 tree length 0.93, branches 0.80, leakage 0.052; seed 3 0.93, 0.81, 0.003.
+  // Seed 2's leak is one 1.7 mL pocket of lung parenchyma walled in by vessels next to a
+  // generation-5 bronchus (ijk 51,93,44): its core points pass every test of an airway and the
+  // carving joins it through the thin wall between them (README, "Quality", known defects).
+  for (uint64_t seed : {2u, 3u}) {
+    CAPTURE(seed);
+    PhantomRun run;
+    run_default_phantom(2, &run, seed);
+    REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+    const AirwayScore score = score_run(run);
+    CHECK(score.tree_length_detected >= 0.80);
+    CHECK(score.branches_detected >= 0.70);
+    CHECK(score.leakage <= (seed == 2 ? 0.06 : 0.03));
+  }
 }
 
 TEST_CASE("one and two threads give the same mesh on the phantom") {

@@ -9,10 +9,12 @@
 using namespace airtree;
 
 namespace {
-// The paper's unbounded rays (these tests use core points without a component size).
+// The paper's unbounded rays (these tests use core points without a component size) ending at
+// the threshold crossing.
 WallPointParams paper_params() {
   WallPointParams p;
   p.max_length_factor = 0;
+  p.edge_window = 0;
   return p;
 }
 }  // namespace
@@ -192,6 +194,11 @@ TEST_CASE("wall points reject bad parameters") {
   p.step = 0;
   CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
   p = paper_params();
+  p.edge_window = -1;
+  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p.edge_window = NAN;
+  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p = paper_params();
   VolumeView empty = ph.view;
   empty.slices = nullptr;
   CHECK(compute_wall_points(empty, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
@@ -335,4 +342,95 @@ TEST_CASE("rays longer than the bound from the core point's component size are d
   CHECK(out.size() == 150);
   p.max_length_factor = -1;
   CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+}
+
+namespace {
+
+// A thin blurred airway wall: lumen -1000 HU inside R, a Gaussian bump peaking at -400 HU at
+// R + 0.8 mm, lung at -860 HU beyond (the values of a small bronchus at 1.25 mm voxels).
+double thin_wall_profile(double r, double R) {
+  const double lung = r < R ? -1000.0 : -1000.0 + 140.0 * (1.0 - std::exp(-(r - R) * (r - R) / 2.0));
+  const double d = (r - R - 0.8) / 1.1;
+  return lung + 600.0 * std::exp(-0.5 * d * d);
+}
+
+// From scratch, along the ray from the centre through w: dense samples (1e-3 mm) of
+// VolumeView::sample give the threshold crossing, the first maximum after it, the darkest value
+// before it, and the first crossing of their midpoint (or the threshold crossing when that
+// midpoint is not above the threshold). The maximum is searched at most window_mm past the
+// crossing.
+double half_max_radius(const Phantom& ph, const WallPoint& w, float threshold, double window_mm) {
+  const double* c = ph.centre;
+  const double* sp = ph.view.geometry.spacing;
+  // t in mm along the ray: d is the ijk step per mm.
+  const double phys[3] = {(w.x - c[0]) * sp[0], (w.y - c[1]) * sp[1], (w.z - c[2]) * sp[2]};
+  const double len = std::sqrt(phys[0] * phys[0] + phys[1] * phys[1] + phys[2] * phys[2]);
+  const double d[3] = {phys[0] / len / sp[0], phys[1] / len / sp[1], phys[2] / len / sp[2]};
+  auto value = [&](double t) { return double(ph.view.sample(c[0] + t * d[0], c[1] + t * d[1], c[2] + t * d[2])); };
+  const double dt = 1e-3;  // mm
+  double t = 0, low = value(0);
+  while (value(t) < threshold) low = std::min(low, value(t)), t += dt;
+  const double t_cross = t;
+  while (value(t + dt) > value(t) && t + dt <= t_cross + window_mm) t += dt;
+  const double half = 0.5 * (low + value(t));
+  double t_edge = t_cross;
+  if (half > threshold) {
+    t_edge = t_cross;
+    while (value(t_edge) < half) t_edge += dt;
+  }
+  return t_edge;  // the distance from the centre in mm
+}
+
+}  // namespace
+
+TEST_CASE("the half-maximum refinement moves wall points out to the midpoint of each ray's rise") {
+  const double sp[3] = {1.0, 1.0, 1.25};
+  const double c[3] = {20.2, 19.7, 16.3};
+  const double R = 6.0;
+  Phantom ph(41, 41, 33, sp, c, [R](double r) { return thin_wall_profile(r, R); });
+  // A core threshold low on the rise (as the expansion measure often picks in thin branches).
+  const float T = -900.0f;
+  std::vector<CorePoint> cores = {core_at(c, T, 1.0f)};
+  WallPointParams paper = paper_params(), refined = paper_params();
+  paper.rays = refined.rays = 300;
+  refined.edge_window = 2.0;
+  std::vector<WallPoint> at_t, at_half;
+  REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &at_t).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &at_half).ok());
+  REQUIRE(at_t.size() == 300);
+  REQUIRE(at_half.size() == 300);
+  double worst = 0, mean_t = 0, mean_half = 0;
+  for (size_t i = 0; i < at_half.size(); ++i) {
+    // The window: 2 mean spacings of (1 + 1 + 1.25) / 3 mm, along the ray in physical units.
+    const double want = half_max_radius(ph, at_half[i], T, 2.0 * (1.0 + 1.0 + 1.25) / 3.0);
+    worst = std::max(worst, std::fabs(ph.radius(at_half[i]) - want));
+    mean_t += ph.radius(at_t[i]) / 300.0;
+    mean_half += ph.radius(at_half[i]) / 300.0;
+  }
+  MESSAGE("mean radius at T " << mean_t << " mm, at the half maximum " << mean_half
+                              << " mm (true lumen 6), worst |r - oracle| " << worst << " mm");
+  // Peak found on a quarter-voxel grid and bisection to 1e-3: a few hundredths of a millimetre.
+  CHECK(worst < 0.05);
+  // Not vacuous: T sits well inside the lumen edge, the half maximum near it.
+  CHECK(mean_half - mean_t > 0.4);
+  CHECK(std::fabs(mean_half - R) < std::fabs(mean_t - R));
+}
+
+TEST_CASE("the half-maximum refinement never moves a point inward") {
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {20, 20, 20};
+  Phantom ph(41, 41, 41, sp, c, [](double r) { return thin_wall_profile(r, 6.0); });
+  // A threshold above the midpoint of the rise (-700): the crossing stays where it is.
+  std::vector<CorePoint> cores = {core_at(c, -600.0f, 1.0f)};
+  WallPointParams paper = paper_params(), refined = paper_params();
+  refined.edge_window = 2.0;
+  std::vector<WallPoint> a, b;
+  REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &a).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &b).ok());
+  REQUIRE(a.size() == b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    CHECK(a[i].x == b[i].x);
+    CHECK(a[i].y == b[i].y);
+    CHECK(a[i].z == b[i].z);
+  }
 }

@@ -42,6 +42,8 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
                   "wall points: tolerance = " + std::to_string(p.tolerance));
   AIRTREE_FAIL_IF(!(p.max_length_factor >= 0 && p.max_length_factor < 1e6), StatusCode::kInvalidArgument,
                   "wall points: max_length_factor = " + std::to_string(p.max_length_factor));
+  AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
+                  "wall points: edge_window = " + std::to_string(p.edge_window));
   AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
                   "wall points: threads = " + std::to_string(p.threads));
   AIRTREE_FAIL_IF(cores.size() > (size_t(1) << 40) / size_t(p.rays), StatusCode::kLimitExceeded,
@@ -117,7 +119,7 @@ class BlockGrid {
 template <typename Sampler>
 bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
-              double t_max, WallPoint* w) {
+              double t_max, double edge_window, WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -129,6 +131,10 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
   };
   double p[3];
   double t_prev = 0.0;
+  at(0.0, p);
+  float low = v.sample(p[0], p[1], p[2]);  // darkest sample before the crossing (lumen side)
+  bool crossed = false;
+  double t_cross = 0.0;
   // First n with n * step >= t_exit, by the loop's own comparison (the exit sample).
   uint64_t n_exit = std::max<uint64_t>(1, uint64_t(std::ceil(t_exit / step)));
   while (n_exit > 1 && double(n_exit - 1) * step >= t_exit) --n_exit;
@@ -168,7 +174,8 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
       }
       last_block = bi;
     }
-    if (v.sample(p[0], p[1], p[2]) >= threshold) {
+    const float value = v.sample(p[0], p[1], p[2]);
+    if (value >= threshold) {
       double lo = t_prev, up = t;
       while (up - lo > tol) {
         const double mid = 0.5 * (lo + up);
@@ -176,12 +183,56 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
         if (v.sample(p[0], p[1], p[2]) >= threshold) up = mid;
         else lo = mid;
       }
-      at(0.5 * (lo + up), p);
+      t_cross = 0.5 * (lo + up);
+      at(t_cross, p);
+      crossed = true;
       break;
     }
+    low = std::min(low, value);
     if (last) break;  // p is the exit point on the box
     if (t > t_max) return false;  // too long for this core point's airway: dropped
     t_prev = t;
+  }
+  if (crossed && edge_window > 0) {
+    // Half-maximum edge (ours, beyond the paper): the core point's threshold T is one value for
+    // all its rays, often well below the midpoint of this ray's own lumen-to-wall rise (thin,
+    // blurred walls), which puts the crossing inside the lumen; carving then follows the
+    // innermost of these points and airways come out too narrow. Walk on to the first maximum
+    // of the rise (at most edge_window), and move the point out to where the intensity reaches
+    // the midpoint between the darkest sample before the crossing and that maximum, if that is
+    // above T. A point never moves inward, nor past the first maximum.
+    const double h = 0.5 * step;
+    const double t_end = std::min(t_cross + edge_window, t_exit);
+    float peak = threshold;
+    double t_peak = t_cross;
+    for (double t = t_cross + h; t <= t_end; t += h) {
+      at(t, p);
+      const float value = v.sample(p[0], p[1], p[2]);
+      if (value > peak) peak = value, t_peak = t;
+      else if (value < peak - 0.2f * (peak - threshold)) break;  // clearly past the first maximum
+    }
+    const float half = 0.5f * (low + peak);
+    double t_edge = t_cross;
+    if (half > threshold && t_peak > t_cross) {
+      // First sample at or above `half` after t_cross, then bisection against the one before.
+      double lo = t_cross, up = t_peak;
+      for (double t = t_cross + h; t < t_peak; t += h) {
+        at(t, p);
+        if (v.sample(p[0], p[1], p[2]) >= half) {
+          up = t;
+          break;
+        }
+        lo = t;
+      }
+      while (up - lo > tol) {
+        const double mid = 0.5 * (lo + up);
+        at(mid, p);
+        if (v.sample(p[0], p[1], p[2]) >= half) up = mid;
+        else lo = mid;
+      }
+      t_edge = 0.5 * (lo + up);
+    }
+    at(t_edge, p);
   }
   w->x = float(p[0]);
   w->y = float(p[1]);
@@ -200,6 +251,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const double step = p.step * unit, tol = p.tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
   const size_t rays = size_t(p.rays);
+  const double edge_window = p.edge_window * unit;
   std::vector<WallPoint> slots(cores.size() * rays);
   std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
   AIRTREE_TRY(detail::parallel_chunks(cores.size(), p.threads, Stage::kWallPoints, progress,
@@ -223,7 +275,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
         rng.unit_vector(d);
         const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
         WallPoint& w = slots[i * rays + kept];
-        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, &w)) {
+        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, edge_window, &w)) {
           w.uncertainty = c.uncertainty;
           w.feature_mm = float(disk_radius);
           ++kept;

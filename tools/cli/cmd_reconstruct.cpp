@@ -84,6 +84,10 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");
     p.decimate.radius = d;
   }
+  if (a.take("--edge-window", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--edge-window");
+    p.wall.edge_window = d;
+  }
   if (a.take("--decimate-feature", &v)) {
     if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--decimate-feature");
     p.decimate.feature_fraction = d;
@@ -184,6 +188,8 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
       .key("rays").value(p.wall.rays)
       .key("step").value(p.wall.step)
       .key("tolerance").value(p.wall.tolerance)
+      .key("max_length_factor").value(p.wall.max_length_factor)
+      .key("edge_window").value(p.wall.edge_window)
       .end_object();
   w.key("decimate_radius").value(p.decimate.radius);
   w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);

@@ -23,6 +23,10 @@ struct WallPointParams {
   // sets it was no faster (synthetic tubes) or 20% slower (the 512x512x400 phantom), since most
   // rays are short; it may pay off on scans where many rays cross large dark regions.
   int space_skipping = 0;
+  // Ours, beyond the paper: after the threshold crossing, move the wall point out to the
+  // half-maximum of the ray's own lumen-to-wall rise, searched up to edge_window mean spacings
+  // past the crossing (see cast_ray in wall_points.cpp). 0 = the paper's threshold crossing.
+  double edge_window = 2.0;
   // Ours, beyond the paper: a ray longer than max_length_factor * r + 2 mean spacings, with r
   // the radius of the disk of the core point's component area (size pixels of its slice), is
   // dropped instead of marching on. Where an airway wall is thin or blurred below the threshold,
