@@ -38,13 +38,17 @@ struct WallPointParams {
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
 // semantics). A ray stops where the intensity first reaches the point's threshold (bisection
 // between the last two samples), or at its exit from [0, dims-1]^3; a ray longer than the
-// max_length_factor bound is dropped. Output: the kept rays per point in input order, identical
+// max_length_factor bound is dropped. With edge_window > 0 a threshold hit then moves out to the
+// half maximum of the ray's own rise (see WallPointParams). Each wall point carries its core
+// point's uncertainty and, as feature_mm, the radius of the disk of the core point's component
+// (size pixels of its slice). Output: the kept rays per point in input order, identical
 // for any thread count. Ray directions of core point i come from
 // Rng(seed, i) (airtree/random.h), uniform in physical space.
 // A core point that is outside the box, non-finite, or whose own sample is already >= its
 // threshold emits no wall point (all its rays would stop at the point itself).
 // The volume's slices are read, never retained. Returns kOk, kInvalidArgument (rays < 1,
-// step outside [1e-3, 1e3], tolerance outside [1e-9, 1e3], threads < 1, no slices),
+// step outside [1e-3, 1e3], tolerance outside [1e-9, 1e3], max_length_factor or edge_window
+// out of range, threads < 1, no slices),
 // kLimitExceeded (more than 2^40 rays or out of memory), kCancelled.
 Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
                            const WallPointParams& params, const Progress& progress,
