@@ -205,6 +205,92 @@ TEST_CASE("without the size limit the unseeded cavity is swallowed by the bounda
         doctest::Approx(4.0 / 3.0 * kPi * (s.ra * s.ra * s.ra + s.rb * s.rb * s.rb)).epsilon(0.03));
 }
 
+namespace {
+
+// Two sampled spheres (the seeded chamber: radius 9 at x = 20; a second one: radius 6 at x = 42)
+// joined by a sampled open tube of radius `tube` along the x axis through holes in both.
+struct Chambers {
+  std::vector<float> xyz;
+  double a[3] = {20, 30, 30}, b[3] = {42, 30, 30};
+  double ra = 9, rb = 6;
+  explicit Chambers(double tube) {
+    std::mt19937 rng(4242);
+    std::vector<float> sphere;
+    add_sphere(&sphere, a[0], a[1], a[2], ra, 4000, &rng, 0.01);
+    add_sphere(&sphere, b[0], b[1], b[2], rb, 1800, &rng, 0.01);
+    auto off_axis = [&](const double* p) { return std::hypot(p[1] - a[1], p[2] - a[2]); };
+    for (size_t i = 0; i < sphere.size(); i += 3) {  // holes where the tube meets the spheres
+      const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
+      if (p[0] > a[0] && p[0] < b[0] && off_axis(p) < tube) continue;
+      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i), sphere.begin() + std::ptrdiff_t(i + 3));
+    }
+    const double x0 = a[0] + std::sqrt(ra * ra - tube * tube), x1 = b[0] - std::sqrt(rb * rb - tube * tube);
+    const int around = int(std::ceil(2 * kPi * tube / 0.45));
+    std::uniform_real_distribution<double> jitter(-0.01, 0.01);
+    for (double x = x0; x <= x1; x += 0.45)
+      for (int k = 0; k < around; ++k) {
+        const double phi = 2 * kPi * (k + 0.5 * (int(x / 0.45) % 2)) / around;
+        xyz.push_back(float(x + jitter(rng)));
+        xyz.push_back(float(a[1] + tube * (1 + jitter(rng)) * std::cos(phi)));
+        xyz.push_back(float(a[2] + tube * (1 + jitter(rng)) * std::sin(phi)));
+      }
+    add_box_and_noise(&xyz, 0, 64, 300, [&](const double* p) {
+      return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 && (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
+    }, &rng);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("a cavity joined to the airway only through a narrow channel joins the boundary set") {
+  const VolumeGeometry g = unit_geometry();
+  const std::vector<float> seed = {20.f, 30.f, 30.f};
+  CarveParams paper;
+  paper.max_cavity_ratio = 0;
+  // Volume of the union of both balls and the tube between them (minus the two spherical caps
+  // that the tube's ends cut off inside the balls).
+  auto union_volume = [](const Chambers& c, double tube) {
+    const double x0 = c.a[0] + std::sqrt(c.ra * c.ra - tube * tube);
+    const double x1 = c.b[0] - std::sqrt(c.rb * c.rb - tube * tube);
+    auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
+    auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
+    return ball(c.ra) + ball(c.rb) + kPi * tube * tube * (x1 - x0) - cap(c.ra, c.ra - (x0 - c.a[0])) -
+           cap(c.rb, c.rb - (c.b[0] - x1));
+  };
+
+  // Through a channel of radius 1 the second sphere (radius 6) is a cavity of its own: it joins
+  // B and the airway is the seeded sphere alone. The paper's rules take both spheres.
+  const Chambers narrow(1.0);
+  Result res = carve(narrow.xyz, seed, g);
+  REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+  MESSAGE("narrow channel: volume " << signed_volume(res.mesh, g.spacing) << ", cavities "
+                                    << res.stats.cavities << " (" << res.stats.cavity_tets << " tets)");
+  CHECK(airtree::mesh_stats(res.mesh, g).closed);
+  CHECK(res.stats.cavities >= 1);
+  CHECK(signed_volume(res.mesh, g.spacing) ==
+        doctest::Approx(4.0 / 3.0 * kPi * narrow.ra * narrow.ra * narrow.ra).epsilon(0.02));
+  Result both = carve(narrow.xyz, seed, g, paper);
+  REQUIRE(both.status.ok());
+  CHECK(both.stats.cavities == 0);
+  CHECK(signed_volume(both.mesh, g.spacing) == doctest::Approx(union_volume(narrow, 1.0)).epsilon(0.02));
+
+  // Through a channel of radius 3.5 (more than half the second sphere's radius) both spheres and
+  // the channel are the airway. Here the paper's rules also leak into the sparse noise around the
+  // junctions (a large unclassified set reaching O through the sampled wall); the rule sends it
+  // to B.
+  const Chambers wide(3.5);
+  Result open = carve(wide.xyz, seed, g);
+  REQUIRE(open.status.ok());
+  Result leak = carve(wide.xyz, seed, g, paper);
+  REQUIRE(leak.status.ok());
+  MESSAGE("wide channel: volume " << signed_volume(open.mesh, g.spacing) << " (paper: "
+                                  << signed_volume(leak.mesh, g.spacing) << "), union "
+                                  << union_volume(wide, 3.5));
+  CHECK(airtree::mesh_stats(open.mesh, g).closed);
+  CHECK(signed_volume(open.mesh, g.spacing) == doctest::Approx(union_volume(wide, 3.5)).epsilon(0.02));
+  CHECK(signed_volume(leak.mesh, g.spacing) > 2 * union_volume(wide, 3.5));
+}
+
 TEST_CASE("a closed tube is carved with its cylinder volume, anisotropic spacing included") {
   // Cylinder of radius 5 mm, length 30 mm along k, with flat caps; spacing 0.8 x 0.8 x 1.5 mm.
   VolumeGeometry g = unit_geometry();
@@ -310,7 +396,7 @@ namespace {
 std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
                                                  const Tetrahedralization& t,
                                                  const std::vector<float>& seeds, uint32_t limit,
-                                                 double max_tet_radius = 0) {
+                                                 double max_tet_radius = 0, double cavity_ratio = 0) {
   const size_t n = t.tet_count();
   auto P = [&](uint32_t v, int a) { return double(xyz[3 * size_t(v) + a]); };
   auto orient = [&](const double* a, const double* b, const double* c, const double* d) {
@@ -401,6 +487,7 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
       faces.push_back({std::sqrt(r2), k, i});
     }
   std::sort(faces.begin(), faces.end(), [](const F& x, const F& y) { return x.r > y.r; });
+  std::map<uint32_t, double> widest;  // per unclassified label: widest triangle merged inside it
   for (const F& f : faces) {
     const uint32_t kl = label[f.k], ll = label[t.tet_n[4 * f.k + f.i]];
     if (kl == ll) continue;
@@ -409,7 +496,16 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
     auto size = [&](uint32_t l) { return size_t(std::count(label.begin(), label.end(), l)); };
     if (ck == B && size(ll) > limit) continue;
     if (cl == B && size(kl) > limit) continue;
-    const uint32_t keep = ck != U ? kl : ll, drop = keep == kl ? ll : kl;
+    uint32_t keep = ck != U ? kl : ll, drop = keep == kl ? ll : kl;
+    if (cavity_ratio > 0) {
+      if (ck == U && cl == U) {
+        widest[keep] = std::max({widest[kl], widest[ll], f.r});
+      } else if (ck == O || cl == O) {
+        // A large unclassified set meeting O through a triangle much narrower than itself: B.
+        const uint32_t u = ck == U ? kl : ll;
+        if (size(u) > limit && widest[u] > cavity_ratio * f.r) keep = lb, drop = u;
+      }
+    }
     for (uint32_t& l : label) if (l == drop) l = keep;
   }
   std::multiset<std::vector<uint32_t>> out;
@@ -432,7 +528,7 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
 TEST_CASE("the disjoint-set carving matches a naive relabelling implementation") {
   const VolumeGeometry g = unit_geometry();
   int nonempty = 0;
-  size_t oversized_seen = 0;
+  size_t oversized_seen = 0, cavities_seen = 0;
   for (int trial = 0; trial < 40; ++trial) {
     std::mt19937 rng(1000 + trial);
     std::uniform_real_distribution<float> u(0.f, 10.f);
@@ -451,11 +547,16 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     params.keep_largest_component = false;
     // Odd trials also exercise the oversized-tetrahedron rule (radii here span about 0.5..10).
     params.max_airway_tet_radius_mm = trial % 2 ? 2.5 : 0.0;
+    // The cavity rule: off, the default, and a ratio low enough to fire often in random clouds.
+    params.max_cavity_ratio = trial % 3 == 0 ? 0.0 : trial % 3 == 1 ? CarveParams().max_cavity_ratio : 1.5;
     TriMesh m;
     CarveStats st;
     airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, &m, &st);
-    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_airway_tet_radius_mm);
+    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_airway_tet_radius_mm,
+                                      params.max_cavity_ratio);
     if (trial % 2) oversized_seen += st.oversized_tets;
+    if (params.max_cavity_ratio == 0) CHECK(st.cavities == 0);
+    cavities_seen += st.cavities;
     // Map mesh vertices back to input indices by their (unique) coordinates.
     std::map<std::vector<float>, uint32_t> index;
     for (int p = 0; p < count; ++p) index[{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}] = uint32_t(p);
@@ -479,6 +580,7 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
   }
   CHECK(nonempty >= 10);  // the oracle must actually compare surfaces
   CHECK(oversized_seen > 0);
+  CHECK(cavities_seen > 0);
 }
 
 TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with the cube's volume") {

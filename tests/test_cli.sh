@@ -49,6 +49,14 @@ python_free_constant
 expect_line "unwritable output message" "$tmp/err" "m.ply"
 [ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?
 
+# Out-of-range tuning values are usage errors (exit 2): a line naming the option and its value,
+# then the hint to run 'airtree help'.
+for bad in "--edge-window -1" "--decimate-feature x" "--cavity-ratio -2" "--max-tet-radius -1"; do
+  # shellcheck disable=SC2086
+  "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/u.ply" $bad --quiet 2>"$tmp/err"; check "usage: $bad" 2 $?
+  head -1 "$tmp/err" | grep -qF -- "invalid value for ${bad%% *}: '${bad#* }'"; check "usage message: $bad" 0 $?
+done
+
 # A volume one voxel thick cannot hold an airway tree: exit 4.
 printf 'ObjectType = Image\nNDims = 3\nDimSize = 1 16 16\nElementType = MET_SHORT\nElementDataFile = f.raw\n' >"$tmp/f.mhd"
 head -c $((16 * 16 * 2)) /dev/zero >"$tmp/f.raw"

@@ -56,9 +56,10 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
   const AirwayScore score = score_run(run);
   CHECK(run.result.mesh_stats.closed);
   // Issue targets: tree length >= 0.80, branches >= 0.70, leakage <= 0.03. Measured with the
-  // defaults: 0.936, 0.825, 0.012; generations 0-5 are complete, the misses are generation 6
+  // defaults: 0.936, 0.825, 0; generations 0-5 are complete, the misses are generation 6
   // (lumen radius 1.5-2.7 mm, 4-8 mm long). Without the half-maximum edge of the wall points
-  // (WallPointParams::edge_window = 0) branches fall to 0.64.
+  // (WallPointParams::edge_window = 0) branches fall to 0.64; without the cavity rule of the
+  // carving (CarveParams::max_cavity_ratio = 0) leakage is 0.012 (a pocket of parenchyma).
   CHECK(score.tree_length_detected >= 0.80);
   CHECK(score.branches_detected >= 0.70);
   CHECK(score.leakage <= 0.03);
@@ -66,11 +67,12 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
     if (gs.generation <= 4) CHECK(gs.branches_detected_count == gs.branch_count);
 }
 
-TEST_CASE("the quality targets hold on phantoms of other seeds, but for one known leak") {
-  // Measured: seed 2 tree length 0.93, branches 0.80, leakage 0.052; seed 3 0.93, 0.81, 0.003.
-  // Seed 2's leak is one 1.7 mL pocket of lung parenchyma walled in by vessels next to a
-  // generation-5 bronchus (ijk 51,93,44): its core points pass every test of an airway and the
-  // carving joins it through the thin wall between them (README, "Quality", known defects).
+TEST_CASE("the quality targets hold on phantoms of other seeds") {
+  // Measured: seed 2 tree length 0.93, branches 0.80, leakage 0.003; seed 3 0.93, 0.80, 0.001.
+  // Without the cavity rule of the carving (CarveParams::max_cavity_ratio = 0) seed 2 leaks one
+  // 1.7 mL pocket of lung parenchyma walled in by vessels next to a generation-5 bronchus (ijk
+  // 51,93,44; leakage 0.052): its core points pass every test of an airway, and the carving
+  // joined it through a gap in the thin wall between them.
   for (uint64_t seed : {2u, 3u}) {
     CAPTURE(seed);
     PhantomRun run;
@@ -79,7 +81,7 @@ TEST_CASE("the quality targets hold on phantoms of other seeds, but for one know
     const AirwayScore score = score_run(run);
     CHECK(score.tree_length_detected >= 0.80);
     CHECK(score.branches_detected >= 0.70);
-    CHECK(score.leakage <= (seed == 2 ? 0.06 : 0.03));
+    CHECK(score.leakage <= 0.03);
   }
 }
 

@@ -6,7 +6,9 @@
 // least one is unclassified, except that an unclassified set of more than
 // CarveParams::max_unclassified_merge tetrahedra is never merged into B. The initial
 // reconstruction is every triangle with exactly one incident tetrahedron in B; the output is its
-// largest edge-connected component.
+// largest edge-connected component. Ours, beyond the paper: oversized tetrahedra start in B, and an
+// unclassified set larger than the limit that meets O through a triangle far narrower than its own
+// widest inner triangle joins B instead (CarveParams::max_cavity_ratio).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -280,6 +282,12 @@ class Carver {
       return a.r != b.r ? a.r > b.r : a.code < b.code;
     });
     const uint32_t limit = params.max_unclassified_merge;
+    // Cavity rule (CarveParams::max_cavity_ratio): the widest triangle across which an
+    // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
+    const double cavity_ratio = params.max_cavity_ratio;
+    const bool cavity_rule = cavity_ratio > 0;  // false for NaN too
+    std::vector<double> widest(cavity_rule ? tet_count_ : 0, 0.0);
+    size_t cavities = 0, cavity_tets = 0;
     for (const Face& f : faces) {
       const uint32_t t = uint32_t(f.code >> 2);
       const uint32_t n = tets_.tet_n[f.code];
@@ -289,10 +297,33 @@ class Carver {
       if (ck != kUnclassified && cl != kUnclassified) continue;  // O and B never merge
       if (ck == kBoundary && sets.size_of_root(l) > limit) continue;
       if (cl == kBoundary && sets.size_of_root(k) > limit) continue;
+      if (cavity_rule) {
+        if (ck == kUnclassified && cl == kUnclassified) {
+          const double w = std::max({widest[k], widest[l], f.r});
+          widest[sets.unite_roots(k, l)] = w;
+          continue;
+        }
+        // One side is O or B, the other unclassified: a large set meeting O through a triangle
+        // much narrower than itself is a separate cavity, and joins B.
+        const uint32_t u = ck == kUnclassified ? k : l;
+        if ((ck == kAirway || cl == kAirway) && sets.size_of_root(u) > limit &&
+            widest[u] > cavity_ratio * f.r) {
+          ++cavities;
+          cavity_tets += sets.size_of_root(u);
+          const uint32_t b_root = sets.find(b_first);
+          cls[sets.unite_roots(u, b_root)] = kBoundary;
+          continue;
+        }
+      }
       const uint32_t root = sets.unite_roots(k, l);
       cls[root] = ck != kUnclassified ? ck : cl;
     }
     std::vector<Face>().swap(faces);
+    std::vector<double>().swap(widest);
+    if (stats) {
+      stats->cavities = cavities;
+      stats->cavity_tets = cavity_tets;
+    }
 
     // Initial reconstruction: faces of non-B tetrahedra whose neighbour is in B, oriented out of
     // the non-B tetrahedron, i.e. into B (outward from the airway).

@@ -92,6 +92,10 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--decimate-feature");
     p.decimate.feature_fraction = d;
   }
+  if (a.take("--cavity-ratio", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 1e6) return bad("--cavity-ratio");
+    p.carve.max_cavity_ratio = d;
+  }
   if (a.take("--max-tet-radius", &v)) {
     if (!parse_double(v, &d) || d < 0) return bad("--max-tet-radius");
     p.carve.max_airway_tet_radius_mm = d;
@@ -194,6 +198,10 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
   w.key("decimate_radius").value(p.decimate.radius);
   w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);
   w.key("carve_size_limit").value(uint64_t(p.carve.max_unclassified_merge));
+  w.key("carve_max_tet_radius_mm").value(p.carve.max_airway_tet_radius_mm);
+  w.key("carve_max_cavity_ratio").value(p.carve.max_cavity_ratio);
+  w.key("core_max_component_area_mm2").value(p.core.max_component_area_mm2);
+  w.key("core_stop_above_hu").value(double(p.core.stop_above_hu));
   w.key("seed_count").value(p.seed_count);
   w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();
@@ -441,6 +449,9 @@ int cmd_reconstruct(Args& a) {
         .key("components_kept").value(uint64_t(r.carve_stats.components > 0 ? 1 : 0))
         .key("components_dropped").value(uint64_t(r.carve_stats.components > 0 ? r.carve_stats.components - 1 : 0))
         .key("kept_triangles").value(uint64_t(r.carve_stats.kept_triangles))
+        .key("oversized_tets").value(uint64_t(r.carve_stats.oversized_tets))
+        .key("cavities").value(uint64_t(r.carve_stats.cavities))
+        .key("cavity_tets").value(uint64_t(r.carve_stats.cavity_tets))
         .end_object();
     w.key("mesh").begin_object()
         .key("path").value(out)

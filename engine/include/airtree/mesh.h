@@ -60,6 +60,18 @@ struct CarveParams {
   // that otherwise form unclassified sets too large to join B, which then leak into O through
   // the first gap in an airway wall. An adult trachea is at most ~14 mm in radius. 0 = off.
   double max_airway_tet_radius_mm = 20.0;
+  // Ours, beyond the paper: an unclassified set of more than max_unclassified_merge tetrahedra
+  // joins O only through a triangle at least 1/max_cavity_ratio as wide (circumradius) as the
+  // widest triangle across which the set's own tetrahedra merged; through a narrower triangle it
+  // joins B instead. Such a set is a cavity of its own, walled off from the airway but for a gap
+  // in the wall-point sampling: typically a pocket of lung parenchyma walled in by vessels and
+  // bronchial walls, whose dark, hole-free cross-sections give core points that pass the filter.
+  // Without the rule its surface is fused to the tree through the thin wall between them. A
+  // branch's lumen meets its parent's through an opening about as wide as itself: the ratio of
+  // every large lumen set joining O was at most 2.7 on phantom seeds 1-5 and 2.8 on
+  // LIDC-IDRI-0001, the parenchyma pockets 4.1 to 9.0 (phantom) and 6.9, 8.5 (the two blobs
+  // beside LIDC-IDRI-0001's left main bronchus). 0 = off (the paper).
+  double max_cavity_ratio = 3.5;
 };
 
 struct CarveStats {
@@ -71,6 +83,8 @@ struct CarveStats {
   size_t seeds_inside_hull = 0;    // seeds located in some non-degenerate tet
   size_t seeds_on_hull = 0;        // of those, seeds whose tet is in B (they do not join O)
   size_t oversized_tets = 0;       // tets put in B for exceeding max_airway_tet_radius_mm
+  size_t cavities = 0;             // unclassified sets put in B by the max_cavity_ratio rule
+  size_t cavity_tets = 0;          // their tetrahedra
 };
 
 // Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk (the
@@ -87,6 +101,8 @@ struct CarveStats {
 // hull", "every seed point lies in a tetrahedron on the wall-point hull", or an empty carved
 // surface); kInvalidArgument (inconsistent tets, seeds size not a multiple of 3, bad spacing);
 // kLimitExceeded (out of memory). Validates every index, so safe on an untrusted Tetrahedralization.
+// Beyond the paper, the guards of CarveParams (max_airway_tet_radius_mm, max_cavity_ratio) also
+// put sets in B.
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
                      const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
                      const CarveParams& params, TriMesh* mesh, CarveStats* stats);
