@@ -129,6 +129,17 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
   auto at = [&](double t, double p[3]) {
     for (int a = 0; a < 3; ++a) p[a] = std::min(std::max(q[a] + t * dir[a], 0.0), hi[a]);
   };
+  // Bisection of [lo, up], sample(lo) < level <= sample(up), down to tol; the midpoint.
+  auto bisect = [&](double lo, double up, float level) {
+    double m[3];
+    while (up - lo > tol) {
+      const double mid = 0.5 * (lo + up);
+      at(mid, m);
+      if (v.sample(m[0], m[1], m[2]) >= level) up = mid;
+      else lo = mid;
+    }
+    return 0.5 * (lo + up);
+  };
   double p[3];
   double t_prev = 0.0;
   at(0.0, p);
@@ -176,14 +187,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
     }
     const float value = v.sample(p[0], p[1], p[2]);
     if (value >= threshold) {
-      double lo = t_prev, up = t;
-      while (up - lo > tol) {
-        const double mid = 0.5 * (lo + up);
-        at(mid, p);
-        if (v.sample(p[0], p[1], p[2]) >= threshold) up = mid;
-        else lo = mid;
-      }
-      t_cross = 0.5 * (lo + up);
+      t_cross = bisect(t_prev, t, threshold);
       at(t_cross, p);
       crossed = true;
       break;
@@ -224,13 +228,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
         }
         lo = t;
       }
-      while (up - lo > tol) {
-        const double mid = 0.5 * (lo + up);
-        at(mid, p);
-        if (v.sample(p[0], p[1], p[2]) >= half) up = mid;
-        else lo = mid;
-      }
-      t_edge = 0.5 * (lo + up);
+      t_edge = bisect(lo, up, half);
     }
     at(t_edge, p);
   }

@@ -72,7 +72,7 @@ struct RunRecord {
   double seconds[kStages] = {0};
   uint64_t in[kStages] = {0}, out[kStages] = {0};
   uint64_t stage_peak[kStages] = {0};  // VmHWM during the stage
-  uint64_t peak = 0;                   // ru_maxrss of the whole run
+  uint64_t peak = 0;                   // peak RSS of the whole run
   uint64_t volume_bytes = 0;
   uint64_t voxels = 0;
 };
@@ -153,7 +153,10 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
   if (!s.ok()) std::snprintf(rec.error, sizeof rec.error, "%s", s.detail.c_str());
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
+  // Resetting the high-water mark per stage (clear_refs) also resets what ru_maxrss reports,
+  // so the run's peak is the largest stage peak.
   rec.peak = uint64_t(ru.ru_maxrss) * 1024;
+  for (int i = 0; i < kStages; ++i) rec.peak = std::max(rec.peak, rec.stage_peak[i]);
   (void)!::write(fd, &rec, sizeof rec);
 }
 
@@ -249,7 +252,7 @@ void print_stage_table(const Summary& s) {
                 100.0 * s.seconds[i] / std::max(1e-9, s.total), (unsigned long long)s.in[i],
                 (unsigned long long)s.out[i], peak);
   }
-  std::printf("| **total** | **%.3f** | | | | **%.0f** (volume %.0f MB + %.0f MB) |\n", s.total,
+  std::printf("| **total** | **%.3f** | | | | **%.0f** (mapped volume %.0f MB; peak − volume %.0f MB) |\n", s.total,
               double(s.peak) / 1048576.0, double(s.volume_bytes) / 1048576.0,
               (double(s.peak) - double(s.volume_bytes)) / 1048576.0);
 }
