@@ -30,8 +30,7 @@ void VolumeFile::set_slices(std::vector<const unsigned char*> slices, const Volu
 void VolumeFile::release_voxels() noexcept {
   view_.slices = nullptr;
   view_.slice_gain = nullptr;
-  slice_ptrs_.clear();
-  slice_ptrs_.shrink_to_fit();
+  std::vector<const unsigned char*>().swap(slice_ptrs_);  // frees without allocating
   mappings_.clear();  // unmaps: the file's pages and any inflated copy leave this process
 }
 
