@@ -176,4 +176,11 @@ TEST_CASE("decimation rejects a negative feature fraction and non-finite feature
   CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
   in[0].feature_mm = -2;
   CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  // Coordinates: up to 2^20 grid radii (1 mm voxels: radius 1/3 mm) from the origin, even with
+  // feature sizes that put points in coarse radius classes.
+  in = {{1e5f, 1, 1, 0, 50}, {-1e5f, 2, 2, 1, 0}};
+  REQUIRE(decimate_points(in, g, DecimateParams{}, &out).ok());
+  CHECK(out.size() == 2);
+  in[1].x = -4e5f;  // 1.2 M radii
+  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
 }

@@ -62,10 +62,9 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
     AIRTREE_FAIL_IF(!(std::isfinite(in[i].feature_mm) && in[i].feature_mm >= 0), StatusCode::kInvalidArgument,
                     "decimate: point " + std::to_string(i) + " has feature size " + std::to_string(in[i].feature_mm));
     const float c[3] = {in[i].x, in[i].y, in[i].z};
-    // Cells of the finest class (cell 2 r0) bound every class's cell coordinates.
+    // Within 2^20 grid radii of the origin: every class's cell coordinates then fit the hash.
     for (int a = 0; a < 3; ++a)
-      AIRTREE_FAIL_IF(!(std::fabs(double(c[a]) * g.spacing[a] * classes[0].inv_cell) <
-                        double(detail::VoxelHash::kMaxCell) - 1),
+      AIRTREE_FAIL_IF(!(std::fabs(double(c[a]) * g.spacing[a] / r0) < double(detail::VoxelHash::kMaxCell) - 1),
                       StatusCode::kInvalidArgument,
                       "decimate: point " + std::to_string(i) + " is non-finite or more than 2^20 radii out");
   }
