@@ -383,14 +383,18 @@ Status parse_obj(const std::string& path, const std::string& bytes, TriMesh* mes
   return Status::Ok();
 }
 
+// bytes == nullptr: read the file at path; otherwise parse size bytes (path names them).
 template <typename Parse>
-Status read_with(const std::string& path, const char* fmt, TriMesh* mesh, Parse parse) {
+Status read_with(const std::string& path, const char* fmt, TriMesh* mesh, Parse parse,
+                 const unsigned char* data = nullptr, size_t size = 0) {
   if (!mesh) return Status::Error(StatusCode::kInvalidArgument, path + ": " + fmt + ": null mesh");
   mesh->vertices.clear();
   mesh->triangles.clear();
   try {
     std::string bytes;
-    Status s = read_all(path, fmt, &bytes);
+    Status s = Status::Ok();
+    if (data == nullptr) s = read_all(path, fmt, &bytes);
+    else bytes.assign(reinterpret_cast<const char*>(data), size);
     if (s.ok()) s = parse(path, bytes, mesh);
     if (!s.ok()) {
       mesh->vertices.clear();
@@ -423,6 +427,20 @@ Status read_mesh_stl(const std::string& path, TriMesh* mesh) {
 }
 Status read_mesh_obj(const std::string& path, TriMesh* mesh) {
   return read_with(path, "obj", mesh, parse_obj);
+}
+
+Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format, const std::string& name,
+                  TriMesh* mesh) {
+  static const unsigned char kEmpty = 0;
+  if (data == nullptr) data = &kEmpty, size = 0;
+  if (uint64_t(size) > kMaxMeshFileBytes)
+    return Status::Error(StatusCode::kLimitExceeded, name + ": mesh: too large");
+  switch (format) {
+    case MeshFormat::kPly: return read_with(name, "ply", mesh, parse_ply, data, size);
+    case MeshFormat::kStl: return read_with(name, "stl", mesh, parse_stl, data, size);
+    case MeshFormat::kObj: return read_with(name, "obj", mesh, parse_obj, data, size);
+  }
+  return Status::Error(StatusCode::kInvalidArgument, name + ": unknown mesh format");
 }
 
 }  // namespace io

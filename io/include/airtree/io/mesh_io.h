@@ -42,5 +42,11 @@ Status read_mesh_stl(const std::string& path, TriMesh* mesh);
 // polygons with more than 3 vertices are rejected); other lines are ignored.
 Status read_mesh_obj(const std::string& path, TriMesh* mesh);
 
+enum class MeshFormat { kPly, kStl, kObj };
+// Parses mesh bytes already in memory with the same rules as the readers above (`name` stands
+// for PATH in messages). The fuzzing entry point.
+Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format, const std::string& name,
+                  TriMesh* mesh);
+
 }  // namespace io
 }  // namespace airtree
