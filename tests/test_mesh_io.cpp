@@ -230,3 +230,45 @@ TEST_CASE("readers take independently built files and reject broken ones with th
   ::unlink(st.c_str());
   ::rmdir(dir.c_str());
 }
+
+TEST_CASE("parsing mesh bytes in memory gives what the file readers give, errors included") {
+  const std::string dir = airtree_test::temp_dir();
+  const double c[3] = {10.5, 9.25, 11.0};
+  const TriMesh m = airtree_test::sphere_mesh(c, 4.0, 6, 12);
+  const airtree::VolumeGeometry g = oblique_geometry(false);
+  const struct {
+    const char* ext;
+    airtree::io::MeshFormat format;
+  } cases[] = {{".ply", airtree::io::MeshFormat::kPly}, {".stl", airtree::io::MeshFormat::kStl},
+               {".obj", airtree::io::MeshFormat::kObj}};
+  for (const auto& k : cases) {
+    CAPTURE(k.ext);
+    const std::string path = dir + "/m" + k.ext;
+    REQUIRE(airtree::io::write_mesh(path, m, g, MeshSpace::kIjk).ok());
+    std::string bytes;
+    FILE* f = std::fopen(path.c_str(), "rb");
+    REQUIRE(f != nullptr);
+    char buf[4096];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) bytes.append(buf, n);
+    std::fclose(f);
+    TriMesh from_file, from_bytes;
+    if (k.format == airtree::io::MeshFormat::kPly) REQUIRE(airtree::io::read_mesh_ply(path, &from_file).ok());
+    if (k.format == airtree::io::MeshFormat::kStl) REQUIRE(airtree::io::read_mesh_stl(path, &from_file).ok());
+    if (k.format == airtree::io::MeshFormat::kObj) REQUIRE(airtree::io::read_mesh_obj(path, &from_file).ok());
+    const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
+    REQUIRE(airtree::io::parse_mesh(data, bytes.size(), k.format, "mem", &from_bytes).ok());
+    CHECK(from_bytes.vertices == from_file.vertices);
+    CHECK(from_bytes.triangles == from_file.triangles);
+    // Truncated bytes: a one-line error naming the given name, and an empty mesh.
+    const airtree::Status s = airtree::io::parse_mesh(data, bytes.size() / 2, k.format, "mem", &from_bytes);
+    if (k.format != airtree::io::MeshFormat::kObj) {  // half an OBJ can still be a valid OBJ
+      CHECK_FALSE(s.ok());
+      CHECK(s.detail.rfind("mem: ", 0) == 0);
+      CHECK(from_bytes.vertices.empty());
+    }
+    ::unlink(path.c_str());
+  }
+  TriMesh none;
+  CHECK_FALSE(airtree::io::parse_mesh(nullptr, 0, airtree::io::MeshFormat::kPly, "mem", &none).ok());
+  ::rmdir(dir.c_str());
+}
