@@ -115,11 +115,12 @@ class BlockGrid {
 };
 
 // Casts one ray from q (ijk, inside the box) along dir (ijk units per unit physical length).
-// Invariant of the march: sample(t_prev) < threshold (true at t = 0 by the caller's check).
+// Invariant of the march: sample(t_prev) < threshold (true at t = 0 by the caller's check);
+// q_value is that sample at t = 0, the same for all rays of a core point.
 template <typename Sampler>
 bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
-              double t_max, double edge_window, WallPoint* w) {
+              double t_max, double edge_window, float q_value, WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -142,8 +143,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
   };
   double p[3];
   double t_prev = 0.0;
-  at(0.0, p);
-  float low = v.sample(p[0], p[1], p[2]);  // darkest sample before the crossing (lumen side)
+  float low = q_value;  // darkest sample before the crossing (lumen side)
   bool crossed = false;
   double t_cross = 0.0;
   // First n with n * step >= t_exit, by the loop's own comparison (the exit sample).
@@ -260,7 +260,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
       // A core point outside the box, non-finite, or already at/above its own threshold (the
       // march invariant fails at t = 0) emits nothing: every ray would stop at q itself.
       if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
-      if (!(v.sample(q[0], q[1], q[2]) < c.threshold)) continue;
+      const float q_value = v.sample(q[0], q[1], q[2]);  // every ray's sample at t = 0
+      if (!(q_value < c.threshold)) continue;
       // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
       const int o = c.orientation < 3 ? c.orientation : 2;
       const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
@@ -273,7 +274,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
         rng.unit_vector(d);
         const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
         WallPoint& w = slots[i * rays + kept];
-        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, edge_window, &w)) {
+        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, edge_window, q_value, &w)) {
           w.uncertainty = c.uncertainty;
           w.feature_mm = float(disk_radius);
           ++kept;
