@@ -47,15 +47,6 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX) / 2, StatusCode::kLimitExceeded,
                   "decimate: " + std::to_string(in.size()) + " points");
   double max_feature = 0;
-  for (const WallPoint& w : in) max_feature = std::fmax(max_feature, double(w.feature_mm));  // NaN checked below
-  int class_count = 1;
-  while (class_count < kClasses && std::ldexp(r0, class_count) <= p.feature_fraction * max_feature) ++class_count;
-  std::vector<RadiusClass> classes(static_cast<size_t>(class_count));
-  for (int c = 0; c < class_count; ++c) {
-    classes[c].cell = std::ldexp(r0, c + 1) * (1.0 + 1e-9);
-    classes[c].inv_cell = 1.0 / classes[c].cell;
-    classes[c].max_r2 = classes[c].cell * classes[c].cell;
-  }
   for (size_t i = 0; i < in.size(); ++i) {
     AIRTREE_FAIL_IF(!std::isfinite(in[i].uncertainty), StatusCode::kInvalidArgument,
                     "decimate: point " + std::to_string(i) + " has a non-finite uncertainty");
@@ -67,6 +58,15 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
       AIRTREE_FAIL_IF(!(std::fabs(double(c[a]) * g.spacing[a] / r0) < double(detail::VoxelHash::kMaxCell) - 1),
                       StatusCode::kInvalidArgument,
                       "decimate: point " + std::to_string(i) + " is non-finite or more than 2^20 radii out");
+    max_feature = std::max(max_feature, double(in[i].feature_mm));
+  }
+  int class_count = 1;
+  while (class_count < kClasses && std::ldexp(r0, class_count) <= p.feature_fraction * max_feature) ++class_count;
+  std::vector<RadiusClass> classes(static_cast<size_t>(class_count));
+  for (int c = 0; c < class_count; ++c) {
+    classes[c].cell = std::ldexp(r0, c + 1) * (1.0 + 1e-9);
+    classes[c].inv_cell = 1.0 / classes[c].cell;
+    classes[c].max_r2 = classes[c].cell * classes[c].cell;
   }
   std::vector<uint32_t> order(in.size());
   std::iota(order.begin(), order.end(), 0u);
