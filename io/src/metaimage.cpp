@@ -225,17 +225,7 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
 }  // namespace detail
 
 Status read_metaimage(const std::string& path, const ReadOptions& options, VolumeFile* out) {
-  out->reset();
-  try {
-    MappedFile file;
-    AIRTREE_TRY(detail::map_input(path, "metaimage", &file));
-    detail::DecodeOptions opts;
-    opts.read = options;
-    return detail::decode_metaimage(file.data(), file.size(), &file, path, opts, out);
-  } catch (const std::bad_alloc&) {
-    out->reset();
-    return Status::Error(StatusCode::kLimitExceeded, path + ": metaimage: out of memory");
-  }
+  return detail::read_mapped(path, path, "metaimage", options, detail::decode_metaimage, out);
 }
 
 }  // namespace airtree::io

@@ -266,20 +266,10 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
 }  // namespace detail
 
 Status read_nifti(const std::string& path, const ReadOptions& options, VolumeFile* out) {
-  out->reset();
-  try {
-    // An .img of a pair is opened through its header.
-    std::string header = path;
-    if (detail::ends_with_ci(path, ".img")) header = path.substr(0, path.size() - 4) + (path.back() == 'G' ? ".HDR" : ".hdr");
-    MappedFile file;
-    AIRTREE_TRY(detail::map_input(header, "nifti", &file));
-    detail::DecodeOptions opts;
-    opts.read = options;
-    return detail::decode_nifti(file.data(), file.size(), &file, header, opts, out);
-  } catch (const std::bad_alloc&) {
-    out->reset();
-    return Status::Error(StatusCode::kLimitExceeded, path + ": nifti: out of memory");
-  }
+  // An .img of a pair is opened through its header.
+  std::string header = path;
+  if (detail::ends_with_ci(path, ".img")) header = path.substr(0, path.size() - 4) + (path.back() == 'G' ? ".HDR" : ".hdr");
+  return detail::read_mapped(header, path, "nifti", options, detail::decode_nifti, out);
 }
 
 }  // namespace airtree::io

@@ -282,17 +282,7 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
 }  // namespace detail
 
 Status read_nrrd(const std::string& path, const ReadOptions& options, VolumeFile* out) {
-  out->reset();
-  try {
-    MappedFile file;
-    AIRTREE_TRY(detail::map_input(path, "nrrd", &file));
-    detail::DecodeOptions opts;
-    opts.read = options;
-    return detail::decode_nrrd(file.data(), file.size(), &file, path, opts, out);
-  } catch (const std::bad_alloc&) {
-    out->reset();
-    return Status::Error(StatusCode::kLimitExceeded, path + ": nrrd: out of memory");
-  }
+  return detail::read_mapped(path, path, "nrrd", options, detail::decode_nrrd, out);
 }
 
 }  // namespace airtree::io

@@ -1,5 +1,6 @@
 // Checks shared by the volume readers (STYLE.md "Reading hostile files": checked arithmetic,
 // limits before mapping, finite geometry).
+#include <new>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -65,6 +66,21 @@ Status map_input(const std::string& path, const char* format, MappedFile* out) {
   std::string d = st.detail;
   if (d.compare(0, path.size() + 2, path + ": ") == 0) d = d.substr(path.size() + 2);
   return Status::Error(st.code, path + ": " + format + ": " + d);
+}
+
+Status read_mapped(const std::string& map_path, const std::string& message_path, const char* format,
+                   const ReadOptions& options, Decoder decode, VolumeFile* out) {
+  out->reset();
+  try {
+    MappedFile file;
+    AIRTREE_TRY(map_input(map_path, format, &file));
+    DecodeOptions opts;
+    opts.read = options;
+    return decode(file.data(), file.size(), &file, map_path, opts, out);
+  } catch (const std::bad_alloc&) {
+    out->reset();
+    return Status::Error(StatusCode::kLimitExceeded, message_path + ": " + format + ": out of memory");
+  }
 }
 
 void geometry_from_columns(const double columns[3][3], const double origin[3], VolumeGeometry* g) {

@@ -42,6 +42,13 @@ namespace airtree::io::detail {
 
 // Maps a file; failures read "PATH: FORMAT: cannot open: <errno text>".
 Status map_input(const std::string& path, const char* format, MappedFile* out);
+// A whole-file reader: resets out, maps map_path and decodes it with `decode` (one of the
+// decode_* above, which keeps the mapping when it views the voxels in place); running out of
+// memory gives kLimitExceeded "MESSAGE_PATH: FORMAT: out of memory".
+using Decoder = Status (*)(const unsigned char*, size_t, MappedFile*, const std::string&,
+                           const DecodeOptions&, VolumeFile*);
+Status read_mapped(const std::string& map_path, const std::string& message_path, const char* format,
+                   const ReadOptions& options, Decoder decode, VolumeFile* out);
 // Geometry from an index-to-LPS affine given as columns m[c][r] (column c = world vector of
 // index axis c): spacing = column norms, direction = normalised columns. A zero column gives
 // spacing 0, which check_geometry rejects.
