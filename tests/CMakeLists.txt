@@ -3,9 +3,9 @@
 add_library(airtree_test_main STATIC doctest_main.cpp)
 target_link_libraries(airtree_test_main PUBLIC doctest::doctest)
 target_compile_definitions(airtree_test_main PUBLIC
-  AIRTREE_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+  AIRTREE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
   AIRTREE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  AIRTREE_FUZZ_DIR="${CMAKE_SOURCE_DIR}/fuzz")
+  AIRTREE_FUZZ_DIR="${PROJECT_SOURCE_DIR}/fuzz")
 target_include_directories(airtree_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 file(GLOB AIRTREE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
@@ -22,7 +22,19 @@ foreach(src ${AIRTREE_TEST_SOURCES})
   endif()
 endforeach()
 
+add_test(NAME capi_example COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_capi.sh
+         $<TARGET_FILE:airtree_example_host> ${PROJECT_SOURCE_DIR})
+set_tests_properties(capi_example PROPERTIES LABELS e2e TIMEOUT 600)
+if(AIRTREE_INSTALL)
+  add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_install.sh
+           ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(install_consumer PROPERTIES LABELS e2e TIMEOUT 900)
+endif()
+
+add_test(NAME layering COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_layering.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES LABELS unit)
+
 if(TARGET airtree)
-  add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${CMAKE_SOURCE_DIR})
+  add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_contract PROPERTIES LABELS e2e TIMEOUT 600)
 endif()

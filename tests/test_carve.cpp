@@ -9,7 +9,9 @@
 #include <set>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/carve.h"
+#include "airtree/delaunay.h"
+#include "airtree/mesh_stats.h"
 
 using airtree::CarveParams;
 using airtree::CarveStats;
@@ -65,9 +67,9 @@ Result carve(const std::vector<float>& xyz, const std::vector<float>& seeds,
              const VolumeGeometry& g, const CarveParams& params = CarveParams()) {
   Tetrahedralization t;
   Result r;
-  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &t);
+  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, airtree::Execution{}, &t);
   if (!r.status.ok()) return r;
-  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, params, &r.mesh,
+  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, params, airtree::Execution{}, &r.mesh,
                                     &r.stats);
   return r;
 }
@@ -187,7 +189,7 @@ TEST_CASE("without the size limit the unseeded cavity is swallowed by the bounda
   TwoSpheres s;
   const VolumeGeometry g = unit_geometry();
   CarveParams no_limit;
-  no_limit.max_unclassified_merge = 0xffffffffu;
+  no_limit.size_limit = 0xffffffffu;
   no_limit.keep_largest_component = false;
   Result res = carve(s.xyz, {22.f, 30.f, 30.f}, g, no_limit);
   REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
@@ -246,7 +248,7 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   const VolumeGeometry g = unit_geometry();
   const std::vector<float> seed = {20.f, 30.f, 30.f};
   CarveParams paper;
-  paper.max_cavity_ratio = 0;
+  paper.cavity_ratio = 0;
   // Volume of the union of both balls and the tube between them (minus the two spherical caps
   // that the tube's ends cut off inside the balls).
   auto union_volume = [](const Chambers& c, double tube) {
@@ -376,14 +378,14 @@ TEST_CASE("malformed tetrahedralizations are rejected") {
   t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
   TriMesh m;
   const VolumeGeometry g = unit_geometry();
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
   t.tet_v = {0, 1, 2, 3};
   t.tet_n = {5, kNoIndex, kNoIndex, kNoIndex};
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
   t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f}, g, CarveParams(), &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
 }
 
@@ -540,22 +542,22 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     for (int s = 0; s < 1 + trial % 3; ++s)
       for (int a = 0; a < 3; ++a) seeds.push_back(us(rng));
     Tetrahedralization t;
-    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), count, g.spacing, &t).ok());
+    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), count, g.spacing, airtree::Execution{}, &t).ok());
     const uint32_t limit = uint32_t(trial % 4 == 0 ? 100 : 1 + trial % 7);
     CarveParams params;
-    params.max_unclassified_merge = limit;
+    params.size_limit = limit;
     params.keep_largest_component = false;
     // Odd trials also exercise the oversized-tetrahedron rule (radii here span about 0.5..10).
-    params.max_airway_tet_radius_mm = trial % 2 ? 2.5 : 0.0;
+    params.max_tet_radius_mm = trial % 2 ? 2.5 : 0.0;
     // The cavity rule: off, the default, and a ratio low enough to fire often in random clouds.
-    params.max_cavity_ratio = trial % 3 == 0 ? 0.0 : trial % 3 == 1 ? CarveParams().max_cavity_ratio : 1.5;
+    params.cavity_ratio = trial % 3 == 0 ? 0.0 : trial % 3 == 1 ? CarveParams().cavity_ratio : 1.5;
     TriMesh m;
     CarveStats st;
-    airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, &m, &st);
-    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_airway_tet_radius_mm,
-                                      params.max_cavity_ratio);
+    airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, airtree::Execution{}, &m, &st);
+    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_tet_radius_mm,
+                                      params.cavity_ratio);
     if (trial % 2) oversized_seen += st.oversized_tets;
-    if (params.max_cavity_ratio == 0) CHECK(st.cavities == 0);
+    if (params.cavity_ratio == 0) CHECK(st.cavities == 0);
     cavities_seen += st.cavities;
     // Map mesh vertices back to input indices by their (unique) coordinates.
     std::map<std::vector<float>, uint32_t> index;

@@ -51,11 +51,15 @@ expect_line "unwritable output message" "$tmp/err" "m.ply"
 
 # Out-of-range tuning values are usage errors (exit 2): a line naming the option and its value,
 # then the hint to run 'airtree help'.
-for bad in "--edge-window -1" "--decimate-feature x" "--cavity-ratio -2" "--max-tet-radius -1"; do
+for bad in "--edge-window -1" "--feature-fraction x" "--cavity-ratio -2" "--max-tet-radius-mm -1" "--rays 0" "--equalize 2"; do
   # shellcheck disable=SC2086
   "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/u.ply" $bad --quiet 2>"$tmp/err"; check "usage: $bad" 2 $?
   head -1 "$tmp/err" | grep -qF -- "invalid value for ${bad%% *}: '${bad#* }'"; check "usage message: $bad" 0 $?
 done
+
+# A flag renamed when every parameter got one name says its new name.
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/u.ply" --seeds 5 --quiet 2>"$tmp/err"; check "renamed flag" 2 $?
+head -1 "$tmp/err" | grep -qF -- "unknown option --seeds (renamed --seed-count)"; check "renamed flag message" 0 $?
 
 # A volume one voxel thick cannot hold an airway tree: exit 4.
 printf 'ObjectType = Image\nNDims = 3\nDimSize = 1 16 16\nElementType = MET_SHORT\nElementDataFile = f.raw\n' >"$tmp/f.mhd"

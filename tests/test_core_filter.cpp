@@ -7,8 +7,9 @@
 #include <numeric>
 #include <vector>
 
+#include "test_util.h"
 #include "airtree/core_filter.h"
-#include "airtree/random.h"
+#include "../engine/src/random.h"
 
 using namespace airtree;
 
@@ -34,7 +35,7 @@ double seg_dist2(const double p[3], const double a[3], const double b[3]) {
 // The paper's procedure with O(K^2 D) brute force counting in double precision. Ranks seed
 // the generators as documented (Rng(seed, rank in uncertainty order)). Input uncertainties are
 // distinct here, so the order is simply by uncertainty.
-std::vector<CorePoint> brute_filter(const std::vector<CorePoint>& in, const VolumeGeometry& g,
+std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>& in, const VolumeGeometry& g,
                                     const CoreFilterParams& p) {
   std::vector<size_t> order(in.size());
   std::iota(order.begin(), order.end(), size_t(0));
@@ -48,10 +49,10 @@ std::vector<CorePoint> brute_filter(const std::vector<CorePoint>& in, const Volu
     xyz[3 * s + 1] = double(float(double(in[order[s]].y) * g.spacing[1]));
     xyz[3 * s + 2] = double(float(double(in[order[s]].z) * g.spacing[2]));
   }
-  const double lambda = p.length * g.mean_spacing(), eps = p.epsilon * g.mean_spacing();
+  const double lambda = p.streak_length * g.mean_spacing(), eps = p.streak_epsilon * g.mean_spacing();
   std::vector<uint8_t> marked(k, 0);
   for (size_t s = 0; s < k; ++s) {
-    Rng rng(p.seed, s);
+    Rng rng(derive_stage_seed(seed, 1), s);  // the filter is stage 1 (execution.h)
     size_t best = 0;
     double best_b[3] = {0, 0, 0};
     for (int t = 0; t < p.directions; ++t) {
@@ -63,7 +64,7 @@ std::vector<CorePoint> brute_filter(const std::vector<CorePoint>& in, const Volu
       for (size_t j = 0; j < k; ++j) c += seg_dist2(&xyz[3 * j], &xyz[3 * s], b) <= eps * eps;
       if (c > best) best = c, std::copy(b, b + 3, best_b);
     }
-    if (best > size_t(p.min_count))
+    if (best > size_t(p.streak_min_count))
       for (size_t j = 0; j < k; ++j)
         if (seg_dist2(&xyz[3 * j], &xyz[3 * s], best_b) <= eps * eps) marked[j] = 1;
   }
@@ -128,26 +129,26 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   CoreFilterParams p;
   p.selected_count = int64_t(t.points.size());
   p.directions = 40;
-  p.seed = 77;
+  const Execution ex = airtree_test::exec_with(0, 77);
   std::vector<CorePoint> out;
-  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
-  const std::vector<CorePoint> want = brute_filter(t.points, g, p);
+  REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
+  const std::vector<CorePoint> want = brute_filter(77, t.points, g, p);
   REQUIRE(out.size() == want.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want[i]));
   // The selection: with K smaller than the set, only the K lowest-uncertainty points compete.
   p.selected_count = 300;
-  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
-  const std::vector<CorePoint> want_k = brute_filter(t.points, g, p);
+  REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
+  const std::vector<CorePoint> want_k = brute_filter(77, t.points, g, p);
   REQUIRE(out.size() == want_k.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_k[i]));
   // Few directions, a low N and a wide eps: many tied best counts with different point sets,
   // so the tie rule (first best direction wins) is exercised.
   p.selected_count = int64_t(t.points.size());
   p.directions = 6;
-  p.min_count = 2;
-  p.epsilon = 4.0;
-  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
-  const std::vector<CorePoint> want_t = brute_filter(t.points, g, p);
+  p.streak_min_count = 2;
+  p.streak_epsilon = 4.0;
+  REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
+  const std::vector<CorePoint> want_t = brute_filter(77, t.points, g, p);
   REQUIRE(out.size() == want_t.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_t[i]));
 }
@@ -160,9 +161,8 @@ TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scatt
     Tube t = make_tube(seed, 5000, g);
     CoreFilterParams p;
     p.selected_count = int64_t(t.points.size());
-    p.seed = seed;
     std::vector<CorePoint> out;
-    REQUIRE(filter_core_points(t.points, g, p, Progress{}, &out).ok());
+    REQUIRE(filter_core_points(t.points, g, p, airtree_test::exec_with(0, seed), &out).ok());
     size_t true_total = 0, tp = 0;
     for (uint8_t v : t.truth) true_total += v;
     for (const CorePoint& c : out) {
@@ -188,16 +188,15 @@ TEST_CASE("filter output is ordered by uncertainty and identical for one and two
   CoreFilterParams p;
   p.selected_count = 2000;
   std::vector<CorePoint> one, two;
-  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &one).ok());
-  p.threads = 2;
-  REQUIRE(filter_core_points(t.points, g, p, Progress{}, &two).ok());
+  REQUIRE(filter_core_points(t.points, g, p, airtree_test::exec_with(1), &one).ok());
+  REQUIRE(filter_core_points(t.points, g, p, airtree_test::exec_with(2), &two).ok());
   REQUIRE(one.size() == two.size());
   REQUIRE(!one.empty());
   for (size_t i = 0; i < one.size(); ++i) CHECK(same(one[i], two[i]));
   for (size_t i = 1; i < one.size(); ++i) CHECK(one[i - 1].uncertainty <= one[i].uncertainty);
   // The input permutation does not matter either.
   std::vector<CorePoint> rev(t.points.rbegin(), t.points.rend()), r;
-  REQUIRE(filter_core_points(rev, g, p, Progress{}, &r).ok());
+  REQUIRE(filter_core_points(rev, g, p, Execution{}, &r).ok());
   REQUIRE(r.size() == one.size());
   for (size_t i = 0; i < one.size(); ++i) CHECK(same(one[i], r[i]));
 }
@@ -212,17 +211,17 @@ TEST_CASE("the filter rejects bad parameters and honours cancellation") {
   std::vector<CorePoint> out;
   CoreFilterParams p;
   p.directions = 0;
-  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(filter_core_points(t.points, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p = CoreFilterParams{};
-  p.epsilon = -1;
-  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p.streak_epsilon = -1;
+  CHECK(filter_core_points(t.points, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p = CoreFilterParams{};
   t.points[3].z = NAN;
-  CHECK(filter_core_points(t.points, g, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(filter_core_points(t.points, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   t.points[3].z = 1;
-  Progress cancel{cancel_now, nullptr};
+  const Execution cancel = airtree_test::exec_with(0, 1, Progress{cancel_now, nullptr});
   CHECK(filter_core_points(t.points, g, p, cancel, &out).code == StatusCode::kCancelled);
   std::vector<CorePoint> empty;
-  CHECK(filter_core_points(empty, g, p, Progress{}, &out).ok());
+  CHECK(filter_core_points(empty, g, p, Execution{}, &out).ok());
   CHECK(out.empty());
 }

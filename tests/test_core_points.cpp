@@ -10,6 +10,7 @@
 #include <tuple>
 #include <vector>
 
+#include "test_util.h"
 #include "airtree/core_points.h"
 
 using namespace airtree;
@@ -115,7 +116,7 @@ TEST_CASE("a constant image and a constant volume yield no core points") {
   v.vox.assign(16 * 12 * 10, int16_t(-950));
   make_view(&v, 16, 12, 10);
   std::vector<CorePoint> out(3);
-  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Execution{}, &out).ok());
   CHECK(out.empty());
 }
 
@@ -142,7 +143,7 @@ TEST_CASE("axis-aligned tubes give core points on their axis in the perpendicula
     TestVolume v;
     make_tube(&v, n[0], n[1], n[2], c, d, 3.0, 0, 1);
     std::vector<CorePoint> out;
-    REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+    REQUIRE(compute_core_points(v.view, CorePointParams{}, Execution{}, &out).ok());
     int on_axis = 0;
     for (const auto& p : out)
       if (p.orientation == axis && distance_to_axis(p, c, d) < 0.5) ++on_axis;
@@ -160,7 +161,7 @@ TEST_CASE("an oblique noisy tube yields a streak of core points within half a vo
   TestVolume v;
   make_tube(&v, 48, 46, 42, c, d, 3.5, 20, 5);
   std::vector<CorePoint> out;
-  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).ok());
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Execution{}, &out).ok());
   // The streak: points of lumen-sized components whose threshold lies in the lumen-to-wall ramp;
   // the others are noise minima of the lumen (threshold within the noise of -1000) or of the
   // background (threshold within the noise of -600).
@@ -188,13 +189,11 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
   v.view.slice_gain = gains.data();  // non-integral values: the radix path
   CorePointParams p1;
   std::vector<CorePoint> a, b, s;
-  REQUIRE(compute_core_points(v.view, p1, Progress{}, &a).ok());
-  CorePointParams p3 = p1;
-  p3.threads = 3;
-  REQUIRE(compute_core_points(v.view, p3, Progress{}, &b).ok());
+  REQUIRE(compute_core_points(v.view, p1, Execution{}, &a).ok());
+  REQUIRE(compute_core_points(v.view, p1, airtree_test::exec_with(3), &b).ok());
   CorePointParams ps = p1;
   ps.max_slab_slices = 1;
-  REQUIRE(compute_core_points(v.view, ps, Progress{}, &s).ok());
+  REQUIRE(compute_core_points(v.view, ps, Execution{}, &s).ok());
   CHECK(a.size() > 100);
   CHECK(same_points(a, b));
   CHECK(same_points(a, s));
@@ -202,12 +201,12 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
   CorePointParams tiny = p1;
   tiny.memory_budget_bytes = 0;
   std::vector<CorePoint> t;
-  const Status st = compute_core_points(v.view, tiny, Progress{}, &t);
+  const Status st = compute_core_points(v.view, tiny, Execution{}, &t);
   CHECK(st.code == StatusCode::kLimitExceeded);
   CHECK(!st.detail.empty());
   for (size_t budget = size_t(1) << 16; budget < (size_t(1) << 24); budget += budget / 8) {
     tiny.memory_budget_bytes = budget;
-    if (compute_core_points(v.view, tiny, Progress{}, &t).ok()) break;
+    if (compute_core_points(v.view, tiny, Execution{}, &t).ok()) break;
   }
   CHECK(same_points(a, t));
   // Canonical order.
@@ -225,7 +224,7 @@ TEST_CASE("bounded output is the max_points lowest of the full output for any th
   TestVolume v;
   make_tube(&v, 40, 36, 32, c, d, 3.0, 60, 9);
   std::vector<CorePoint> full;
-  REQUIRE(compute_core_points(v.view, CorePointParams{}, Progress{}, &full).ok());
+  REQUIRE(compute_core_points(v.view, CorePointParams{}, Execution{}, &full).ok());
   REQUIRE(full.size() > 200);
   // Oracle: sort the full output by (uncertainty, canonical order), take the first M, sort
   // canonically.
@@ -242,11 +241,10 @@ TEST_CASE("bounded output is the max_points lowest of the full output for any th
       for (int slab : {0, 1}) {
         CorePointParams p;
         p.max_points = m;
-        p.threads = threads;
         p.max_slab_slices = slab;
         if (slab == 1) p.memory_budget_bytes = size_t(1) << 20;
         std::vector<CorePoint> got;
-        REQUIRE(compute_core_points(v.view, p, Progress{}, &got).ok());
+        REQUIRE(compute_core_points(v.view, p, airtree_test::exec_with(threads), &got).ok());
         INFO("max_points " << m << " threads " << threads << " slab " << slab);
         CHECK(same_points(got, expect));
       }
@@ -262,7 +260,7 @@ TEST_CASE("only the enabled orientations are computed") {
   CorePointParams p;
   p.orientations[0] = p.orientations[2] = false;
   std::vector<CorePoint> out;
-  REQUIRE(compute_core_points(v.view, p, Progress{}, &out).ok());
+  REQUIRE(compute_core_points(v.view, p, Execution{}, &out).ok());
   REQUIRE(!out.empty());
   for (const auto& q : out) CHECK(q.orientation == kSlicePerpJ);
 }
@@ -286,7 +284,7 @@ TEST_CASE("the progress callback can cancel and is called with growing counts") 
   make_tube(&v, 26, 24, 22, c, d, 3.0, 0, 2);
   CancelAfter ca;
   ca.limit = 2;
-  Progress pr{cancel_after, &ca};
+  const Execution pr = airtree_test::exec_with(1, 1, Progress{cancel_after, &ca});
   std::vector<CorePoint> out;
   const Status st = compute_core_points(v.view, CorePointParams{}, pr, &out);
   CHECK(st.code == StatusCode::kCancelled);
@@ -302,12 +300,9 @@ TEST_CASE("invalid arguments are rejected with a status") {
   v.vox.assign(8, 0);
   make_view(&v, 2, 2, 2);
   std::vector<CorePoint> out;
-  CHECK(compute_core_points(v.view, CorePointParams{}, Progress{}, nullptr).code ==
+  CHECK(compute_core_points(v.view, CorePointParams{}, Execution{}, nullptr).code ==
         StatusCode::kInvalidArgument);
-  CorePointParams p;
-  p.threads = 0;
-  CHECK(compute_core_points(v.view, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
   v.view.geometry.dims[2] = 0;
-  CHECK(compute_core_points(v.view, CorePointParams{}, Progress{}, &out).code ==
+  CHECK(compute_core_points(v.view, CorePointParams{}, Execution{}, &out).code ==
         StatusCode::kInvalidArgument);
 }

@@ -6,8 +6,8 @@
 #include <numeric>
 #include <vector>
 
-#include "airtree/random.h"
-#include "airtree/wall_points.h"
+#include "../engine/src/random.h"
+#include "airtree/decimate.h"
 
 using namespace airtree;
 
@@ -49,7 +49,7 @@ void compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double r
              double feature_fraction = 0) {
   std::vector<WallPoint> out;
   DecimateParams p;
-  p.radius = radius;
+  p.decimate_radius = radius;
   p.feature_fraction = feature_fraction;
   REQUIRE(decimate_points(in, g, p, &out).ok());
   const std::vector<size_t> want = naive(in, g, radius, feature_fraction);
@@ -105,7 +105,7 @@ TEST_CASE("decimation rejects a non-positive radius and non-finite points") {
   VolumeGeometry g;
   std::vector<WallPoint> in = {{1, 1, 1, 0}}, out;
   DecimateParams p;
-  p.radius = 0;
+  p.decimate_radius = 0;
   CHECK(decimate_points(in, g, p, &out).code == StatusCode::kInvalidArgument);
   in[0].y = NAN;
   CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);

@@ -8,7 +8,7 @@
 #include <set>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/delaunay.h"
 
 using airtree::kNoIndex;
 using airtree::StatusCode;
@@ -150,7 +150,7 @@ TEST_CASE("random points give a Delaunay tetrahedralization that fills their con
   for (int i = 0; i < 60 * 3; ++i) xyz.push_back(u(rng));
   const double scale[3] = {1, 1, 1};
   Tetrahedralization t;
-  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, &t);
+  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
@@ -168,7 +168,7 @@ TEST_CASE("anisotropic scale makes the tetrahedralization Delaunay in physical c
   for (int i = 0; i < 80 * 3; ++i) xyz.push_back(u(rng));
   const double scale[3] = {0.7, 0.7, 2.5};
   Tetrahedralization t;
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 80, scale, &t).ok());
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 80, scale, airtree::Execution{}, &t).ok());
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
   CHECK(empty_sphere_violations(t, p) == 0);
@@ -187,7 +187,7 @@ TEST_CASE("a cubic lattice (cospherical input) is tetrahedralized with the cube'
       }
   const double scale[3] = {1.5, 1.5, 1.5};
   Tetrahedralization t;
-  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, scale, &t);
+  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, scale, airtree::Execution{}, &t);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
@@ -223,7 +223,7 @@ TEST_CASE("duplicate points are left out of the tetrahedralization without harm"
   for (int i = 0; i < 10 * 3; ++i) xyz.push_back(xyz[i]);  // points 40..49 duplicate 0..9
   const double scale[3] = {1, 1, 1};
   Tetrahedralization t;
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 50, scale, &t).ok());
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 50, scale, airtree::Execution{}, &t).ok());
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
   // Of each duplicate pair exactly one index is used: the lowest (duplicates are removed before
@@ -240,7 +240,7 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
   Tetrahedralization t;
   SUBCASE("fewer than four points") {
     std::vector<float> xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 3, scale, &t);
+    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 3, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("at least 4") != std::string::npos);
   }
@@ -248,7 +248,7 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
     std::vector<float> xyz;
     for (int r = 0; r < 20; ++r)
       for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) xyz.push_back(v);
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, &t);
+    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("3 distinct points") != std::string::npos);
   }
@@ -260,7 +260,7 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
         xyz.push_back(float(j) + 0.1f * float(i * i));
         xyz.push_back(2.0f);
       }
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 25, scale, &t);
+    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 25, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("qhull") != std::string::npos);
     MESSAGE(s.detail);
@@ -272,18 +272,18 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
       xyz.push_back(float(2 * i));
       xyz.push_back(float(-i));
     }
-    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 10, scale, &t).code ==
+    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 10, scale, airtree::Execution{}, &t).code ==
           StatusCode::kInvalidArgument);
   }
   SUBCASE("a non-finite coordinate") {
     std::vector<float> xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, NAN, 1, 1, 1};
-    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 5, scale, &t).code ==
+    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 5, scale, airtree::Execution{}, &t).code ==
           StatusCode::kInvalidArgument);
   }
   SUBCASE("a non-positive scale") {
     std::vector<float> xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 1, 1};
     const double bad[3] = {1, 0, 1};
-    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 5, bad, &t).code ==
+    CHECK(airtree::delaunay_tetrahedralize(xyz.data(), 5, bad, airtree::Execution{}, &t).code ==
           StatusCode::kInvalidArgument);
   }
   CHECK(t.tet_count() == 0);
@@ -296,8 +296,8 @@ TEST_CASE("repeated runs give identical tetrahedralizations") {
   for (int i = 0; i < 2000 * 3; ++i) xyz.push_back(u(rng));
   const double scale[3] = {0.8, 0.8, 1.25};
   Tetrahedralization a, b;
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 2000, scale, &a).ok());
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 2000, scale, &b).ok());
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 2000, scale, airtree::Execution{}, &a).ok());
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), 2000, scale, airtree::Execution{}, &b).ok());
   CHECK(a.tet_v == b.tet_v);
   CHECK(a.tet_n == b.tet_n);
   check_structure(a, scaled(xyz, scale));

@@ -6,6 +6,7 @@
 
 #include "airtree/io/volume_file.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -17,7 +18,7 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
   const VolumeGeometry& g = ct.view().geometry;
   REQUIRE(labels.view().geometry.voxel_count() == g.voxel_count());
   ReconstructResult r;
-  Status s = reconstruct(ct.view(), ReconstructParams{}, Progress{}, &r);
+  Status s = reconstruct(ct.view(), ReconstructParams{}, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   CHECK(r.mesh_stats.closed);
   std::vector<uint8_t> mask;
@@ -50,7 +51,7 @@ TEST_CASE("unmapping the voxels in volume_done changes nothing: the pipeline nev
   REQUIRE(io::open_volume(path, io::ReadOptions{}, &a).ok());
   REQUIRE(io::open_volume(path, io::ReadOptions{}, &b).ok());
   ReconstructResult ra, rb;
-  REQUIRE(reconstruct(a.view(), ReconstructParams{}, Progress{}, &ra).ok());
+  REQUIRE(reconstruct(a.view(), ReconstructParams{}, Execution{}, &ra).ok());
   struct Host {
     io::VolumeFile* file;
     int calls = 0;
@@ -62,7 +63,7 @@ TEST_CASE("unmapping the voxels in volume_done changes nothing: the pipeline nev
     h->file->release_voxels();  // a later voxel read would now fault
   };
   p.volume_done_user = &host;
-  REQUIRE(reconstruct(b.view(), p, Progress{}, &rb).ok());
+  REQUIRE(reconstruct(b.view(), p, Execution{}, &rb).ok());
   CHECK(host.calls == 1);
   CHECK_FALSE(b.has_voxels());
   CHECK(b.view().geometry.voxel_count() == a.view().geometry.voxel_count());

@@ -10,6 +10,7 @@
 
 #include "airtree/io/volume_file.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -44,7 +45,7 @@ TEST_CASE("LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and
   const VolumeGeometry& g = ct.view().geometry;
 
   ReconstructResult r;
-  Status s = reconstruct(ct.view(), ReconstructParams{}, Progress{}, &r);
+  Status s = reconstruct(ct.view(), ReconstructParams{}, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());

@@ -5,8 +5,10 @@
 #include <cstdio>
 #include <vector>
 
+#include "test_util.h"
 #include "airtree/phantom.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
 #include "airtree/score.h"
 #include "e2e_util.h"
 
@@ -27,9 +29,8 @@ void run_default_phantom(int threads, PhantomRun* run, uint64_t seed = 1) {
   VolumeGeometry g;
   REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
   run->volume.attach(g);
-  ReconstructParams rp;
-  rp.threads = threads;
-  run->status = reconstruct(run->volume.view, rp, Progress{}, &run->result);
+  run->status = reconstruct(run->volume.view, ReconstructParams{}, airtree_test::exec_with(threads),
+                            &run->result);
 }
 
 AirwayScore score_run(PhantomRun& run) {
@@ -59,7 +60,7 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
   // defaults: 0.936, 0.825, 0; generations 0-5 are complete, the misses are generation 6
   // (lumen radius 1.5-2.7 mm, 4-8 mm long). Without the half-maximum edge of the wall points
   // (WallPointParams::edge_window = 0) branches fall to 0.64; without the cavity rule of the
-  // carving (CarveParams::max_cavity_ratio = 0) leakage is 0.012 (a pocket of parenchyma).
+  // carving (CarveParams::cavity_ratio = 0) leakage is 0.012 (a pocket of parenchyma).
   CHECK(score.tree_length_detected >= 0.80);
   CHECK(score.branches_detected >= 0.70);
   CHECK(score.leakage <= 0.03);
@@ -69,7 +70,7 @@ TEST_CASE("the default phantom's airway tree is recovered with little leakage") 
 
 TEST_CASE("the quality targets hold on phantoms of other seeds") {
   // Measured: seed 2 tree length 0.93, branches 0.80, leakage 0.003; seed 3 0.93, 0.80, 0.001.
-  // Without the cavity rule of the carving (CarveParams::max_cavity_ratio = 0) seed 2 leaks one
+  // Without the cavity rule of the carving (CarveParams::cavity_ratio = 0) seed 2 leaks one
   // 1.7 mL pocket of lung parenchyma walled in by vessels next to a generation-5 bronchus (ijk
   // 51,93,44; leakage 0.052): its core points pass every test of an airway, and the carving
   // joined it through a gap in the thin wall between them.
@@ -112,7 +113,7 @@ TEST_CASE("cancelling from the progress callback stops the pipeline with cancell
     return stage != Stage::kFilter;  // stop when filtering starts
   };
   ReconstructResult r;
-  Status s = reconstruct(v.view, ReconstructParams{}, p, &r);
+  Status s = reconstruct(v.view, ReconstructParams{}, airtree_test::exec_with(0, 1, p), &r);
   CHECK(s.code == StatusCode::kCancelled);
   CHECK(calls > 0);
   CHECK(r.mesh.triangle_count() == 0);
@@ -125,7 +126,7 @@ TEST_CASE("a constant volume has no airway") {
   v.voxels.assign(size_t(g.voxel_count()), int16_t(40));
   v.attach(g);
   ReconstructResult r;
-  Status s = reconstruct(v.view, ReconstructParams{}, Progress{}, &r);
+  Status s = reconstruct(v.view, ReconstructParams{}, Execution{}, &r);
   CHECK(s.code == StatusCode::kNoAirway);
   CHECK(s.detail.find("core points") != std::string::npos);
 }
@@ -137,10 +138,10 @@ TEST_CASE("a memory limit below the estimate of a stage stops before the stage r
   PhantomTruth truth;
   REQUIRE(make_phantom(pp, &v.voxels, &g, &truth).ok());
   v.attach(g);
-  ReconstructParams rp;
-  rp.memory_limit_bytes = uint64_t(8) << 20;  // below the core-point slab budget
+  Execution ex;
+  ex.memory_limit_bytes = uint64_t(8) << 20;  // below the wall points' estimate
   ReconstructResult r;
-  Status s = reconstruct(v.view, rp, Progress{}, &r);
+  Status s = reconstruct(v.view, ReconstructParams{}, ex, &r);
   CHECK(s.code == StatusCode::kLimitExceeded);
-  CHECK(s.detail.find("memory limit") != std::string::npos);
+  CHECK(s.detail.find("memory limit of 8 MB") != std::string::npos);
 }

@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "test_util.h"
 #include "airtree/equalize.h"
 
 using namespace airtree;
@@ -47,7 +48,7 @@ TEST_CASE("slice gains undo a known per-slice gain drift of HU + 1024") {
   DriftVolume v;
   make_drift(&v, 17, 13, 9, 4);
   std::vector<float> gains;
-  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Progress{}, &gains).ok());
+  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Execution{}, &gains).ok());
   REQUIRE(gains.size() == 9);
   // Expected: gain[k] = mean(drift) / drift[k] (slice means are drift[k] * mean(u)).
   double mean_drift = 0;
@@ -68,12 +69,12 @@ TEST_CASE("equalization off gives gains of 1, and gains ignore an attached slice
   std::vector<float> gains, again;
   EqualizeParams off;
   off.enabled = false;
-  REQUIRE(compute_slice_gains(v.view, off, Progress{}, &gains).ok());
+  REQUIRE(compute_slice_gains(v.view, off, Execution{}, &gains).ok());
   REQUIRE(gains.size() == 5);
   for (float g : gains) CHECK(g == 1.0f);
-  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Progress{}, &gains).ok());
+  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Execution{}, &gains).ok());
   v.view.slice_gain = gains.data();
-  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Progress{}, &again).ok());
+  REQUIRE(compute_slice_gains(v.view, EqualizeParams{}, Execution{}, &again).ok());
   for (size_t k = 0; k < gains.size(); ++k) CHECK(again[k] == gains[k]);
 }
 
@@ -93,7 +94,7 @@ TEST_CASE("values below -1024 HU count as 0 and an all-padding slice keeps gain 
   view.type = VoxelType::kI16;
   view.slices = sl;
   std::vector<float> gains;
-  REQUIRE(compute_slice_gains(view, EqualizeParams{}, Progress{}, &gains).ok());
+  REQUIRE(compute_slice_gains(view, EqualizeParams{}, Execution{}, &gains).ok());
   const double mean_all = (512.0 + 2048.0) / 3.0;
   CHECK(gains[0] == doctest::Approx(mean_all / 512.0));
   CHECK(gains[1] == doctest::Approx(mean_all / 2048.0));
@@ -108,8 +109,8 @@ TEST_CASE("equalization can be cancelled") {
   DriftVolume v;
   make_drift(&v, 8, 6, 5, 7);
   std::vector<float> gains;
-  Progress pr{stop_now, nullptr};
+  const Execution pr = airtree_test::exec_with(1, 1, Progress{stop_now, nullptr});
   CHECK(compute_slice_gains(v.view, EqualizeParams{}, pr, &gains).code == StatusCode::kCancelled);
-  CHECK(compute_slice_gains(v.view, EqualizeParams{}, Progress{}, nullptr).code ==
+  CHECK(compute_slice_gains(v.view, EqualizeParams{}, Execution{}, nullptr).code ==
         StatusCode::kInvalidArgument);
 }

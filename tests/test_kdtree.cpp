@@ -5,8 +5,8 @@
 #include <cmath>
 #include <vector>
 
-#include "airtree/kdtree.h"
-#include "airtree/random.h"
+#include "../engine/src/kdtree.h"
+#include "../engine/src/random.h"
 
 using airtree::KdTree;
 using airtree::Rng;

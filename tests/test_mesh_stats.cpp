@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "airtree/mesh.h"
+#include "airtree/mesh_stats.h"
 #include "mesh_test_shapes.h"
 
 TEST_CASE("a box with anisotropic spacing has its closed-form volume and area") {

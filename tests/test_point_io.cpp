@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "airtree/io/point_io.h"
-#include "airtree/random.h"
+#include "../engine/src/random.h"
 #include "test_util.h"
 
 using namespace airtree;

@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "airtree/mesh.h"
+#include "airtree/rasterize.h"
 #include "mesh_test_shapes.h"
 
 namespace {

@@ -7,7 +7,18 @@
 #include <cstdlib>
 #include <string>
 
+#include "airtree/execution.h"
+
 namespace airtree_test {
+
+// An Execution with the given threads, seed and progress (the stage functions' last options).
+inline airtree::Execution exec_with(int threads, uint64_t seed = 1, airtree::Progress progress = {}) {
+  airtree::Execution e;
+  e.threads = threads;
+  e.seed = seed;
+  e.progress = progress;
+  return e;
+}
 
 // Path to a file under ../shared/data (the real CT scans), or "" when the folder is missing.
 inline std::string shared_data(const std::string& rel) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include "test_util.h"
 #include "airtree/wall_points.h"
 
 using namespace airtree;
@@ -13,7 +14,7 @@ namespace {
 // the threshold crossing.
 WallPointParams paper_params() {
   WallPointParams p;
-  p.max_length_factor = 0;
+  p.ray_length_factor = 0;
   p.edge_window = 0;
   return p;
 }
@@ -73,7 +74,7 @@ TEST_CASE("wall points from the centre of a ball lie on the threshold isosurface
   WallPointParams p = paper_params();
   p.rays = 2000;
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &out).ok());
   REQUIRE(out.size() == 2000);
   double worst_v = 0, worst_r = 0, mean[3] = {0, 0, 0};
   size_t equatorial = 0;
@@ -105,7 +106,7 @@ TEST_CASE("wall points stop at the first crossing of a thin bright shell") {
   Phantom ph(51, 51, 51, sp, c, [](double r) { return (r > 8.0 && r < 10.0) ? 0.0 : -1000.0; });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Execution{}, &out).ok());
   REQUIRE(out.size() == 200);
   for (const WallPoint& w : out) {
     CHECK(ph.radius(w) > 7.0);
@@ -120,7 +121,7 @@ TEST_CASE("rays that never reach the threshold end exactly on the volume box") {
   Phantom ph(30, 20, 12, sp, c, [](double) { return -1000.0; });
   std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper_params(), Execution{}, &out).ok());
   REQUIRE(out.size() == 200);
   const double hi[3] = {29, 19, 11};
   for (const WallPoint& w : out) {
@@ -145,17 +146,15 @@ TEST_CASE("core points that are bright or outside emit nothing; order follows th
   WallPointParams p = paper_params();
   p.rays = 50;
   std::vector<WallPoint> one, two;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &one).ok());
   REQUIRE(one.size() == 100);  // (1,1,1) is bright, (-3,5,5) is outside the box
   for (size_t i = 0; i < 100; ++i) CHECK(one[i].uncertainty == (i < 50 ? 3.0f : 6.0f));
-  p.threads = 2;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, airtree_test::exec_with(2), &two).ok());
   REQUIRE(two.size() == one.size());
   for (size_t i = 0; i < one.size(); ++i)
     CHECK((one[i].x == two[i].x && one[i].y == two[i].y && one[i].z == two[i].z));
   // A different seed gives different rays.
-  p.seed = 2;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, airtree_test::exec_with(1, 2), &two).ok());
   CHECK(two[0].x != one[0].x);
 }
 
@@ -171,9 +170,8 @@ TEST_CASE("many core points give identical wall points for one and two threads")
   WallPointParams p = paper_params();
   p.rays = 20;
   std::vector<WallPoint> one, two;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &one).ok());
-  p.threads = 2;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &two).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &one).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, airtree_test::exec_with(2), &two).ok());
   REQUIRE(one.size() == two.size());
   REQUIRE(one.size() == 300u * 20u);
   for (size_t i = 0; i < one.size(); ++i)
@@ -189,19 +187,19 @@ TEST_CASE("wall points reject bad parameters") {
   std::vector<WallPoint> out;
   WallPointParams p = paper_params();
   p.rays = 0;
-  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p = paper_params();
-  p.step = 0;
-  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p.ray_step = 0;
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p = paper_params();
   p.edge_window = -1;
-  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p.edge_window = NAN;
-  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   p = paper_params();
   VolumeView empty = ph.view;
   empty.slices = nullptr;
-  CHECK(compute_wall_points(empty, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(empty, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
 }
 
 // White-box: the ray marcher's type-specialised sampler must equal VolumeView::sample() bit for
@@ -209,7 +207,7 @@ TEST_CASE("wall points reject bad parameters") {
 #include <cstring>
 
 #include "../engine/src/trilinear.h"
-#include "airtree/random.h"
+#include "../engine/src/random.h"
 
 namespace {
 
@@ -303,10 +301,9 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
   p.rays = 100;
   std::vector<WallPoint> plain, skipped;
   p.space_skipping = 0;
-  REQUIRE(compute_wall_points(v, cores, p, Progress{}, &plain).ok());
+  REQUIRE(compute_wall_points(v, cores, p, Execution{}, &plain).ok());
   p.space_skipping = 1;
-  p.threads = 2;
-  REQUIRE(compute_wall_points(v, cores, p, Progress{}, &skipped).ok());
+  REQUIRE(compute_wall_points(v, cores, p, airtree_test::exec_with(2), &skipped).ok());
   REQUIRE(plain.size() == skipped.size());
   REQUIRE(plain.size() > 4000);
   size_t long_rays = 0;
@@ -335,13 +332,13 @@ TEST_CASE("rays longer than the bound from the core point's component size are d
   WallPointParams p;
   p.rays = 50;
   std::vector<WallPoint> out;
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &out).ok());
   CHECK(out.size() == 50);
-  p.max_length_factor = 0;  // the paper: every ray ends somewhere
-  REQUIRE(compute_wall_points(ph.view, cores, p, Progress{}, &out).ok());
+  p.ray_length_factor = 0;  // the paper: every ray ends somewhere
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &out).ok());
   CHECK(out.size() == 150);
-  p.max_length_factor = -1;
-  CHECK(compute_wall_points(ph.view, cores, p, Progress{}, &out).code == StatusCode::kInvalidArgument);
+  p.ray_length_factor = -1;
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
 }
 
 namespace {
@@ -395,8 +392,8 @@ TEST_CASE("the half-maximum refinement moves wall points out to the midpoint of 
   paper.rays = refined.rays = 300;
   refined.edge_window = 2.0;
   std::vector<WallPoint> at_t, at_half;
-  REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &at_t).ok());
-  REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &at_half).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper, Execution{}, &at_t).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, refined, Execution{}, &at_half).ok());
   REQUIRE(at_t.size() == 300);
   REQUIRE(at_half.size() == 300);
   double worst = 0, mean_t = 0, mean_half = 0;
@@ -425,8 +422,8 @@ TEST_CASE("the half-maximum refinement never moves a point inward") {
   WallPointParams paper = paper_params(), refined = paper_params();
   refined.edge_window = 2.0;
   std::vector<WallPoint> a, b;
-  REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &a).ok());
-  REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &b).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, paper, Execution{}, &a).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, refined, Execution{}, &b).ok());
   REQUIRE(a.size() == b.size());
   for (size_t i = 0; i < a.size(); ++i) {
     CHECK(a[i].x == b[i].x);

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian/Ubuntu packages airtree needs, if any is missing (needs root or sudo).
 set -euo pipefail
-pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev)
+pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev pkg-config)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -4,11 +4,11 @@
 // singleton per other tetrahedron. Internal triangles are scanned by decreasing circumradius
 // (physical ijk); the sets K, L of the two incident tetrahedra are merged when they differ and at
 // least one is unclassified, except that an unclassified set of more than
-// CarveParams::max_unclassified_merge tetrahedra is never merged into B. The initial
+// CarveParams::size_limit tetrahedra is never merged into B. The initial
 // reconstruction is every triangle with exactly one incident tetrahedron in B; the output is its
 // largest edge-connected component. Ours, beyond the paper: oversized tetrahedra start in B, and an
 // unclassified set larger than the limit that meets O through a triangle far narrower than its own
-// widest inner triangle joins B instead (CarveParams::max_cavity_ratio).
+// widest inner triangle joins B instead (CarveParams::cavity_ratio).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,8 +16,9 @@
 #include <string>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/carve.h"
 #include "disjoint_set.h"
+#include "stage_ticker.h"
 
 namespace airtree {
 namespace {
@@ -164,49 +165,66 @@ class Carver {
     return kNoIndex;
   }
 
-  Status run(const std::vector<float>& seeds_ijk, const CarveParams& params, TriMesh* mesh,
-             CarveStats* stats) {
+  // The carving in its phases. Progress: (done, total) counts the phases' work items (hull
+  // tetrahedra, seeds, triangles merged, output triangles) over about 6 x the tetrahedra.
+  Status run(const std::vector<float>& seeds_ijk, const CarveParams& params,
+             const Progress& progress, TriMesh* mesh, CarveStats* stats) {
     AIRTREE_TRY(validate());
     AIRTREE_FAIL_IF(seeds_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
                     "carve: seeds_ijk size is not a multiple of 3");
-    const size_t seed_count = seeds_ijk.size() / 3;
+    CarveStats st;
+    detail::StageTicker ticker(progress, Stage::kCarve);
+    total_ = 6 * uint64_t(tet_count_) + 1;
+    AIRTREE_TRY(ticker.report(0, total_));
+    cls_.assign(tet_count_, kUnclassified);
+    AIRTREE_TRY(classify_boundary(params, &ticker, &st));
+    const Status seeded = classify_seeds(seeds_ijk, &st);
+    if (stats) *stats = st;
+    AIRTREE_TRY(seeded);
+    AIRTREE_TRY(merge_sets(params, &ticker, &st));
+    std::vector<uint32_t> tris;
+    AIRTREE_TRY(initial_surface(&ticker, &tris));
+    st.initial_triangles = tris.size() / 3;
+    if (stats) *stats = st;
+    AIRTREE_FAIL_IF(tris.empty(), StatusCode::kNoAirway,
+                    "the carved surface is empty (every tetrahedron joined the boundary set)");
+    keep_component(tris, params.keep_largest_component, mesh, &st);
+    if (stats) *stats = st;
+    return ticker.report(total_, total_);
+  }
 
-    // B: tetrahedra with a face on the convex hull.
-    std::vector<uint8_t> cls(tet_count_, kUnclassified);
-    size_t boundary_tets = 0;
+ private:
+  // B: tetrahedra with a face on the convex hull, and (ours) oversized tetrahedra
+  // (CarveParams::max_tet_radius_mm).
+  Status classify_boundary(const CarveParams& params, detail::StageTicker* ticker, CarveStats* st) {
+    const double r_max = params.max_tet_radius_mm;
     for (size_t t = 0; t < tet_count_; ++t) {
+      AIRTREE_TRY(ticker->tick(t, total_));
       for (int i = 0; i < 4; ++i) {
         if (tets_.tet_n[4 * t + i] == kNoIndex) {
-          cls[t] = kBoundary;
-          ++boundary_tets;
+          cls_[t] = kBoundary;
+          ++st->boundary_tets;
           break;
         }
       }
-    }
-
-    // Oversized tetrahedra join B from the start (CarveParams::max_airway_tet_radius_mm).
-    size_t oversized = 0;
-    if (params.max_airway_tet_radius_mm > 0) {
-      const double r_max = params.max_airway_tet_radius_mm;
-      for (size_t t = 0; t < tet_count_; ++t) {
-        if (cls[t] == kBoundary) continue;
-        const double r = tet_circumradius(tet_point(uint32_t(t), 0), tet_point(uint32_t(t), 1),
-                                          tet_point(uint32_t(t), 2), tet_point(uint32_t(t), 3));
-        if (std::isfinite(r) && r > r_max) {
-          cls[t] = kBoundary;
-          ++boundary_tets;
-          ++oversized;
-        }
+      if (cls_[t] == kBoundary || !(r_max > 0)) continue;
+      const double r = tet_circumradius(tet_point(t, 0), tet_point(t, 1), tet_point(t, 2), tet_point(t, 3));
+      if (std::isfinite(r) && r > r_max) {
+        cls_[t] = kBoundary;
+        ++st->boundary_tets;
+        ++st->oversized_tets;
       }
     }
+    return Status::Ok();
+  }
 
-    // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
-    // nearest the seed.
+  // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
+  // nearest the seed.
+  Status classify_seeds(const std::vector<float>& seeds_ijk, CarveStats* st) {
     std::vector<uint32_t> incident(count_, kNoIndex);
     for (size_t t = 0; t < tet_count_; ++t)
       for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
-    size_t seeds_inside = 0, seeds_on_hull = 0, airway_tets = 0;
-    for (size_t s = 0; s < seed_count; ++s) {
+    for (size_t s = 0; s < seeds_ijk.size() / 3; ++s) {
       const float* sp = &seeds_ijk[3 * s];
       if (!(std::isfinite(sp[0]) && std::isfinite(sp[1]) && std::isfinite(sp[2]))) continue;
       const Vec3 q = {double(sp[0]) * scale_[0], double(sp[1]) * scale_[1],
@@ -224,42 +242,38 @@ class Carver {
       }
       const uint32_t t = locate(q, start);
       if (t == kNoIndex) continue;
-      ++seeds_inside;
+      ++st->seeds_inside_hull;
       // A seed tetrahedron on the hull stays in B: the paper requires the airway set and the
       // boundary set to be disjoint, and only B-vs-rest triangles form a closed surface, so a
       // seed outside the body's air pocket boundary cannot open the surface to the hull.
-      if (cls[t] == kBoundary) {
-        ++seeds_on_hull;
+      if (cls_[t] == kBoundary) {
+        ++st->seeds_on_hull;
         continue;
       }
-      if (cls[t] != kAirway) ++airway_tets;
-      cls[t] = kAirway;
+      if (cls_[t] != kAirway) ++st->seed_tets;
+      cls_[t] = kAirway;
     }
-    if (stats) {
-      *stats = CarveStats{};
-      stats->seed_tets = airway_tets;
-      stats->boundary_tets = boundary_tets;
-      stats->seeds_inside_hull = seeds_inside;
-      stats->seeds_on_hull = seeds_on_hull;
-      stats->oversized_tets = oversized;
-    }
-    AIRTREE_FAIL_IF(seeds_inside == 0, StatusCode::kNoAirway,
+    AIRTREE_FAIL_IF(st->seeds_inside_hull == 0, StatusCode::kNoAirway,
                     "no seed point lies inside the wall-point hull");
-    AIRTREE_FAIL_IF(airway_tets == 0, StatusCode::kNoAirway,
+    AIRTREE_FAIL_IF(st->seed_tets == 0, StatusCode::kNoAirway,
                     "every seed point lies in a tetrahedron on the wall-point hull");
+    return Status::Ok();
+  }
 
-    // E: one set for O, one for B, singletons elsewhere. cls is meaningful at roots only.
-    DisjointSet sets(tet_count_);
-    uint32_t o_first = kNoIndex, b_first = kNoIndex;
+  // E: one set for O, one for B, singletons elsewhere (cls_ is meaningful at roots only); then
+  // internal triangles by decreasing circumradius merge the sets of their two tetrahedra.
+  Status merge_sets(const CarveParams& params, detail::StageTicker* ticker, CarveStats* st) {
+    sets_ = DisjointSet(tet_count_);
+    uint32_t o_first = kNoIndex;
     for (size_t t = 0; t < tet_count_; ++t) {
-      if (cls[t] == kAirway) {
-        if (o_first == kNoIndex) o_first = uint32_t(t); else sets.unite(o_first, uint32_t(t));
-      } else if (cls[t] == kBoundary) {
-        if (b_first == kNoIndex) b_first = uint32_t(t); else sets.unite(b_first, uint32_t(t));
+      if (cls_[t] == kAirway) {
+        if (o_first == kNoIndex) o_first = uint32_t(t); else sets_.unite(o_first, uint32_t(t));
+      } else if (cls_[t] == kBoundary) {
+        if (b_first_ == kNoIndex) b_first_ = uint32_t(t); else sets_.unite(b_first_, uint32_t(t));
       }
     }
-    cls[sets.find(o_first)] = kAirway;
-    cls[sets.find(b_first)] = kBoundary;
+    cls_[sets_.find(o_first)] = kAirway;
+    cls_[sets_.find(b_first_)] = kBoundary;
 
     // Internal triangles, each once (from its lower-index tetrahedron), by decreasing
     // circumradius; ties by face code 4t+i so the order is a total order.
@@ -270,6 +284,7 @@ class Carver {
     std::vector<Face> faces;
     faces.reserve(2 * tet_count_ + 4);
     for (size_t t = 0; t < tet_count_; ++t) {
+      AIRTREE_TRY(ticker->tick(tet_count_ + t, total_));
       for (int i = 0; i < 4; ++i) {
         const uint32_t n = tets_.tet_n[4 * t + i];
         if (n == kNoIndex || n < t) continue;
@@ -281,68 +296,69 @@ class Carver {
     std::sort(faces.begin(), faces.end(), [](const Face& a, const Face& b) {
       return a.r != b.r ? a.r > b.r : a.code < b.code;
     });
-    const uint32_t limit = params.max_unclassified_merge;
-    // Cavity rule (CarveParams::max_cavity_ratio): the widest triangle across which an
+    AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
+    const uint32_t limit = params.size_limit;
+    // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
-    const double cavity_ratio = params.max_cavity_ratio;
+    const double cavity_ratio = params.cavity_ratio;
     const bool cavity_rule = cavity_ratio > 0;  // false for NaN too
     std::vector<double> widest(cavity_rule ? tet_count_ : 0, 0.0);
-    size_t cavities = 0, cavity_tets = 0;
-    for (const Face& f : faces) {
+    for (size_t fi = 0; fi < faces.size(); ++fi) {
+      AIRTREE_TRY(ticker->tick(3 * uint64_t(tet_count_) + fi, total_));
+      const Face& f = faces[fi];
       const uint32_t t = uint32_t(f.code >> 2);
       const uint32_t n = tets_.tet_n[f.code];
-      const uint32_t k = sets.find(t), l = sets.find(n);
+      const uint32_t k = sets_.find(t), l = sets_.find(n);
       if (k == l) continue;
-      const uint8_t ck = cls[k], cl = cls[l];
+      const uint8_t ck = cls_[k], cl = cls_[l];
       if (ck != kUnclassified && cl != kUnclassified) continue;  // O and B never merge
-      if (ck == kBoundary && sets.size_of_root(l) > limit) continue;
-      if (cl == kBoundary && sets.size_of_root(k) > limit) continue;
+      if (ck == kBoundary && sets_.size_of_root(l) > limit) continue;
+      if (cl == kBoundary && sets_.size_of_root(k) > limit) continue;
       if (cavity_rule) {
         if (ck == kUnclassified && cl == kUnclassified) {
           const double w = std::max({widest[k], widest[l], f.r});
-          widest[sets.unite_roots(k, l)] = w;
+          widest[sets_.unite_roots(k, l)] = w;
           continue;
         }
         // One side is O or B, the other unclassified: a large set meeting O through a triangle
         // much narrower than itself is a separate cavity, and joins B.
         const uint32_t u = ck == kUnclassified ? k : l;
-        if ((ck == kAirway || cl == kAirway) && sets.size_of_root(u) > limit &&
+        if ((ck == kAirway || cl == kAirway) && sets_.size_of_root(u) > limit &&
             widest[u] > cavity_ratio * f.r) {
-          ++cavities;
-          cavity_tets += sets.size_of_root(u);
-          const uint32_t b_root = sets.find(b_first);
-          cls[sets.unite_roots(u, b_root)] = kBoundary;
+          ++st->cavities;
+          st->cavity_tets += sets_.size_of_root(u);
+          const uint32_t b_root = sets_.find(b_first_);
+          cls_[sets_.unite_roots(u, b_root)] = kBoundary;
           continue;
         }
       }
-      const uint32_t root = sets.unite_roots(k, l);
-      cls[root] = ck != kUnclassified ? ck : cl;
+      const uint32_t root = sets_.unite_roots(k, l);
+      cls_[root] = ck != kUnclassified ? ck : cl;
     }
-    std::vector<Face>().swap(faces);
-    std::vector<double>().swap(widest);
-    if (stats) {
-      stats->cavities = cavities;
-      stats->cavity_tets = cavity_tets;
-    }
+    return Status::Ok();
+  }
 
-    // Initial reconstruction: faces of non-B tetrahedra whose neighbour is in B, oriented out of
-    // the non-B tetrahedron, i.e. into B (outward from the airway).
-    const uint32_t b_root = sets.find(b_first);
-    std::vector<uint32_t> tris;
+  // Initial reconstruction: faces of non-B tetrahedra whose neighbour is in B, oriented out of
+  // the non-B tetrahedron, i.e. into B (outward from the airway).
+  Status initial_surface(detail::StageTicker* ticker, std::vector<uint32_t>* tris) {
+    const uint32_t b_root = sets_.find(b_first_);
     for (size_t t = 0; t < tet_count_; ++t) {
-      if (sets.find(uint32_t(t)) == b_root) continue;
+      AIRTREE_TRY(ticker->tick(5 * uint64_t(tet_count_) + t, total_));
+      if (sets_.find(uint32_t(t)) == b_root) continue;
       for (int i = 0; i < 4; ++i) {
         const uint32_t n = tets_.tet_n[4 * t + i];
-        if (n == kNoIndex || sets.find(n) != b_root) continue;
-        for (int c = 0; c < 3; ++c) tris.push_back(tets_.tet_v[4 * t + kFaceVerts[i][c]]);
+        if (n == kNoIndex || sets_.find(n) != b_root) continue;
+        for (int c = 0; c < 3; ++c) tris->push_back(tets_.tet_v[4 * t + kFaceVerts[i][c]]);
       }
     }
-    const size_t tri_count = tris.size() / 3;
-    if (stats) stats->initial_triangles = tri_count;
-    AIRTREE_FAIL_IF(tri_count == 0, StatusCode::kNoAirway,
-                    "the carved surface is empty (every tetrahedron joined the boundary set)");
+    return Status::Ok();
+  }
 
-    // Edge-connected components of the initial reconstruction.
+  // The output: the largest edge-connected component of the initial reconstruction (or all of
+  // it), vertices compacted in order of first use.
+  void keep_component(const std::vector<uint32_t>& tris, bool largest_only, TriMesh* mesh,
+                      CarveStats* st) const {
+    const size_t tri_count = tris.size() / 3;
     struct Edge {
       uint32_t a, b, tri;
     };
@@ -361,24 +377,20 @@ class Carver {
       if (edges[e].a == edges[e - 1].a && edges[e].b == edges[e - 1].b)
         comps.unite(edges[e].tri, edges[e - 1].tri);
     std::vector<Edge>().swap(edges);
-    size_t component_count = 0;
     uint32_t best_root = kNoIndex;
     for (size_t f = 0; f < tri_count; ++f) {
       const uint32_t r = comps.find(uint32_t(f));
       if (r != f) continue;
-      ++component_count;
+      ++st->components;
       // Largest by triangle count; ties go to the component found first (lowest root index).
       if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root))
         best_root = r;
     }
-    if (stats) stats->components = component_count;
-
-    // Kept triangles with vertices compacted in order of first use.
     mesh->vertices.clear();
     mesh->triangles.clear();
     std::vector<uint32_t> remap(count_, kNoIndex);
     for (size_t f = 0; f < tri_count; ++f) {
-      if (params.keep_largest_component && comps.find(uint32_t(f)) != best_root) continue;
+      if (largest_only && comps.find(uint32_t(f)) != best_root) continue;
       for (int c = 0; c < 3; ++c) {
         const uint32_t p = tris[3 * f + c];
         if (remap[p] == kNoIndex) {
@@ -390,27 +402,38 @@ class Carver {
         mesh->triangles.push_back(remap[p]);
       }
     }
-    if (stats) stats->kept_triangles = mesh->triangle_count();
-    return Status::Ok();
+    st->kept_triangles = mesh->triangle_count();
   }
 
- private:
   const float* xyz_;
   size_t count_;
   const Tetrahedralization& tets_;
   size_t tet_count_;
   double scale_[3];
+  uint64_t total_ = 1;          // progress units of the whole carving
+  std::vector<uint8_t> cls_;    // kUnclassified / kAirway / kBoundary (at set roots)
+  DisjointSet sets_;
+  uint32_t b_first_ = kNoIndex;  // a tetrahedron of B
 };
 
 }  // namespace
 
+void carve_seed_points(const std::vector<CorePoint>& filtered, size_t count,
+                       std::vector<float>* seeds_ijk) {
+  const size_t n = std::min(filtered.size(), count);
+  seeds_ijk->clear();
+  seeds_ijk->reserve(3 * n);
+  for (size_t i = 0; i < n; ++i) seeds_ijk->insert(seeds_ijk->end(), {filtered[i].x, filtered[i].y, filtered[i].z});
+}
+
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
                      const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
-                     const CarveParams& params, TriMesh* mesh, CarveStats* stats) {
+                     const CarveParams& params, const Execution& exec, TriMesh* mesh,
+                     CarveStats* stats) {
   AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
   try {
     Carver carver(xyz, count, tets, geometry);
-    Status s = carver.run(seeds_ijk, params, mesh, stats);
+    Status s = carver.run(seeds_ijk, params, exec.progress, mesh, stats);
     if (!s.ok()) {
       mesh->vertices.clear();
       mesh->triangles.clear();

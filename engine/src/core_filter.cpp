@@ -12,8 +12,8 @@
 #include <numeric>
 #include <string>
 
-#include "airtree/kdtree.h"
-#include "airtree/random.h"
+#include "kdtree.h"
+#include "random.h"
 #include "points_parallel.h"
 #include "segment_distance.h"
 
@@ -60,14 +60,12 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const
                   "core filter: selected_count = " + std::to_string(p.selected_count));
   AIRTREE_FAIL_IF(p.directions < 1 || p.directions > 1000000, StatusCode::kInvalidArgument,
                   "core filter: directions = " + std::to_string(p.directions));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.length) && p.length > 0), StatusCode::kInvalidArgument,
-                  "core filter: length = " + std::to_string(p.length));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.epsilon) && p.epsilon > 0), StatusCode::kInvalidArgument,
-                  "core filter: epsilon = " + std::to_string(p.epsilon));
-  AIRTREE_FAIL_IF(p.min_count < 0, StatusCode::kInvalidArgument,
-                  "core filter: min_count = " + std::to_string(p.min_count));
-  AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
-                  "core filter: threads = " + std::to_string(p.threads));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_length) && p.streak_length > 0), StatusCode::kInvalidArgument,
+                  "core filter: streak_length = " + std::to_string(p.streak_length));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0), StatusCode::kInvalidArgument,
+                  "core filter: streak_epsilon = " + std::to_string(p.streak_epsilon));
+  AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
+                  "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
                   "core filter: " + std::to_string(in.size()) + " points");
   for (size_t i = 0; i < in.size(); ++i)
@@ -77,7 +75,7 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const
 }
 
 Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, const CoreFilterParams& p,
-                   const Progress& progress, std::vector<CorePoint>* out) {
+                   const Execution& exec, std::vector<CorePoint>* out) {
   AIRTREE_TRY(validate(in, g, p));
   out->clear();
   const int64_t k_want = p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
@@ -103,8 +101,8 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   tree.build(xyz.data(), k);
 
   const double unit = g.mean_spacing();
-  const float lambda = float(p.length * unit);
-  const float eps = float(p.epsilon * unit);
+  const float lambda = float(p.streak_length * unit);
+  const float eps = float(p.streak_epsilon * unit);
   const float eps2 = eps * eps;
   std::vector<float> best_end(3 * k);
   std::vector<uint32_t> best_count(k, 0);
@@ -112,13 +110,14 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   // one radius query per point gathers the candidates of all D directions (a superset of each
   // direction's midpoint ball, paper III-B); each direction then scans only those candidates
   // with the same distance function as KdTree::count_near_segment, hence the same counts.
+  const uint64_t seed = derive_stage_seed(exec.seed, 1);
   const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
-  AIRTREE_TRY(detail::parallel_chunks(k, p.threads, Stage::kFilter, progress, "core filter",
+  AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress, "core filter",
                                       [&](size_t b, size_t e) {
     std::vector<uint32_t> cand;
     std::vector<float> cxyz;
     for (size_t s = b; s < e; ++s) {
-      Rng rng(p.seed, s);
+      Rng rng(seed, s);
       const float* q = &xyz[3 * s];
       cand.clear();
       tree.radius_search(q, reach * reach, &cand);
@@ -149,7 +148,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   std::vector<uint8_t> marked(k, 0);
   std::vector<uint32_t> hits;
   for (size_t s = 0; s < k; ++s) {
-    if (best_count[s] <= uint32_t(p.min_count)) continue;
+    if (best_count[s] <= uint32_t(p.streak_min_count)) continue;
     hits.clear();
     tree.near_segment(&xyz[3 * s], &best_end[3 * s], eps2, &hits);
     for (uint32_t h : hits) marked[h] = 1;
@@ -165,11 +164,11 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
 }  // namespace
 
 Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
-                          const CoreFilterParams& params, const Progress& progress,
+                          const CoreFilterParams& params, const Execution& exec,
                           std::vector<CorePoint>* out) {
   if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "core filter: out is null");
   try {
-    return filter_impl(in, geometry, params, progress, out);
+    return filter_impl(in, geometry, params, exec, out);
   } catch (const std::bad_alloc&) {
     out->clear();
     return Status::Error(StatusCode::kLimitExceeded, "core filter: out of memory");

@@ -8,6 +8,7 @@
 #include "airtree/core_points.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <atomic>
@@ -175,10 +176,18 @@ void process_slice(Worker& w, const float* image, int width, int height, float u
   if (max_points > 0 && w.points.size() > 2 * max_points) keep_lowest(&w.points, max_points);
 }
 
+// "2.3 MB": a byte count as users read it, in messages.
+std::string megabytes(uint64_t bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f MB", double(bytes) / double(1 << 20));
+  return buf;
+}
+
 Status run_core_points(const VolumeView& vol, const CorePointParams& params,
-                       const Progress& progress, std::vector<CorePoint>* out) {
+                       const Execution& exec, std::vector<CorePoint>* out) {
   const int64_t* d = vol.geometry.dims;
-  const int threads = std::max(1, std::min(params.threads, 256));
+  const int threads = std::min(exec.thread_count(), 256);
+  const Progress& progress = exec.progress;
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
   const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
   const float stop_above = std::isfinite(params.stop_above_hu) ? params.stop_above_hu
@@ -210,10 +219,9 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     const size_t per_thread = scratch + (o == kSlicePerpI ? 0 : slice_bytes);
     const size_t need = size_t(threads) * (scratch + slice_bytes);
     AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
-                    "core points: memory budget " + std::to_string(params.memory_budget_bytes) +
-                        " B cannot hold one " + std::to_string(width) + "x" +
-                        std::to_string(height) + " slice per thread (needs " +
-                        std::to_string(need) + " B)");
+                    "core points: a memory budget of " + megabytes(params.memory_budget_bytes) +
+                        " cannot hold one " + std::to_string(width) + "x" +
+                        std::to_string(height) + " slice per thread (needs " + megabytes(need) + ")");
     int64_t block;
     std::vector<float> slab;
     if (o == kSlicePerpI) {
@@ -236,7 +244,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
             read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
-          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
+          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_max_hu,
                         stop_above, o, s0 + b, max_points, max_size[o]);
         });
       } else {
@@ -247,7 +255,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
           } else {
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
-          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu,
+          process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
                         stop_above, o, s, max_points, max_size[o]);
         });
       }
@@ -284,17 +292,15 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
 }  // namespace
 
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
-                           const Progress& progress, std::vector<CorePoint>* out) {
+                           const Execution& exec, std::vector<CorePoint>* out) {
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "core points: out is null");
   const int64_t* d = volume.geometry.dims;
   AIRTREE_FAIL_IF(d[0] <= 0 || d[1] <= 0 || d[2] <= 0 || volume.slices == nullptr,
                   StatusCode::kInvalidArgument, "core points: empty volume");
   AIRTREE_FAIL_IF(d[0] > (int64_t(1) << 15) || d[1] > (int64_t(1) << 15) || d[2] > (int64_t(1) << 15),
                   StatusCode::kLimitExceeded, "core points: a dimension exceeds 32768");
-  AIRTREE_FAIL_IF(params.threads < 1, StatusCode::kInvalidArgument,
-                  "core points: threads = " + std::to_string(params.threads));
   try {
-    return run_core_points(volume, params, progress, out);
+    return run_core_points(volume, params, exec, out);
   } catch (const std::bad_alloc&) {
     out->clear();
     return Status::Error(StatusCode::kLimitExceeded, "core points: out of memory");

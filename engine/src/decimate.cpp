@@ -9,7 +9,7 @@
 #include <numeric>
 #include <string>
 
-#include "airtree/wall_points.h"
+#include "airtree/decimate.h"
 #include "voxel_hash.h"
 
 namespace airtree {
@@ -39,9 +39,9 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   for (int a = 0; a < 3; ++a)
     AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
                     "decimate: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
-  const double r0 = p.radius * g.mean_spacing();
+  const double r0 = p.decimate_radius * g.mean_spacing();
   AIRTREE_FAIL_IF(!(std::isfinite(r0) && r0 > 0), StatusCode::kInvalidArgument,
-                  "decimate: radius = " + std::to_string(p.radius));
+                  "decimate: decimate_radius = " + std::to_string(p.decimate_radius));
   AIRTREE_FAIL_IF(!(std::isfinite(p.feature_fraction) && p.feature_fraction >= 0), StatusCode::kInvalidArgument,
                   "decimate: feature_fraction = " + std::to_string(p.feature_fraction));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX) / 2, StatusCode::kLimitExceeded,

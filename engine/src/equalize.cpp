@@ -9,7 +9,7 @@
 namespace airtree {
 
 Status compute_slice_gains(const VolumeView& volume, const EqualizeParams& params,
-                           const Progress& progress, std::vector<float>* gains) {
+                           const Execution& exec, std::vector<float>* gains) {
   AIRTREE_FAIL_IF(gains == nullptr, StatusCode::kInvalidArgument, "equalize: gains is null");
   const int64_t* d = volume.geometry.dims;
   AIRTREE_FAIL_IF(d[0] < 0 || d[1] < 0 || d[2] < 0, StatusCode::kInvalidArgument,
@@ -24,7 +24,7 @@ Status compute_slice_gains(const VolumeView& volume, const EqualizeParams& param
     std::vector<float> row(static_cast<size_t>(d[0]));
     std::vector<double> mean(static_cast<size_t>(d[2]), 0.0);
     const int64_t step = std::max<int64_t>(1, d[2] / 200);
-    if (!progress.report(Stage::kEqualize, 0, uint64_t(d[2])))
+    if (!exec.progress.report(Stage::kEqualize, 0, uint64_t(d[2])))
       return Status::Error(StatusCode::kCancelled, "equalize: cancelled");
     double sum_all = 0;
     for (int64_t k = 0; k < d[2]; ++k) {
@@ -38,7 +38,7 @@ Status compute_slice_gains(const VolumeView& volume, const EqualizeParams& param
       mean[size_t(k)] = s / (double(d[0]) * double(d[1]));
       sum_all += mean[size_t(k)];
       if ((k + 1) % step == 0 || k + 1 == d[2]) {
-        if (!progress.report(Stage::kEqualize, uint64_t(k + 1), uint64_t(d[2])))
+        if (!exec.progress.report(Stage::kEqualize, uint64_t(k + 1), uint64_t(d[2])))
           return Status::Error(StatusCode::kCancelled, "equalize: cancelled");
       }
     }

@@ -1,7 +1,7 @@
 // Static 3D k-d tree over an index permutation (nanoflann style): median split on the widest
 // axis of each node's bounding box, leaves of at most kLeafSize points, squared distances.
 // Used by the core filter (paper III-B) for the segment neighbourhood queries.
-#include "airtree/kdtree.h"
+#include "kdtree.h"
 
 #include <algorithm>
 #include <cmath>

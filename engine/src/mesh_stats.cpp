@@ -4,7 +4,7 @@
 #include <new>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/mesh_stats.h"
 
 namespace airtree {
 

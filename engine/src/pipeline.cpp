@@ -1,5 +1,6 @@
-// The pipeline: composes the stage functions, times them, checks the memory limit before each
-// stage and derives per-stage seeds and thread counts. Holds no state between calls.
+// The pipeline, the only composer of the stages: runs them in order up to last_stage, times them,
+// checks the memory limit before each and resolves the thread count once. Holds no state between
+// calls.
 #include "airtree/pipeline.h"
 
 #include <algorithm>
@@ -9,23 +10,6 @@
 #include <thread>
 
 namespace airtree {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-}  // namespace
-
-uint64_t derive_stage_seed(uint64_t seed, uint64_t stage) noexcept {
-  // splitmix64 finaliser: different stages get unrelated streams from one user seed.
-  uint64_t z = seed + 0x9e3779b97f4a7c15ull * (stage + 1);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
 
 namespace {
 
@@ -35,179 +19,196 @@ constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
 constexpr uint64_t kDelaunayBytesPerPoint = 2300;  // Qhull facets + our tets + carving (measured ~2.1 KB)
 constexpr uint64_t kCoreFractionOfVoxels = 40;                    // at most 1 core point / 40 voxels
 
-// Ours, beyond the paper: 26 points on a box a margin outside the volume (its corners, edge
-// midpoints and face centres). Rays that leave the volume put their wall points on its faces
-// (paper III-C), so where an airway is cut by the field of view (the trachea at the top slice)
-// those exit points form a lid on the volume's face. Without the frame that lid lies on the
-// convex hull, every lumen tetrahedron touching it starts in B, and B eats the lumen from the
-// cut end inwards (a fifth of the trachea on the phantom). With the frame the hull lies outside
-// the volume and the lid separates the lumen from B like any other wall.
-void append_frame_points(const VolumeGeometry& g, std::vector<float>* xyz) {
-  double lo[3], hi[3];
-  for (int a = 0; a < 3; ++a) {
-    const double margin = std::max(5.0, 0.1 * double(g.dims[a]));
-    lo[a] = -margin;
-    hi[a] = double(g.dims[a] - 1) + margin;
-  }
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      for (int k = 0; k < 3; ++k) {
-        if (i == 1 && j == 1 && k == 1) continue;
-        const int c[3] = {i, j, k};
-        for (int a = 0; a < 3; ++a) xyz->push_back(float(c[a] == 0 ? lo[a] : c[a] == 2 ? hi[a] : 0.5 * (lo[a] + hi[a])));
-      }
-}
-
-// For the stages that report no progress of their own (one Qhull call, the carving).
-Status report_or_cancel(const Progress& progress, Stage stage, uint64_t done) {
-  if (!progress.report(stage, done, 1))
-    return Status::Error(StatusCode::kCancelled, std::string(stage_name(stage)) + ": cancelled");
-  return Status::Ok();
-}
-
-Status check_limit(const ReconstructParams& p, uint64_t need, const char* stage) {
-  if (p.memory_limit_bytes != 0 && need > p.memory_limit_bytes)
+Status check_limit(const Execution& exec, uint64_t need, const char* stage) {
+  if (exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes)
     return Status::Error(StatusCode::kLimitExceeded,
                          std::string(stage) + ": needs about " + std::to_string(need >> 20) +
                              " MB, over the memory limit of " +
-                             std::to_string(p.memory_limit_bytes >> 20) + " MB");
+                             std::to_string(exec.memory_limit_bytes >> 20) + " MB");
   return Status::Ok();
 }
 
-Status run(const VolumeView& input, const ReconstructParams& params, const Progress& progress,
-           ReconstructResult* r) {
-  AIRTREE_FAIL_IF(input.slices == nullptr, StatusCode::kInvalidArgument, "volume has no voxels");
-  AIRTREE_FAIL_IF(input.slice_gain != nullptr, StatusCode::kInvalidArgument,
-                  "reconstruct: the volume already carries slice gains");
-  // A copy: the host may release the volume (and its view) in params.volume_done.
-  const VolumeGeometry g = input.geometry;
-  AIRTREE_FAIL_IF(g.dims[0] < 2 || g.dims[1] < 2 || g.dims[2] < 2, StatusCode::kNoAirway,
-                  "the volume is a single voxel thick along an axis: no airway tree can be traced");
-  AIRTREE_FAIL_IF(params.seed_points_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
-                  "reconstruct: seed_points_ijk must hold 3 floats per seed");
-  AIRTREE_FAIL_IF(params.seed_count < 1 && params.seed_points_ijk.empty(),
-                  StatusCode::kInvalidArgument, "reconstruct: seed_count must be at least 1");
-  int threads = params.threads;
-  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-  StageRecord* st = r->stages;
+bool valid_last_stage(Stage s) { return s >= Stage::kEqualize && s <= Stage::kCarve; }
+
+// One run of the stages; holds what stays alive between them.
+class Pipeline {
+ public:
+  Pipeline(const ReconstructParams& params, const Execution& exec, ReconstructResult* r)
+      : p_(params), exec_(exec), r_(r) {}
+
+  Status run(const VolumeView& input) {
+    AIRTREE_FAIL_IF(input.slices == nullptr, StatusCode::kInvalidArgument, "volume has no voxels");
+    AIRTREE_FAIL_IF(input.slice_gain != nullptr, StatusCode::kInvalidArgument,
+                    "reconstruct: the volume already carries slice gains");
+    AIRTREE_FAIL_IF(!valid_last_stage(p_.last_stage), StatusCode::kInvalidArgument,
+                    std::string("reconstruct: last_stage cannot be ") + stage_name(p_.last_stage));
+    // A copy: the host may release the volume (and its view) in params.volume_done.
+    g_ = input.geometry;
+    AIRTREE_FAIL_IF(g_.dims[0] < 2 || g_.dims[1] < 2 || g_.dims[2] < 2, StatusCode::kNoAirway,
+                    "the volume is a single voxel thick along an axis: no airway tree can be traced");
+    AIRTREE_FAIL_IF(p_.seed_points_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
+                    "reconstruct: seed_points_ijk must hold 3 floats per seed");
+    AIRTREE_FAIL_IF(p_.seed_count < 1 && p_.seed_points_ijk.empty(),
+                    StatusCode::kInvalidArgument, "reconstruct: seed_count must be at least 1");
+    exec_.threads = exec_.thread_count();  // resolved once for every stage
+
+    AIRTREE_TRY(equalize(input));
+    if (done(Stage::kEqualize)) return Status::Ok();
+    AIRTREE_TRY(core_points());
+    if (done(Stage::kCorePoints)) return Status::Ok();
+    AIRTREE_TRY(filter());
+    if (done(Stage::kFilter)) return Status::Ok();
+    AIRTREE_TRY(wall_points());
+    if (done(Stage::kWallPoints)) return Status::Ok();
+    AIRTREE_TRY(decimate());
+    if (done(Stage::kDecimate)) return Status::Ok();
+    AIRTREE_TRY(delaunay());
+    if (done(Stage::kDelaunay)) return Status::Ok();
+    return carve();
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+
+  bool done(Stage s) const { return p_.last_stage == s; }
+  // The set a stage produced is kept in the result when asked for or when it is the last one.
+  bool keep(Stage s) const { return p_.keep_intermediates || done(s); }
+  void record(Stage s, Clock::time_point t0, uint64_t in, uint64_t out) {
+    r_->stages[int(s)] = {std::chrono::duration<double>(Clock::now() - t0).count(), in, out};
+  }
 
   // [IV] slice equalization: gains attached to a private copy of the view.
-  auto t0 = Clock::now();
-  AIRTREE_TRY(compute_slice_gains(input, params.equalize, progress, &r->slice_gains));
-  VolumeView volume = input;
-  volume.slice_gain = r->slice_gains.data();
-  st[int(Stage::kEqualize)] = {seconds_since(t0), g.voxel_count(), uint64_t(g.dims[2])};
+  Status equalize(const VolumeView& input) {
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(compute_slice_gains(input, p_.equalize, exec_, &r_->slice_gains));
+    volume_ = input;
+    volume_.slice_gain = r_->slice_gains.data();
+    record(Stage::kEqualize, t0, g_.voxel_count(), uint64_t(g_.dims[2]));
+    return Status::Ok();
+  }
 
-  // [III-A] core points.
-  AIRTREE_TRY(check_limit(params, params.core.memory_budget_bytes, "core points"));
-  t0 = Clock::now();
-  std::vector<CorePoint> core;
-  CorePointParams cp = params.core;
-  cp.threads = threads;
-  // The filter only reads the K lowest-uncertainty core points: keep no more (bounded memory,
-  // identical output).
-  if (cp.max_points == 0 && !params.keep_intermediates)
-    cp.max_points = uint64_t(params.filter.selected_count > 0 ? params.filter.selected_count
-                                                             : default_selected_count(g.voxel_count()));
-  AIRTREE_TRY(compute_core_points(volume, cp, progress, &core));
-  st[int(Stage::kCorePoints)] = {seconds_since(t0), g.voxel_count(), core.size()};
-  AIRTREE_FAIL_IF(core.empty(), StatusCode::kNoAirway,
-                  "no core points: no dark, simply connected slice component at or below " +
-                      std::to_string(int(params.core.airway_upper_hu)) + " HU");
+  // [III-A] core points. The filter only reads the K lowest-uncertainty ones: unless all are
+  // asked for, keep no more (bounded memory, identical output).
+  Status core_points() {
+    CorePointParams cp = p_.core;
+    if (exec_.memory_limit_bytes != 0)
+      cp.memory_budget_bytes = std::min<uint64_t>(cp.memory_budget_bytes, exec_.memory_limit_bytes / 4);
+    AIRTREE_TRY(check_limit(exec_, cp.memory_budget_bytes, "core points"));
+    if (cp.max_points == 0 && !keep(Stage::kCorePoints))
+      cp.max_points = uint64_t(p_.filter.selected_count > 0 ? p_.filter.selected_count
+                                                            : default_selected_count(g_.voxel_count()));
+    const auto t0 = Clock::now();
+    Status s = compute_core_points(volume_, cp, exec_, &core_);
+    if (s.code == StatusCode::kLimitExceeded && exec_.memory_limit_bytes != 0)
+      s.detail += " (its budget is a quarter of the memory limit of " +
+                  std::to_string(exec_.memory_limit_bytes >> 20) + " MB)";
+    AIRTREE_TRY(s);
+    record(Stage::kCorePoints, t0, g_.voxel_count(), core_.size());
+    AIRTREE_FAIL_IF(core_.empty(), StatusCode::kNoAirway,
+                    "no core points: no dark, simply connected slice component at or below " +
+                        std::to_string(int(p_.core.airway_max_hu)) + " HU");
+    if (done(Stage::kCorePoints)) r_->core_points = std::move(core_);
+    return Status::Ok();
+  }
 
-  // [III-B] filtering.
-  t0 = Clock::now();
-  std::vector<CorePoint> filtered;
-  CoreFilterParams fp = params.filter;
-  fp.seed = derive_stage_seed(params.seed, 1);
-  fp.threads = threads;
-  AIRTREE_TRY(filter_core_points(core, g, fp, progress, &filtered));
-  st[int(Stage::kFilter)] = {seconds_since(t0), core.size(), filtered.size()};
-  if (params.keep_intermediates) r->core_points = std::move(core);
-  std::vector<CorePoint>().swap(core);
-  AIRTREE_FAIL_IF(filtered.empty(), StatusCode::kNoAirway,
-                  "no core point survived the filter: no streak of at least " +
-                      std::to_string(params.filter.min_count + 1) + " aligned core points");
+  // [III-B] filtering, and the automatic carving seeds from its output.
+  Status filter() {
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(filter_core_points(core_, g_, p_.filter, exec_, &filtered_));
+    record(Stage::kFilter, t0, core_.size(), filtered_.size());
+    if (keep(Stage::kCorePoints)) r_->core_points = std::move(core_);
+    std::vector<CorePoint>().swap(core_);
+    AIRTREE_FAIL_IF(filtered_.empty(), StatusCode::kNoAirway,
+                    "no core point survived the filter: no streak of at least " +
+                        std::to_string(p_.filter.streak_min_count + 1) + " aligned core points");
+    if (!p_.seed_points_ijk.empty()) r_->seeds_ijk = p_.seed_points_ijk;
+    else carve_seed_points(filtered_, size_t(p_.seed_count), &r_->seeds_ijk);
+    if (done(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
+    return Status::Ok();
+  }
 
-  // [III-C] wall points.
-  AIRTREE_TRY(check_limit(params, uint64_t(filtered.size()) * uint64_t(std::max(0, params.wall.rays)) * kWallBytes,
-                          "wall points"));
-  t0 = Clock::now();
-  std::vector<WallPoint> wall;
-  WallPointParams wp = params.wall;
-  wp.seed = derive_stage_seed(params.seed, 2);
-  wp.threads = threads;
-  AIRTREE_TRY(compute_wall_points(volume, filtered, wp, progress, &wall));
-  // The last voxel read: from here on only point sets, so the host may drop the volume's pages
-  // before the Delaunay stage, which holds the memory peak.
-  if (params.volume_done) params.volume_done(params.volume_done_user);
-  st[int(Stage::kWallPoints)] = {seconds_since(t0), filtered.size(), wall.size()};
-  AIRTREE_FAIL_IF(wall.empty(), StatusCode::kNoAirway, "no wall points were found");
+  // [III-C] wall points: the last read of voxels.
+  Status wall_points() {
+    AIRTREE_TRY(check_limit(exec_, uint64_t(filtered_.size()) * uint64_t(std::max(0, p_.wall.rays)) * kWallBytes,
+                            "wall points"));
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(compute_wall_points(volume_, filtered_, p_.wall, exec_, &wall_));
+    // From here on only point sets, so the host may drop the volume's pages before the Delaunay
+    // stage, which holds the memory peak.
+    volume_ = VolumeView{};
+    if (p_.volume_done) p_.volume_done(p_.volume_done_user);
+    record(Stage::kWallPoints, t0, filtered_.size(), wall_.size());
+    if (keep(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
+    std::vector<CorePoint>().swap(filtered_);
+    AIRTREE_FAIL_IF(wall_.empty(), StatusCode::kNoAirway, "no wall points were found");
+    if (done(Stage::kWallPoints)) r_->wall_points = std::move(wall_);
+    return Status::Ok();
+  }
 
-  // Decimation.
-  t0 = Clock::now();
-  std::vector<WallPoint> decimated;
-  AIRTREE_TRY(decimate_points(wall, g, params.decimate, &decimated));
-  st[int(Stage::kDecimate)] = {seconds_since(t0), wall.size(), decimated.size()};
-  if (params.keep_intermediates) r->wall_points = std::move(wall);
-  std::vector<WallPoint>().swap(wall);
-  AIRTREE_FAIL_IF(decimated.size() < 4, StatusCode::kNoAirway,
-                  "fewer than 4 wall points remain after decimation");
+  Status decimate() {
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(decimate_points(wall_, g_, p_.decimate, &decimated_));
+    record(Stage::kDecimate, t0, wall_.size(), decimated_.size());
+    if (keep(Stage::kWallPoints)) r_->wall_points = std::move(wall_);
+    std::vector<WallPoint>().swap(wall_);
+    AIRTREE_FAIL_IF(decimated_.size() < 4, StatusCode::kNoAirway,
+                    "fewer than 4 wall points remain after decimation");
+    if (done(Stage::kDecimate)) r_->decimated_points = std::move(decimated_);
+    return Status::Ok();
+  }
 
-  // Seeds: the paper's rule, or the caller's points.
-  if (!params.seed_points_ijk.empty()) {
-    r->seeds_ijk = params.seed_points_ijk;
-  } else {
-    const size_t n = std::min(filtered.size(), size_t(params.seed_count));
-    r->seeds_ijk.clear();
-    for (size_t i = 0; i < n; ++i) {  // filtered is ordered by increasing uncertainty
-      r->seeds_ijk.push_back(filtered[i].x);
-      r->seeds_ijk.push_back(filtered[i].y);
-      r->seeds_ijk.push_back(filtered[i].z);
+  // [III-D] Delaunay of the decimated wall points and the frame.
+  Status delaunay() {
+    AIRTREE_TRY(check_limit(exec_, uint64_t(decimated_.size()) * kDelaunayBytesPerPoint, "delaunay"));
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(delaunay_input_points(decimated_, g_, &xyz_));
+    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, exec_, &tets_));
+    r_->tet_count = tets_.tet_count();
+    record(Stage::kDelaunay, t0, decimated_.size(), tets_.tet_count());
+    if (keep(Stage::kDecimate)) r_->decimated_points = std::move(decimated_);
+    std::vector<WallPoint>().swap(decimated_);
+    if (done(Stage::kDelaunay)) {
+      r_->delaunay_points = std::move(xyz_);
+      r_->tets = std::move(tets_);
     }
+    return Status::Ok();
   }
-  if (params.keep_intermediates) r->filtered_points = std::move(filtered);
-  std::vector<CorePoint>().swap(filtered);
-
-  // [III-D] Delaunay.
-  AIRTREE_TRY(check_limit(params, uint64_t(decimated.size()) * kDelaunayBytesPerPoint, "delaunay"));
-  AIRTREE_TRY(report_or_cancel(progress, Stage::kDelaunay, 0));
-  t0 = Clock::now();
-  std::vector<float> xyz(decimated.size() * 3);
-  for (size_t i = 0; i < decimated.size(); ++i) {
-    xyz[3 * i] = decimated[i].x;
-    xyz[3 * i + 1] = decimated[i].y;
-    xyz[3 * i + 2] = decimated[i].z;
-  }
-  append_frame_points(g, &xyz);
-  Tetrahedralization tets;
-  AIRTREE_TRY(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &tets));
-  r->tet_count = tets.tet_count();
-  st[int(Stage::kDelaunay)] = {seconds_since(t0), decimated.size(), tets.tet_count()};
-  AIRTREE_TRY(report_or_cancel(progress, Stage::kDelaunay, 1));
-  if (params.keep_intermediates) r->decimated_points = std::move(decimated);
-  std::vector<WallPoint>().swap(decimated);
 
   // [III-D] carving.
-  AIRTREE_TRY(report_or_cancel(progress, Stage::kCarve, 0));
-  t0 = Clock::now();
-  AIRTREE_TRY(carve_surface(xyz.data(), xyz.size() / 3, tets, r->seeds_ijk, g, params.carve,
-                            &r->mesh, &r->carve_stats));
-  st[int(Stage::kCarve)] = {seconds_since(t0), tets.tet_count(), r->mesh.triangle_count()};
-  AIRTREE_TRY(report_or_cancel(progress, Stage::kCarve, 1));
-  r->mesh_stats = mesh_stats(r->mesh, g);
-  AIRTREE_FAIL_IF(r->mesh.triangle_count() == 0, StatusCode::kNoAirway, "the carved surface is empty");
-  return Status::Ok();
-}
+  Status carve() {
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, g_, p_.carve,
+                              exec_, &r_->mesh, &r_->carve_stats));
+    record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
+    r_->mesh_stats = mesh_stats(r_->mesh, g_);
+    if (p_.keep_intermediates) {
+      r_->delaunay_points = std::move(xyz_);
+      r_->tets = std::move(tets_);
+    }
+    AIRTREE_FAIL_IF(r_->mesh.triangle_count() == 0, StatusCode::kNoAirway, "the carved surface is empty");
+    return Status::Ok();
+  }
+
+  const ReconstructParams& p_;
+  Execution exec_;
+  ReconstructResult* r_;
+  VolumeGeometry g_;
+  VolumeView volume_;  // the input with the slice gains; cleared after the last voxel read
+  std::vector<CorePoint> core_, filtered_;
+  std::vector<WallPoint> wall_, decimated_;
+  std::vector<float> xyz_;
+  Tetrahedralization tets_;
+};
 
 }  // namespace
 
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
-                   const Progress& progress, ReconstructResult* result) {
+                   const Execution& exec, ReconstructResult* result) {
   if (result == nullptr) return Status::Error(StatusCode::kInvalidArgument, "reconstruct: result is null");
   *result = ReconstructResult{};
   try {
-    return run(volume, params, progress, result);
+    Pipeline pipeline(params, exec, result);
+    return pipeline.run(volume);
   } catch (const std::bad_alloc&) {
     return Status::Error(StatusCode::kLimitExceeded, "out of memory");
   } catch (...) {
@@ -215,11 +216,12 @@ Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
   }
 }
 
-uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructParams& p) {
+uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructParams& p,
+                                     const Execution& exec) {
   const uint64_t voxels = g.voxel_count();
   const int64_t k = p.filter.selected_count > 0 ? p.filter.selected_count : default_selected_count(voxels);
   // Core points are bounded by K (at most 2K per thread before each trim), unless all are kept.
-  const uint64_t threads = uint64_t(p.threads > 0 ? p.threads : int(std::max(1u, std::thread::hardware_concurrency())));
+  const uint64_t threads = uint64_t(exec.thread_count());
   const uint64_t core = p.keep_intermediates ? voxels / kCoreFractionOfVoxels * kCoreBytes
                                              : (2 * threads + 1) * uint64_t(k) * sizeof(CorePoint);
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/rasterize.h"
 
 namespace airtree {
 namespace {

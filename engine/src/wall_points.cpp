@@ -14,7 +14,7 @@
 #include <new>
 #include <string>
 
-#include "airtree/random.h"
+#include "random.h"
 #include "points_parallel.h"
 #include "trilinear.h"
 
@@ -36,16 +36,14 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
   AIRTREE_FAIL_IF(p.rays < 1 || p.rays > 100000, StatusCode::kInvalidArgument,
                   "wall points: rays = " + std::to_string(p.rays));
   // Bounds keep the work per ray finite: at most diagonal / step samples.
-  AIRTREE_FAIL_IF(!(p.step >= 1e-3 && p.step <= 1e3), StatusCode::kInvalidArgument,
-                  "wall points: step = " + std::to_string(p.step));
-  AIRTREE_FAIL_IF(!(p.tolerance >= 1e-9 && p.tolerance <= 1e3), StatusCode::kInvalidArgument,
-                  "wall points: tolerance = " + std::to_string(p.tolerance));
-  AIRTREE_FAIL_IF(!(p.max_length_factor >= 0 && p.max_length_factor < 1e6), StatusCode::kInvalidArgument,
-                  "wall points: max_length_factor = " + std::to_string(p.max_length_factor));
+  AIRTREE_FAIL_IF(!(p.ray_step >= 1e-3 && p.ray_step <= 1e3), StatusCode::kInvalidArgument,
+                  "wall points: ray_step = " + std::to_string(p.ray_step));
+  AIRTREE_FAIL_IF(!(p.ray_tolerance >= 1e-9 && p.ray_tolerance <= 1e3), StatusCode::kInvalidArgument,
+                  "wall points: ray_tolerance = " + std::to_string(p.ray_tolerance));
+  AIRTREE_FAIL_IF(!(p.ray_length_factor >= 0 && p.ray_length_factor < 1e6), StatusCode::kInvalidArgument,
+                  "wall points: ray_length_factor = " + std::to_string(p.ray_length_factor));
   AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
                   "wall points: edge_window = " + std::to_string(p.edge_window));
-  AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
-                  "wall points: threads = " + std::to_string(p.threads));
   AIRTREE_FAIL_IF(cores.size() > (size_t(1) << 40) / size_t(p.rays), StatusCode::kLimitExceeded,
                   "wall points: " + std::to_string(cores.size()) + " core points x " +
                       std::to_string(p.rays) + " rays");
@@ -240,19 +238,20 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
 
 template <typename T>
 Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const WallPointParams& p,
-           const Progress& progress, std::vector<WallPoint>* out) {
+           const Execution& exec, std::vector<WallPoint>* out) {
   const detail::TrilinearSampler<T> v(view);
   const VolumeGeometry& g = view.geometry;
   const bool skip = p.space_skipping != 0;
   const BlockGrid<detail::TrilinearSampler<T>> grid(v, g.dims);
   const double unit = g.mean_spacing();
-  const double step = p.step * unit, tol = p.tolerance * unit;
+  const double step = p.ray_step * unit, tol = p.ray_tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
   const size_t rays = size_t(p.rays);
   const double edge_window = p.edge_window * unit;
   std::vector<WallPoint> slots(cores.size() * rays);
   std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
-  AIRTREE_TRY(detail::parallel_chunks(cores.size(), p.threads, Stage::kWallPoints, progress,
+  const uint64_t seed = derive_stage_seed(exec.seed, 2);
+  AIRTREE_TRY(detail::parallel_chunks(cores.size(), exec.thread_count(), Stage::kWallPoints, exec.progress,
                                       "wall points", [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) {
       const CorePoint& c = cores[i];
@@ -266,8 +265,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
       const int o = c.orientation < 3 ? c.orientation : 2;
       const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
       const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
-      const double t_max = p.max_length_factor > 0 ? p.max_length_factor * disk_radius + 2.0 * unit : INFINITY;
-      Rng rng(p.seed, i);
+      const double t_max = p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
+      Rng rng(seed, i);
       uint32_t kept = 0;
       for (size_t r = 0; r < rays; ++r) {
         double d[3];
@@ -293,18 +292,18 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
 }
 
 Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const WallPointParams& p,
-                 const Progress& progress, std::vector<WallPoint>* out) {
+                 const Execution& exec, std::vector<WallPoint>* out) {
   AIRTREE_TRY(validate(v, cores, p));
   out->clear();
   switch (v.type) {
-    case VoxelType::kU8: return run<uint8_t>(v, cores, p, progress, out);
-    case VoxelType::kI8: return run<int8_t>(v, cores, p, progress, out);
-    case VoxelType::kU16: return run<uint16_t>(v, cores, p, progress, out);
-    case VoxelType::kI16: return run<int16_t>(v, cores, p, progress, out);
-    case VoxelType::kU32: return run<uint32_t>(v, cores, p, progress, out);
-    case VoxelType::kI32: return run<int32_t>(v, cores, p, progress, out);
-    case VoxelType::kF32: return run<float>(v, cores, p, progress, out);
-    case VoxelType::kF64: return run<double>(v, cores, p, progress, out);
+    case VoxelType::kU8: return run<uint8_t>(v, cores, p, exec, out);
+    case VoxelType::kI8: return run<int8_t>(v, cores, p, exec, out);
+    case VoxelType::kU16: return run<uint16_t>(v, cores, p, exec, out);
+    case VoxelType::kI16: return run<int16_t>(v, cores, p, exec, out);
+    case VoxelType::kU32: return run<uint32_t>(v, cores, p, exec, out);
+    case VoxelType::kI32: return run<int32_t>(v, cores, p, exec, out);
+    case VoxelType::kF32: return run<float>(v, cores, p, exec, out);
+    case VoxelType::kF64: return run<double>(v, cores, p, exec, out);
   }
   return Status::Error(StatusCode::kInvalidArgument, "wall points: unknown voxel type");
 }
@@ -312,11 +311,11 @@ Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const
 }  // namespace
 
 Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
-                           const WallPointParams& params, const Progress& progress,
+                           const WallPointParams& params, const Execution& exec,
                            std::vector<WallPoint>* out) {
   if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "wall points: out is null");
   try {
-    return wall_impl(volume, cores, params, progress, out);
+    return wall_impl(volume, cores, params, exec, out);
   } catch (const std::bad_alloc&) {
     out->clear();
     return Status::Error(StatusCode::kLimitExceeded, "wall points: out of memory");

@@ -160,7 +160,7 @@ int main(int argc, char** argv) {
 
   std::vector<float> gains;
   double t0 = now();
-  airtree::compute_slice_gains(view, airtree::EqualizeParams{}, airtree::Progress{}, &gains);
+  airtree::compute_slice_gains(view, airtree::EqualizeParams{}, airtree::Execution{}, &gains);
   std::printf("slice gains: %.3f s\n", now() - t0);
   view.slice_gain = gains.data();
 
@@ -172,11 +172,12 @@ int main(int argc, char** argv) {
       size_t count = 0;
       for (int r = 0; r < runs; ++r) {
         airtree::CorePointParams params;
-        params.threads = threads;
         params.max_points = max_points;
+        airtree::Execution exec;
+        exec.threads = threads;
         std::vector<airtree::CorePoint> pts;
         t0 = now();
-        const airtree::Status st = airtree::compute_core_points(view, params, airtree::Progress{}, &pts);
+        const airtree::Status st = airtree::compute_core_points(view, params, exec, &pts);
         times.push_back(now() - t0);
         if (!st.ok()) {
           std::printf("error: %s\n", st.detail.c_str());

@@ -21,7 +21,8 @@
 #include <string>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/carve.h"
+#include "airtree/delaunay.h"
 
 namespace {
 
@@ -169,7 +170,7 @@ int main(int argc, char** argv) {
     airtree::CarveStats st;
     for (int run = 0; run < 3; ++run) {
       const double t0 = now(), c0 = cpu_now();
-      airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, &tets);
+      airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, airtree::Execution{}, &tets);
       const double t1 = now(), c1 = cpu_now();
       if (!s.ok()) {
         std::fprintf(stderr, "delaunay: %s\n", s.detail.c_str());
@@ -179,7 +180,7 @@ int main(int argc, char** argv) {
       tcpu.push_back(c1 - c0);
       if (!seeds.empty()) {
         s = airtree::carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g,
-                                   airtree::CarveParams(), &mesh, &st);
+                                   airtree::CarveParams(), airtree::Execution{}, &mesh, &st);
         if (!s.ok()) std::fprintf(stderr, "carve: %s\n", s.detail.c_str());
         tc.push_back(now() - t1);
       }

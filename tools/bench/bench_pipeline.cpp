@@ -121,15 +121,15 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
   ReconstructResult r;
   if (s.ok()) {
     ReconstructParams p;
-    p.threads = threads;
+    Execution exec;
+    exec.threads = threads;
     p.keep_intermediates = !dump_points.empty();
     // As the CLI does: the voxels are unmapped once the wall points are cast.
     p.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
     p.volume_done_user = &file;
-    Progress progress;
-    progress.fn = &on_progress;
-    progress.user = &watch;
-    s = reconstruct(file.view(), p, progress, &r);
+    exec.progress.fn = &on_progress;
+    exec.progress.user = &watch;
+    s = reconstruct(file.view(), p, exec, &r);
   }
   if (s.ok()) {
     for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
@@ -314,7 +314,7 @@ void delaunay_side_by_side(const std::string& name, const std::string& ply, cons
       reset_hwm();
       double t0 = now();
       Tetrahedralization t;
-      Status st = delaunay_tetrahedralize(xyz.data(), pts.size(), spacing, &t);
+      Status st = delaunay_tetrahedralize(xyz.data(), pts.size(), spacing, airtree::Execution{}, &t);
       double rec[3] = {now() - t0, double(vm_hwm_bytes() - std::min(before, vm_hwm_bytes())), st.ok() ? double(t.tet_count()) : -1};
       (void)!::write(fds[1], rec, sizeof rec);
       ::_exit(0);

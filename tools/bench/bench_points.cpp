@@ -15,9 +15,10 @@
 
 #include "airtree/core_filter.h"
 #include "airtree/core_points.h"
+#include "airtree/decimate.h"
 #include "airtree/equalize.h"
 #include "airtree/phantom.h"
-#include "airtree/random.h"
+#include "../../engine/src/random.h"
 #include "airtree/wall_points.h"
 
 using namespace airtree;
@@ -65,16 +66,16 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, in
     size_t n_f = 0, n_w = 0, n_d = 0;
     for (int run = 0; run < runs; ++run) {
       CoreFilterParams fp;
-      fp.threads = threads;
       WallPointParams wp;
-      wp.threads = threads;
+      Execution exec;
+      exec.threads = threads;
       wp.space_skipping = skipping;
       std::vector<CorePoint> filtered;
       std::vector<WallPoint> wall, kept;
       const double t0 = now(), u0 = cpu();
-      if (!filter_core_points(cores, view.geometry, fp, Progress{}, &filtered).ok()) { std::printf("stage failed\n"); return; }
+      if (!filter_core_points(cores, view.geometry, fp, exec, &filtered).ok()) { std::printf("stage failed\n"); return; }
       const double t1 = now(), u1 = cpu();
-      if (!compute_wall_points(view, filtered, wp, Progress{}, &wall).ok()) { std::printf("stage failed\n"); return; }
+      if (!compute_wall_points(view, filtered, wp, exec, &wall).ok()) { std::printf("stage failed\n"); return; }
       const double t2 = now(), u2 = cpu();
       if (!decimate_points(wall, view.geometry, DecimateParams{}, &kept).ok()) { std::printf("stage failed\n"); return; }
       const double t3 = now(), u3 = cpu();
@@ -109,17 +110,18 @@ int run_phantom() {
   view.type = VoxelType::kI16;
   view.slices = slices.data();
   std::vector<float> gains;
-  if (!compute_slice_gains(view, EqualizeParams{}, Progress{}, &gains).ok()) return 1;
+  if (!compute_slice_gains(view, EqualizeParams{}, Execution{}, &gains).ok()) return 1;
   view.slice_gain = gains.data();
   std::vector<CorePoint> cores;
   CorePointParams cp;
-  cp.threads = 2;
+  Execution two;
+  two.threads = 2;
   t = now();
-  if (!compute_core_points(view, cp, Progress{}, &cores).ok()) return 1;
+  if (!compute_core_points(view, cp, two, &cores).ok()) return 1;
   std::printf("core points %.1f s: %zu, K = %lld\n", now() - t, cores.size(),
               (long long)default_selected_count(g.voxel_count()));
   std::vector<CorePoint> filtered;
-  if (!filter_core_points(cores, g, CoreFilterParams{}, Progress{}, &filtered).ok()) return 1;
+  if (!filter_core_points(cores, g, CoreFilterParams{}, Execution{}, &filtered).ok()) return 1;
   std::vector<uint8_t> mask;
   if (phantom_lumen_mask(truth, g, &mask).ok()) {
     size_t inside = 0;

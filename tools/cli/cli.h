@@ -80,5 +80,6 @@ int cmd_wall_points(Args& args);
 int cmd_reconstruct(Args& args);
 int cmd_phantom(Args& args);
 int cmd_render(Args& args);
+int cmd_params(Args& args);
 
 }  // namespace airtree::cli

@@ -41,7 +41,7 @@ int cmd_info(Args& args) {
     }
   const double mean = sum / double(g.voxel_count());
   const uint64_t volume_bytes = g.voxel_count() * voxel_type_size(v.type);
-  const uint64_t engine_bytes = estimate_reconstruct_memory(g, ReconstructParams{});
+  const uint64_t engine_bytes = estimate_reconstruct_memory(g, ReconstructParams{}, Execution{});
 
   if (json) {
     JsonWriter w;

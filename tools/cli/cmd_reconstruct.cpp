@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -15,7 +16,10 @@
 #include "airtree/io/point_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
+#include "airtree/parameters.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
+#include "airtree/version.h"
 #include "cli.h"
 #include "json_writer.h"
 
@@ -25,92 +29,65 @@ namespace {
 // Options shared by every command that runs the engine.
 struct EngineOptions {
   ReconstructParams params;
+  Execution exec;
   std::string input;
 };
 
+// CLI spellings renamed when every parameter got one name (parameters.h): a user of an old
+// script is told the new one.
+const char* renamed_flag(const std::string& flag) {
+  static const char* const kRenamed[][2] = {
+      {"--selected", "--selected-count"},         {"--ray-length", "--ray-length-factor"},
+      {"--stop-hu", "--stop-above-hu"},           {"--decimate", "--decimate-radius"},
+      {"--decimate-feature", "--feature-fraction"}, {"--max-tet-radius", "--max-tet-radius-mm"},
+      {"--max-area", "--max-component-area-mm2"}, {"--seeds", "--seed-count"},
+  };
+  for (const auto& r : kRenamed)
+    if (flag == r[0] || flag.rfind(std::string(r[0]) + "=", 0) == 0) return r[1];
+  return nullptr;
+}
+
 bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
-  ReconstructParams& p = o->params;
   std::string v;
   int64_t n = 0;
-  double d = 0;
   auto bad = [&](const std::string& what) {
     *err = "invalid value for " + what + ": '" + v + "'";
     return false;
   };
   if (a.take("--seed", &v)) {
     if (!parse_int(v, 0, INT64_MAX, &n)) return bad("--seed");
-    p.seed = uint64_t(n);
+    o->exec.seed = uint64_t(n);
   }
   if (a.take("--threads", &v)) {
     if (!parse_int(v, 1, 256, &n)) return bad("--threads");
-    p.threads = int(n);
+    o->exec.threads = int(n);
   }
   if (a.take("--memory-mb", &v)) {
     if (!parse_int(v, 16, int64_t(1) << 30, &n)) return bad("--memory-mb");
-    p.memory_limit_bytes = uint64_t(n) << 20;
-    // The slab budget of the core-point stage follows the limit (a quarter of it, at most 64 MB).
-    p.core.memory_budget_bytes = std::min<size_t>(p.core.memory_budget_bytes, size_t(p.memory_limit_bytes / 4));
+    o->exec.memory_limit_bytes = uint64_t(n) << 20;
   }
-  if (a.take("--airway-max-hu", &v)) {
-    if (!parse_double(v, &d) || d < -1100 || d > 3000) return bad("--airway-max-hu");
-    p.core.airway_upper_hu = float(d);
-  }
-  if (a.flag("--no-equalize")) p.equalize.enabled = false;
-  if (a.take("--selected", &v)) {
-    if (!parse_int(v, 1, 100000000, &n)) return bad("--selected");
-    p.filter.selected_count = n;
-  }
-  if (a.take("--directions", &v)) {
-    if (!parse_int(v, 1, 100000, &n)) return bad("--directions");
-    p.filter.directions = int(n);
-  }
-  if (a.take("--rays", &v)) {
-    if (!parse_int(v, 1, 100000, &n)) return bad("--rays");
-    p.wall.rays = int(n);
-  }
-  if (a.take("--ray-length", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--ray-length");
-    p.wall.max_length_factor = d;
-  }
-  if (a.take("--stop-hu", &v)) {
-    if (v == "inf" || v == "off") {
-      p.core.stop_above_hu = std::numeric_limits<float>::infinity();
-    } else {
-      if (!parse_double(v, &d)) return bad("--stop-hu");
-      p.core.stop_above_hu = float(d);
+  // Every method parameter under its one name: --name VALUE, booleans also --no-name.
+  for (size_t i = 0; i < parameter_count(); ++i) {
+    const ParamInfo& info = *parameter_info(i);
+    std::string flag = std::string("--") + info.name;
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    double d = 0;
+    bool given = false;
+    if (info.kind == ParamKind::kBoolean && a.flag("--no-" + flag.substr(2))) {
+      d = 0, given = true;
+    } else if (a.take(flag, &v)) {
+      given = true;
+      if (info.allows_infinity && (v == "inf" || v == "off")) d = std::numeric_limits<double>::infinity();
+      else if (!parse_double(v, &d)) return bad(flag);
     }
-  }
-  if (a.take("--decimate", &v)) {
-    if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");
-    p.decimate.radius = d;
-  }
-  if (a.take("--edge-window", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--edge-window");
-    p.wall.edge_window = d;
-  }
-  if (a.take("--decimate-feature", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--decimate-feature");
-    p.decimate.feature_fraction = d;
-  }
-  if (a.take("--cavity-ratio", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 1e6) return bad("--cavity-ratio");
-    p.carve.max_cavity_ratio = d;
-  }
-  if (a.take("--max-tet-radius", &v)) {
-    if (!parse_double(v, &d) || d < 0) return bad("--max-tet-radius");
-    p.carve.max_airway_tet_radius_mm = d;
-  }
-  if (a.take("--max-area", &v)) {
-    if (!parse_double(v, &d) || d < 0) return bad("--max-area");
-    p.core.max_component_area_mm2 = d;
-  }
-  if (a.take("--size-limit", &v)) {
-    if (!parse_int(v, 0, UINT32_MAX, &n)) return bad("--size-limit");
-    p.carve.max_unclassified_merge = uint32_t(n);
-  }
-  if (a.take("--seeds", &v)) {
-    if (!parse_int(v, 1, 1000000, &n)) return bad("--seeds");
-    p.seed_count = int(n);
+    if (!given) continue;
+    const Status s = set_parameter(&o->params, info.name, d);
+    if (!s.ok()) {  // s.detail: "NAME = VALUE: expected ..."
+      const size_t colon = s.detail.find(": ");
+      *err = "invalid value for " + flag + ": '" + v + "'" +
+             (colon == std::string::npos ? "" : " (" + s.detail.substr(colon + 2) + ")");
+      return false;
+    }
   }
   if (!a.error().empty()) {
     *err = a.error();
@@ -122,7 +99,11 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
 int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest) {
   std::string err;
   if (!parse_engine_options(a, o, &err)) return usage_error(err);
-  if (!a.positionals(rest, &err)) return usage_error(err);
+  if (!a.positionals(rest, &err)) {
+    const std::string bad = err.rfind("unknown option ", 0) == 0 ? err.substr(15) : "";
+    if (const char* now = renamed_flag(bad)) err += " (renamed " + std::string(now) + ")";
+    return usage_error(err);
+  }
   if (rest->size() != 1) return usage_error("expected exactly one INPUT");
   o->input = (*rest)[0];
   Status s = io::open_volume(o->input, io::ReadOptions{}, file);
@@ -173,37 +154,23 @@ void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string&
   w.end_object();
 }
 
-void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
+// The method parameters under their registry names, then the execution options.
+void params_json(JsonWriter& w, const ReconstructParams& p, const Execution& exec) {
   w.begin_object();
-  w.key("seed").value(p.seed);
-  w.key("threads").value(threads);
-  w.key("memory_limit_bytes").value(p.memory_limit_bytes);
-  w.key("equalize").value(p.equalize.enabled);
-  w.key("airway_upper_hu").value(double(p.core.airway_upper_hu));
-  w.key("core_memory_budget_bytes").value(uint64_t(p.core.memory_budget_bytes));
-  w.key("filter").begin_object()
-      .key("selected_count").value(p.filter.selected_count)
-      .key("directions").value(p.filter.directions)
-      .key("length").value(p.filter.length)
-      .key("epsilon").value(p.filter.epsilon)
-      .key("min_count").value(p.filter.min_count)
-      .end_object();
-  w.key("wall").begin_object()
-      .key("rays").value(p.wall.rays)
-      .key("step").value(p.wall.step)
-      .key("tolerance").value(p.wall.tolerance)
-      .key("max_length_factor").value(p.wall.max_length_factor)
-      .key("edge_window").value(p.wall.edge_window)
-      .end_object();
-  w.key("decimate_radius").value(p.decimate.radius);
-  w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);
-  w.key("carve_size_limit").value(uint64_t(p.carve.max_unclassified_merge));
-  w.key("carve_max_tet_radius_mm").value(p.carve.max_airway_tet_radius_mm);
-  w.key("carve_max_cavity_ratio").value(p.carve.max_cavity_ratio);
-  w.key("core_max_component_area_mm2").value(p.core.max_component_area_mm2);
-  w.key("core_stop_above_hu").value(double(p.core.stop_above_hu));
-  w.key("seed_count").value(p.seed_count);
-  w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
+  w.key("seed").value(exec.seed);
+  w.key("threads").value(exec.thread_count());
+  w.key("memory_limit_bytes").value(exec.memory_limit_bytes);
+  for (size_t i = 0; i < parameter_count(); ++i) {
+    const ParamInfo& info = *parameter_info(i);
+    double v = 0;
+    get_parameter(p, info.name, &v);
+    w.key(info.name);
+    if (info.kind == ParamKind::kBoolean) w.value(v != 0);
+    else if (info.kind == ParamKind::kInteger) w.value(int64_t(v));
+    else if (std::isinf(v)) w.value("inf");
+    else w.value(v);
+  }
+  w.key("seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();
 }
 
@@ -224,17 +191,13 @@ std::string count_note(uint64_t in, uint64_t out, const char* what) {
   return std::to_string(in) + " -> " + std::to_string(out) + " " + what;
 }
 
-int resolved_threads(const ReconstructParams& p) {
-  return p.threads > 0 ? p.threads : int(std::max(1u, std::thread::hardware_concurrency()));
-}
-
-// The input view with the slice gains of [IV] attached (gains owned by the caller).
-Status equalized_view(const io::VolumeFile& file, const ReconstructParams& p, ProgressDisplay& display,
-                      std::vector<float>* gains, VolumeView* view) {
-  AIRTREE_TRY(compute_slice_gains(file.view(), p.equalize, display.progress(), gains));
-  *view = file.view();
-  view->slice_gain = gains->data();
-  return Status::Ok();
+// Prints the stages that ran, as reconstruct() recorded them.
+void show_stages(ProgressDisplay& display, const ReconstructResult& r) {
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
+    const StageRecord& st = r.stages[i];
+    if (st.seconds == 0 && st.items_in == 0) continue;
+    display.stage_done(Stage(i), st.seconds, count_note(st.items_in, st.items_out, ""));
+  }
 }
 
 }  // namespace
@@ -248,19 +211,14 @@ int cmd_core_points(Args& a) {
   std::vector<std::string> rest;
   if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
   ProgressDisplay display(quiet);
-  std::vector<float> gains;
-  VolumeView v;
-  Status s = equalized_view(file, o.params, display, &gains, &v);
+  o.params.last_stage = Stage::kCorePoints;
+  o.exec.progress = display.progress();
+  ReconstructResult r;
+  const Status s = reconstruct(file.view(), o.params, o.exec, &r);
+  show_stages(display, r);
   if (!s.ok()) return fail(s);
-  CorePointParams cp = o.params.core;
-  cp.threads = resolved_threads(o.params);
-  std::vector<CorePoint> core;
-  const double t0 = now_seconds();
-  s = compute_core_points(v, cp, display.progress(), &core);
-  if (!s.ok()) return fail(s);
-  display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
-  s = io::write_core_points_ply(out, core);
-  if (!s.ok()) return fail_output(s);
+  const Status w = io::write_core_points_ply(out, r.core_points);
+  if (!w.ok()) return fail_output(w);
   return kExitOk;
 }
 
@@ -274,39 +232,18 @@ int cmd_wall_points(Args& a) {
   std::vector<std::string> rest;
   if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
   ProgressDisplay display(quiet);
-  const ReconstructParams& p = o.params;
-  const int threads = resolved_threads(p);
-  std::vector<float> gains;
-  VolumeView v;
-  Status s = equalized_view(file, p, display, &gains, &v);
+  // reconstruct() stopped after decimation: the same stages and seeds as a full run.
+  o.params.last_stage = Stage::kDecimate;
+  o.params.keep_intermediates = !filtered_out.empty();
+  o.exec.progress = display.progress();
+  ReconstructResult r;
+  Status s = reconstruct(file.view(), o.params, o.exec, &r);
+  show_stages(display, r);
   if (!s.ok()) return fail(s);
-  // The same stages and derived seeds as reconstruct(), stopped after decimation.
-  std::vector<CorePoint> core, filtered;
-  std::vector<WallPoint> wall, decimated;
-  CorePointParams cp = p.core;
-  cp.threads = threads;
-  double t0 = now_seconds();
-  if (!(s = compute_core_points(v, cp, display.progress(), &core)).ok()) return fail(s);
-  display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
-  CoreFilterParams fp = p.filter;
-  fp.threads = threads;
-  fp.seed = derive_stage_seed(p.seed, 1);
-  t0 = now_seconds();
-  if (!(s = filter_core_points(core, v.geometry, fp, display.progress(), &filtered)).ok()) return fail(s);
-  display.stage_done(Stage::kFilter, now_seconds() - t0, count_note(core.size(), filtered.size(), "core points"));
-  WallPointParams wp = p.wall;
-  wp.threads = threads;
-  wp.seed = derive_stage_seed(p.seed, 2);
-  t0 = now_seconds();
-  if (!(s = compute_wall_points(v, filtered, wp, display.progress(), &wall)).ok()) return fail(s);
-  display.stage_done(Stage::kWallPoints, now_seconds() - t0, std::to_string(wall.size()) + " wall points");
-  t0 = now_seconds();
-  if (!(s = decimate_points(wall, v.geometry, p.decimate, &decimated)).ok()) return fail(s);
-  display.stage_done(Stage::kDecimate, now_seconds() - t0, count_note(wall.size(), decimated.size(), "wall points"));
   OutputSet outputs;
-  if (!(s = io::write_wall_points_ply(out, decimated)).ok()) return fail_output(s);
+  if (!(s = io::write_wall_points_ply(out, r.decimated_points)).ok()) return fail_output(s);
   outputs.add(out);
-  if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, filtered)).ok()) {
+  if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
     outputs.discard();
     return fail_output(s);
   }
@@ -354,19 +291,15 @@ int cmd_reconstruct(Args& a) {
   // only): unmapping them before the Delaunay stage lowers the run's peak memory by the volume.
   o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
   o.params.volume_done_user = &file;
-  const int threads = resolved_threads(o.params);
-
   ProgressDisplay display(quiet);
+  o.exec.progress = display.progress();
   display.stage_done(Stage::kRead, read_seconds,
                      std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
                          std::to_string(g.dims[2]) + " " + file.format());
   ReconstructResult r;
-  Status s = reconstruct(view, o.params, display.progress(), &r);
+  Status s = reconstruct(view, o.params, o.exec, &r);
   const StageRecord* st = r.stages;
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
-    if (st[i].seconds == 0 && st[i].items_in == 0) continue;
-    display.stage_done(Stage(i), st[i].seconds, count_note(st[i].items_in, st[i].items_out, ""));
-  }
+  show_stages(display, r);
   if (!s.ok()) return fail(s);
 
   OutputSet outputs;
@@ -415,11 +348,11 @@ int cmd_reconstruct(Args& a) {
   if (!report_path.empty()) {
     JsonWriter w;
     w.begin_object();
-    w.key("airtree_version").value("0.1.0");
+    w.key("airtree_version").value(AIRTREE_VERSION_STRING);
     w.key("input");
     geometry_json(w, file, o.input);
     w.key("parameters");
-    params_json(w, o.params, threads);
+    params_json(w, o.params, o.exec);
     w.key("stages").begin_array();
     auto stage = [&](Stage sg, double sec, uint64_t in, uint64_t outn) {
       w.begin_object().key("name").value(stage_name(sg)).key("seconds").value(sec)

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <string>
 
+#include "airtree/version.h"
 #include "cli.h"
 
 namespace {
@@ -20,15 +21,12 @@ const char kUsage[] =
     "  airtree phantom OUT.nii.gz --truth TRUTH.json [--dims I,J,K] [--spacing MM] [--seed N]\n"
     "          [--generations N] [--noise HU] [--no-vessels] [--no-esophagus]\n"
     "  airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX]   (anterior, left, superior)\n"
+    "  airtree params [--markdown]   (every tuning option with its default and range)\n"
     "  airtree help | version\n"
     "\n"
     "INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, or a DICOM series folder.\n"
-    "tuning options: --airway-max-hu HU (-500)  --no-equalize  --selected K (auto)\n"
-    "  --directions D (100)  --rays R (200)  --size-limit N (100)  --seeds N (100)\n"
-    "  --decimate SPACINGS (0.333)\n"
-    "  beyond the paper (0 = the paper's rule; for --stop-hu, inf):\n"
-    "  --max-area MM2 (1200)  --ray-length FACTOR (3)  --max-tet-radius MM (20)  --stop-hu HU (-400)\n"
-    "  --edge-window SPACINGS (2)  --decimate-feature FRACTION (0.1)  --cavity-ratio R (3.5)\n"
+    "tuning options: --NAME VALUE for every parameter 'airtree params' lists, e.g. --rays 200,\n"
+    "  --airway-max-hu -500, --seed-count 100, --no-equalize (booleans: --NAME 0|1 or --no-NAME)\n"
     "exit codes: 0 ok, 1 failure writing outputs or internal error, 2 usage, 3 unreadable or\n"
     "  invalid input, 4 no airway found, 5 memory or size limit reached\n";
 
@@ -47,7 +45,7 @@ int main(int argc, char** argv) {
     return kExitOk;
   }
   if (cmd == "version" || cmd == "--version") {
-    std::printf("airtree 0.1.0\n");
+    std::printf("airtree %s\n", AIRTREE_VERSION_STRING);
     return kExitOk;
   }
   if (cmd == "info") return cmd_info(args);
@@ -56,5 +54,6 @@ int main(int argc, char** argv) {
   if (cmd == "wall-points") return cmd_wall_points(args);
   if (cmd == "phantom") return cmd_phantom(args);
   if (cmd == "render") return cmd_render(args);
+  if (cmd == "params") return cmd_params(args);
   return usage_error("unknown command '" + cmd + "'");
 }

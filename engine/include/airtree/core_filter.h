@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "airtree/points.h"
-#include "airtree/progress.h"
+#include "airtree/execution.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -14,11 +14,9 @@ namespace airtree {
 struct CoreFilterParams {
   int64_t selected_count = 0;  // K; 0 = 15000 * cbrt(voxels / 80e6)
   int directions = 100;        // D
-  double length = 10.0;        // lambda, in units of the mean voxel spacing
-  double epsilon = 1.0;        // in units of the mean voxel spacing
-  int min_count = 8;           // N: the best count must exceed this
-  uint64_t seed = 1;
-  int threads = 1;
+  double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
+  double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
+  int streak_min_count = 8;     // N: the best count must exceed this
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
@@ -29,14 +27,14 @@ int64_t default_selected_count(uint64_t voxel_count) noexcept;
 // Distances are measured in physical ijk (ijk * spacing); a point is "within eps" when its
 // squared distance is <= eps^2. Selection order: (uncertainty, then the canonical order of
 // sort_core_points_canonical, then input index). The directions of the point of rank s come
-// from Rng(seed, s) (airtree/random.h), uniform in physical space; the first best direction
+// from Rng(derive_stage_seed(exec.seed, 1), s) (engine/src/random.h), uniform in physical space; the first best direction
 // wins ties. Output order: selection order (increasing uncertainty), identical for any thread
 // count and any permutation of distinct input points. Only `in` is read; *out is replaced.
 // Returns kOk, kInvalidArgument (a parameter out of range, spacing not positive, a non-finite
 // coordinate, uncertainty or threshold), kLimitExceeded (2^32 points or out of memory),
 // kCancelled.
 Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
-                          const CoreFilterParams& params, const Progress& progress,
+                          const CoreFilterParams& params, const Execution& exec,
                           std::vector<CorePoint>* out);
 
 }  // namespace airtree

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "airtree/points.h"
-#include "airtree/progress.h"
+#include "airtree/execution.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -17,10 +17,9 @@ struct CorePointParams {
   // A component whose minimum intensity is above this bound (HU, equalized scale) yields no core
   // point. Conservative: real airway lumen is below -900 HU; partial-volume small airways
   // keep a darkest pixel well below -500 HU.
-  float airway_upper_hu = -500.0f;
+  float airway_max_hu = -500.0f;
   bool orientations[3] = {true, true, true};  // slices perpendicular to i, j, k
   size_t memory_budget_bytes = size_t(64) << 20;  // for slabs and per-thread scratch
-  int threads = 1;  // worker threads (>= 1); the output does not depend on it
   // Upper bound on the slices perpendicular to i gathered per pass (0: as many as the budget
   // allows). Only for tests and tuning: the output does not depend on it.
   int max_slab_slices = 0;
@@ -31,7 +30,7 @@ struct CorePointParams {
   // only uses the K lowest, so the pipeline sets max_points = K.
   uint64_t max_points = 0;
   // Ours, beyond the paper: a component whose area (size pixels x the slice's pixel area, mm^2)
-  // exceeds this yields no core point, like one above airway_upper_hu. No airway cross-section is
+  // exceeds this yields no core point, like one above airway_max_hu. No airway cross-section is
   // larger (an adult trachea is at most ~27 mm wide, ~600 mm^2, ~750 mm^2 cut at 35 degrees),
   // while hole-free pockets of lung cut lengthwise by coronal or sagittal slices are, and the
   // rays of their core points reach the whole lung surface. 0 = no limit (the paper).
@@ -88,12 +87,12 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
 // slices filled in one pass over the volume (B from memory_budget_bytes); it does not grow with
 // the number of slices, only with the output (at most 2 x max_points per thread when bounded). The volume's bytes are only read.
 // Progress: Stage::kCorePoints, counted in slices, from the calling thread between blocks.
-// Returns kOk; kInvalidArgument (out null, empty volume, threads < 1); kLimitExceeded when the
+// Threads: exec.thread_count(). Returns kOk; kInvalidArgument (out null, empty volume); kLimitExceeded when the
 // budget cannot hold one slice plus scratch per thread, a dimension exceeds 32768, or memory
 // runs out; kCancelled when the progress callback returns false; kInternal if a thread cannot
 // be started.
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
-                           const Progress& progress, std::vector<CorePoint>* out);
+                           const Execution& exec, std::vector<CorePoint>* out);
 
 // Sorts by (orientation, z, y, x, uncertainty, threshold, size): a total order on values.
 void sort_core_points_canonical(std::vector<CorePoint>* points);

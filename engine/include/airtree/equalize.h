@@ -10,7 +10,7 @@
 
 #include <vector>
 
-#include "airtree/progress.h"
+#include "airtree/execution.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -23,6 +23,6 @@ struct EqualizeParams {
 // Computes dims[2] gains into *gains (resized). One pass over the volume.
 // Returns kOk, or kCancelled.
 Status compute_slice_gains(const VolumeView& volume, const EqualizeParams& params,
-                           const Progress& progress, std::vector<float>* gains);
+                           const Execution& exec, std::vector<float>* gains);
 
 }  // namespace airtree

@@ -3,18 +3,25 @@
 //   VolumeView ─▶ equalize [IV] ─▶ core points [III-A] ─▶ filter [III-B] ─▶ wall points [III-C]
 //              ─▶ decimate ─▶ Delaunay (Qhull) ─▶ carve [III-D] ─▶ TriMesh (ijk)
 //
-// Every stage is also callable on its own (see the stage headers). reconstruct() owns no files:
-// the caller opens the volume (airtree::io) and writes the outputs.
+// reconstruct() is the only composer of the stages; every stage is also a plain function of its
+// own header (equalize.h, core_points.h, core_filter.h, wall_points.h, decimate.h, delaunay.h,
+// carve.h; then mesh_stats.h, rasterize.h). reconstruct() owns no files: the caller opens the
+// volume (airtree::io) and writes the outputs.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
+#include "airtree/carve.h"
 #include "airtree/core_filter.h"
 #include "airtree/core_points.h"
+#include "airtree/decimate.h"
+#include "airtree/delaunay.h"
 #include "airtree/equalize.h"
+#include "airtree/execution.h"
 #include "airtree/mesh.h"
+#include "airtree/mesh_stats.h"
 #include "airtree/points.h"
 #include "airtree/progress.h"
 #include "airtree/status.h"
@@ -23,6 +30,9 @@
 
 namespace airtree {
 
+// Every tunable of the method, one struct per stage. The defaults are the paper's values plus our
+// additions (each of which has a value that restores the paper; see the README's table and
+// parameters.h, which names each one once for the CLI, the report and the C API).
 struct ReconstructParams {
   EqualizeParams equalize;
   CorePointParams core;
@@ -31,24 +41,25 @@ struct ReconstructParams {
   DecimateParams decimate;
   CarveParams carve;
 
-  uint64_t seed = 1;  // one seed for every random choice; per-stage seeds are derived from it
-  int threads = 0;    // 0 = all hardware threads; results do not depend on it
-  // Hard limit on the engine's own allocations (estimated before each stage); 0 = none.
-  // The mapped volume is not counted. Exceeding it gives kLimitExceeded before the stage runs.
-  uint64_t memory_limit_bytes = 0;
-
-  // Seeds for carving (paper III-D): the seed_count lowest-uncertainty filtered core points,
-  // unless seed_points_ijk (3 floats per seed, ijk) is given, which then replaces them.
+  // Seeds for carving (paper III-D): the seed_count lowest-uncertainty filtered core points
+  // (carve_seed_points), unless seed_points_ijk (3 floats per seed, ijk) is given, which then
+  // replaces them.
   int seed_count = 100;
   std::vector<float> seed_points_ijk;
 
-  // When false, the intermediate point sets are released as soon as the next stage has them.
+  // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay or
+  // kCarve (the default, the whole reconstruction). The output of the last stage run is always
+  // kept in the result (see ReconstructResult); the mesh only when it is kCarve.
+  Stage last_stage = Stage::kCarve;
+  // When false, each intermediate set is released as soon as the next stage has it; when true,
+  // every one is kept in the result.
   bool keep_intermediates = false;
 
   // Optional: called once, right after the wall points (the last read of voxels) and before the
   // Delaunay stage, which holds the memory peak. From then on reconstruct() never touches the
   // volume or its view again, so a host that owns the mapping may unmap it or drop its pages
-  // here (the CLI closes the input file). Not called when a stage before it fails.
+  // here (the CLI closes the input file). Not called when a stage before it fails or when
+  // last_stage comes before kWallPoints.
   void (*volume_done)(void* user) = nullptr;
   void* volume_done_user = nullptr;
 };
@@ -60,37 +71,41 @@ struct StageRecord {
 };
 
 struct ReconstructResult {
-  TriMesh mesh;                    // ijk, outward oriented, largest component
+  TriMesh mesh;                    // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
-  std::vector<float> seeds_ijk;    // the seeds used, 3 floats each
+  std::vector<float> seeds_ijk;    // the seeds used, 3 floats each (once the filter has run)
 
-  // Filled only when ReconstructParams::keep_intermediates is true.
-  std::vector<CorePoint> core_points;
-  std::vector<CorePoint> filtered_points;
-  std::vector<WallPoint> wall_points;
-  std::vector<WallPoint> decimated_points;
+  // Each filled when keep_intermediates is true or when its stage is the last one run.
+  std::vector<CorePoint> core_points;       // compute_core_points (only the K lowest unless kept)
+  std::vector<CorePoint> filtered_points;   // filter_core_points
+  std::vector<WallPoint> wall_points;       // compute_wall_points
+  std::vector<WallPoint> decimated_points;  // decimate_points
+  std::vector<float> delaunay_points;       // delaunay_input_points (decimated + frame), ijk
+  Tetrahedralization tets;                  // delaunay_tetrahedralize of delaunay_points
 };
 
-// Runs the pipeline. volume.slice_gain must be null (the pipeline computes and attaches its own
-// gains to a private copy of the view). Never throws, prints or exits.
-// Returns kOk; kInvalidArgument (bad parameters); kNoAirway (a volume one voxel thick, no core
-// point, nothing survived the filter, no wall point, or an empty surface — the detail says which); kLimitExceeded (memory
-// limit, or bad_alloc); kCancelled (progress returned false); kInternal (Qhull failure).
-// On failure *result holds whatever was computed before the failing stage.
+// Runs the stages from equalization to params.last_stage, each as the stage function of its own
+// header called with `exec`, so a host calling them one by one with the same arguments gets the
+// same sets. exec.threads is resolved once (Execution::thread_count) and the seed of every random
+// stage derives from exec.seed. volume.slice_gain must be null (the pipeline computes and
+// attaches its own gains to a private copy of the view). Never throws, prints or exits.
+// Before each stage its memory need is estimated and checked against exec.memory_limit_bytes;
+// the core-point slab budget is capped at a quarter of the limit.
+// Returns kOk; kInvalidArgument (bad parameters or last_stage); kNoAirway (a volume one voxel
+// thick, no core point, nothing survived the filter, no wall point, or an empty surface — the
+// detail says which); kLimitExceeded (memory limit, or bad_alloc); kCancelled (progress returned
+// false); kInternal (Qhull failure). On failure *result holds whatever was computed before the
+// failing stage.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
-                   const Progress& progress, ReconstructResult* result);
-
-// The seed of stage `stage` (1 = filter, 2 = wall points) derived from the user's seed; the
-// pipeline uses it, and so must any host that runs the stages one by one to get the same output.
-uint64_t derive_stage_seed(uint64_t seed, uint64_t stage) noexcept;
+                   const Execution& exec, ReconstructResult* result);
 
 // A rough upper estimate of the engine's peak allocations for reconstruct() on this geometry
 // (bytes, excluding the mapped volume); used for `airtree info` and the memory limit.
 uint64_t estimate_reconstruct_memory(const VolumeGeometry& geometry,
-                                     const ReconstructParams& params);
+                                     const ReconstructParams& params, const Execution& exec);
 
 }  // namespace airtree

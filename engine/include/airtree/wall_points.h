@@ -1,11 +1,11 @@
-// airtree — wall points by ray casting (paper III-C) and their decimation.
+// airtree — wall points by ray casting (paper III-C).
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
 #include "airtree/points.h"
-#include "airtree/progress.h"
+#include "airtree/execution.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -13,10 +13,8 @@ namespace airtree {
 
 struct WallPointParams {
   int rays = 200;          // R random unit directions per core point (uniform in physical space)
-  double step = 0.5;       // marching step, in units of the mean voxel spacing
-  double tolerance = 1e-3; // bisection stops below this length (mean-spacing units)
-  uint64_t seed = 1;
-  int threads = 1;
+  double ray_step = 0.5;       // marching step, in units of the mean voxel spacing
+  double ray_tolerance = 1e-3; // bisection stops below this length (mean-spacing units)
   // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
   // over blocks entirely below its threshold. It never changes the output (the skipped samples
   // are provably below the threshold). 0: off, otherwise on. Off by default: on the benchmark
@@ -27,54 +25,31 @@ struct WallPointParams {
   // half-maximum of the ray's own lumen-to-wall rise, searched up to edge_window mean spacings
   // past the crossing (see cast_ray in wall_points.cpp). 0 = the paper's threshold crossing.
   double edge_window = 2.0;
-  // Ours, beyond the paper: a ray longer than max_length_factor * r + 2 mean spacings, with r
+  // Ours, beyond the paper: a ray longer than ray_length_factor * r + 2 mean spacings, with r
   // the radius of the disk of the core point's component area (size pixels of its slice), is
   // dropped instead of marching on. Where an airway wall is thin or blurred below the threshold,
   // the paper's unbounded rays escape into the lung and scatter wall points over the lung
   // surface, and the carving then takes the whole lung as airway. 0 = unbounded (the paper).
-  double max_length_factor = 3.0;
+  double ray_length_factor = 3.0;
 };
 
 // Casts params.rays rays from every core point; intensity by volume.sample() (trilinear, value()
 // semantics). A ray stops where the intensity first reaches the point's threshold (bisection
 // between the last two samples), or at its exit from [0, dims-1]^3; a ray longer than the
-// max_length_factor bound is dropped. With edge_window > 0 a threshold hit then moves out to the
+// ray_length_factor bound is dropped. With edge_window > 0 a threshold hit then moves out to the
 // half maximum of the ray's own rise (see WallPointParams). Each wall point carries its core
 // point's uncertainty and, as feature_mm, the radius of the disk of the core point's component
 // (size pixels of its slice). Output: the kept rays per point in input order, identical
 // for any thread count. Ray directions of core point i come from
-// Rng(seed, i) (airtree/random.h), uniform in physical space.
+// Rng(derive_stage_seed(exec.seed, 2), i) (engine/src/random.h), uniform in physical space.
 // A core point that is outside the box, non-finite, or whose own sample is already >= its
 // threshold emits no wall point (all its rays would stop at the point itself).
 // The volume's slices are read, never retained. Returns kOk, kInvalidArgument (rays < 1,
-// step outside [1e-3, 1e3], tolerance outside [1e-9, 1e3], max_length_factor or edge_window
-// out of range, threads < 1, no slices),
+// step outside [1e-3, 1e3], tolerance outside [1e-9, 1e3], ray_length_factor or edge_window
+// out of range, no slices),
 // kLimitExceeded (more than 2^40 rays or out of memory), kCancelled.
 Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
-                           const WallPointParams& params, const Progress& progress,
+                           const WallPointParams& params, const Execution& exec,
                            std::vector<WallPoint>* out);
-
-struct DecimateParams {
-  double radius = 1.0 / 3.0;  // in units of the mean voxel spacing (the paper's rule)
-  // Ours, beyond the paper: sampling follows the local feature size where that is coarser than
-  // the grid rule. Each point p gets r_p = max(radius * mean spacing, feature_fraction *
-  // p.feature_mm), and a kept point u removes p when |p - u| < min(r_u, r_p): a point shot from a
-  // wide lumen (trachea) thins out the wall near it, but never the denser samples that a thin
-  // branch's own core points put on its wall. A fixed third of a voxel puts thousands of points
-  // around a trachea 20 voxels wide, which only feed the Delaunay (~2 KB and ~40 us each): on the
-  // 513x513x400 phantom 0.1 cuts 429k points to 181k with every branch still found; on the
-  // default 1.25 mm phantom it keeps the same branches (seeds 1-3), where 0.15 and 0.2 lose one or
-  // two. 0 = the paper's fixed radius.
-  double feature_fraction = 0.1;
-};
-
-// Scans points by increasing uncertainty (ties by input index); keeps a point p unless it lies
-// closer than min(r_u, r_p) (physical ijk, see DecimateParams) to an already kept point u. Voxel hashes,
-// not a tree: one per power-of-two class of radii, with cells of the class's largest radius.
-// Output: kept points in scan order. Returns kOk, kLimitExceeded (out of memory, 2^31 points) or
-// kInvalidArgument (radius or spacing not positive, feature_fraction negative or not finite, a
-// non-finite point or feature size, or a coordinate more than 2^20 radii from the origin).
-Status decimate_points(const std::vector<WallPoint>& in, const VolumeGeometry& geometry,
-                       const DecimateParams& params, std::vector<WallPoint>* out);
 
 }  // namespace airtree

@@ -43,7 +43,8 @@
 #include <string>
 #include <vector>
 
-#include "airtree/mesh.h"
+#include "airtree/delaunay.h"
+#include "stage_ticker.h"
 
 extern "C" {
 #include <libqhull_r/qhull_ra.h>
@@ -130,7 +131,8 @@ inline uint64_t spread3(uint64_t v) {
   return v;
 }
 
-Status run(const float* xyz, size_t count, const double scale[3], Tetrahedralization* out) {
+Status run(const float* xyz, size_t count, const double scale[3], const Progress& progress,
+           Tetrahedralization* out) {
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
   out->tet_v.clear();
   out->tet_n.clear();
@@ -205,6 +207,10 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
   for (size_t q = 0; q < unique; ++q)
     for (int a = 0; a < 3; ++a) pts[3 * q + a] = double(xyz[3 * size_t(original[q]) + a]) * scale[a];
 
+  // Qhull cannot be interrupted: progress is reported before and after it, and through the
+  // bookkeeping around it (about a tenth of the stage).
+  detail::StageTicker ticker(progress, Stage::kDelaunay);
+  AIRTREE_TRY(ticker.report(0, 4));
   MemFile err;
   AIRTREE_FAIL_IF(err.get() == nullptr, StatusCode::kLimitExceeded,
                   "delaunay: cannot allocate Qhull's message buffer");
@@ -231,6 +237,7 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
     }
   }
 
+  AIRTREE_TRY(ticker.report(3, 4));
   // Map Qhull facet ids to our tetrahedron indices (lower-Delaunay facets only).
   const unsigned facet_id_bound = qh->facet_id;
   std::vector<uint32_t> tet_of_facet(facet_id_bound, kNoIndex);
@@ -341,15 +348,43 @@ Status run(const float* xyz, size_t count, const double scale[3], Tetrahedraliza
     }
   }
   for (uint32_t& v : tv) v = original[v];
-  return Status::Ok();
+  return ticker.report(4, 4);
 }
 
 }  // namespace
 
-Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
-                               Tetrahedralization* out) {
+Status delaunay_input_points(const std::vector<WallPoint>& wall, const VolumeGeometry& g,
+                             std::vector<float>* xyz) {
+  AIRTREE_FAIL_IF(xyz == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
   try {
-    Status s = run(xyz, count, scale, out);
+    xyz->clear();
+    xyz->reserve(3 * (wall.size() + kFramePointCount));
+    for (const WallPoint& w : wall) xyz->insert(xyz->end(), {w.x, w.y, w.z});
+    double lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      const double margin = std::max(5.0, 0.1 * double(g.dims[a]));
+      lo[a] = -margin;
+      hi[a] = double(g.dims[a] - 1) + margin;
+    }
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) {
+          if (i == 1 && j == 1 && k == 1) continue;
+          const int c[3] = {i, j, k};
+          for (int a = 0; a < 3; ++a)
+            xyz->push_back(float(c[a] == 0 ? lo[a] : c[a] == 2 ? hi[a] : 0.5 * (lo[a] + hi[a])));
+        }
+    return Status::Ok();
+  } catch (const std::bad_alloc&) {
+    xyz->clear();
+    return Status::Error(StatusCode::kLimitExceeded, "delaunay: out of memory");
+  }
+}
+
+Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
+                               const Execution& exec, Tetrahedralization* out) {
+  try {
+    Status s = run(xyz, count, scale, exec.progress, out);
     if (!s.ok() && out) {
       out->tet_v.clear();
       out->tet_n.clear();

@@ -1,0 +1,142 @@
+// The parameter registry: one row per tunable, with accessors into ReconstructParams.
+#include "airtree/parameters.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <string>
+
+namespace airtree {
+namespace {
+
+struct Row {
+  ParamInfo info;
+  double (*get)(const ReconstructParams&);
+  void (*set)(ReconstructParams&, double);
+};
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+#define AIRTREE_PARAM(NAME, FIELD, STAGE, KIND, LO, HI, INF, UNIT, PAPER, HELP, TYPE)      \
+  Row {                                                                                      \
+    ParamInfo{NAME, #FIELD, STAGE, ParamKind::KIND, LO, HI, INF, UNIT, PAPER, HELP},         \
+        [](const ReconstructParams& p) { return double(p.FIELD); },                          \
+        [](ReconstructParams& p, double v) { p.FIELD = TYPE(v); }                            \
+  }
+
+const Row kRows[] = {
+    AIRTREE_PARAM("equalize", equalize.enabled, "equalize", kBoolean, 0, 1, false, "", nullptr,
+                  "divide each axial slice by its mean intensity (paper IV)", bool),
+    AIRTREE_PARAM("airway_max_hu", core.airway_max_hu, "core_points", kReal, -1100, 3000, false, "HU",
+                  nullptr, "conservative upper bound on airway lumen intensity", float),
+    AIRTREE_PARAM("max_component_area_mm2", core.max_component_area_mm2, "core_points", kReal, 0, 1e7,
+                  false, "mm2", "0", "largest slice component that may yield a core point", double),
+    AIRTREE_PARAM("stop_above_hu", core.stop_above_hu, "core_points", kReal, -1100, 3100, true, "HU",
+                  "inf", "end each slice's threshold sweep at this intensity", float),
+    AIRTREE_PARAM("selected_count", filter.selected_count, "filter", kInteger, 0, 1e8, false, "",
+                  nullptr, "K lowest-uncertainty core points filtered (0: 15000 x cbrt(voxels / 80 M))",
+                  int64_t),
+    AIRTREE_PARAM("directions", filter.directions, "filter", kInteger, 1, 1e6, false, "", nullptr,
+                  "D random directions tried per core point", int),
+    AIRTREE_PARAM("streak_length", filter.streak_length, "filter", kReal, 1e-3, 1e4, false, "spacings",
+                  nullptr, "lambda, the length of a streak segment", double),
+    AIRTREE_PARAM("streak_epsilon", filter.streak_epsilon, "filter", kReal, 1e-3, 1e4, false, "spacings",
+                  nullptr, "epsilon, the distance to a streak segment that counts", double),
+    AIRTREE_PARAM("streak_min_count", filter.streak_min_count, "filter", kInteger, 0, 1e6, false, "",
+                  nullptr, "N, the count a best streak must exceed", int),
+    AIRTREE_PARAM("rays", wall.rays, "wall_points", kInteger, 1, 1e5, false, "", nullptr,
+                  "R rays cast from each filtered core point", int),
+    AIRTREE_PARAM("ray_step", wall.ray_step, "wall_points", kReal, 1e-3, 1e3, false, "spacings", nullptr,
+                  "marching step along a ray", double),
+    AIRTREE_PARAM("ray_tolerance", wall.ray_tolerance, "wall_points", kReal, 1e-9, 1e3, false, "spacings",
+                  nullptr, "bisection tolerance of a ray's threshold crossing", double),
+    AIRTREE_PARAM("edge_window", wall.edge_window, "wall_points", kReal, 0, 100, false, "spacings", "0",
+                  "window past the crossing searched for the half-maximum edge", double),
+    AIRTREE_PARAM("ray_length_factor", wall.ray_length_factor, "wall_points", kReal, 0, 1e5, false, "",
+                  "0", "drop a ray longer than this x its component's disk radius + 2 spacings", double),
+    AIRTREE_PARAM("space_skipping", wall.space_skipping, "wall_points", kBoolean, 0, 1, false, "", nullptr,
+                  "skip 8^3 blocks below a ray's threshold (same output)", int),
+    AIRTREE_PARAM("decimate_radius", decimate.decimate_radius, "decimate", kReal, 1e-3, 100, false,
+                  "spacings", nullptr, "decimation radius (the paper: a third of a voxel)", double),
+    AIRTREE_PARAM("feature_fraction", decimate.feature_fraction, "decimate", kReal, 0, 100, false, "", "0",
+                  "decimation radius as a fraction of the lumen radius, where larger", double),
+    AIRTREE_PARAM("seed_count", seed_count, "carve", kInteger, 1, 1e6, false, "", nullptr,
+                  "automatic seeds: the lowest-uncertainty filtered core points", int),
+    AIRTREE_PARAM("size_limit", carve.size_limit, "carve", kInteger, 0, 4294967295.0, false, "tetrahedra",
+                  nullptr, "an unclassified set larger than this never joins the boundary set", uint32_t),
+    AIRTREE_PARAM("max_tet_radius_mm", carve.max_tet_radius_mm, "carve", kReal, 0, 1e6, false, "mm", "0",
+                  "a tetrahedron with a wider circumsphere starts in the boundary set", double),
+    AIRTREE_PARAM("cavity_ratio", carve.cavity_ratio, "carve", kReal, 0, 1e6, false, "", "0",
+                  "a large set meeting the airway through a triangle this much narrower joins B", double),
+    AIRTREE_PARAM("keep_largest_component", carve.keep_largest_component, "carve", kBoolean, 0, 1, false,
+                  "", nullptr, "keep only the largest edge-connected component of the surface", bool),
+};
+#undef AIRTREE_PARAM
+
+constexpr size_t kRowCount = sizeof(kRows) / sizeof(kRows[0]);
+
+bool same_name(const char* a, const char* b) {
+  for (; *a && *b; ++a, ++b) {
+    const char x = *a == '-' ? '_' : *a, y = *b == '-' ? '_' : *b;
+    if (x != y) return false;
+  }
+  return *a == *b;
+}
+
+const Row* find_row(const char* name) {
+  if (name == nullptr) return nullptr;
+  for (const Row& r : kRows)
+    if (same_name(r.info.name, name)) return &r;
+  return nullptr;
+}
+
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
+}  // namespace
+
+size_t parameter_count() noexcept { return kRowCount; }
+
+const ParamInfo* parameter_info(size_t index) noexcept {
+  return index < kRowCount ? &kRows[index].info : nullptr;
+}
+
+const ParamInfo* find_parameter(const char* name) noexcept {
+  const Row* r = find_row(name);
+  return r ? &r->info : nullptr;
+}
+
+Status set_parameter(ReconstructParams* params, const char* name, double value) {
+  const Row* r = find_row(name);
+  AIRTREE_FAIL_IF(r == nullptr, StatusCode::kInvalidArgument,
+                  std::string("unknown parameter '") + (name ? name : "(null)") + "'");
+  AIRTREE_FAIL_IF(params == nullptr, StatusCode::kInvalidArgument, "set_parameter: params is null");
+  const ParamInfo& p = r->info;
+  const bool whole = p.kind != ParamKind::kReal;
+  const bool ok = (p.allows_infinity && value == kInf) ||
+                  (std::isfinite(value) && value >= p.min && value <= p.max &&
+                   (!whole || value == std::floor(value)));
+  if (!ok) {
+    const std::string what = p.kind == ParamKind::kBoolean ? "0 or 1"
+                             : std::string(whole ? "an integer" : "a number") + " in [" + number(p.min) +
+                                   ", " + number(p.max) + "]" + (p.allows_infinity ? " or inf" : "");
+    return Status::Error(StatusCode::kInvalidArgument,
+                         std::string(p.name) + " = " + number(value) + ": expected " + what);
+  }
+  r->set(*params, value);
+  return Status::Ok();
+}
+
+Status get_parameter(const ReconstructParams& params, const char* name, double* value) {
+  const Row* r = find_row(name);
+  AIRTREE_FAIL_IF(r == nullptr || value == nullptr, StatusCode::kInvalidArgument,
+                  std::string("unknown parameter '") + (name ? name : "(null)") + "'");
+  *value = r->get(params);
+  return Status::Ok();
+}
+
+}  // namespace airtree

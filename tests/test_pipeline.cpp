@@ -1,0 +1,200 @@
+// The pipeline as the only composer: the stages run one by one with the same Execution give
+// reconstruct()'s sets and mesh; last_stage stops after any stage and keeps its output; the
+// Delaunay and carving stages report progress and honour a cancel.
+#include <doctest/doctest.h>
+
+#include <vector>
+
+#include "airtree/carve.h"
+#include "airtree/core_filter.h"
+#include "airtree/core_points.h"
+#include "airtree/decimate.h"
+#include "airtree/delaunay.h"
+#include "airtree/equalize.h"
+#include "airtree/io/volume_file.h"
+#include "airtree/mesh_stats.h"
+#include "airtree/pipeline.h"
+#include "airtree/wall_points.h"
+#include "test_util.h"
+
+using namespace airtree;
+
+namespace {
+
+bool same_cores(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z || a[i].uncertainty != b[i].uncertainty ||
+        a[i].threshold != b[i].threshold || a[i].size != b[i].size || a[i].orientation != b[i].orientation)
+      return false;
+  return true;
+}
+
+bool same_walls(const std::vector<WallPoint>& a, const std::vector<WallPoint>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z || a[i].uncertainty != b[i].uncertainty ||
+        a[i].feature_mm != b[i].feature_mm)
+      return false;
+  return true;
+}
+
+// The bundled crop of LIDC-IDRI-0001 (real CT, 121x91x78): small enough to run many times.
+void open_crop(io::VolumeFile* file) {
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, file).ok());
+}
+
+struct StopAt {
+  Stage stage;
+  int calls_in_stage = 0;
+  int allowed = 0;  // calls of `stage` answered "keep going" before the cancel
+};
+
+bool stop_at(void* user, Stage stage, uint64_t, uint64_t) {
+  StopAt* s = static_cast<StopAt*>(user);
+  if (stage != s->stage) return true;
+  return s->calls_in_stage++ < s->allowed;
+}
+
+}  // namespace
+
+TEST_CASE("the stages called one by one with the same Execution give reconstruct()'s result") {
+  io::VolumeFile file;
+  open_crop(&file);
+  const VolumeView& input = file.view();
+  const VolumeGeometry& g = input.geometry;
+  ReconstructParams params;
+  params.keep_intermediates = true;
+  params.filter.selected_count = 4000;
+  Execution exec;
+  exec.seed = 7;
+  exec.threads = 2;
+  ReconstructResult r;
+  REQUIRE(reconstruct(input, params, exec, &r).ok());
+
+  // The same chain by hand, as a host would write it from the stage headers.
+  std::vector<float> gains;
+  REQUIRE(compute_slice_gains(input, params.equalize, exec, &gains).ok());
+  CHECK(gains == r.slice_gains);
+  VolumeView view = input;
+  view.slice_gain = gains.data();
+  std::vector<CorePoint> core, filtered;
+  REQUIRE(compute_core_points(view, params.core, exec, &core).ok());
+  CHECK(same_cores(core, r.core_points));
+  REQUIRE(filter_core_points(core, g, params.filter, exec, &filtered).ok());
+  CHECK(same_cores(filtered, r.filtered_points));
+  std::vector<WallPoint> wall, decimated;
+  REQUIRE(compute_wall_points(view, filtered, params.wall, exec, &wall).ok());
+  CHECK(same_walls(wall, r.wall_points));
+  REQUIRE(decimate_points(wall, g, params.decimate, &decimated).ok());
+  CHECK(same_walls(decimated, r.decimated_points));
+  std::vector<float> xyz, seeds;
+  REQUIRE(delaunay_input_points(decimated, g, &xyz).ok());
+  CHECK(xyz.size() == 3 * (decimated.size() + kFramePointCount));
+  CHECK(xyz == r.delaunay_points);
+  Tetrahedralization tets;
+  REQUIRE(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, exec, &tets).ok());
+  CHECK(tets.tet_v == r.tets.tet_v);
+  CHECK(tets.tet_n == r.tets.tet_n);
+  carve_seed_points(filtered, size_t(params.seed_count), &seeds);
+  CHECK(seeds == r.seeds_ijk);
+  TriMesh mesh;
+  REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g, params.carve, exec, &mesh, nullptr).ok());
+  CHECK(mesh.vertices == r.mesh.vertices);
+  CHECK(mesh.triangles == r.mesh.triangles);
+  CHECK(mesh.triangle_count() > 1000);
+}
+
+TEST_CASE("last_stage stops after each stage and keeps that stage's output") {
+  io::VolumeFile file;
+  open_crop(&file);
+  ReconstructParams full;
+  full.keep_intermediates = true;
+  ReconstructResult all;
+  REQUIRE(reconstruct(file.view(), full, Execution{}, &all).ok());
+  for (Stage last : {Stage::kEqualize, Stage::kCorePoints, Stage::kFilter, Stage::kWallPoints,
+                     Stage::kDecimate, Stage::kDelaunay}) {
+    INFO("last stage " << stage_name(last));
+    ReconstructParams p;
+    p.last_stage = last;
+    ReconstructResult r;
+    REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
+    CHECK(r.mesh.triangle_count() == 0);
+    CHECK(r.slice_gains == all.slice_gains);
+    // Only the last stage's set is kept, and it equals the full run's.
+    CHECK(r.filtered_points.empty() == (last != Stage::kFilter));
+    CHECK(r.wall_points.empty() == (last != Stage::kWallPoints));
+    CHECK(r.decimated_points.empty() == (last != Stage::kDecimate));
+    CHECK(r.tets.tet_count() == (last == Stage::kDelaunay ? all.tets.tet_count() : 0));
+    if (last == Stage::kCorePoints) {
+      // Without keep_intermediates the core points are all kept too when they are the output.
+      CHECK(same_cores(r.core_points, all.core_points));
+    }
+    if (last == Stage::kFilter) CHECK(same_cores(r.filtered_points, all.filtered_points));
+    if (last == Stage::kWallPoints) CHECK(same_walls(r.wall_points, all.wall_points));
+    if (last == Stage::kDecimate) CHECK(same_walls(r.decimated_points, all.decimated_points));
+    if (last == Stage::kDelaunay) CHECK(r.tets.tet_v == all.tets.tet_v);
+    for (int s = int(last) + 1; s < int(Stage::kCount_); ++s) CHECK(r.stages[s].seconds == 0);
+  }
+  ReconstructParams bad;
+  bad.last_stage = Stage::kOutput;
+  ReconstructResult r;
+  CHECK(reconstruct(file.view(), bad, Execution{}, &r).code == StatusCode::kInvalidArgument);
+}
+
+TEST_CASE("the Delaunay and carving stages report progress and honour a cancel") {
+  io::VolumeFile file;
+  open_crop(&file);
+  for (Stage stage : {Stage::kDelaunay, Stage::kCarve}) {
+    for (int allowed : {0, 1}) {
+      INFO(stage_name(stage) << " cancelled after " << allowed << " calls");
+      StopAt stop{stage, 0, allowed};
+      Execution exec;
+      exec.progress = {stop_at, &stop};
+      ReconstructResult r;
+      const Status s = reconstruct(file.view(), ReconstructParams{}, exec, &r);
+      CHECK(s.code == StatusCode::kCancelled);
+      CHECK(s.detail.find(stage_name(stage)) != std::string::npos);
+      CHECK(stop.calls_in_stage == allowed + 1);
+      CHECK(r.mesh.triangle_count() == 0);
+    }
+  }
+}
+
+TEST_CASE("carving reports its progress as increasing counts up to its total") {
+  io::VolumeFile file;
+  open_crop(&file);
+  ReconstructParams p;
+  p.last_stage = Stage::kDelaunay;
+  ReconstructResult r;
+  REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
+  struct Log {
+    std::vector<uint64_t> done, total;
+  } log;
+  Execution exec;
+  exec.progress.user = &log;
+  exec.progress.fn = [](void* u, Stage s, uint64_t done, uint64_t total) {
+    if (s == Stage::kCarve) {
+      static_cast<Log*>(u)->done.push_back(done);
+      static_cast<Log*>(u)->total.push_back(total);
+    }
+    return true;
+  };
+  std::vector<float> seeds;
+  ReconstructParams full;
+  full.keep_intermediates = true;
+  ReconstructResult all;
+  REQUIRE(reconstruct(file.view(), full, Execution{}, &all).ok());
+  TriMesh mesh;
+  REQUIRE(carve_surface(r.delaunay_points.data(), r.delaunay_points.size() / 3, r.tets, all.seeds_ijk,
+                        file.view().geometry, CarveParams{}, exec, &mesh, nullptr)
+              .ok());
+  REQUIRE(log.done.size() >= 2);
+  CHECK(log.done.front() == 0);
+  CHECK(log.done.back() == log.total.back());
+  for (size_t i = 1; i < log.done.size(); ++i) {
+    CHECK(log.done[i - 1] <= log.done[i]);
+    CHECK(log.total[i] == log.total[0]);
+  }
+  CHECK(mesh.triangles == all.mesh.triangles);
+}
