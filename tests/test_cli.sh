@@ -45,7 +45,16 @@ python_free_constant
 [ ! -e "$tmp/c.ply" ]; check "no output without airway" 0 $?
 
 # An output that cannot be written: exit 1, nothing left behind.
-"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/no/such/dir/m.ply" --quiet 2>"$tmp/err"; check "unwritable output" 1 $?
+# The 48^3 phantom (4.2 mm voxels) leaks into the lung: the self-check refuses it (exit 4, one
+# line naming the rule), and --force writes it with a warning.
+mkdir -p "$tmp/sc"
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/sc/s.ply" --quiet 2>"$tmp/err"; check "self-check refuses a leak" 4 $?
+[ "$(wc -l <"$tmp/err")" = 1 ] && grep -q "^airtree: self-check: 4.17 mm slices: .*parenchyma" "$tmp/err"; check "self-check reason" 0 $?
+[ ! -e "$tmp/sc/s.ply" ]; check "no output when refused" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/sc/s.ply" --quiet --force 2>"$tmp/err"; check "--force writes it" 0 $?
+grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; check "--force warns" 0 $?
+
+"$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/no/such/dir/m.ply" --quiet 2>"$tmp/err"; check "unwritable output" 1 $?
 expect_line "unwritable output message" "$tmp/err" "m.ply"
 [ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?
 

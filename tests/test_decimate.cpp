@@ -51,7 +51,7 @@ void compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double r
   DecimateParams p;
   p.decimate_radius = radius;
   p.feature_fraction = feature_fraction;
-  REQUIRE(decimate_points(in, g, p, &out).ok());
+  REQUIRE(decimate_points(in, g, p, Execution{}, &out).ok());
   const std::vector<size_t> want = naive(in, g, radius, feature_fraction);
   REQUIRE(out.size() == want.size());
   for (size_t i = 0; i < want.size(); ++i) REQUIRE(same_point(out[i], in[want[i]]));
@@ -95,7 +95,7 @@ TEST_CASE("decimation keeps the lowest-uncertainty point of a tight cluster") {
   VolumeGeometry g;
   std::vector<WallPoint> in = {{1, 1, 1, 5}, {1.1f, 1, 1, 2}, {1, 1.05f, 1, 9}, {3, 3, 3, 7}};
   std::vector<WallPoint> out;
-  REQUIRE(decimate_points(in, g, DecimateParams{}, &out).ok());
+  REQUIRE(decimate_points(in, g, DecimateParams{}, Execution{}, &out).ok());
   REQUIRE(out.size() == 2);
   CHECK(out[0].uncertainty == 2);
   CHECK(out[1].uncertainty == 7);
@@ -106,11 +106,11 @@ TEST_CASE("decimation rejects a non-positive radius and non-finite points") {
   std::vector<WallPoint> in = {{1, 1, 1, 0}}, out;
   DecimateParams p;
   p.decimate_radius = 0;
-  CHECK(decimate_points(in, g, p, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   in[0].y = NAN;
-  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
   std::vector<WallPoint> empty;
-  CHECK(decimate_points(empty, g, DecimateParams{}, &out).ok());
+  CHECK(decimate_points(empty, g, DecimateParams{}, Execution{}, &out).ok());
   CHECK(out.empty());
 }
 
@@ -137,16 +137,16 @@ TEST_CASE("decimation by local feature size keeps the same set as the naive scan
   std::vector<WallPoint> out_paper, out_zero;
   DecimateParams p0;
   p0.feature_fraction = 0;
-  REQUIRE(decimate_points(in, g, p0, &out_paper).ok());
+  REQUIRE(decimate_points(in, g, p0, Execution{}, &out_paper).ok());
   std::vector<WallPoint> flat = in;
   for (WallPoint& w : flat) w.feature_mm = 0;
-  REQUIRE(decimate_points(flat, g, DecimateParams{}, &out_zero).ok());
+  REQUIRE(decimate_points(flat, g, DecimateParams{}, Execution{}, &out_zero).ok());
   CHECK(out_paper.size() == out_zero.size());
   // ... and a positive fraction really thins the set (the comparisons above are not vacuous).
   std::vector<WallPoint> out_ff;
   DecimateParams p3;
   p3.feature_fraction = 0.3;
-  REQUIRE(decimate_points(in, g, p3, &out_ff).ok());
+  REQUIRE(decimate_points(in, g, p3, Execution{}, &out_ff).ok());
   CHECK(out_ff.size() < out_paper.size() * 9 / 10);
 }
 
@@ -160,7 +160,7 @@ TEST_CASE("a wide-lumen point thins its neighbourhood but never a thin branch's 
   std::vector<WallPoint> in = {{10, 10, 10, 0, 20}, {11, 10, 10, 1, 20}, {10, 11, 10, 2, 2},
                                {10, 11.2f, 10, 3, 2}};
   std::vector<WallPoint> out;
-  REQUIRE(decimate_points(in, g, p, &out).ok());
+  REQUIRE(decimate_points(in, g, p, Execution{}, &out).ok());
   REQUIRE(out.size() == 2);
   CHECK(out[0].uncertainty == 0);
   CHECK(out[1].uncertainty == 2);
@@ -171,16 +171,16 @@ TEST_CASE("decimation rejects a negative feature fraction and non-finite feature
   std::vector<WallPoint> in = {{1, 1, 1, 0, 1}}, out;
   DecimateParams p;
   p.feature_fraction = -1;
-  CHECK(decimate_points(in, g, p, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   in[0].feature_mm = INFINITY;
-  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
   in[0].feature_mm = -2;
-  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
   // Coordinates: up to 2^20 grid radii (1 mm voxels: radius 1/3 mm) from the origin, even with
   // feature sizes that put points in coarse radius classes.
   in = {{1e5f, 1, 1, 0, 50}, {-1e5f, 2, 2, 1, 0}};
-  REQUIRE(decimate_points(in, g, DecimateParams{}, &out).ok());
+  REQUIRE(decimate_points(in, g, DecimateParams{}, Execution{}, &out).ok());
   CHECK(out.size() == 2);
   in[1].x = -4e5f;  // 1.2 M radii
-  CHECK(decimate_points(in, g, DecimateParams{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
 }

@@ -20,9 +20,15 @@ TEST_CASE("every parameter has a unique name and round-trips through set and get
     const ParamInfo& p = *parameter_info(i);
     INFO(p.name);
     CHECK(names.insert(p.name).second);
-    // The name is the struct field's own name (the last component of its path).
-    const std::string field = p.field;
-    CHECK(field.substr(field.rfind('.') + 1) == (std::string(p.name) == "equalize" ? "enabled" : p.name));
+    // The name is the struct field's own name (the last component of its path), or for the
+    // self-check's fields the path with '_' (check_dark_hu); the two switches are named for
+    // what they switch (equalize, self_check).
+    std::string field = p.field, path = p.field;
+    for (char& c : path) c = c == '.' ? '_' : c;
+    const std::string name = p.name;
+    if (name == "equalize") CHECK(field == "equalize.enabled");
+    else if (name == "self_check") CHECK(field == "check.enabled");
+    else CHECK((field.substr(field.rfind('.') + 1) == name || (path == name && field.rfind("check.", 0) == 0)));
     CHECK(find_parameter(p.name) == &p);
     std::string dashed = p.name;
     for (char& c : dashed) c = c == '_' ? '-' : c;

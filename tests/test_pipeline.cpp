@@ -44,6 +44,15 @@ void open_crop(io::VolumeFile* file) {
   REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, file).ok());
 }
 
+// Fewer core points and rays than the defaults: the same pipeline, a few times faster (these
+// tests compare runs with each other, not with the anatomy).
+ReconstructParams quick_params() {
+  ReconstructParams p;
+  p.filter.selected_count = 2500;
+  p.wall.rays = 60;
+  return p;
+}
+
 struct StopAt {
   Stage stage;
   int calls_in_stage = 0;
@@ -63,9 +72,8 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   open_crop(&file);
   const VolumeView& input = file.view();
   const VolumeGeometry& g = input.geometry;
-  ReconstructParams params;
+  ReconstructParams params = quick_params();
   params.keep_intermediates = true;
-  params.filter.selected_count = 4000;
   Execution exec;
   exec.seed = 7;
   exec.threads = 2;
@@ -86,7 +94,7 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   std::vector<WallPoint> wall, decimated;
   REQUIRE(compute_wall_points(view, filtered, params.wall, exec, &wall).ok());
   CHECK(same_walls(wall, r.wall_points));
-  REQUIRE(decimate_points(wall, g, params.decimate, &decimated).ok());
+  REQUIRE(decimate_points(wall, g, params.decimate, exec, &decimated).ok());
   CHECK(same_walls(decimated, r.decimated_points));
   std::vector<float> xyz, seeds;
   REQUIRE(delaunay_input_points(decimated, g, &xyz).ok());
@@ -108,18 +116,19 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
 TEST_CASE("last_stage stops after each stage and keeps that stage's output") {
   io::VolumeFile file;
   open_crop(&file);
-  ReconstructParams full;
+  ReconstructParams full = quick_params();
   full.keep_intermediates = true;
   ReconstructResult all;
   REQUIRE(reconstruct(file.view(), full, Execution{}, &all).ok());
   for (Stage last : {Stage::kEqualize, Stage::kCorePoints, Stage::kFilter, Stage::kWallPoints,
-                     Stage::kDecimate, Stage::kDelaunay}) {
+                     Stage::kDecimate, Stage::kDelaunay, Stage::kCarve}) {
     INFO("last stage " << stage_name(last));
-    ReconstructParams p;
+    ReconstructParams p = quick_params();
     p.last_stage = last;
     ReconstructResult r;
     REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
-    CHECK(r.mesh.triangle_count() == 0);
+    CHECK(r.mesh.triangles == (last == Stage::kCarve ? all.mesh.triangles : std::vector<uint32_t>{}));
+    CHECK_FALSE(r.check.ran);  // the self-check is the stage after carving
     CHECK(r.slice_gains == all.slice_gains);
     // Only the last stage's set is kept, and it equals the full run's.
     CHECK(r.filtered_points.empty() == (last != Stage::kFilter));
@@ -136,7 +145,7 @@ TEST_CASE("last_stage stops after each stage and keeps that stage's output") {
     if (last == Stage::kDelaunay) CHECK(r.tets.tet_v == all.tets.tet_v);
     for (int s = int(last) + 1; s < int(Stage::kCount_); ++s) CHECK(r.stages[s].seconds == 0);
   }
-  ReconstructParams bad;
+  ReconstructParams bad = quick_params();
   bad.last_stage = Stage::kOutput;
   ReconstructResult r;
   CHECK(reconstruct(file.view(), bad, Execution{}, &r).code == StatusCode::kInvalidArgument);
@@ -152,7 +161,7 @@ TEST_CASE("the Delaunay and carving stages report progress and honour a cancel")
       Execution exec;
       exec.progress = {stop_at, &stop};
       ReconstructResult r;
-      const Status s = reconstruct(file.view(), ReconstructParams{}, exec, &r);
+      const Status s = reconstruct(file.view(), quick_params(), exec, &r);
       CHECK(s.code == StatusCode::kCancelled);
       CHECK(s.detail.find(stage_name(stage)) != std::string::npos);
       CHECK(stop.calls_in_stage == allowed + 1);
@@ -164,7 +173,7 @@ TEST_CASE("the Delaunay and carving stages report progress and honour a cancel")
 TEST_CASE("carving reports its progress as increasing counts up to its total") {
   io::VolumeFile file;
   open_crop(&file);
-  ReconstructParams p;
+  ReconstructParams p = quick_params();
   p.last_stage = Stage::kDelaunay;
   ReconstructResult r;
   REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
@@ -181,7 +190,7 @@ TEST_CASE("carving reports its progress as increasing counts up to its total") {
     return true;
   };
   std::vector<float> seeds;
-  ReconstructParams full;
+  ReconstructParams full = quick_params();
   full.keep_intermediates = true;
   ReconstructResult all;
   REQUIRE(reconstruct(file.view(), full, Execution{}, &all).ok());

@@ -178,7 +178,7 @@ class Carver {
     AIRTREE_TRY(ticker.report(0, total_));
     cls_.assign(tet_count_, kUnclassified);
     AIRTREE_TRY(classify_boundary(params, &ticker, &st));
-    const Status seeded = classify_seeds(seeds_ijk, &st);
+    const Status seeded = classify_seeds(seeds_ijk, &ticker, &st);
     if (stats) *stats = st;
     AIRTREE_TRY(seeded);
     AIRTREE_TRY(merge_sets(params, &ticker, &st));
@@ -188,7 +188,7 @@ class Carver {
     if (stats) *stats = st;
     AIRTREE_FAIL_IF(tris.empty(), StatusCode::kNoAirway,
                     "the carved surface is empty (every tetrahedron joined the boundary set)");
-    keep_component(tris, params.keep_largest_component, mesh, &st);
+    AIRTREE_TRY(keep_component(tris, params.keep_largest_component, &ticker, mesh, &st));
     if (stats) *stats = st;
     return ticker.report(total_, total_);
   }
@@ -220,7 +220,7 @@ class Carver {
 
   // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
   // nearest the seed.
-  Status classify_seeds(const std::vector<float>& seeds_ijk, CarveStats* st) {
+  Status classify_seeds(const std::vector<float>& seeds_ijk, detail::StageTicker* ticker, CarveStats* st) {
     std::vector<uint32_t> incident(count_, kNoIndex);
     for (size_t t = 0; t < tet_count_; ++t)
       for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
@@ -232,6 +232,7 @@ class Carver {
       double best_d = std::numeric_limits<double>::infinity();
       uint32_t start = 0;
       for (size_t p = 0; p < count_; ++p) {
+        AIRTREE_TRY(ticker->tick(tet_count_, total_));
         if (incident[p] == kNoIndex) continue;
         const Vec3 d = sub(point(uint32_t(p)), q);
         const double dd = dot(d, d);
@@ -293,9 +294,9 @@ class Carver {
         faces.push_back({r, 4 * uint64_t(t) + uint64_t(i)});
       }
     }
-    std::sort(faces.begin(), faces.end(), [](const Face& a, const Face& b) {
-      return a.r != b.r ? a.r > b.r : a.code < b.code;
-    });
+    AIRTREE_TRY(detail::sort_with_ticks(
+        &faces, [](const Face& a, const Face& b) { return a.r != b.r ? a.r > b.r : a.code < b.code; }, ticker,
+        2 * uint64_t(tet_count_), total_));
     AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
     const uint32_t limit = params.size_limit;
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
@@ -356,8 +357,8 @@ class Carver {
 
   // The output: the largest edge-connected component of the initial reconstruction (or all of
   // it), vertices compacted in order of first use.
-  void keep_component(const std::vector<uint32_t>& tris, bool largest_only, TriMesh* mesh,
-                      CarveStats* st) const {
+  Status keep_component(const std::vector<uint32_t>& tris, bool largest_only, detail::StageTicker* ticker,
+                        TriMesh* mesh, CarveStats* st) const {
     const size_t tri_count = tris.size() / 3;
     struct Edge {
       uint32_t a, b, tri;
@@ -369,22 +370,25 @@ class Carver {
         edges[3 * f + c] = {std::min(a, b), std::max(a, b), uint32_t(f)};
       }
     }
-    std::sort(edges.begin(), edges.end(), [](const Edge& x, const Edge& y) {
-      return x.a != y.a ? x.a < y.a : x.b < y.b;
-    });
+    // Stable: equal edges keep their triangle order, as the components need no more.
+    AIRTREE_TRY(detail::sort_with_ticks(
+        &edges, [](const Edge& x, const Edge& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; }, ticker,
+        6 * uint64_t(tet_count_), total_));
     DisjointSet comps(tri_count);
     for (size_t e = 1; e < edges.size(); ++e)
       if (edges[e].a == edges[e - 1].a && edges[e].b == edges[e - 1].b)
         comps.unite(edges[e].tri, edges[e - 1].tri);
     std::vector<Edge>().swap(edges);
+    // Largest by triangle count; ties go to the component of the lowest-indexed triangle (each
+    // component is first met at its lowest triangle), whatever the union order made its root.
     uint32_t best_root = kNoIndex;
+    std::vector<uint8_t> seen(tri_count, 0);
     for (size_t f = 0; f < tri_count; ++f) {
       const uint32_t r = comps.find(uint32_t(f));
-      if (r != f) continue;
+      if (seen[r]) continue;
+      seen[r] = 1;
       ++st->components;
-      // Largest by triangle count; ties go to the component found first (lowest root index).
-      if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root))
-        best_root = r;
+      if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root)) best_root = r;
     }
     mesh->vertices.clear();
     mesh->triangles.clear();
@@ -403,6 +407,7 @@ class Carver {
       }
     }
     st->kept_triangles = mesh->triangle_count();
+    return Status::Ok();
   }
 
   const float* xyz_;

@@ -21,6 +21,7 @@
 #include <tuple>
 
 #include "slice_topology.h"
+#include "stage_ticker.h"
 #include "voxel_decode.h"
 
 namespace airtree {
@@ -116,14 +117,26 @@ struct Worker {
   bool failed = false;  // bad_alloc inside the thread
 };
 
+// Cancellation inside a block of slices: the calling thread (worker 0) asks the host between its
+// items, at most every 50 ms (StageTicker); a cancel stops every worker at its next item.
+struct BlockPoll {
+  detail::StageTicker* ticker;
+  uint64_t done, total;  // slices finished before the block, all slices
+  std::atomic<bool> cancelled{false};
+};
+
 // Runs body(worker, item) for items [0, count) on params.threads workers (dynamic scheduling;
 // the result does not depend on which worker took which item after the canonical sort).
 template <typename Body>
-void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body) {
+void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body, BlockPoll* poll) {
   std::atomic<int64_t> next{0};
   auto loop = [&](Worker& w) {
     try {
-      for (int64_t s; (s = next.fetch_add(1)) < count;) body(w, s);
+      for (int64_t s; !poll->cancelled.load(std::memory_order_relaxed) && (s = next.fetch_add(1)) < count;) {
+        body(w, s);
+        if (&w == &workers[0] && !poll->ticker->report_if_due(poll->done, poll->total).ok())
+          poll->cancelled.store(true, std::memory_order_relaxed);
+      }
     } catch (const std::bad_alloc&) {
       w.failed = true;
     }
@@ -205,8 +218,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   for (int o = 0; o < 3; ++o)
     if (params.orientations[o]) total += uint64_t(d[o]);
   uint64_t done = 0;
-  if (!progress.report(Stage::kCorePoints, 0, total))
-    return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+  detail::StageTicker ticker(progress, Stage::kCorePoints);
+  AIRTREE_TRY(ticker.report(0, total));
 
   for (int o = 0; o < 3; ++o) {
     if (!params.orientations[o]) continue;
@@ -236,17 +249,18 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     }
     for (int64_t s0 = 0; s0 < d[o]; s0 += block) {
       const int64_t count = std::min(block, d[o] - s0);
+      BlockPoll poll{&ticker, done, total};
       if (o == kSlicePerpI) {
         // One pass over the volume fills the slab: slice b holds (u = j, v = k) of i = s0 + b.
         float* sl = slab.data();
         parallel_for(workers, d[2], [&](Worker&, int64_t k) {
           for (int64_t j = 0; j < d[1]; ++j)
             read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
-        });
+        }, &poll);
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_max_hu,
                         stop_above, o, s0 + b, max_points, max_size[o]);
-        });
+        }, &poll);
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           const int64_t s = s0 + b;
@@ -257,13 +271,13 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
           }
           process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
                         stop_above, o, s, max_points, max_size[o]);
-        });
+        }, &poll);
       }
       for (const Worker& w : workers)
         if (w.failed) throw std::bad_alloc();
+      if (poll.cancelled.load()) return Status::Error(StatusCode::kCancelled, "core points: cancelled");
       done += uint64_t(count);
-      if (!progress.report(Stage::kCorePoints, done, total))
-        return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+      AIRTREE_TRY(ticker.report(done, total));
     }
     for (Worker& w : workers) {
       std::vector<float>().swap(w.image);

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "airtree/decimate.h"
+#include "stage_ticker.h"
 #include "voxel_hash.h"
 
 namespace airtree {
@@ -35,7 +36,10 @@ struct RadiusClass {
 };
 
 Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, const DecimateParams& p,
-                     std::vector<WallPoint>* out) {
+                     const Progress& progress, std::vector<WallPoint>* out) {
+  detail::StageTicker ticker(progress, Stage::kDecimate);
+  const uint64_t total = 2 * uint64_t(in.size()) + 1;
+  AIRTREE_TRY(ticker.report(0, total));
   for (int a = 0; a < 3; ++a)
     AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
                     "decimate: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
@@ -70,8 +74,9 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   }
   std::vector<uint32_t> order(in.size());
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(),
-                   [&in](uint32_t a, uint32_t b) { return in[a].uncertainty < in[b].uncertainty; });
+  AIRTREE_TRY(detail::sort_with_ticks(
+      &order, [&in](uint32_t a, uint32_t b) { return in[a].uncertainty < in[b].uncertainty; }, &ticker,
+      in.size(), total));
 
   // Kept points: physical coordinates, squared radius, and a per-cell singly linked list (head in
   // the hash of the point's class).
@@ -79,7 +84,9 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   std::vector<double> kept_r2;
   std::vector<uint32_t> next;
   out->clear();
-  for (uint32_t i : order) {
+  for (size_t oi = 0; oi < order.size(); ++oi) {
+    AIRTREE_TRY(ticker.tick(in.size() + oi, total));
+    const uint32_t i = order[oi];
     const double px[3] = {double(in[i].x) * g.spacing[0], double(in[i].y) * g.spacing[1],
                           double(in[i].z) * g.spacing[2]};
     const double r = std::fmax(r0, p.feature_fraction * double(in[i].feature_mm));
@@ -134,16 +141,17 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
     kept_r2.push_back(rr * rr);
     out->push_back(in[i]);
   }
-  return Status::Ok();
+  return ticker.report(total, total);
 }
 
 }  // namespace
 
 Status decimate_points(const std::vector<WallPoint>& in, const VolumeGeometry& geometry,
-                       const DecimateParams& params, std::vector<WallPoint>* out) {
+                       const DecimateParams& params, const Execution& exec,
+                       std::vector<WallPoint>* out) {
   if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "decimate: out is null");
   try {
-    Status s = decimate_impl(in, geometry, params, out);
+    Status s = decimate_impl(in, geometry, params, exec.progress, out);
     if (!s.ok()) out->clear();
     return s;
   } catch (const std::bad_alloc&) {

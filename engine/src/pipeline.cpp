@@ -28,7 +28,7 @@ Status check_limit(const Execution& exec, uint64_t need, const char* stage) {
   return Status::Ok();
 }
 
-bool valid_last_stage(Stage s) { return s >= Stage::kEqualize && s <= Stage::kCarve; }
+bool valid_last_stage(Stage s) { return s >= Stage::kEqualize && s <= Stage::kCheck; }
 
 // One run of the stages; holds what stays alive between them.
 class Pipeline {
@@ -64,7 +64,9 @@ class Pipeline {
     if (done(Stage::kDecimate)) return Status::Ok();
     AIRTREE_TRY(delaunay());
     if (done(Stage::kDelaunay)) return Status::Ok();
-    return carve();
+    AIRTREE_TRY(carve());
+    if (done(Stage::kCarve)) return Status::Ok();
+    return check();
   }
 
  private:
@@ -133,6 +135,12 @@ class Pipeline {
                             "wall points"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(compute_wall_points(volume_, filtered_, p_.wall, exec_, &wall_));
+    // The self-check's image classes, over the box the surface can reach (its vertices are wall
+    // points), while the voxels are still mapped.
+    if (p_.check.enabled && p_.last_stage >= Stage::kCheck) {
+      AIRTREE_TRY(check_limit(exec_, classes_bytes(), "self-check"));
+      AIRTREE_TRY(classify_intensities(volume_, wall_, 2, p_.check, &classes_));
+    }
     // From here on only point sets, so the host may drop the volume's pages before the Delaunay
     // stage, which holds the memory peak.
     volume_ = VolumeView{};
@@ -147,7 +155,7 @@ class Pipeline {
 
   Status decimate() {
     const auto t0 = Clock::now();
-    AIRTREE_TRY(decimate_points(wall_, g_, p_.decimate, &decimated_));
+    AIRTREE_TRY(decimate_points(wall_, g_, p_.decimate, exec_, &decimated_));
     record(Stage::kDecimate, t0, wall_.size(), decimated_.size());
     if (keep(Stage::kWallPoints)) r_->wall_points = std::move(wall_);
     std::vector<WallPoint>().swap(wall_);
@@ -189,6 +197,21 @@ class Pipeline {
     return Status::Ok();
   }
 
+  // Self-check (ours, beyond the paper): refuse a surface that is not an airway tree.
+  Status check() {
+    if (!p_.check.enabled) return Status::Ok();
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(self_check(r_->mesh, classes_, g_, p_.check, &r_->check));
+    record(Stage::kCheck, t0, r_->mesh.triangle_count(), r_->check.voxels);
+    IntensityClasses().bits.swap(classes_.bits);
+    AIRTREE_FAIL_IF(!r_->check.passed && p_.check.enforce, StatusCode::kNoAirway,
+                    "self-check: " + r_->check.reason);
+    return Status::Ok();
+  }
+
+  // An upper bound of classify_intensities' allocation (the whole grid at 2 bits per voxel).
+  uint64_t classes_bytes() const { return g_.voxel_count() / 4 + 1; }
+
   const ReconstructParams& p_;
   Execution exec_;
   ReconstructResult* r_;
@@ -198,6 +221,7 @@ class Pipeline {
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;
   Tetrahedralization tets_;
+  IntensityClasses classes_;
 };
 
 }  // namespace
@@ -228,7 +252,8 @@ uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructP
   // Decimation kept 15 % of K x rays on the phantoms (25-105 M voxels) and on LIDC-IDRI-0001;
   // a sixth errs high.
   const uint64_t delaunay = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6 * kDelaunayBytesPerPoint;
-  return p.core.memory_budget_bytes + core + std::max(wall, delaunay);
+  const uint64_t check = p.check.enabled ? voxels / 4 : 0;  // self-check classes (2 bits per voxel)
+  return p.core.memory_budget_bytes + core + std::max(wall, delaunay) + check;
 }
 
 }  // namespace airtree

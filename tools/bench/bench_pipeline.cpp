@@ -132,7 +132,7 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
     s = reconstruct(file.view(), p, exec, &r);
   }
   if (s.ok()) {
-    for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
+    for (int i = int(Stage::kEqualize); i <= int(Stage::kCheck); ++i) {
       rec.seconds[i] = r.stages[i].seconds;
       rec.in[i] = r.stages[i].items_in;
       rec.out[i] = r.stages[i].items_out;

@@ -77,7 +77,7 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, in
       const double t1 = now(), u1 = cpu();
       if (!compute_wall_points(view, filtered, wp, exec, &wall).ok()) { std::printf("stage failed\n"); return; }
       const double t2 = now(), u2 = cpu();
-      if (!decimate_points(wall, view.geometry, DecimateParams{}, &kept).ok()) { std::printf("stage failed\n"); return; }
+      if (!decimate_points(wall, view.geometry, DecimateParams{}, exec, &kept).ok()) { std::printf("stage failed\n"); return; }
       const double t3 = now(), u3 = cpu();
       cf.push_back(u1 - u0), cw.push_back(u2 - u1), cd.push_back(u3 - u2);
       tf.push_back(t1 - t0), tw.push_back(t2 - t1), td.push_back(t3 - t2), tt.push_back(t3 - t0);

@@ -57,6 +57,7 @@ int cmd_info(Args& args) {
     w.key("rescale").begin_object().key("slope").value(v.slope).key("intercept").value(v.intercept).end_object();
     w.key("hu").begin_object().key("min").value(lo).key("max").value(hi).key("mean").value(mean).end_object();
     w.key("voxels").value(g.voxel_count());
+    w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
     w.key("memory").begin_object()
         .key("volume_bytes").value(volume_bytes)
         .key("reconstruct_engine_bytes").value(engine_bytes)
@@ -79,6 +80,10 @@ int cmd_info(Args& args) {
   std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
   std::printf("memory     volume %.1f MB (mapped), reconstruction about %.1f MB more\n",
               double(volume_bytes) / 1048576.0, double(engine_bytes) / 1048576.0);
+  const double slice = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
+  if (slice > 3.0)
+    std::fprintf(stderr, "airtree: warning: %.3g mm slices: only the trachea and the main and lobar bronchi "
+                         "can show; the self-check refuses a reconstruction that is not an airway tree\n", slice);
   return kExitOk;
 }
 

@@ -193,11 +193,20 @@ std::string count_note(uint64_t in, uint64_t out, const char* what) {
 
 // Prints the stages that ran, as reconstruct() recorded them.
 void show_stages(ProgressDisplay& display, const ReconstructResult& r) {
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kCheck); ++i) {
     const StageRecord& st = r.stages[i];
     if (st.seconds == 0 && st.items_in == 0) continue;
     display.stage_done(Stage(i), st.seconds, count_note(st.items_in, st.items_out, ""));
   }
+}
+
+// One stderr line with the self-check's measurements.
+std::string check_line(const SelfCheck& c) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "self-check: %s (air %.0f %%, lumen %.0f %%, tissue %.0f %%, %.1f mL, surface/volume %.2f /mm, %.1f mm from the field's edge)",
+                c.passed ? "passed" : "FAILED", 100 * c.dark_share, 100 * c.lumen_share, 100 * c.bright_share, c.volume_ml,
+                c.surface_to_volume, c.edge_gap_mm);
+  return buf;
 }
 
 }  // namespace
@@ -260,6 +269,7 @@ int cmd_reconstruct(Args& a) {
   a.take("--seed-space", &seed_space);
   const std::vector<std::string> seed_points = a.take_all("--seed-point");
   const bool quiet = a.flag("--quiet");
+  const bool force = a.flag("--force");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
   if (seed_space != "world" && seed_space != "ijk") return usage_error("--seed-space must be world or ijk");
   io::MeshSpace mesh_space = space == "world" ? io::MeshSpace::kWorld : io::MeshSpace::kIjk;
@@ -293,6 +303,7 @@ int cmd_reconstruct(Args& a) {
   o.params.volume_done_user = &file;
   ProgressDisplay display(quiet);
   o.exec.progress = display.progress();
+  if (force) o.params.check.enforce = false;  // a failed self-check becomes a warning
   display.stage_done(Stage::kRead, read_seconds,
                      std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
                          std::to_string(g.dims[2]) + " " + file.format());
@@ -300,7 +311,10 @@ int cmd_reconstruct(Args& a) {
   Status s = reconstruct(view, o.params, o.exec, &r);
   const StageRecord* st = r.stages;
   show_stages(display, r);
+  if (r.check.ran) display.message(check_line(r.check));
   if (!s.ok()) return fail(s);
+  if (r.check.ran && !r.check.passed)
+    std::fprintf(stderr, "airtree: warning: self-check: %s (written anyway: --force)\n", r.check.reason.c_str());
 
   OutputSet outputs;
   const double t_out = now_seconds();
@@ -339,7 +353,7 @@ int cmd_reconstruct(Args& a) {
   display.stage_done(Stage::kOutput, output_seconds, out);
 
   double total = read_seconds + output_seconds;
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) total += st[i].seconds;
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kCheck); ++i) total += st[i].seconds;
   const MeshStats& ms = r.mesh_stats;
   display.message("mesh: " + std::to_string(ms.triangle_count) + " triangles, " +
                   std::to_string(ms.volume_ml).substr(0, 6) + " mL, " +
@@ -359,7 +373,7 @@ int cmd_reconstruct(Args& a) {
           .key("items_in").value(in).key("items_out").value(outn).end_object();
     };
     stage(Stage::kRead, read_seconds, 0, g.voxel_count());
-    for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i)
+    for (int i = int(Stage::kEqualize); i <= int(Stage::kCheck); ++i)
       stage(Stage(i), st[i].seconds, st[i].items_in, st[i].items_out);
     stage(Stage::kOutput, output_seconds, r.mesh.triangle_count(), outputs.count());
     w.end_array();
@@ -386,6 +400,22 @@ int cmd_reconstruct(Args& a) {
         .key("cavities").value(uint64_t(r.carve_stats.cavities))
         .key("cavity_tets").value(uint64_t(r.carve_stats.cavity_tets))
         .end_object();
+    if (r.check.ran) {
+      const SelfCheck& c = r.check;
+      w.key("self_check").begin_object()
+          .key("passed").value(c.passed)
+          .key("reason").value(c.reason)
+          .key("enforced").value(o.params.check.enforce)
+          .key("voxels").value(c.voxels)
+          .key("dark_share").value(c.dark_share)
+          .key("lumen_share").value(c.lumen_share)
+          .key("bright_share").value(c.bright_share)
+          .key("volume_ml").value(c.volume_ml)
+          .key("surface_to_volume_per_mm").value(c.surface_to_volume)
+          .key("edge_gap_mm").value(c.edge_gap_mm)
+          .key("slice_spacing_mm").value(c.slice_spacing_mm)
+          .end_object();
+    }
     w.key("mesh").begin_object()
         .key("path").value(out)
         .key("space").value(space == "world" ? "LPS mm" : "ijk")

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "airtree/execution.h"
 #include "airtree/points.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
@@ -30,8 +31,10 @@ struct DecimateParams {
 // not a tree: one per power-of-two class of radii, with cells of the class's largest radius.
 // Output: kept points in scan order. Returns kOk, kLimitExceeded (out of memory, 2^31 points) or
 // kInvalidArgument (radius or spacing not positive, feature_fraction negative or not finite, a
-// non-finite point or feature size, or a coordinate more than 2^20 radii from the origin).
+// non-finite point or feature size, or a coordinate more than 2^20 radii from the origin),
+// kCancelled. Progress: Stage::kDecimate, a cancel honoured within about 50 ms.
 Status decimate_points(const std::vector<WallPoint>& in, const VolumeGeometry& geometry,
-                       const DecimateParams& params, std::vector<WallPoint>* out);
+                       const DecimateParams& params, const Execution& exec,
+                       std::vector<WallPoint>* out);
 
 }  // namespace airtree

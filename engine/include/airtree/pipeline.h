@@ -24,6 +24,7 @@
 #include "airtree/mesh_stats.h"
 #include "airtree/points.h"
 #include "airtree/progress.h"
+#include "airtree/self_check.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 #include "airtree/wall_points.h"
@@ -40,6 +41,7 @@ struct ReconstructParams {
   WallPointParams wall;
   DecimateParams decimate;
   CarveParams carve;
+  SelfCheckParams check;
 
   // Seeds for carving (paper III-D): the seed_count lowest-uncertainty filtered core points
   // (carve_seed_points), unless seed_points_ijk (3 floats per seed, ijk) is given, which then
@@ -47,10 +49,10 @@ struct ReconstructParams {
   int seed_count = 100;
   std::vector<float> seed_points_ijk;
 
-  // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay or
-  // kCarve (the default, the whole reconstruction). The output of the last stage run is always
-  // kept in the result (see ReconstructResult); the mesh only when it is kCarve.
-  Stage last_stage = Stage::kCarve;
+  // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay,
+  // kCarve or kCheck (the default, the whole reconstruction and its self-check). The output of the last stage run is always
+  // kept in the result (see ReconstructResult); the mesh only from kCarve on.
+  Stage last_stage = Stage::kCheck;
   // When false, each intermediate set is released as soon as the next stage has it; when true,
   // every one is kept in the result.
   bool keep_intermediates = false;
@@ -74,6 +76,7 @@ struct ReconstructResult {
   TriMesh mesh;                    // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
+  SelfCheck check;                 // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
@@ -99,7 +102,8 @@ struct ReconstructResult {
 // thick, no core point, nothing survived the filter, no wall point, or an empty surface — the
 // detail says which); kLimitExceeded (memory limit, or bad_alloc); kCancelled (progress returned
 // false); kInternal (Qhull failure). On failure *result holds whatever was computed before the
-// failing stage.
+// failing stage. A result the self-check refuses (params.check.enforce) returns kNoAirway with
+// "self-check: REASON" and keeps the mesh and result->check, so a host may still look at it.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
                    const Execution& exec, ReconstructResult* result);
 

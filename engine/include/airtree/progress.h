@@ -14,6 +14,7 @@ enum class Stage : int {
   kDecimate,
   kDelaunay,
   kCarve,
+  kCheck,
   kOutput,
   kCount_
 };

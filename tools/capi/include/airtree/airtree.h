@@ -50,7 +50,8 @@ enum {
   AIRTREE_STAGE_DECIMATE = 5,
   AIRTREE_STAGE_DELAUNAY = 6,
   AIRTREE_STAGE_CARVE = 7,
-  AIRTREE_STAGE_OUTPUT = 8
+  AIRTREE_STAGE_CHECK = 8,
+  AIRTREE_STAGE_OUTPUT = 9
 };
 
 /* Coordinate spaces of mesh vertices. */

@@ -1,0 +1,84 @@
+// airtree — a self-check of every result (ours, beyond the paper): would a reviewer accept this
+// surface as an airway tree?
+//
+// Measured after carving, on what the image says inside the carved surface and on its shape:
+//   - the share of the enclosed voxels darker than dark_hu (air), darker than lumen_hu (the
+//     airway lumen: air, not lung parenchyma, which inflated sits near -850 HU) and brighter than
+//     bright_hu (tissue: a surface through walls and vessels);
+//   - whether the surface reaches the edge of the field of view (the trachea enters at the top of
+//     a chest scan; a partial field cuts the bronchi at its faces): a closed pocket inside the
+//     lung is not a tree;
+//   - its enclosed volume against the plausible range of an adult airway tree, and its
+//     surface-to-volume ratio (tubes of radius r have 2/r; a lung-sized blob far less).
+// A result that fails a rule is refused by reconstruct() (kNoAirway, with the reason) when
+// enforce is set; the mesh and the measurements stay in the result either way.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "airtree/mesh.h"
+#include "airtree/points.h"
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+
+struct SelfCheckParams {
+  bool enabled = true;      // measure (and, with enforce, refuse) every result
+  bool enforce = true;      // false: measure and report only (the CLI's --force)
+  float dark_hu = -500.0f;  // "air": the airway lumen
+  float bright_hu = -300.0f;  // "tissue": airway wall, vessels, mediastinum
+  float lumen_hu = -900.0f;   // "lumen": darker than inflated parenchyma (about -850 HU)
+  // The rules (0 turns a rule off). Thresholds and their measurements: README, "Self-check".
+  double min_dark_share = 0.6;          // share of enclosed voxels darker than dark_hu
+  double min_lumen_share = 0.35;        // share of enclosed voxels darker than lumen_hu
+  double max_bright_share = 0.10;       // share of enclosed voxels brighter than bright_hu
+  double max_edge_gap_mm = 15.0;        // the surface must come this close to a face of the field
+  double min_volume_ml = 1.0;           // plausible adult airway lumen, from a trachea stub ...
+  double max_volume_ml = 150.0;         // ... to the whole conducting tree (anatomic dead space)
+  double min_surface_to_volume = 0.10;  // 1/mm: area / volume; a tube of radius 20 mm has 0.1
+};
+
+// The image classes the check needs, taken while the volume is mapped (the pipeline releases it
+// before the Delaunay stage): 2 bits per voxel (3 = darker than lumen_hu, 1 = darker than
+// dark_hu, 2 = brighter than bright_hu, 0 = between) over the box [lo, lo + dims) of the grid.
+struct IntensityClasses {
+  int64_t lo[3] = {0, 0, 0};
+  int64_t dims[3] = {0, 0, 0};
+  std::vector<uint8_t> bits;  // 4 voxels per byte, i fastest
+  int at(int64_t i, int64_t j, int64_t k) const noexcept {  // indices relative to lo
+    const uint64_t v = uint64_t(i) + uint64_t(dims[0]) * (uint64_t(j) + uint64_t(dims[1]) * uint64_t(k));
+    return (bits[size_t(v >> 2)] >> (2 * (v & 3))) & 3;
+  }
+};
+
+// Classifies the raw HU (VolumeView::hu) of the voxels of the bounding box of `points` (ijk),
+// grown by `margin` voxels and clipped to the grid, into *out. Memory: a quarter byte per voxel
+// of the box. Returns kOk, kInvalidArgument (no slices), kLimitExceeded (out of memory).
+Status classify_intensities(const VolumeView& volume, const std::vector<WallPoint>& points,
+                            int64_t margin, const SelfCheckParams& params, IntensityClasses* out);
+
+struct SelfCheck {
+  bool ran = false;
+  bool passed = false;
+  std::string reason;             // the first failed rule, one line ("" when passed)
+  uint64_t voxels = 0;            // enclosed voxels (centres inside the surface)
+  double dark_share = 0;          // of those, darker than dark_hu
+  double lumen_share = 0;         // darker than lumen_hu
+  double bright_share = 0;        // brighter than bright_hu
+  double volume_ml = 0;           // enclosed volume (the mesh's, world)
+  double area_mm2 = 0;
+  double surface_to_volume = 0;   // area / volume, 1/mm
+  double edge_gap_mm = 0;         // distance from the surface's bounding box to the nearest face
+  double slice_spacing_mm = 0;    // the largest spacing of the grid (thick slices)
+};
+
+// Measures `mesh` (closed, ijk) against the classes and the geometry, and applies the rules.
+// Never fails on a valid mesh: returns kOk with out->passed telling the verdict; kInvalidArgument
+// for a triangle index out of range; kLimitExceeded when out of memory.
+Status self_check(const TriMesh& mesh, const IntensityClasses& classes, const VolumeGeometry& geometry,
+                  const SelfCheckParams& params, SelfCheck* out);
+
+}  // namespace airtree
