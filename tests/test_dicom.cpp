@@ -496,18 +496,28 @@ TEST_CASE("mixed orientations are rejected") {
                                   "(s000.dcm has another orientation; cosine 0: 0.99875 vs 1)");
 }
 
-TEST_CASE("two series in one folder are rejected with their file counts") {
+TEST_CASE("of two series in one folder the larger is read, or the one named by UID") {
   SliceSpec proto;
   Series s = write_series(proto, {0, 1, 2}, 19);
   SliceSpec other = s.specs[2];
   other.series = "1.2.826.0.1.3680043.2.1143.2";
   write_file(s.files[2], make_dicom(other).bytes);
   VolumeFile v;
-  const Status st = read_folder(s.dir, &v);
+  Status st = read_folder(s.dir, &v);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  CHECK(v.view().geometry.dims[2] == 2);
+  ReadOptions opt;
+  opt.dicom_series = "1.2.826.0.1.3680043.2.1143.2";
+  st = read_dicom_folder(s.dir, opt, &v);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  CHECK(v.view().geometry.dims[2] == 1);
+  CHECK(v.view().geometry.origin[2] == doctest::Approx(102.0));
+  opt.dicom_series = "1.2.3";
+  st = read_dicom_folder(s.dir, opt, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.dir + ": dicom: 2 series among 3 files (Series Instance UID "
-                             "1.2.826.0.1.3680043.2.1143.1: 2 files, 1.2.826.0.1.3680043.2.1143.2: "
-                             "1 files); give the files of one series");
+  CHECK(st.detail == s.dir + ": dicom: no series with Series Instance UID 1.2.3; series here: "
+                             "1.2.826.0.1.3680043.2.1143.1 (2 slices), "
+                             "1.2.826.0.1.3680043.2.1143.2 (1 slices)");
 }
 
 TEST_CASE("a rescale that differs between slices is unsupported") {
@@ -523,28 +533,44 @@ TEST_CASE("a rescale that differs between slices is unsupported") {
                                   "(s000.dcm has 1/0); per-slice rescale is not supported");
 }
 
-TEST_CASE("compressed and big-endian transfer syntaxes are unsupported with their names") {
-  struct Ts { const char* uid; const char* name; };
-  const Ts list[] = {{"1.2.840.10008.1.2.4.90", "JPEG 2000 Image Compression (Lossless Only)"},
-                     {"1.2.840.10008.1.2.4.50", "JPEG Baseline (Process 1)"},
-                     {"1.2.840.10008.1.2.4.70",
-                      "JPEG Lossless, Non-Hierarchical, First-Order Prediction (Process 14 "
-                      "[Selection Value 1])"},
-                     {"1.2.840.10008.1.2.4.80", "JPEG-LS Lossless Image Compression"},
-                     {"1.2.840.10008.1.2.5", "RLE Lossless"},
-                     {"1.2.840.10008.1.2.1.99", "Deflated Explicit VR Little Endian"},
-                     {"1.2.840.10008.1.2.2", "Explicit VR Big Endian"},
-                     {"1.2.3.999", "(unknown)"}};
+TEST_CASE("compressed transfer syntaxes without a decoder are unsupported with their names") {
+  struct Ts { const char* uid; const char* name; const char* hint; };
+  const std::string j2k_hint =
+      "; airtree has no JPEG-LS/JPEG 2000 decoder (see docs/dicom.md): decompress first, e.g. "
+      "gdcmconv --raw";
+  const Ts list[] = {{"1.2.840.10008.1.2.4.90", "JPEG 2000 Image Compression (Lossless Only)", "j"},
+                     {"1.2.840.10008.1.2.4.50", "JPEG Baseline (Process 1)", ""},
+                     {"1.2.840.10008.1.2.4.80", "JPEG-LS Lossless Image Compression", "j"}};
   for (const Ts& t : list) {
     SliceSpec proto;
     proto.ts = t.uid;
     const Series s = write_series(proto, {0}, 23);
+    Written w = make_dicom(s.specs[0]);
+    // Encapsulate: undefined length, an empty offset table, one fragment, a delimiter.
+    const size_t at = w.offset.at(0x7FE00010u);
+    std::vector<uint8_t> px(w.bytes.begin() + long(at) + 12, w.bytes.end());
+    w.bytes.resize(at + 8);
+    Writer e(true);
+    e.u32(0xFFFFFFFFu);
+    e.tag(0xFFFE, 0xE000), e.u32(0);
+    e.tag(0xFFFE, 0xE000), e.u32(uint32_t(px.size()));
+    e.b.insert(e.b.end(), px.begin(), px.end());
+    e.tag(0xFFFE, 0xE0DD), e.u32(0);
+    w.bytes.insert(w.bytes.end(), e.b.begin(), e.b.end());
+    write_file(s.files[0], w.bytes);
     VolumeFile v;
     const Status st = read_folder(s.dir, &v);
     CHECK(st.code == StatusCode::kUnsupported);
     CHECK(st.detail == s.files[0] + ": dicom: unsupported transfer syntax " + t.name + " (" +
-                           t.uid + ")");
+                           t.uid + ")" + (*t.hint ? j2k_hint : std::string()));
   }
+  SliceSpec proto;
+  proto.ts = "1.2.3.999";
+  const Series s = write_series(proto, {0}, 23);
+  VolumeFile v;
+  const Status st = read_folder(s.dir, &v);
+  CHECK(st.code == StatusCode::kUnsupported);
+  CHECK(st.detail == s.files[0] + ": dicom: unsupported transfer syntax (unknown) (1.2.3.999)");
 }
 
 TEST_CASE("truncated pixel data is rejected") {
@@ -643,7 +669,7 @@ TEST_CASE("the voxel-count limit is enforced") {
   CHECK(read_dicom_folder(s.dir, opt, &v).ok());
 }
 
-TEST_CASE("colour, multi-frame and encapsulated images are refused with the attribute named") {
+TEST_CASE("colour, short multi-frame and wrongly encapsulated images are refused with the attribute named") {
   {
     SliceSpec proto;
     proto.photometric = "YBR_FULL_422";
@@ -660,9 +686,9 @@ TEST_CASE("colour, multi-frame and encapsulated images are refused with the attr
     const Series s = write_series(proto, {0}, 37);
     VolumeFile v;
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.code == StatusCode::kUnsupported);
-    CHECK(st.detail == s.files[0] + ": dicom: Number of Frames (0028,0008) = 3 (only "
-                                    "single-frame files are supported)");
+    CHECK(st.code == StatusCode::kInvalidInput);
+    CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) has 60 bytes, Number of "
+                                    "Frames x Rows x Columns x Bits Allocated/8 = 3x6x5x2 needs 180");
   }
   {
     SliceSpec proto;

@@ -19,6 +19,10 @@ namespace airtree::io {
 
 struct ReadOptions {
   uint64_t max_voxels = uint64_t(1) << 31;  // larger volumes are refused with kLimitExceeded
+  // DICOM: Series Instance UID to read from a folder; empty: the largest CT series (dicom.h).
+  std::string dicom_series;
+  // Threads decoding compressed DICOM slices; 0: one per hardware thread.
+  int threads = 0;
 };
 
 // A volume opened from a file: owns the mappings the view points into. Move-only.
