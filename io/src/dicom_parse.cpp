@@ -732,7 +732,7 @@ bool looks_like_dicom(const unsigned char* d, size_t n) noexcept {
   const uint16_t g = le16(d), el = le16(d + 2);
   if (g == 0x0002) return upper(d[4]) && upper(d[5]);  // file meta without the preamble
   // A bare data set starts with group 0008 (Specific Character Set, Image Type, SOP Class...).
-  return g == 0x0008 && el <= 0x0020 && (el % 2 == 0 || el == 0x0001);
+  return g == 0x0008 && el <= 0x0020;
 }
 
 const char* transfer_syntax_name(const std::string& uid) noexcept {
