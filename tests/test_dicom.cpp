@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "airtree/io/dicom.h"
 #include "airtree/io/volume_file.h"
 #include "test_util.h"
 
@@ -46,6 +47,7 @@ struct SliceSpec {
   std::string photometric = "MONOCHROME2";
   std::string frames;           // Number of Frames, written when not empty
   bool omit_pixels = false;     // no Pixel Data element at all
+  std::string image_type;       // Image Type (0008,0008), written when not empty
 };
 
 struct Written {
@@ -116,6 +118,7 @@ Written make_dicom(const SliceSpec& s) {
   const auto mark = [&](uint16_t g, uint16_t e) {
     w.offset[(uint32_t(g) << 16) | e] = w.bytes.size() + d.b.size();
   };
+  if (!s.image_type.empty()) d.str(0x0008, 0x0008, "CS", s.image_type);
   mark(0x0008, 0x0016);
   d.str(0x0008, 0x0016, "UI", "1.2.840.10008.5.1.4.1.1.2");
   mark(0x0008, 0x0060);
@@ -732,4 +735,197 @@ TEST_CASE("a slice shifted off the line of the others is rejected") {
   CHECK(st.code == StatusCode::kInvalidInput);
   CHECK(st.detail == s.files[2] + ": dicom: Image Position (Patient) is 0.5 mm off the line through "
                                   "the first and last slice");
+}
+
+namespace {
+
+// Replaces the native Pixel Data of w by an encapsulated one: an offset table, the fragments.
+void encapsulate(Written* w, const std::vector<uint32_t>& table,
+                 const std::vector<std::vector<uint8_t>>& fragments) {
+  const size_t at = w->offset.at(0x7FE00010u);
+  w->bytes.resize(at);
+  Writer e(true);
+  e.tag(0x7FE0, 0x0010);
+  e.b.push_back('O'), e.b.push_back('B'), e.u16(0), e.u32(0xFFFFFFFFu);
+  e.tag(0xFFFE, 0xE000), e.u32(uint32_t(4 * table.size()));
+  for (uint32_t t : table) e.u32(t);
+  for (const auto& f : fragments) {
+    e.tag(0xFFFE, 0xE000), e.u32(uint32_t(f.size()));
+    e.b.insert(e.b.end(), f.begin(), f.end());
+  }
+  e.tag(0xFFFE, 0xE0DD), e.u32(0);
+  w->bytes.insert(w->bytes.end(), e.b.begin(), e.b.end());
+}
+
+// An RLE frame of 8-bit samples as literal runs (PS3.5 G.3.1).
+std::vector<uint8_t> rle8(const std::vector<uint8_t>& px) {
+  std::vector<uint8_t> f(64, 0);
+  f[0] = 1, f[4] = 64;
+  for (size_t i = 0; i < px.size(); i += 128) {
+    const size_t n = std::min<size_t>(128, px.size() - i);
+    f.push_back(uint8_t(n - 1));
+    f.insert(f.end(), px.begin() + long(i), px.begin() + long(i + n));
+  }
+  if (f.size() % 2) f.push_back(0);
+  return f;
+}
+
+}  // namespace
+
+TEST_CASE("files without preamble, without file meta and without an extension read the same") {
+  SliceSpec proto;
+  const Series s = write_series(proto, {0, 1, 2}, 51);
+  VolumeFile ref;
+  REQUIRE(read_folder(s.dir, &ref).ok());
+  const std::string dir = airtree_test::temp_dir();
+  for (size_t k = 0; k < s.specs.size(); ++k) {
+    const std::vector<uint8_t> b = make_dicom(s.specs[k]).bytes;
+    // k = 0: file meta at offset 0 (no preamble); otherwise a bare Explicit VR data set.
+    size_t cut = 132;
+    if (k > 0) {
+      const uint32_t meta_len = uint32_t(b[140]) | uint32_t(b[141]) << 8;
+      cut = 132 + 12 + meta_len;
+    }
+    write_file(dir + "/IM" + std::to_string(k), std::vector<uint8_t>(b.begin() + long(cut), b.end()));
+  }
+  VolumeFile v;
+  const Status st = read_folder(dir, &v);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  REQUIRE(v.view().geometry.dims[2] == 3);
+  bool same = true;
+  for (int k = 0; k < 3; ++k)
+    for (int j = 0; j < 6; ++j)
+      for (int i = 0; i < 5; ++i) same = same && v.view().hu(i, j, k) == ref.view().hu(i, j, k);
+  CHECK(same);
+}
+
+TEST_CASE("localizer images and non-image objects in a folder are ignored") {
+  SliceSpec proto;
+  Series s = write_series(proto, {0, 1, 2}, 53);
+  SliceSpec scout = s.specs[0];
+  scout.image_type = "ORIGINAL\\PRIMARY\\LOCALIZER";
+  scout.columns = 7;
+  scout.pixels = random_pixels(scout, 1);
+  write_file(s.dir + "/scout.dcm", make_dicom(scout).bytes);
+  SliceSpec report = s.specs[0];
+  report.omit_pixels = true;
+  write_file(s.dir + "/report.dcm", make_dicom(report).bytes);
+  VolumeFile v;
+  const Status st = read_folder(s.dir, &v);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  CHECK(v.view().geometry.dims[0] == 5);
+  CHECK(v.view().geometry.dims[2] == 3);
+  airtree::io::DicomSummary sum;
+  REQUIRE(airtree::io::describe_dicom(s.dir, ReadOptions{}, &sum).ok());
+  CHECK(sum.localizer_count == 1);
+  CHECK(sum.non_image_count == 1);
+  REQUIRE(sum.series.size() == 1);
+  CHECK(sum.series[0].frame_count == 3);
+  CHECK(sum.series[0].transfer_syntax == "Explicit VR Little Endian");
+}
+
+TEST_CASE("a tilted-gantry series is refused with the angle") {
+  SliceSpec proto;
+  Series s = write_series(proto, {0, 1, 2, 3}, 55);
+  for (size_t k = 0; k < s.specs.size(); ++k) {
+    SliceSpec t = s.specs[k];
+    t.position[1] += 0.2 * double(k);  // positions drift along the columns: atan(0.2)
+    write_file(s.files[k], make_dicom(t).bytes);
+  }
+  VolumeFile v;
+  const Status st = read_folder(s.dir, &v);
+  CHECK(st.code == StatusCode::kUnsupported);
+  CHECK(st.detail == s.dir + ": dicom: gantry tilt: slice positions run at 11.3099 degrees to the "
+                             "slice normal; resample the series to an orthogonal grid first "
+                             "(docs/dicom.md)");
+}
+
+TEST_CASE("a DICOMDIR lists the files, in subfolders, and the CT series among them is read") {
+  const std::string dir = "/usr/lib/python3/dist-packages/pydicom/data/test_files/dicomdirtests";
+  std::FILE* f = std::fopen((dir + "/DICOMDIR").c_str(), "rb");
+  if (!f) {
+    MESSAGE("skipped: python3-pydicom's dicomdirtests not installed");
+    return;
+  }
+  std::fclose(f);
+  VolumeFile v;
+  const Status st = read_folder(dir, &v);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  // pydicom: 5 CT files of series ...16302.0.6 ("SmartScore - Gated 0.5 sec"), 16 x 16.
+  CHECK(v.view().geometry.dims[0] == 16);
+  CHECK(v.view().geometry.dims[2] == 5);
+  airtree::io::DicomSummary sum;
+  REQUIRE(airtree::io::describe_dicom(dir, ReadOptions{}, &sum).ok());
+  CHECK(sum.from_dicomdir);
+  CHECK(sum.series.size() == 12);
+  for (const auto& x : sum.series)
+    if (x.selected) CHECK(x.description == "SmartScore - Gated 0.5 sec");
+}
+
+TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or frame") {
+  SliceSpec proto;
+  proto.bits = 8, proto.pixel_rep = 0;
+  proto.ts = "1.2.840.10008.1.2.5";  // RLE Lossless
+  const Series s = write_series(proto, {0}, 57);
+  const SliceSpec& sp = s.specs[0];
+  VolumeFile v;
+  {  // Well formed: reads back.
+    Written w = make_dicom(sp);
+    encapsulate(&w, {}, {rle8(sp.pixels)});
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    REQUIRE_MESSAGE(st.ok(), st.detail);
+    CHECK(v.view().hu(4, 5, 0) == float(sp.pixels[5 * 5 + 4]));
+  }
+  {  // A fragment length beyond the file.
+    Written w = make_dicom(sp);
+    encapsulate(&w, {}, {rle8(sp.pixels)});
+    const size_t frag = w.bytes.size() - 8 - rle8(sp.pixels).size() - 8;
+    w.bytes[frag + 4] = 0xF0, w.bytes[frag + 5] = 0xFF, w.bytes[frag + 6] = 0xFF, w.bytes[frag + 7] = 0x7F;
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.code == StatusCode::kInvalidInput);
+    CHECK(st.detail == s.files[0] + ": dicom: fragment length 2147483632 at offset " +
+                           std::to_string(frag) + " runs past the end of the file (" +
+                           std::to_string(w.bytes.size()) + " bytes)");
+  }
+  {  // Frames x frame size beyond the data: 3 frames, one fragment.
+    SliceSpec three = sp;
+    three.frames = "3";
+    Written w = make_dicom(three);
+    encapsulate(&w, {}, {rle8(sp.pixels)});
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.detail == s.files[0] + ": dicom: Number of Frames (0028,0008) = 3 but only 1 "
+                                    "fragments in the Pixel Data");
+  }
+  {  // An offset table that does not point at fragments.
+    SliceSpec two = sp;
+    two.frames = "2";
+    Written w = make_dicom(two);
+    const std::vector<uint8_t> f = rle8(sp.pixels);
+    encapsulate(&w, {0, 6}, {f, f});
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.detail == s.files[0] + ": dicom: Basic Offset Table entry 1 = 6 does not start a "
+                                    "fragment");
+  }
+  {  // An RLE segment longer than the frame, named with the file.
+    std::vector<uint8_t> f(64, 0);
+    f[0] = 1, f[4] = 64;
+    f.push_back(uint8_t(int8_t(-127))), f.push_back(9);
+    Written w = make_dicom(sp);
+    encapsulate(&w, {}, {f});
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.detail == s.files[0] + ": dicom: RLE: segment 1 decodes to more than 30 bytes (5x6): "
+                                    "a run of 128 at byte 0");
+    CHECK(v.view().slices == nullptr);
+  }
+  {  // Compressed pixel data with a defined length.
+    write_file(s.files[0], make_dicom(sp).bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) has a defined length in RLE "
+                                    "Lossless; compressed pixel data must be encapsulated");
+  }
 }

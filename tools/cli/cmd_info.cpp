@@ -5,6 +5,7 @@
 #include <limits>
 #include <vector>
 
+#include "airtree/io/dicom.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/pipeline.h"
 #include "cli.h"
@@ -14,14 +15,24 @@ namespace airtree::cli {
 
 int cmd_info(Args& args) {
   const bool json = args.flag("--json");
+  io::ReadOptions read;
+  args.take("--series", &read.dicom_series);
+  if (!args.error().empty()) return usage_error(args.error());
   std::vector<std::string> pos;
   std::string err;
   if (!args.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("info takes exactly one INPUT");
 
   io::VolumeFile file;
-  Status s = io::open_volume(pos[0], io::ReadOptions{}, &file);
+  Status s = io::open_volume(pos[0], read, &file);
   if (!s.ok()) return fail(s);
+  // DICOM: the series in the folder, which one was read, its transfer syntax and origin.
+  io::DicomSummary dicom;
+  const bool is_dicom = file.format() == "dicom" && io::describe_dicom(pos[0], read, &dicom).ok();
+  const io::DicomSeriesInfo* chosen = nullptr;
+  if (is_dicom)
+    for (const io::DicomSeriesInfo& x : dicom.series)
+      if (x.selected) chosen = &x;
   const VolumeView& v = file.view();
   const VolumeGeometry& g = v.geometry;
 
@@ -57,6 +68,30 @@ int cmd_info(Args& args) {
     w.key("rescale").begin_object().key("slope").value(v.slope).key("intercept").value(v.intercept).end_object();
     w.key("hu").begin_object().key("min").value(lo).key("max").value(hi).key("mean").value(mean).end_object();
     w.key("voxels").value(g.voxel_count());
+    if (chosen) {
+      w.key("dicom").begin_object()
+          .key("series_uid").value(chosen->uid)
+          .key("series_description").value(chosen->description)
+          .key("modality").value(chosen->modality)
+          .key("manufacturer").value(chosen->manufacturer)
+          .key("transfer_syntax").value(chosen->transfer_syntax)
+          .key("transfer_syntax_uid").value(chosen->transfer_syntax_uid)
+          .key("files").value(chosen->file_count)
+          .key("slices").value(chosen->frame_count)
+          .key("localizers_ignored").value(dicom.localizer_count)
+          .key("non_images_ignored").value(dicom.non_image_count);
+      w.key("series").begin_array();
+      for (const io::DicomSeriesInfo& x : dicom.series)
+        w.begin_object()
+            .key("uid").value(x.uid)
+            .key("description").value(x.description)
+            .key("modality").value(x.modality)
+            .key("slices").value(x.frame_count)
+            .key("selected").value(x.selected)
+            .end_object();
+      w.end_array();
+      w.end_object();
+    }
     w.key("memory").begin_object()
         .key("volume_bytes").value(volume_bytes)
         .key("reconstruct_engine_bytes").value(engine_bytes)
@@ -77,6 +112,24 @@ int cmd_info(Args& args) {
               dir[2], dir[3], dir[4], dir[5], dir[6], dir[7], dir[8]);
   std::printf("type       %s, HU = %.6g * stored + %.6g\n", voxel_type_name(v.type), v.slope, v.intercept);
   std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
+  if (chosen) {
+    const auto or_none = [](const std::string& v) { return v.empty() ? std::string("(none)") : v; };
+    std::printf("dicom      %s, %llu slices in %llu files\n", chosen->transfer_syntax.c_str(),
+                (unsigned long long)chosen->frame_count, (unsigned long long)chosen->file_count);
+    std::printf("series     %s \"%s\", %s, %s\n", or_none(chosen->uid).c_str(),
+                chosen->description.c_str(), or_none(chosen->modality).c_str(),
+                or_none(chosen->manufacturer).c_str());
+    if (dicom.series.size() > 1 || dicom.localizer_count || dicom.non_image_count) {
+      std::printf("folder     %zu series, %llu localizers and %llu non-image objects ignored%s\n",
+                  dicom.series.size(), (unsigned long long)dicom.localizer_count,
+                  (unsigned long long)dicom.non_image_count,
+                  dicom.from_dicomdir ? " (files from DICOMDIR)" : "");
+      for (const io::DicomSeriesInfo& x : dicom.series)
+        std::printf("  %s %s  %s  %llu slices  \"%s\"\n", x.selected ? "*" : " ",
+                    or_none(x.uid).c_str(), or_none(x.modality).c_str(),
+                    (unsigned long long)x.frame_count, x.description.c_str());
+    }
+  }
   std::printf("memory     volume %.1f MB (mapped), reconstruction about %.1f MB more\n",
               double(volume_bytes) / 1048576.0, double(engine_bytes) / 1048576.0);
   return kExitOk;

@@ -121,11 +121,13 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
 
 int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest) {
   std::string err;
+  io::ReadOptions read;
+  a.take("--series", &read.dicom_series);  // DICOM folder: Series Instance UID to read
   if (!parse_engine_options(a, o, &err)) return usage_error(err);
   if (!a.positionals(rest, &err)) return usage_error(err);
   if (rest->size() != 1) return usage_error("expected exactly one INPUT");
   o->input = (*rest)[0];
-  Status s = io::open_volume(o->input, io::ReadOptions{}, file);
+  Status s = io::open_volume(o->input, read, file);
   if (!s.ok()) return fail(s);
   return -1;
 }
