@@ -2,6 +2,8 @@
 # Installs the Debian/Ubuntu packages airtree needs, if any is missing (needs root or sudo).
 set -euo pipefail
 pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev)
+# Test oracles only (DICOM encoders/decoders independent of airtree); tests skip without them.
+pkgs+=(dcmtk python3-pydicom python3-gdcm python3-numpy)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()
 for p in "${pkgs[@]}"; do
