@@ -137,14 +137,21 @@ class Decoder {
   Status build(unsigned th, const uint8_t bits[17], Huffman* h) {
     std::memset(h->lookup, 0, sizeof h->lookup);
     int32_t code = 0;
-    int k = 0;
+    int k = 0, declared = 0;
     for (int l = 1; l <= 16; ++l) {
+      declared += bits[l];
+      const auto overflow = [&]() {
+        return fail("DHT table " + std::to_string(th) + " overflows: " + std::to_string(declared) +
+                    " codes do not fit in lengths up to " + std::to_string(l) + " bits");
+      };
       if (bits[l] == 0) {
         h->maxcode[l] = -1;
         h->valoffset[l] = 0;
       } else {
         h->valoffset[l] = k - code;
         for (int i = 0; i < bits[l]; ++i, ++k, ++code) {
+          // Checked before the code indexes the lookup table.
+          if (code >= (int32_t(1) << l)) return overflow();
           if (l <= kLookupBits) {
             const int shift = kLookupBits - l;
             for (int fill = 0; fill < (1 << shift); ++fill)
@@ -153,9 +160,7 @@ class Decoder {
         }
         h->maxcode[l] = code - 1;
       }
-      if (code >= (int32_t(1) << l))
-        return fail("DHT table " + std::to_string(th) + " overflows: " + std::to_string(k) +
-                    " codes do not fit in lengths up to " + std::to_string(l) + " bits");
+      if (code >= (int32_t(1) << l)) return overflow();
       code <<= 1;
     }
     h->maxcode[17] = 0x7FFFFFFF;
