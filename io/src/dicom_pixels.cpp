@@ -149,8 +149,9 @@ Status decode_frame(const DicomFile& file, size_t file_index, int64_t index, uns
   return Status::Error(StatusCode::kUnsupported, name + ": dicom: unsupported pixel encoding");
 }
 
-Status decode_frames(const std::vector<DicomFile>& files, const std::vector<DicomFrame>& frames,
+Status decode_frames(std::vector<DicomFile>* files_in, const std::vector<DicomFrame>& frames,
                      size_t slice_bytes, unsigned char* dst, const ReadOptions& options) {
+  std::vector<DicomFile>& files = *files_in;
   const size_t count = frames.size();
   unsigned threads = options.threads > 0 ? unsigned(options.threads)
                                          : std::max(1u, std::thread::hardware_concurrency());
@@ -177,6 +178,9 @@ Status decode_frames(const std::vector<DicomFile>& files, const std::vector<Dico
         Status st = decode_frame(files[f.file], f.file, f.index, dst + k * slice_bytes,
                                  slice_bytes, options, &scratch);
         if (!st.ok()) record(k, std::move(st));
+        // A single-frame file is done: unmap its compressed bytes now (only this thread has it),
+        // so resident memory stays at the volume plus the files being decoded.
+        if (files[f.file].h.frames <= 1) files[f.file].map.reset();
       } catch (const std::bad_alloc&) {
         record(k, Status::Error(StatusCode::kLimitExceeded,
                                 frame_name(files[f.file], f.index) + ": dicom: out of memory"));

@@ -21,8 +21,9 @@ namespace airtree::io::dicom_detail {
 bool viewable_in_place(const DicomHeader& h);
 
 // Decodes every frame (in volume order) into dst + k * slice_bytes. The first failing slice (in
-// volume order) gives the status; its message names the file (and frame).
-Status decode_frames(const std::vector<DicomFile>& files, const std::vector<DicomFrame>& frames,
+// volume order) gives the status; its message names the file (and frame). Single-frame files are
+// unmapped as soon as they are decoded.
+Status decode_frames(std::vector<DicomFile>* files, const std::vector<DicomFrame>& frames,
                      size_t slice_bytes, unsigned char* dst, const ReadOptions& options);
 
 // Decodes one frame of one file into dst (slice_bytes long). scratch is reused between calls;

@@ -330,7 +330,7 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
   }
   MappedFile volume;
   AIRTREE_TRY(MappedFile::map_anonymous(slice_bytes * count, &volume));
-  AIRTREE_TRY(decode_frames(files, frames, slice_bytes, volume.writable_data(), options));
+  AIRTREE_TRY(decode_frames(&files, frames, slice_bytes, volume.writable_data(), options));
   for (DicomFile& f : files) f.map.reset();  // the compressed bytes are no longer needed
   volume.seal();
   const unsigned char* base = volume.data();
