@@ -5,7 +5,8 @@
 //    the uncompressed files, with the same geometry. A point transform (lossy by design) is
 //    compared with dcmtk's own decoder (dcmdjpeg).
 //  - pydicom builds a multi-frame Enhanced CT (native and RLE) from the same slices, frames
-//    shuffled; it must read to the same volume and geometry.
+//    shuffled; it must read to the same volume and geometry, also once dcmcjpeg has compressed
+//    it (with an offset table; with several fragments per frame and none).
 //  - pydicom's test files (RLE, Big Endian, Deflated, multi-frame 32-bit RTDOSE) and GDCM's JPEG
 //    Lossless encodings of them decode frame by frame to pydicom's values.
 // A missing tool or data set skips its case with a message (tools/deps.sh installs them in CI).
@@ -195,6 +196,18 @@ TEST_CASE("an Enhanced CT built by pydicom from LIDC slices reads like the singl
     CHECK(sum.series[0].frame_count == uint64_t(kSubset));
     CHECK(sum.series[0].description == "enhanced from single-frame");
     CHECK(sum.series[0].manufacturer == "GE MEDICAL SYSTEMS");
+    if (*flag || !have("dcmcjpeg")) continue;
+    // dcmcjpeg on the multi-frame object: with a Basic Offset Table, and with 8 KB fragments and
+    // no table (frames found by their SOI markers).
+    for (const char* opts : {"+e1", "+e1 +fs 8 -ot", "+el +sv 4 +fs 8"}) {
+      CAPTURE(opts);
+      const std::string jpeg = dir + "/enhanced_jpeg.dcm";
+      REQUIRE(run(std::string("dcmcjpeg ") + opts + " " + out + " " + jpeg) == 0);
+      VolumeFile j;
+      st = airtree::io::read_dicom_files({jpeg}, ReadOptions{}, &j);
+      REQUIRE_MESSAGE(st.ok(), st.detail);
+      check_identical(j, ref);
+    }
   }
 }
 
