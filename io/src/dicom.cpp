@@ -138,9 +138,7 @@ Status scan_folder(const std::string& folder, const ReadOptions& options, Scan* 
   scan->from_dicomdir = dicomdir;
   for (const std::string& path : paths) {
     if (!is_regular(path)) {
-      if (dicomdir)
-        return Status::Error(StatusCode::kIoError,
-                             path + ": dicom: listed in the DICOMDIR but not a regular file");
+      if (dicomdir) ++scan->not_dicom;  // listed but missing: what is there is still read
       continue;
     }
     ++scan->regular;

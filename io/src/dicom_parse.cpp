@@ -261,6 +261,10 @@ class Parser {
                     " inside sequence " + tag_text(owner.group, owner.element));
       PlaneAttributes* item_sink = sink;
       if (ctx == Ctx::kPerFrameGroups) {
+        // Number of Frames (0028,0008) precedes this sequence (tags ascend): it bounds the items.
+        if (h->per_frame.size() >= uint64_t(std::max<int64_t>(1, h->frames)))
+          return fail("Per-frame Functional Groups Sequence (5200,9230) has more items than "
+                      "Number of Frames (" + std::to_string(h->frames) + ")");
         h->per_frame.emplace_back();
         item_sink = &h->per_frame.back();
       }

@@ -293,6 +293,14 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
                              std::to_string(h0.columns) + "x" + std::to_string(h0.rows) + "x" +
                              std::to_string(frame_total) + " = " + std::to_string(voxels) +
                              " voxels exceeds the limit of " + std::to_string(options.max_voxels));
+  // Each slice carries its plane attributes: a bound on their count keeps a file of a million
+  // one-pixel frames from costing gigabytes before the voxel limit would bite.
+  constexpr uint64_t kMaxSlices = uint64_t(1) << 20;
+  if (frame_total > kMaxSlices)
+    return Status::Error(StatusCode::kLimitExceeded,
+                         (where.empty() ? files[0].path : where) + ": dicom: " +
+                             std::to_string(frame_total) + " slices exceeds the limit of " +
+                             std::to_string(kMaxSlices));
   frames.reserve(size_t(frame_total));
   for (size_t i = 0; i < files.size(); ++i)
     for (int64_t k = 0; k < std::max<int64_t>(1, files[i].h.frames); ++k) {
