@@ -22,6 +22,15 @@ double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// CPU seconds of this process (all threads): on a loaded machine a steadier measure of the work
+// than wall time.
+double cpu_seconds() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+         1e-6 * double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+}
+
 double peak_rss_mb() {
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
@@ -63,16 +72,18 @@ int main(int argc, char** argv) {
       for (const auto& s : sum.series)
         if (s.selected) ts = s.transfer_syntax;
     for (int t : threads) {
-      double best_open = 1e30, best_total = 1e30;
+      double best_open = 1e30, best_total = 1e30, best_cpu = 1e30;
       double checksum = 0;
       long long dims[3] = {0, 0, 0};
       for (int r = 0; r < repeat; ++r) {
         airtree::io::ReadOptions opt;
         opt.threads = t;
         airtree::io::VolumeFile v;
+        const double c0 = cpu_seconds();
         const double t0 = now();
         const airtree::Status st = airtree::io::read_dicom_folder(f, opt, &v);
         const double t1 = now();
+        const double c1 = cpu_seconds();
         if (!st.ok()) {
           std::fprintf(stderr, "%s\n", st.detail.c_str());
           return 1;
@@ -87,14 +98,15 @@ int main(int argc, char** argv) {
           }
         const double t2 = now();
         best_open = std::min(best_open, t1 - t0);
+        best_cpu = std::min(best_cpu, c1 - c0);
         best_total = std::min(best_total, t2 - t0);
         checksum = sum_hu;
         for (int a = 0; a < 3; ++a) dims[a] = g.dims[a];
       }
-      std::printf("%-40s %lldx%lldx%lld  threads %d  open %.3f s  open+read %.3f s  peak RSS %.0f MB  "
-                  "sum %.0f  (%s)\n",
-                  f.c_str(), dims[0], dims[1], dims[2], t, best_open, best_total, peak_rss_mb(),
-                  checksum, ts.c_str());
+      std::printf("%-12s %lldx%lldx%lld  threads %d  open %.3f s (cpu %.3f s)  open+read %.3f s  "
+                  "peak RSS %.0f MB  sum %.0f  (%s)\n",
+                  f.c_str(), dims[0], dims[1], dims[2], t, best_open, best_cpu, best_total,
+                  peak_rss_mb(), checksum, ts.c_str());
     }
   }
   return 0;
