@@ -929,3 +929,40 @@ TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or fra
                                     "Lossless; compressed pixel data must be encapsulated");
   }
 }
+
+TEST_CASE("hostile functional groups are refused: an item past its sequence, too many frames") {
+  SliceSpec proto;
+  proto.omit_pixels = true;
+  const Series s = write_series(proto, {0}, 59);
+  VolumeFile v;
+  {  // A defined-length Shared Functional Groups Sequence whose undefined-length item only ends,
+     // with its delimiter, at the very end of the file, past the sequence.
+    Written w = make_dicom(s.specs[0]);
+    const size_t seq = w.bytes.size();
+    Writer d(true);
+    d.header(0x5200, 0x9229, "SQ", 8, true);
+    d.item_start();
+    d.str(0x0020, 0x4000, "LT", "beyond");
+    d.item_end();
+    w.bytes.insert(w.bytes.end(), d.b.begin(), d.b.end());
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.code == StatusCode::kInvalidInput);
+    CHECK(st.detail == s.files[0] + ": dicom: sequence (5200,9229) at offset " +
+                           std::to_string(seq) + " is not closed before the end of the sequence");
+  }
+  {  // More Per-frame Functional Groups items than Number of Frames.
+    SliceSpec two = s.specs[0];
+    two.frames = "2";
+    Written w = make_dicom(two);
+    Writer d(true);
+    d.header(0x5200, 0x9230, "SQ", 0xFFFFFFFFu, true);
+    for (int i = 0; i < 3; ++i) d.item_start(), d.item_end();
+    d.seq_end();
+    w.bytes.insert(w.bytes.end(), d.b.begin(), d.b.end());
+    write_file(s.files[0], w.bytes);
+    const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
+    CHECK(st.detail == s.files[0] + ": dicom: Per-frame Functional Groups Sequence (5200,9230) has "
+                                    "more items than Number of Frames (2)");
+  }
+}

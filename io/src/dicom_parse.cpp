@@ -246,7 +246,8 @@ class Parser {
         *next = end;
         return Status::Ok();
       }
-      if (end - pos < 8)
+      // pos > end: an undefined-length item ran past the end of its defined-length sequence.
+      if (pos > end || end - pos < 8)
         return fail("sequence " + tag_text(owner.group, owner.element) + " at offset " +
                     std::to_string(owner.offset) + " is not closed before the end of the " +
                     (defined ? "sequence" : "file"));
