@@ -132,7 +132,7 @@ TEST_CASE("a write that fails leaves neither the file nor a temporary") {
   const std::vector<int16_t> v = random_voxels(g, 4);
   Status st = write_nifti(dir + "/missing/x.nii", g, VoxelType::kI16, v.data());
   CHECK(st.code == StatusCode::kIoError);
-  CHECK(st.detail.find("x.nii: cannot write") != std::string::npos);
+  CHECK(st.detail.find("x.nii: nifti: cannot create a temporary file") != std::string::npos);
   VolumeGeometry bad = g;
   bad.spacing[1] = std::nan("");
   CHECK(write_nifti(dir + "/y.nii", bad, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <climits>
+#include <cmath>
+#include <cstdio>
 #include <new>
 #include <utility>
 
@@ -87,8 +89,16 @@ Status Inflater::expect_end() {
   return Status::Ok();
 }
 
+std::string megabytes(uint64_t bytes) {
+  char buf[40];
+  const double mb = double(bytes) / 1048576.0;
+  if (mb < 10) std::snprintf(buf, sizeof buf, "%.1f MB", std::ceil(mb * 10) / 10);
+  else std::snprintf(buf, sizeof buf, "%.0f MB", std::ceil(mb));
+  return buf;
+}
+
 Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, uint64_t total_stream,
-                   bool check_end, const std::string& context, VolumeFile* out,
+                   bool check_end, const std::string& context, const ReadOptions& options, VolumeFile* out,
                    const unsigned char** base) {
   uint64_t end = 0;
   AIRTREE_FAIL_IF(add_overflows(offset, bytes, &end), StatusCode::kInvalidInput,
@@ -101,6 +111,18 @@ Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, ui
     return Status::Ok();
   }
   AIRTREE_FAIL_IF(bytes > uint64_t(SIZE_MAX), StatusCode::kLimitExceeded, context + ": data too large");
+  AIRTREE_FAIL_IF(options.max_inflated_bytes != 0 && bytes > options.max_inflated_bytes, StatusCode::kLimitExceeded,
+                  context + ": the compressed voxels inflate to " + megabytes(bytes) + ", over the limit of " +
+                      megabytes(options.max_inflated_bytes) +
+                      " for an inflated copy (ReadOptions::max_inflated_bytes, CLI --memory-mb)");
+  {
+    // The largest output the compressed bytes could give; more declared means truncated for sure.
+    uint64_t most = 0;
+    if (!mul_overflows(uint64_t(source.size), kMaxDeflateRatio, &most) && !add_overflows(most, 4096, &most))
+      AIRTREE_FAIL_IF(end > most, StatusCode::kInvalidInput,
+                      context + ": compressed data truncated: " + std::to_string(source.size) +
+                          " compressed bytes cannot inflate to the " + std::to_string(end) + " bytes declared");
+  }
   MappedFile m;
   Status st = MappedFile::map_anonymous(size_t(bytes), &m);
   if (!st.ok()) return Status::Error(st.code, context + ": " + st.detail);

@@ -65,8 +65,18 @@ struct DataSource {
 // `total_stream` (>= offset + bytes) is the declared inflated size: when the stream is compressed
 // and check_end is set, the output beyond offset+bytes is skipped up to total_stream and anything
 // more is an error.
+// Before anything is mapped or inflated (decompression bombs): the inflated copy must fit in
+// options.max_inflated_bytes (kLimitExceeded, stated in MB), and the compressed bytes must be able
+// to produce offset + bytes at all (deflate inflates at most kMaxDeflateRatio : 1; otherwise the
+// stream is necessarily truncated: kInvalidInput).
 Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, uint64_t total_stream,
-                   bool check_end, const std::string& context, VolumeFile* out,
+                   bool check_end, const std::string& context, const ReadOptions& options, VolumeFile* out,
                    const unsigned char** base);
+
+// Deflate's largest expansion (a 258-byte match per ~2 bits, plus block overhead: 1032:1).
+constexpr uint64_t kMaxDeflateRatio = 1032;
+
+// "12.5 MB" / "4094 MB" (MiB, rounded up) for messages about sizes and limits.
+std::string megabytes(uint64_t bytes);
 
 }  // namespace airtree::io::detail

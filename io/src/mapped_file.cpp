@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <utility>
 
@@ -22,6 +23,7 @@ MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
     size_ = std::exchange(other.size_, 0);
     map_size_ = std::exchange(other.map_size_, 0);
     writable_ = std::exchange(other.writable_, false);
+    anonymous_ = std::exchange(other.anonymous_, false);
   }
   return *this;
 }
@@ -31,32 +33,60 @@ void MappedFile::reset() noexcept {
   data_ = nullptr;
   size_ = map_size_ = 0;
   writable_ = false;
+  anonymous_ = false;
 }
 
-Status MappedFile::map_file(const std::string& path, MappedFile* out) {
-  out->reset();
-  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+static const char* file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+Status open_regular_file(const std::string& path, int* fd_out, uint64_t* size_out) {
+  *fd_out = -1;
+  // O_NONBLOCK: opening a FIFO (or a device) must not wait for a writer before the check below.
+  // It has no effect on the reads and maps of a regular file.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
   if (fd < 0) return Status::Error(StatusCode::kIoError, path + ": cannot open: " + std::strerror(errno));
   struct stat st;
   if (::fstat(fd, &st) != 0) {
-    int e = errno;
+    const int e = errno;
     ::close(fd);
     return Status::Error(StatusCode::kIoError, path + ": cannot stat: " + std::strerror(e));
   }
   if (!S_ISREG(st.st_mode)) {
     ::close(fd);
-    return Status::Error(StatusCode::kIoError, path + ": not a regular file");
+    const char* kind = file_kind(st.st_mode);
+    return Status::Error(StatusCode::kIoError,
+                         path + ": not a regular file" + (std::strcmp(kind, "not a regular file") ? std::string(" (") + kind + ")" : ""));
   }
-  if (st.st_size == 0) {
+  *fd_out = fd;
+  *size_out = uint64_t(st.st_size);
+  return Status::Ok();
+}
+
+Status MappedFile::map_file(const std::string& path, MappedFile* out) {
+  out->reset();
+  int fd = -1;
+  uint64_t size = 0;
+  AIRTREE_TRY(open_regular_file(path, &fd, &size));
+  if (size == 0) {
     ::close(fd);
     return Status::Ok();
   }
-  void* p = ::mmap(nullptr, size_t(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+  if (size > uint64_t(SIZE_MAX)) {
+    ::close(fd);
+    return Status::Error(StatusCode::kLimitExceeded, path + ": file too large to map");
+  }
+  void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE, fd, 0);
   int e = errno;
   ::close(fd);  // the mapping stays valid
   if (p == MAP_FAILED) return Status::Error(StatusCode::kIoError, path + ": cannot map: " + std::strerror(e));
   out->data_ = static_cast<unsigned char*>(p);
-  out->size_ = out->map_size_ = size_t(st.st_size);
+  out->size_ = out->map_size_ = size_t(size);
   return Status::Ok();
 }
 
@@ -70,6 +100,7 @@ Status MappedFile::map_anonymous(size_t size, MappedFile* out) {
   out->data_ = static_cast<unsigned char*>(p);
   out->size_ = out->map_size_ = size;
   out->writable_ = true;
+  out->anonymous_ = true;
   return Status::Ok();
 }
 

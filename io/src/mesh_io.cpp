@@ -16,6 +16,12 @@
 #include <unordered_map>
 #include <vector>
 
+#include "airtree/io/atomic_file.h"
+#include "airtree/io/boundary.h"
+#include "airtree/io/mapped_file.h"
+#include "ply.h"
+#include "text_header.h"
+
 namespace airtree {
 namespace io {
 namespace {
@@ -30,63 +36,17 @@ std::string lower_ext(const std::string& path) {
 }
 
 void put_u32(std::string* b, uint32_t v) {
-  unsigned char c[4] = {uint8_t(v), uint8_t(v >> 8), uint8_t(v >> 16), uint8_t(v >> 24)};
+  unsigned char c[4];
+  detail::ply::put_u32(c, v);
   b->append(reinterpret_cast<char*>(c), 4);
 }
 void put_f32(std::string* b, float f) {
-  uint32_t v;
-  std::memcpy(&v, &f, 4);
-  put_u32(b, v);
+  unsigned char c[4];
+  detail::ply::put_f32(c, f);
+  b->append(reinterpret_cast<char*>(c), 4);
 }
-uint32_t get_u32(const unsigned char* p) {
-  return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
-}
-float get_f32(const unsigned char* p) {
-  const uint32_t v = get_u32(p);
-  float f;
-  std::memcpy(&f, &v, 4);
-  return f;
-}
-
-// Writes bytes to a temporary file next to path, then renames it over path.
-Status write_atomic(const std::string& path, const std::string& fmt, const std::string& bytes) {
-  std::string tmpl = path + ".tmp.XXXXXX";
-  std::vector<char> name(tmpl.begin(), tmpl.end());
-  name.push_back('\0');
-  const int fd = ::mkstemp(name.data());
-  if (fd < 0)
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot create temporary file: " +
-                                                   std::strerror(errno));
-  const std::string tmp(name.data());
-  auto fail = [&](const char* what) {
-    const int e = errno;
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": " + what + ": " + std::strerror(e));
-  };
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      return fail("write failed");
-    }
-    done += size_t(w);
-  }
-  ::fchmod(fd, 0644);
-  if (::fsync(fd) != 0 && errno != EINVAL) return fail("fsync failed");
-  if (::close(fd) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": close failed: " + std::strerror(e));
-  }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": rename failed: " + std::strerror(e));
-  }
-  return Status::Ok();
-}
+using detail::ply::get_f32;
+using detail::ply::get_u32;
 
 Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeometry& g,
                   MeshSpace space) {
@@ -128,12 +88,25 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
 
   std::string b;
   if (ext == ".ply") {
-    b += "ply\nformat binary_little_endian 1.0\ncomment airtree airway mesh\n";
-    b += std::string("comment coordinates ") + space_name + "\n";
-    b += "element vertex " + std::to_string(nv) + "\n";
-    b += "property float x\nproperty float y\nproperty float z\n";
-    b += "element face " + std::to_string(nt) + "\n";
-    b += "property list uchar int vertex_indices\nend_header\n";
+    namespace ply = detail::ply;
+    ply::Element vertex, face;
+    vertex.name = "vertex";
+    vertex.count = nv;
+    for (const char* axis : {"x", "y", "z"}) {
+      ply::Property p;
+      p.type = ply::Type::kF32;
+      p.name = axis;
+      vertex.properties.push_back(p);
+    }
+    face.name = "face";
+    face.count = nt;
+    ply::Property list;
+    list.is_list = true;
+    list.count_type = ply::Type::kU8;
+    list.type = ply::Type::kI32;
+    list.name = "vertex_indices";
+    face.properties.push_back(list);
+    b += ply::write_header({"airtree airway mesh", std::string("coordinates ") + space_name}, {vertex, face});
     b.reserve(b.size() + 12 * nv + 13 * nt);
     for (float f : out) put_f32(&b, f);
     for (size_t t = 0; t < nt; ++t) {
@@ -176,25 +149,25 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
       b.append(line, size_t(n));
     }
   }
-  return write_atomic(path, fmt, b);
+  return write_file_atomic(path, fmt, b.data(), b.size());
 }
 
 constexpr size_t kMaxMeshFileBytes = size_t(1) << 32;
 
 Status read_all(const std::string& path, const char* fmt, std::string* bytes) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0)
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot open: " + std::strerror(errno));
-  struct stat st;
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    ::close(fd);
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": not a regular file");
+  int fd = -1;
+  uint64_t size = 0;
+  Status st = open_regular_file(path, &fd, &size);
+  if (!st.ok()) {
+    std::string d = st.detail;
+    if (d.compare(0, path.size() + 2, path + ": ") == 0) d = d.substr(path.size() + 2);
+    return Status::Error(st.code, path + ": " + fmt + ": " + d);
   }
-  if (uint64_t(st.st_size) > kMaxMeshFileBytes) {
+  if (size > kMaxMeshFileBytes) {
     ::close(fd);
     return Status::Error(StatusCode::kLimitExceeded, path + ": " + fmt + ": file too large");
   }
-  bytes->resize(size_t(st.st_size));
+  bytes->resize(size_t(size));
   size_t done = 0;
   while (done < bytes->size()) {
     const ssize_t r = ::read(fd, &(*bytes)[done], bytes->size() - done);
@@ -210,70 +183,38 @@ Status read_all(const std::string& path, const char* fmt, std::string* bytes) {
 }
 
 Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mesh) {
+  namespace ply = detail::ply;
   const std::string pre = path + ": ply: ";
-  AIRTREE_FAIL_IF(bytes.compare(0, 4, "ply\n") != 0, StatusCode::kInvalidInput, pre + "bad magic");
-  const size_t end = bytes.find("end_header\n");
-  AIRTREE_FAIL_IF(end == std::string::npos || end > 65536, StatusCode::kInvalidInput,
-                  pre + "no end_header");
-  std::istringstream hdr(bytes.substr(0, end));
-  std::string line;
-  uint64_t nv = 0, nt = 0;
-  int element = 0;  // 1 vertex, 2 face
-  int vprops = 0, fprops = 0;
-  bool format_ok = false, seen_vertex = false, seen_face = false;
-  std::getline(hdr, line);
-  while (std::getline(hdr, line)) {
-    std::istringstream ls(line);
-    std::string kw;
-    ls >> kw;
-    if (kw == "comment" || kw == "obj_info" || kw.empty()) continue;
-    if (kw == "format") {
-      std::string f, v;
-      ls >> f >> v;
-      AIRTREE_FAIL_IF(f != "binary_little_endian", StatusCode::kUnsupported, pre + "format " + f);
-      format_ok = true;
-    } else if (kw == "element") {
-      std::string name;
-      long long n = -1;
-      ls >> name >> n;
-      AIRTREE_FAIL_IF(n < 0 || n > 0x7fffffffLL, StatusCode::kInvalidInput,
-                      pre + "element " + name + " count " + std::to_string(n));
-      if (name == "vertex" && !seen_vertex && !seen_face) {
-        element = 1;
-        nv = uint64_t(n);
-        seen_vertex = true;
-      } else if (name == "face" && seen_vertex && !seen_face) {
-        element = 2;
-        nt = uint64_t(n);
-        seen_face = true;
-      } else {
-        return Status::Error(StatusCode::kUnsupported, pre + "element " + name);
-      }
-    } else if (kw == "property") {
-      std::string a, b2, c, n;
-      ls >> a;
-      if (element == 1) {
-        ls >> b2;
-        const char* want[3] = {"x", "y", "z"};
-        AIRTREE_FAIL_IF(a != "float" || vprops >= 3 || b2 != want[vprops], StatusCode::kUnsupported,
-                        pre + "vertex property " + a + " " + b2);
-        ++vprops;
-      } else if (element == 2) {
-        ls >> b2 >> c >> n;
-        AIRTREE_FAIL_IF(a != "list" || b2 != "uchar" || c != "int" || fprops > 0,
-                        StatusCode::kUnsupported, pre + "face property " + line);
-        ++fprops;
-      } else {
-        return Status::Error(StatusCode::kInvalidInput, pre + "property before element");
-      }
-    } else {
-      return Status::Error(StatusCode::kInvalidInput, pre + "header keyword '" + kw + "'");
-    }
+  using detail::quote;
+  ply::Header h;
+  AIRTREE_TRY(ply::parse_header(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), path, &h));
+  // The mesh reader takes what write_mesh writes: float x y z, then a uchar/int face list.
+  AIRTREE_FAIL_IF(h.elements.empty() || h.elements[0].name != "vertex", StatusCode::kInvalidInput,
+                  pre + "vertex x y z missing");
+  AIRTREE_FAIL_IF(h.elements.size() > 2 || (h.elements.size() == 2 && h.elements[1].name != "face"),
+                  StatusCode::kUnsupported, pre + "element " + quote(h.elements.back().name));
+  const ply::Element& ve = h.elements[0];
+  const char* want[3] = {"x", "y", "z"};
+  AIRTREE_FAIL_IF(ve.properties.size() != 3, StatusCode::kUnsupported,
+                  pre + "vertex properties: " + std::to_string(ve.properties.size()) + " (float x y z expected)");
+  for (int k = 0; k < 3; ++k) {
+    const ply::Property& p = ve.properties[size_t(k)];
+    AIRTREE_FAIL_IF(p.is_list || p.type != ply::Type::kF32 || p.name != want[k], StatusCode::kUnsupported,
+                    pre + "vertex property " + ply::type_name(p.type) + " " + quote(p.name));
   }
-  AIRTREE_FAIL_IF(!format_ok, StatusCode::kInvalidInput, pre + "no format line");
-  AIRTREE_FAIL_IF(!seen_vertex || vprops != 3, StatusCode::kInvalidInput, pre + "vertex x y z missing");
-  AIRTREE_FAIL_IF(seen_face && fprops != 1, StatusCode::kInvalidInput, pre + "face list missing");
-  const size_t body = end + 11;
+  const bool seen_face = h.elements.size() == 2;
+  if (seen_face) {
+    const ply::Element& fe = h.elements[1];
+    AIRTREE_FAIL_IF(fe.properties.size() != 1, StatusCode::kUnsupported, pre + "face list missing");
+    const ply::Property& p = fe.properties[0];
+    AIRTREE_FAIL_IF(!p.is_list || p.count_type != ply::Type::kU8 || p.type != ply::Type::kI32, StatusCode::kUnsupported,
+                    pre + "face property " + quote(p.name) + " (list uchar int expected)");
+  }
+  for (const ply::Element& el : h.elements)
+    AIRTREE_FAIL_IF(el.count > 0x7fffffffULL, StatusCode::kInvalidInput,
+                    pre + "element " + el.name + " count " + std::to_string(el.count));
+  const uint64_t nv = ve.count, nt = seen_face ? h.elements[1].count : 0;
+  const size_t body = h.body;
   const uint64_t need = 12 * nv + 13 * nt;
   AIRTREE_FAIL_IF(bytes.size() - body < need, StatusCode::kInvalidInput,
                   pre + "truncated (" + std::to_string(bytes.size() - body) + " of " +
@@ -361,7 +302,7 @@ Status parse_obj(const std::string& path, const std::string& bytes, TriMesh* mes
         errno = 0;
         const long long r = std::strtoll(tok.c_str(), &endp, 10);
         AIRTREE_FAIL_IF(endp == tok.c_str() || errno != 0 || r == 0, StatusCode::kInvalidInput,
-                        pre + "line " + std::to_string(line_no) + ": bad face index '" + tok + "'");
+                        pre + "line " + std::to_string(line_no) + ": bad face index " + detail::quote(tok));
         AIRTREE_FAIL_IF(++n > 3, StatusCode::kUnsupported,
                         pre + "line " + std::to_string(line_no) + ": polygon with more than 3 vertices");
         face_refs.push_back(r);
@@ -390,33 +331,25 @@ Status read_with(const std::string& path, const char* fmt, TriMesh* mesh, Parse 
   if (!mesh) return Status::Error(StatusCode::kInvalidArgument, path + ": " + fmt + ": null mesh");
   mesh->vertices.clear();
   mesh->triangles.clear();
-  try {
-    std::string bytes;
-    Status s = Status::Ok();
-    if (data == nullptr) s = read_all(path, fmt, &bytes);
-    else bytes.assign(reinterpret_cast<const char*>(data), size);
-    if (s.ok()) s = parse(path, bytes, mesh);
-    if (!s.ok()) {
-      mesh->vertices.clear();
-      mesh->triangles.clear();
-    }
-    return s;
-  } catch (const std::bad_alloc&) {
-    mesh->vertices.clear();
-    mesh->triangles.clear();
-    return Status::Error(StatusCode::kLimitExceeded, path + ": " + fmt + ": out of memory");
-  }
+  return guarded(
+      path + ": " + fmt,
+      [&] {
+        std::string bytes;
+        if (data == nullptr) AIRTREE_TRY(read_all(path, fmt, &bytes));
+        else bytes.assign(reinterpret_cast<const char*>(data), size);
+        return parse(path, bytes, mesh);
+      },
+      [&] {
+        mesh->vertices.clear();
+        mesh->triangles.clear();
+      });
 }
 
 }  // namespace
 
 Status write_mesh(const std::string& path, const TriMesh& mesh, const VolumeGeometry& geometry,
                   MeshSpace space) {
-  try {
-    return write_impl(path, mesh, geometry, space);
-  } catch (const std::bad_alloc&) {
-    return Status::Error(StatusCode::kLimitExceeded, path + ": mesh: out of memory");
-  }
+  return guarded(path + ": mesh", [&] { return write_impl(path, mesh, geometry, space); });
 }
 
 Status read_mesh_ply(const std::string& path, TriMesh* mesh) {

@@ -17,6 +17,7 @@
 #include <utility>
 
 #include "airtree/io/volume_file.h"
+#include "data_file.h"
 #include "inflate.h"
 #include "readers_internal.h"
 #include "text_header.h"
@@ -77,11 +78,11 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     AIRTREE_FAIL_IF(pos >= n, StatusCode::kInvalidInput, ctx + ": header truncated: no ElementDataFile line");
     AIRTREE_FAIL_IF(pos >= kMaxHeaderBytes, StatusCode::kInvalidInput,
                     ctx + ": no ElementDataFile within the first " + std::to_string(kMaxHeaderBytes) + " bytes");
-    const void* nl = std::memchr(data + pos, '\n', n - pos);
-    const size_t end = nl ? size_t(static_cast<const unsigned char*>(nl) - data) : n;
-    const std::string line(reinterpret_cast<const char*>(data + pos), end - pos);
-    pos = nl ? end + 1 : n;
     ++line_no;
+    size_t end = 0;
+    AIRTREE_TRY(next_header_line(data, n, pos, ctx, line_no, &end));
+    const std::string line(reinterpret_cast<const char*>(data + pos), end - pos);
+    pos = end < n ? end + 1 : n;
     const std::string t = trim(line);
     if (t.empty()) continue;
     const size_t eq = t.find('=');
@@ -169,16 +170,7 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
   size_t src_size = n - pos;
   std::string data_ctx = ctx;
   if (!local) {
-    const std::string file = data_file[0] == '/' ? data_file : dir_of(path) + data_file;
-    AIRTREE_FAIL_IF(!options.allow_external_files, StatusCode::kUnsupported,
-                    ctx + ": ElementDataFile " + quote(data_file) + " is not allowed here");
-    Status st = MappedFile::map_file(file, &external);
-    if (!st.ok()) {
-      std::string why = st.detail;
-      if (why.compare(0, file.size() + 2, file + ": ") == 0) why = why.substr(file.size() + 2);
-      if (why.compare(0, 13, "cannot open: ") == 0) why = why.substr(13);
-      return Status::Error(StatusCode::kIoError, ctx + ": ElementDataFile " + quote(data_file) + " cannot be opened: " + why);
-    }
+    AIRTREE_TRY(map_data_file(path, data_file, "ElementDataFile", ctx, options, true, &external, out));
     src = external.data();
     src_size = external.size();
     data_ctx = ctx + ": ElementDataFile " + quote(data_file);
@@ -209,7 +201,7 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     src_size = size_t(bytes);
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(DataSource{src, src_size, compressed}, 0, bytes, bytes, true, data_ctx, out, &base);
+  Status st = load_voxels(DataSource{src, src_size, compressed}, 0, bytes, bytes, true, data_ctx, options.read, out, &base);
   if (!st.ok()) {
     out->reset();
     return st;

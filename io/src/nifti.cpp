@@ -11,6 +11,7 @@
 #include <string>
 
 #include "airtree/io/volume_file.h"
+#include "data_file.h"
 #include "inflate.h"
 #include "readers_internal.h"
 #include "text_header.h"
@@ -226,15 +227,9 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
     src = DataSource{data, n, gz};
   } else {
     const std::string img = image_path_for(path);
-    AIRTREE_FAIL_IF(!options.allow_external_files, StatusCode::kUnsupported,
-                    ctx + ": header-only file (magic 'ni1') needs its .img, not allowed here");
-    Status st = MappedFile::map_file(img, &image_file);
-    if (!st.ok()) {
-      std::string why = st.detail;
-      if (why.compare(0, img.size() + 2, img + ": ") == 0) why = why.substr(img.size() + 2);
-      if (why.compare(0, 13, "cannot open: ") == 0) why = why.substr(13);
-      return Status::Error(StatusCode::kIoError, ctx + ": image file " + quote(img) + " cannot be opened: " + why);
-    }
+    const size_t slash = img.rfind('/');
+    AIRTREE_TRY(map_data_file(path, slash == std::string::npos ? img : img.substr(slash + 1), "image file", ctx,
+                              options, false, &image_file, out));
     src = DataSource{image_file.data(), image_file.size(), is_gzip(image_file.data(), image_file.size())};
     data_ctx = img + ": nifti";
   }
@@ -250,7 +245,7 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
                         std::to_string(vox_offset) + ", file has " + std::to_string(src.size));
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(src, vox_offset, volume_bytes, stream_end, true, data_ctx, out, &base);
+  Status st = load_voxels(src, vox_offset, volume_bytes, stream_end, true, data_ctx, options.read, out, &base);
   if (!st.ok()) {
     out->reset();
     return st;

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "airtree/io/volume_file.h"
+#include "data_file.h"
 #include "inflate.h"
 #include "readers_internal.h"
 #include "text_header.h"
@@ -103,13 +104,15 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
   std::string data_file, encoding = "raw";
   size_t pos = 0;
   bool first = true, blank_seen = false;
+  int64_t line_no = 0;
   while (pos < n) {
     AIRTREE_FAIL_IF(pos >= kMaxHeaderBytes, StatusCode::kInvalidInput,
                     ctx + ": header longer than " + std::to_string(kMaxHeaderBytes) + " bytes");
-    const void* nl = std::memchr(data + pos, '\n', n - pos);
-    const size_t end = nl ? size_t(static_cast<const unsigned char*>(nl) - data) : n;
+    ++line_no;
+    size_t end = 0;
+    AIRTREE_TRY(next_header_line(data, n, pos, ctx, line_no, &end));
     std::string line(reinterpret_cast<const char*>(data + pos), end - pos);
-    pos = nl ? end + 1 : n;
+    pos = end < n ? end + 1 : n;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (first) {
       first = false;
@@ -228,16 +231,7 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
   size_t src_size = attached ? n - pos : 0;
   std::string data_ctx = ctx;
   if (!attached) {
-    const std::string file = data_file[0] == '/' ? data_file : dir_of(path) + data_file;
-    AIRTREE_FAIL_IF(!options.allow_external_files, StatusCode::kUnsupported,
-                    ctx + ": data file " + quote(data_file) + " is not allowed here");
-    Status st = MappedFile::map_file(file, &external);
-    if (!st.ok()) {
-      std::string why = st.detail;
-      if (why.compare(0, file.size() + 2, file + ": ") == 0) why = why.substr(file.size() + 2);
-      if (why.compare(0, 13, "cannot open: ") == 0) why = why.substr(13);
-      return Status::Error(StatusCode::kIoError, ctx + ": data file " + quote(data_file) + " cannot be opened: " + why);
-    }
+    AIRTREE_TRY(map_data_file(path, data_file, "data file", ctx, options, true, &external, out));
     src = external.data();
     src_size = external.size();
     data_ctx = ctx + ": data file " + quote(data_file);
@@ -266,7 +260,7 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
     offset = uint64_t(byte_skip);
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(DataSource{src, src_size, gzip}, offset, bytes, offset + bytes, true, data_ctx, out, &base);
+  Status st = load_voxels(DataSource{src, src_size, gzip}, offset, bytes, offset + bytes, true, data_ctx, options.read, out, &base);
   if (!st.ok()) {
     out->reset();
     return st;

@@ -6,6 +6,7 @@
 #include <new>
 #include <string>
 
+#include "airtree/io/boundary.h"
 #include "airtree/io/volume_file.h"
 #include "inflate.h"
 #include "readers_internal.h"
@@ -57,29 +58,36 @@ Kind sniff(const unsigned char* p, size_t n) {
 
 Status open_volume(const std::string& path, const ReadOptions& options, VolumeFile* out) {
   out->reset();
-  try {
-    struct stat st;
-    if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) return read_dicom_folder(path, options, out);
-    Kind kind = kind_by_extension(path);
-    if (kind == Kind::kUnknown) {
-      MappedFile file;
-      Status s = MappedFile::map_file(path, &file);
-      if (!s.ok()) return s;
-      kind = sniff(file.data(), file.size());
-    }
-    switch (kind) {
-      case Kind::kNifti: return read_nifti(path, options, out);
-      case Kind::kMetaImage: return read_metaimage(path, options, out);
-      case Kind::kNrrd: return read_nrrd(path, options, out);
-      case Kind::kDicom: return read_dicom_files({path}, options, out);
-      case Kind::kUnknown: break;
-    }
-    return Status::Error(StatusCode::kUnsupported,
-                         path + ": unknown format (not NIfTI, MetaImage, NRRD or DICOM by extension or content)");
-  } catch (const std::bad_alloc&) {
-    out->reset();
-    return Status::Error(StatusCode::kLimitExceeded, path + ": out of memory");
-  }
+  return guarded(
+      path,
+      [&]() -> Status {
+        struct stat st;
+        Status s;
+        Kind kind = Kind::kUnknown;
+        if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+          s = read_dicom_folder(path, options, out);
+        } else {
+          kind = kind_by_extension(path);
+          if (kind == Kind::kUnknown) {
+            MappedFile file;
+            AIRTREE_TRY(MappedFile::map_file(path, &file));
+            kind = sniff(file.data(), file.size());
+          }
+          switch (kind) {
+            case Kind::kNifti: s = read_nifti(path, options, out); break;
+            case Kind::kMetaImage: s = read_metaimage(path, options, out); break;
+            case Kind::kNrrd: s = read_nrrd(path, options, out); break;
+            case Kind::kDicom: s = read_dicom_files({path}, options, out); break;
+            case Kind::kUnknown:
+              return Status::Error(StatusCode::kUnsupported,
+                                   path + ": unknown format (not NIfTI, MetaImage, NRRD or DICOM by extension or content)");
+          }
+        }
+        AIRTREE_TRY(s);
+        // The DICOM reader computes its own geometry: the same plausibility ranges apply to it.
+        return detail::check_geometry(out->view().geometry, path + ": " + out->format());
+      },
+      [&] { out->reset(); });
 }
 
 }  // namespace airtree::io

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "airtree/volume.h"
+#include "airtree/io/boundary.h"
 #include "readers_internal.h"
 #include "text_header.h"
 
@@ -15,7 +16,7 @@ namespace airtree::io::detail {
 namespace {
 std::string num(double v) {
   char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
+  std::snprintf(buf, sizeof buf, "%.9g", v);
   return buf;
 }
 }  // namespace
@@ -40,10 +41,13 @@ Status check_volume_size(const int64_t dims[3], size_t voxel_size, const ReadOpt
 
 Status check_geometry(const VolumeGeometry& g, const std::string& context) {
   for (int a = 0; a < 3; ++a) {
-    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] > 0), StatusCode::kInvalidInput,
-                    context + ": spacing of axis " + std::to_string(a) + " = " + num(g.spacing[a]));
-    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]), StatusCode::kInvalidInput,
-                    context + ": origin[" + std::to_string(a) + "] = " + num(g.origin[a]));
+    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] >= kMinSpacingMm) || !(g.spacing[a] <= kMaxSpacingMm),
+                    StatusCode::kInvalidInput,
+                    context + ": spacing of axis " + std::to_string(a) + " = " + num(g.spacing[a]) +
+                        " mm (accepted: " + num(kMinSpacingMm) + " to " + num(kMaxSpacingMm) + " mm)");
+    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]) || !(std::fabs(g.origin[a]) <= kMaxAbsOriginMm), StatusCode::kInvalidInput,
+                    context + ": origin[" + std::to_string(a) + "] = " + num(g.origin[a]) + " mm (accepted: |origin| <= " +
+                        num(kMaxAbsOriginMm) + " mm)");
   }
   for (int i = 0; i < 9; ++i)
     AIRTREE_FAIL_IF(!std::isfinite(g.direction[i]), StatusCode::kInvalidInput,
@@ -53,6 +57,20 @@ Status check_geometry(const VolumeGeometry& g, const std::string& context) {
                      m[2] * (m[3] * m[7] - m[4] * m[6]);
   AIRTREE_FAIL_IF(!(std::fabs(det) > 1e-6), StatusCode::kInvalidInput,
                   context + ": direction matrix is singular (determinant " + num(det) + ")");
+  // Columns = world directions of the index axes: unit length and pairwise orthogonal.
+  for (int c = 0; c < 3; ++c) {
+    const double len = std::sqrt(m[c] * m[c] + m[3 + c] * m[3 + c] + m[6 + c] * m[6 + c]);
+    AIRTREE_FAIL_IF(!(std::fabs(len - 1.0) <= kDirectionTolerance), StatusCode::kInvalidInput,
+                    context + ": direction of axis " + std::to_string(c) + " has length " + num(len) +
+                        " (accepted: 1 within " + num(kDirectionTolerance) + ")");
+    for (int d = c + 1; d < 3; ++d) {
+      const double dot = m[c] * m[d] + m[3 + c] * m[3 + d] + m[6 + c] * m[6 + d];
+      AIRTREE_FAIL_IF(!(std::fabs(dot) <= kDirectionTolerance), StatusCode::kInvalidInput,
+                      context + ": directions of axes " + std::to_string(c) + " and " + std::to_string(d) +
+                          " are not orthogonal (cosine " + num(dot) + ", accepted: within " +
+                          num(kDirectionTolerance) + ")");
+    }
+  }
   return Status::Ok();
 }
 
@@ -71,16 +89,18 @@ Status map_input(const std::string& path, const char* format, MappedFile* out) {
 Status read_mapped(const std::string& map_path, const std::string& message_path, const char* format,
                    const ReadOptions& options, Decoder decode, VolumeFile* out) {
   out->reset();
-  try {
-    MappedFile file;
-    AIRTREE_TRY(map_input(map_path, format, &file));
-    DecodeOptions opts;
-    opts.read = options;
-    return decode(file.data(), file.size(), &file, map_path, opts, out);
-  } catch (const std::bad_alloc&) {
-    out->reset();
-    return Status::Error(StatusCode::kLimitExceeded, message_path + ": " + format + ": out of memory");
-  }
+  return guarded(
+      message_path + ": " + format,
+      [&] {
+        MappedFile file;
+        AIRTREE_TRY(map_input(map_path, format, &file));
+        DecodeOptions opts;
+        opts.read = options;
+        AIRTREE_TRY(decode(file.data(), file.size(), &file, map_path, opts, out));
+        out->add_source_path(map_path);
+        return Status::Ok();
+      },
+      [&] { out->reset(); });
 }
 
 void geometry_from_columns(const double columns[3][3], const double origin[3], VolumeGeometry* g) {

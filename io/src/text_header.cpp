@@ -73,15 +73,43 @@ std::string dir_of(const std::string& path) {
   return p == std::string::npos ? std::string() : path.substr(0, p + 1);
 }
 
+namespace {
+void append_escaped(std::string* out, unsigned char c) {
+  static const char kHex[] = "0123456789abcdef";
+  if (c < 32 || c >= 127) {
+    out->append("\\x");
+    out->push_back(kHex[c >> 4]);
+    out->push_back(kHex[c & 15]);
+  } else {
+    out->push_back(char(c));
+  }
+}
+}  // namespace
+
 std::string quote(const std::string& s) {
   std::string out = "'";
   const size_t n = s.size() < 60 ? s.size() : 60;
-  for (size_t i = 0; i < n; ++i) {
-    const unsigned char c = static_cast<unsigned char>(s[i]);
-    out += (c < 32 || c == 127) ? '?' : char(c);
-  }
+  for (size_t i = 0; i < n; ++i) append_escaped(&out, static_cast<unsigned char>(s[i]));
   if (s.size() > n) out += "...";
   return out + "'";
+}
+
+std::string escape_bytes(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (char c : s) append_escaped(&out, static_cast<unsigned char>(c));
+  return out;
+}
+
+Status next_header_line(const unsigned char* data, size_t n, size_t pos, const std::string& ctx, int64_t line_no,
+                        size_t* end) {
+  const size_t window = n - pos < kMaxHeaderLineBytes + 1 ? n - pos : kMaxHeaderLineBytes + 1;
+  const void* nl = std::memchr(data + pos, '\n', window);
+  AIRTREE_FAIL_IF(nl == nullptr && window > kMaxHeaderLineBytes, StatusCode::kInvalidInput,
+                  ctx + ": header line " + std::to_string(line_no) + " is longer than " +
+                      std::to_string(kMaxHeaderLineBytes) + " bytes");
+  *end = nl ? size_t(static_cast<const unsigned char*>(nl) - data) : n;
+  return Status::Ok();
 }
 
 }  // namespace airtree::io::detail

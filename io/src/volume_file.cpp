@@ -34,7 +34,15 @@ void VolumeFile::release_voxels() noexcept {
   mappings_.clear();  // unmaps: the file's pages and any inflated copy leave this process
 }
 
+uint64_t VolumeFile::inflated_bytes() const noexcept {
+  uint64_t n = 0;
+  for (const MappedFile& m : mappings_)
+    if (m.anonymous()) n += m.size();
+  return n;
+}
+
 void VolumeFile::reset() {
+  sources_.clear();
   view_ = VolumeView{};
   slice_ptrs_.clear();
   mappings_.clear();

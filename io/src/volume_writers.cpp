@@ -17,6 +17,8 @@
 #include <utility>
 #include <vector>
 
+#include "airtree/io/atomic_file.h"
+#include "airtree/io/boundary.h"
 #include "text_header.h"
 
 namespace airtree::io {
@@ -24,71 +26,12 @@ namespace {
 
 using detail::ends_with_ci;
 
-std::string errno_text(const std::string& path, int e) { return path + ": cannot write: " + std::strerror(e); }
 
-// A temporary file beside `path`; removed on destruction unless committed.
-class TempFile {
- public:
-  explicit TempFile(std::string path) : path_(std::move(path)) {}
-  TempFile(const TempFile&) = delete;
-  TempFile& operator=(const TempFile&) = delete;
-  ~TempFile() {
-    if (fd_ >= 0) ::close(fd_);
-    if (!tmp_.empty() && !committed_) ::unlink(tmp_.c_str());
-  }
-  Status open() {
-    std::string tmpl = path_ + ".tmp-XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    fd_ = ::mkstemp(buf.data());
-    if (fd_ < 0) return Status::Error(StatusCode::kIoError, errno_text(path_, errno));
-    tmp_ = buf.data();
-    ::fchmod(fd_, 0644);
-    return Status::Ok();
-  }
-  Status write(const void* p, size_t n) {
-    const unsigned char* c = static_cast<const unsigned char*>(p);
-    while (n > 0) {
-      const ssize_t w = ::write(fd_, c, n);
-      if (w < 0 && errno == EINTR) continue;
-      if (w <= 0) return Status::Error(StatusCode::kIoError, errno_text(path_, errno ? errno : EIO));
-      c += w;
-      n -= size_t(w);
-      written_ += uint64_t(w);
-    }
-    return Status::Ok();
-  }
-  Status pwrite(const void* p, size_t n, uint64_t at) {
-    if (::pwrite(fd_, p, n, off_t(at)) != ssize_t(n)) return Status::Error(StatusCode::kIoError, errno_text(path_, errno));
-    return Status::Ok();
-  }
-  // Closes the temporary (checking for deferred write errors); the rename is separate so that
-  // two files can be committed together.
-  Status close() {
-    const int fd = fd_;
-    fd_ = -1;
-    if (::close(fd) != 0) return Status::Error(StatusCode::kIoError, errno_text(path_, errno));
-    return Status::Ok();
-  }
-  Status commit() {
-    if (::rename(tmp_.c_str(), path_.c_str()) != 0) return Status::Error(StatusCode::kIoError, errno_text(path_, errno));
-    committed_ = true;
-    return Status::Ok();
-  }
-  uint64_t written() const { return written_; }
-
- private:
-  std::string path_, tmp_;
-  int fd_ = -1;
-  bool committed_ = false;
-  uint64_t written_ = 0;
-};
-
-// Streams bytes to a TempFile, optionally through deflate (gzip or zlib framing).
+// Streams bytes to an AtomicFile, optionally through deflate (gzip or zlib framing).
 class Sink {
  public:
   enum class Mode { kRaw, kGzip, kZlib };
-  Sink(TempFile* f, Mode m, std::string path) : f_(f), mode_(m), path_(std::move(path)) {}
+  Sink(AtomicFile* f, Mode m, std::string path) : f_(f), mode_(m), path_(std::move(path)) {}
   ~Sink() {
     if (init_) deflateEnd(&zs_);
   }
@@ -128,7 +71,7 @@ class Sink {
     }
     return Status::Ok();
   }
-  TempFile* f_;
+  AtomicFile* f_;
   Mode mode_;
   std::string path_;
   z_stream zs_{};
@@ -238,7 +181,7 @@ Status write_voxels(Sink* sink, const void* voxels, uint64_t bytes) {
 
 Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType type, const void* voxels,
                    double slope, double intercept) {
-  try {
+  return guarded(path + ": nifti", [&]() -> Status {
     const bool gz = ends_with_ci(path, ".nii.gz");
     AIRTREE_FAIL_IF(!gz && !ends_with_ci(path, ".nii"), StatusCode::kInvalidArgument,
                     path + ": write_nifti needs a .nii or .nii.gz path");
@@ -288,23 +231,20 @@ Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType t
     std::memcpy(h + 148, "airtree", 7);
     std::memcpy(h + 344, "n+1\0", 4);
 
-    TempFile f(path);
-    AIRTREE_TRY(f.open());
+    AtomicFile f;
+    AIRTREE_TRY(f.open(path, "nifti"));
     Sink sink(&f, gz ? Sink::Mode::kGzip : Sink::Mode::kRaw, path);
     AIRTREE_TRY(sink.start());
     AIRTREE_TRY(sink.write(h, sizeof h));
     AIRTREE_TRY(write_voxels(&sink, voxels, bytes));
     AIRTREE_TRY(sink.finish());
-    AIRTREE_TRY(f.close());
     return f.commit();
-  } catch (const std::bad_alloc&) {
-    return Status::Error(StatusCode::kLimitExceeded, path + ": out of memory");
-  }
+  });
 }
 
 Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelType type, const void* voxels,
                        bool compress) {
-  try {
+  return guarded(path + ": metaimage", [&]() -> Status {
     const bool mha = ends_with_ci(path, ".mha");
     AIRTREE_FAIL_IF(!mha && !ends_with_ci(path, ".mhd"), StatusCode::kInvalidArgument,
                     path + ": write_metaimage needs a .mha or .mhd path");
@@ -319,16 +259,16 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
       data_name = base.substr(0, base.size() - 4) + (compress ? ".zraw" : ".raw");
       data_path = path.substr(0, path.size() - 4) + (compress ? ".zraw" : ".raw");
     }
-    TempFile data_file(data_path);  // used for .mhd only
+    AtomicFile data_file;  // used for .mhd only
     uint64_t compressed_size = 0;
     if (!mha) {
-      AIRTREE_TRY(data_file.open());
+      AIRTREE_TRY(data_file.open(data_path, "metaimage"));
       Sink sink(&data_file, mode, data_path);
       AIRTREE_TRY(sink.start());
       AIRTREE_TRY(write_voxels(&sink, voxels, bytes));
       AIRTREE_TRY(sink.finish());
       compressed_size = data_file.written();
-      AIRTREE_TRY(data_file.close());
+      AIRTREE_TRY(data_file.finish());
     }
 
     std::string hdr = "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n";
@@ -352,8 +292,8 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
     hdr += "\nDimSize = " + std::to_string(g.dims[0]) + " " + std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]);
     hdr += std::string("\nElementType = ") + meta_type(type) + "\nElementDataFile = " + data_name + "\n";
 
-    TempFile f(path);
-    AIRTREE_TRY(f.open());
+    AtomicFile f;
+    AIRTREE_TRY(f.open(path, "metaimage"));
     AIRTREE_TRY(f.write(hdr.data(), hdr.size()));
     if (mha) {
       Sink sink(&f, mode, path);
@@ -365,7 +305,7 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
         AIRTREE_TRY(f.pwrite(v.data(), v.size(), size_field_at));
       }
     }
-    AIRTREE_TRY(f.close());
+    AIRTREE_TRY(f.finish());
     if (!mha) {
       AIRTREE_TRY(data_file.commit());
       Status st = f.commit();
@@ -373,9 +313,7 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
       return st;
     }
     return f.commit();
-  } catch (const std::bad_alloc&) {
-    return Status::Error(StatusCode::kLimitExceeded, path + ": out of memory");
-  }
+  });
 }
 
 }  // namespace airtree::io

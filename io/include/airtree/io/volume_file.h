@@ -19,6 +19,16 @@ namespace airtree::io {
 
 struct ReadOptions {
   uint64_t max_voxels = uint64_t(1) << 31;  // larger volumes are refused with kLimitExceeded
+  // Largest inflated copy of a compressed input (.nii.gz, gzip NRRD, zlib MetaImage): the copy
+  // lives in this process's memory, so it is the caller's to bound. Checked against the size the
+  // header declares before anything is inflated; kLimitExceeded when over. 0 = no limit.
+  uint64_t max_inflated_bytes = uint64_t(2) << 30;
+  // A detached data file (MetaImage ElementDataFile, NRRD "data file") must be a relative name
+  // inside the header's folder (no absolute path, no ".." component) unless this is set: a
+  // header from an untrusted source must not make the reader open /etc/passwd. The name is
+  // checked as written; a symbolic link inside the folder is followed. NIfTI .hdr/.img pairs are
+  // always side by side.
+  bool allow_external_data = false;
 };
 
 // A volume opened from a file: owns the mappings the view points into. Move-only.
@@ -38,6 +48,12 @@ class VolumeFile {
   // that is done with the voxels (ReconstructParams::volume_done) and wants the memory back.
   void release_voxels() noexcept;
   bool has_voxels() const noexcept { return view_.slices != nullptr; }
+  // Bytes of inflated copies held (the decoded voxels of a compressed input); 0 when the voxels
+  // are read in place from file mappings.
+  uint64_t inflated_bytes() const noexcept;
+  // The files this volume was read from: the header, then a detached data file if any (empty
+  // for a DICOM series). For a host that must not overwrite its input.
+  const std::vector<std::string>& source_paths() const noexcept { return sources_; }
 
   // --- for readers ---
   // Sets up a contiguous volume of dims[2] slices starting at base (within a mapping owned here).
@@ -48,12 +64,14 @@ class VolumeFile {
                   VoxelType type, bool big_endian, double slope, double intercept,
                   std::string format);
   void add_mapping(MappedFile&& m) { mappings_.push_back(std::move(m)); }
+  void add_source_path(std::string p) { sources_.push_back(std::move(p)); }
   const MappedFile& mapping(size_t i) const { return mappings_[i]; }
   size_t mapping_count() const noexcept { return mappings_.size(); }
   void reset();
 
  private:
   std::vector<MappedFile> mappings_;
+  std::vector<std::string> sources_;
   std::vector<const unsigned char*> slice_ptrs_;
   VolumeView view_;
   std::string format_;
@@ -62,6 +80,9 @@ class VolumeFile {
 // Opens a volume; the format is chosen by extension (.nii, .nii.gz, .hdr, .img, .mhd, .mha,
 // .nrrd, .nhdr) or, for a directory, as a DICOM series; a file without a known extension is
 // sniffed (NIfTI magic, "NRRD", DICM preamble, MetaImage keys).
+// Besides each format's own checks, the geometry must be physically plausible (every reader):
+// spacing in [0.001, 100] mm, |origin| <= 1e6 mm, direction columns of unit length and pairwise
+// orthogonal within 0.01, all finite; kInvalidInput otherwise.
 // Returns kOk, kIoError, kInvalidInput, kUnsupported, kLimitExceeded.
 Status open_volume(const std::string& path, const ReadOptions& options, VolumeFile* out);
 
