@@ -3,7 +3,7 @@ file(GLOB AIRTREE_PHANTOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/
 add_library(airtree_phantom STATIC ${AIRTREE_PHANTOM_SOURCES})
 add_library(airtree::phantom ALIAS airtree_phantom)
 target_include_directories(airtree_phantom PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/phantom/include)
-target_link_libraries(airtree_phantom PUBLIC airtree::engine)
+target_link_libraries(airtree_phantom PUBLIC airtree::engine PRIVATE airtree::io)  # io: the truth JSON's atomic write
 airtree_warnings(airtree_phantom)
 
 if(AIRTREE_BUILD_TOOLS)

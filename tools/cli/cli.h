@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "airtree/progress.h"
@@ -27,8 +28,41 @@ int fail(const Status& s);
 // For failures writing an output: prints the detail and returns kExitFailure (exit code 3 is for
 // the input only).
 int fail_output(const Status& s);
-// Prints "airtree: MESSAGE" plus a hint on stderr and returns kExitUsage.
+// Prints the one line "airtree: MESSAGE (run 'airtree help' for usage)" on stderr and returns
+// kExitUsage.
 int usage_error(const std::string& message);
+// A message made safe for a terminal: control characters, C1 controls and bytes that are not
+// valid UTF-8 are written as \xNN (valid UTF-8 text such as a file name stays readable).
+std::string printable(const std::string& s);
+
+// SIGINT, SIGTERM and SIGHUP: remove the live temporary files and the outputs this run has
+// already committed (both async-signal-safe), then _exit(128 + signal): 130, 143, 129.
+void install_signal_cleanup();
+
+// Outputs that must not be the same file as each other or as an input (ISSUE 16 item 6): each
+// entry is (what, path), e.g. ("-o", "m.ply"). Existing files are compared by device and inode,
+// files not yet created by their resolved path (real path of the folder + name). A directory
+// input (a DICOM series) stands for every regular file in it. Returns "" when all are distinct,
+// else the one-line reason.
+using NamedPath = std::pair<std::string, std::string>;
+std::string output_collision(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs);
+
+// Files written by a command, removed together when a later output fails or on a signal, so
+// that no partial result is left.
+class OutputSet {
+ public:
+  OutputSet() = default;
+  ~OutputSet();  // forgets the signal-cleanup registrations (the files stay)
+  OutputSet(const OutputSet&) = delete;
+  OutputSet& operator=(const OutputSet&) = delete;
+  void add(const std::string& path);
+  uint64_t count() const { return paths_.size(); }
+  void discard();
+
+ private:
+  std::vector<std::string> paths_;
+  std::vector<int> handles_;
+};
 
 // Command-line arguments after the command name, consumed as they are recognised.
 class Args {
@@ -74,6 +108,13 @@ class ProgressDisplay {
 uint64_t peak_rss_bytes();
 double now_seconds();
 
+// --allow-external-data, --memory-mb for the readers (the inflated copy of a compressed input is
+// bounded by --memory-mb too). Returns false with *error set on a bad value.
+struct InputOptions {
+  bool allow_external_data = false;
+  uint64_t memory_limit_bytes = 0;  // 0 = no --memory-mb
+};
+bool parse_input_options(Args& a, InputOptions* o, std::string* error);
 int cmd_info(Args& args);
 int cmd_core_points(Args& args);
 int cmd_wall_points(Args& args);

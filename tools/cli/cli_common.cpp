@@ -1,11 +1,17 @@
+#include <dirent.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <climits>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 
+#include "airtree/io/atomic_file.h"
 #include "cli.h"
 
 namespace airtree::cli {
@@ -26,7 +32,8 @@ int exit_code_for(const Status& s) {
 }
 
 int fail(const Status& s) {
-  std::fprintf(stderr, "airtree: %s\n", s.detail.empty() ? status_code_name(s.code) : s.detail.c_str());
+  const std::string d = s.detail.empty() ? std::string(status_code_name(s.code)) : printable(s.detail);
+  std::fprintf(stderr, "airtree: %s\n", d.c_str());
   return exit_code_for(s);
 }
 
@@ -36,8 +43,172 @@ int fail_output(const Status& s) {
 }
 
 int usage_error(const std::string& message) {
-  std::fprintf(stderr, "airtree: %s\n(run 'airtree help' for usage)\n", message.c_str());
+  std::fprintf(stderr, "airtree: %s (run 'airtree help' for usage)\n", printable(message).c_str());
   return kExitUsage;
+}
+
+std::string printable(const std::string& s) {
+  static const char kHex[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(s.size());
+  auto escape = [&](unsigned char c) {
+    out += "\\x";
+    out += kHex[c >> 4];
+    out += kHex[c & 15];
+  };
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = p[i];
+    if (c >= 0x20 && c < 0x7f) {
+      out += char(c);
+      ++i;
+      continue;
+    }
+    // A well-formed UTF-8 sequence of 2-4 bytes (no overlong forms, no surrogates, no C1
+    // controls U+0080..U+009F, which some terminals obey) passes; everything else is escaped.
+    size_t len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+    bool ok = len > 0 && i + len <= n;
+    for (size_t k = 1; ok && k < len; ++k) ok = (p[i + k] & 0xc0) == 0x80;
+    if (ok && len == 2 && c == 0xc2 && p[i + 1] < 0xa0) ok = false;              // C1 controls
+    if (ok && len == 3 && c == 0xe0 && p[i + 1] < 0xa0) ok = false;              // overlong
+    if (ok && len == 3 && c == 0xed && p[i + 1] >= 0xa0) ok = false;             // surrogates
+    if (ok && len == 4 && c == 0xf0 && p[i + 1] < 0x90) ok = false;              // overlong
+    if (ok && len == 4 && c == 0xf4 && p[i + 1] >= 0x90) ok = false;             // > U+10FFFF
+    if (ok) {
+      out.append(s, i, len);
+      i += len;
+    } else {
+      escape(c);
+      ++i;
+    }
+  }
+  return out;
+}
+
+namespace {
+extern "C" void on_fatal_signal(int sig) {
+  // Async-signal-safe only: unlink(2) over fixed arrays, then _exit(2).
+  io::remove_temporaries_signal_safe();
+  io::remove_paths_signal_safe();
+  ::_exit(128 + sig);
+}
+}  // namespace
+
+void install_signal_cleanup() {
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    struct sigaction old {};
+    if (::sigaction(sig, nullptr, &old) == 0 && old.sa_handler == SIG_IGN) continue;  // e.g. nohup
+    struct sigaction sa {};
+    sa.sa_handler = on_fatal_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaddset(&sa.sa_mask, SIGINT);
+    sigaddset(&sa.sa_mask, SIGTERM);
+    sigaddset(&sa.sa_mask, SIGHUP);
+    ::sigaction(sig, &sa, nullptr);
+  }
+}
+
+namespace {
+
+struct Identity {
+  bool exists = false;
+  dev_t dev = 0;
+  ino_t ino = 0;
+  std::string resolved;  // for a file not yet created
+};
+
+Identity identify(const std::string& path) {
+  Identity id;
+  struct stat st;
+  if (::stat(path.c_str(), &st) == 0) {
+    id.exists = true;
+    id.dev = st.st_dev;
+    id.ino = st.st_ino;
+    return id;
+  }
+  const size_t slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
+  char buf[PATH_MAX];
+  id.resolved = ::realpath(dir.c_str(), buf) ? std::string(buf) + "/" + base : path;
+  return id;
+}
+
+bool same(const Identity& a, const Identity& b) {
+  if (a.exists != b.exists) return false;
+  return a.exists ? a.dev == b.dev && a.ino == b.ino : a.resolved == b.resolved;
+}
+
+}  // namespace
+
+std::string output_collision(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs) {
+  std::vector<std::pair<const NamedPath*, Identity>> in;
+  std::vector<NamedPath> listed;  // the files of a directory input
+  for (const NamedPath& p : inputs) {
+    struct stat st;
+    if (::stat(p.second.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+      if (DIR* d = ::opendir(p.second.c_str())) {
+        while (const dirent* e = ::readdir(d)) {
+          const std::string name = e->d_name;
+          if (name == "." || name == "..") continue;
+          listed.push_back({p.first, p.second + "/" + name});
+        }
+        ::closedir(d);
+      }
+    } else {
+      in.push_back({&p, identify(p.second)});
+    }
+  }
+  for (const NamedPath& p : listed) in.push_back({&p, identify(p.second)});
+  std::vector<Identity> out;
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    const Identity id = identify(outputs[i].second);
+    for (const auto& [name, other] : in)
+      if (same(id, other))
+        return outputs[i].first + " '" + outputs[i].second + "' is the " + name->first + " file '" + name->second +
+               "': refusing to overwrite it";
+    for (size_t j = 0; j < out.size(); ++j)
+      if (same(id, out[j]))
+        return outputs[j].first + " '" + outputs[j].second + "' and " + outputs[i].first + " '" + outputs[i].second +
+               "' are the same file";
+    out.push_back(id);
+  }
+  return std::string();
+}
+
+OutputSet::~OutputSet() {
+  for (int h : handles_) io::remove_cleanup_path(h);
+}
+
+void OutputSet::add(const std::string& path) {
+  paths_.push_back(path);
+  handles_.push_back(io::add_cleanup_path(path));
+}
+
+void OutputSet::discard() {
+  for (int h : handles_) io::remove_cleanup_path(h);
+  handles_.clear();
+  for (const std::string& p : paths_) ::unlink(p.c_str());
+  paths_.clear();
+}
+
+bool parse_input_options(Args& a, InputOptions* o, std::string* error) {
+  o->allow_external_data = a.flag("--allow-external-data");
+  std::string v;
+  if (a.take("--memory-mb", &v)) {
+    int64_t n = 0;
+    if (!parse_int(v, 16, int64_t(1) << 30, &n)) {
+      *error = "invalid value for --memory-mb: '" + v + "' (16 to 1073741824)";
+      return false;
+    }
+    o->memory_limit_bytes = uint64_t(n) << 20;
+  }
+  if (!a.error().empty()) {
+    *error = a.error();
+    return false;
+  }
+  return true;
 }
 
 Args::Args(int argc, char** argv, int first) {

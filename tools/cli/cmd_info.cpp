@@ -14,32 +14,26 @@ namespace airtree::cli {
 
 int cmd_info(Args& args) {
   const bool json = args.flag("--json");
-  std::vector<std::string> pos;
+  InputOptions in;
   std::string err;
+  if (!parse_input_options(args, &in, &err)) return usage_error(err);
+  std::vector<std::string> pos;
   if (!args.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("info takes exactly one INPUT");
 
+  io::ReadOptions ro;
+  ro.allow_external_data = in.allow_external_data;
+  if (in.memory_limit_bytes != 0) ro.max_inflated_bytes = in.memory_limit_bytes;
   io::VolumeFile file;
-  Status s = io::open_volume(pos[0], io::ReadOptions{}, &file);
+  Status s = io::open_volume(pos[0], ro, &file);
   if (!s.ok()) return fail(s);
   const VolumeView& v = file.view();
   const VolumeGeometry& g = v.geometry;
 
-  // HU statistics: one streaming pass over the mapped voxels, a row at a time.
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
-  std::vector<float> row(size_t(g.dims[0]));
-  for (int64_t k = 0; k < g.dims[2]; ++k)
-    for (int64_t j = 0; j < g.dims[1]; ++j) {
-      v.read_row(j, k, row.data());
-      double rs = 0;
-      for (float x : row) {
-        lo = std::min(lo, double(x));
-        hi = std::max(hi, double(x));
-        rs += x;
-      }
-      sum += rs;
-    }
-  const double mean = sum / double(g.voxel_count());
+  // HU statistics over the finite voxels, and the count of the others (NaN, infinite).
+  io::VoxelStats stats;
+  if (!(s = io::compute_voxel_stats(v, &stats)).ok()) return fail(s);
+  const double lo = stats.min, hi = stats.max, mean = stats.mean;
   const uint64_t volume_bytes = g.voxel_count() * voxel_type_size(v.type);
   const uint64_t engine_bytes = estimate_reconstruct_memory(g, ReconstructParams{});
 
@@ -56,6 +50,8 @@ int cmd_info(Args& args) {
     w.key("type").value(voxel_type_name(v.type));
     w.key("rescale").begin_object().key("slope").value(v.slope).key("intercept").value(v.intercept).end_object();
     w.key("hu").begin_object().key("min").value(lo).key("max").value(hi).key("mean").value(mean).end_object();
+    w.key("nonfinite").begin_object().key("nan").value(stats.nan_count).key("infinite").value(stats.infinite_count)
+        .end_object();
     w.key("voxels").value(g.voxel_count());
     w.key("memory").begin_object()
         .key("volume_bytes").value(volume_bytes)
@@ -76,7 +72,14 @@ int cmd_info(Args& args) {
   std::printf("direction  %.6g %.6g %.6g / %.6g %.6g %.6g / %.6g %.6g %.6g (rows)\n", dir[0], dir[1],
               dir[2], dir[3], dir[4], dir[5], dir[6], dir[7], dir[8]);
   std::printf("type       %s, HU = %.6g * stored + %.6g\n", voxel_type_name(v.type), v.slope, v.intercept);
-  std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
+  if (stats.finite_count > 0)
+    std::printf("HU         min %.1f, max %.1f, mean %.1f\n", lo, hi, mean);
+  else
+    std::printf("HU         none: no voxel is finite\n");
+  if (stats.nan_count + stats.infinite_count > 0)
+    std::printf("non-finite %llu NaN, %llu infinite voxels (left out of the HU statistics; reconstruct refuses "
+                "such a volume)\n",
+                (unsigned long long)stats.nan_count, (unsigned long long)stats.infinite_count);
   std::printf("memory     volume %.1f MB (mapped), reconstruction about %.1f MB more\n",
               double(volume_bytes) / 1048576.0, double(engine_bytes) / 1048576.0);
   return kExitOk;

@@ -46,15 +46,20 @@ int cmd_phantom(Args& a) {
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("phantom takes exactly one OUT.nii[.gz]");
+  if (!truth_path.empty())
+    if (std::string why = output_collision({}, {{"OUT", pos[0]}, {"--truth", truth_path}}); !why.empty())
+      return usage_error(why);
 
   std::vector<int16_t> hu;
   VolumeGeometry g;
   PhantomTruth truth;
   Status s = make_phantom(p, &hu, &g, &truth);
   if (!s.ok()) return fail(s);
+  OutputSet outputs;
   if (!(s = io::write_nifti(pos[0], g, VoxelType::kI16, hu.data())).ok()) return fail_output(s);
+  outputs.add(pos[0]);
   if (!truth_path.empty() && !(s = write_truth_json(truth_path, truth, g)).ok()) {
-    ::unlink(pos[0].c_str());
+    outputs.discard();
     return fail_output(s);
   }
   std::fprintf(stderr, "phantom: %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, %zu branches\n",

@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "airtree/io/atomic_file.h"
 #include "airtree/io/mesh_io.h"
 #include "airtree/io/point_io.h"
 #include "airtree/io/volume_file.h"
@@ -25,6 +26,7 @@ namespace {
 // Options shared by every command that runs the engine.
 struct EngineOptions {
   ReconstructParams params;
+  InputOptions input_options;
   std::string input;
 };
 
@@ -44,12 +46,6 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   if (a.take("--threads", &v)) {
     if (!parse_int(v, 1, 256, &n)) return bad("--threads");
     p.threads = int(n);
-  }
-  if (a.take("--memory-mb", &v)) {
-    if (!parse_int(v, 16, int64_t(1) << 30, &n)) return bad("--memory-mb");
-    p.memory_limit_bytes = uint64_t(n) << 20;
-    // The slab budget of the core-point stage follows the limit (a quarter of it, at most 64 MB).
-    p.core.memory_budget_bytes = std::min<size_t>(p.core.memory_budget_bytes, size_t(p.memory_limit_bytes / 4));
   }
   if (a.take("--airway-max-hu", &v)) {
     if (!parse_double(v, &d) || d < -1100 || d > 3000) return bad("--airway-max-hu");
@@ -119,30 +115,63 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   return true;
 }
 
-int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest) {
+// Parses the options, refuses outputs that collide with each other or with the input, opens
+// the input, and charges an inflated copy of it to --memory-mb. Returns -1 when the command may
+// go on, else the exit code. `outputs` are the command's output paths, named by their option.
+int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest,
+               const std::vector<NamedPath>& outputs) {
   std::string err;
+  if (!parse_input_options(a, &o->input_options, &err)) return usage_error(err);
   if (!parse_engine_options(a, o, &err)) return usage_error(err);
   if (!a.positionals(rest, &err)) return usage_error(err);
   if (rest->size() != 1) return usage_error("expected exactly one INPUT");
   o->input = (*rest)[0];
-  Status s = io::open_volume(o->input, io::ReadOptions{}, file);
+  if (std::string why = output_collision({{"input", o->input}}, outputs); !why.empty()) return usage_error(why);
+  io::ReadOptions ro;
+  ro.allow_external_data = o->input_options.allow_external_data;
+  const uint64_t limit = o->input_options.memory_limit_bytes;
+  if (limit != 0) ro.max_inflated_bytes = limit;
+  Status s = io::open_volume(o->input, ro, file);
   if (!s.ok()) return fail(s);
+  // A detached data file (.raw, .img) is input too.
+  std::vector<NamedPath> sources;
+  for (const std::string& p : file->source_paths()) sources.push_back({"input", p});
+  if (std::string why = output_collision(sources, outputs); !why.empty()) return usage_error(why);
+  const VolumeView& v = file->view();
+  if (v.type == VoxelType::kF32 || v.type == VoxelType::kF64) {
+    io::VoxelStats vs;
+    if (!(s = io::compute_voxel_stats(v, &vs)).ok()) return fail(s);
+    if (vs.nan_count + vs.infinite_count > 0)
+      return fail(Status::Error(StatusCode::kInvalidInput,
+                                o->input + ": " + file->format() + ": " + std::to_string(vs.nan_count) + " NaN and " +
+                                    std::to_string(vs.infinite_count) +
+                                    " infinite voxels (the reconstruction needs finite intensities)"));
+  }
+  ReconstructParams& p = o->params;
+  if (limit != 0) {
+    // The inflated copy of a compressed input is this process's memory: it counts against the
+    // limit, and the engine gets the rest.
+    const uint64_t inflated = file->inflated_bytes();
+    p.memory_limit_bytes = limit > inflated ? limit - inflated : 1;
+    // The slab budget of the core-point stage follows the limit (a quarter of it, at most 64 MB).
+    p.core.memory_budget_bytes = std::min<size_t>(p.core.memory_budget_bytes, size_t(p.memory_limit_bytes / 4));
+    const uint64_t need = estimate_reconstruct_memory(v.geometry, p);
+    auto mb = [](uint64_t b) { return std::to_string((b + (uint64_t(1) << 20) - 1) >> 20); };
+    if (inflated > 0 && inflated + need > limit)
+      return fail(Status::Error(StatusCode::kLimitExceeded,
+                                o->input + ": needs about " + mb(inflated + need) + " MB (" + mb(inflated) +
+                                    " MB inflated input + " + mb(need) + " MB engine), over --memory-mb " +
+                                    std::to_string(limit >> 20)));
+  }
   return -1;
 }
 
-// Removes every file written so far when a later output fails: no partial result is left.
-class OutputSet {
- public:
-  void add(const std::string& path) { paths_.push_back(path); }
-  uint64_t count() const { return paths_.size(); }
-  void discard() {
-    for (const std::string& p : paths_) ::unlink(p.c_str());
-    paths_.clear();
-  }
-
- private:
-  std::vector<std::string> paths_;
-};
+// Every output path of a --dump DIR.
+void add_dump_outputs(const std::string& dir, std::vector<NamedPath>* outputs) {
+  if (dir.empty()) return;
+  for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"})
+    outputs->push_back({"--dump", dir + "/" + n});
+}
 
 bool make_dir(const std::string& dir, std::string* err) {
   std::string cur;
@@ -208,16 +237,7 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
 }
 
 Status write_text_file(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp-airtree";
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Status::Error(StatusCode::kIoError, path + ": cannot write: " + std::strerror(errno));
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": cannot write");
-  }
-  return Status::Ok();
+  return io::write_file_atomic(path, "json", text.data(), text.size());
 }
 
 std::string count_note(uint64_t in, uint64_t out, const char* what) {
@@ -246,7 +266,7 @@ int cmd_core_points(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  if (int rc = open_input(a, &o, &file, &rest, {{"-o", out}}); rc >= 0) return rc;
   ProgressDisplay display(quiet);
   std::vector<float> gains;
   VolumeView v;
@@ -272,7 +292,9 @@ int cmd_wall_points(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  std::vector<NamedPath> planned{{"-o", out}};
+  if (!filtered_out.empty()) planned.push_back({"--filtered", filtered_out});
+  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
   ProgressDisplay display(quiet);
   const ReconstructParams& p = o.params;
   const int threads = resolved_threads(p);
@@ -334,8 +356,12 @@ int cmd_reconstruct(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
+  std::vector<NamedPath> planned{{"-o", out}};
+  if (!mask_path.empty()) planned.push_back({"--mask", mask_path});
+  if (!report_path.empty()) planned.push_back({"--report", report_path});
+  add_dump_outputs(dump_dir, &planned);
   const double t_read = now_seconds();
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
   const double read_seconds = now_seconds() - t_read;
   const VolumeView& view = file.view();
   const VolumeGeometry& g = view.geometry;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "airtree/io/mesh_io.h"
+#include "airtree/io/atomic_file.h"
 #include "cli.h"
 
 namespace airtree::cli {
@@ -38,7 +39,7 @@ void put_chunk(std::string* out, const char* type, const std::string& data) {
   put_u32(out, uint32_t(crc32(0, reinterpret_cast<const Bytef*>(body.data()), uInt(body.size()))));
 }
 
-bool write_png(const std::string& path, const Image& im) {
+Status write_png(const std::string& path, const Image& im) {
   std::string raw;
   raw.reserve(size_t(im.h) * (size_t(im.w) * 3 + 1));
   for (int y = 0; y < im.h; ++y) {
@@ -49,7 +50,7 @@ bool write_png(const std::string& path, const Image& im) {
   std::string z(zlen, '\0');
   if (compress2(reinterpret_cast<Bytef*>(&z[0]), &zlen, reinterpret_cast<const Bytef*>(raw.data()),
                 uLong(raw.size()), 6) != Z_OK)
-    return false;
+    return Status::Error(StatusCode::kInternal, path + ": png: deflate failed");
   z.resize(zlen);
   std::string png("\x89PNG\r\n\x1a\n", 8), ihdr;
   put_u32(&ihdr, uint32_t(im.w));
@@ -58,10 +59,7 @@ bool write_png(const std::string& path, const Image& im) {
   put_chunk(&png, "IHDR", ihdr);
   put_chunk(&png, "IDAT", z);
   put_chunk(&png, "IEND", "");
-  FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) return false;
-  const bool ok = std::fwrite(png.data(), 1, png.size(), f) == png.size();
-  return std::fclose(f) == 0 && ok;
+  return io::write_file_atomic(path, "png", png.data(), png.size());
 }
 
 // One view: screen x = dot(p, ax), screen y (up) = dot(p, ay), depth = dot(p, az) (smaller = nearer).
@@ -124,6 +122,7 @@ int cmd_render(Args& a) {
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("render takes exactly one MESH");
+  if (std::string why = output_collision({{"input", pos[0]}}, {{"-o", out}}); !why.empty()) return usage_error(why);
   TriMesh m;
   const std::string& in = pos[0];
   const std::string ext = in.size() >= 4 ? in.substr(in.size() - 4) : "";
@@ -159,7 +158,7 @@ int cmd_render(Args& a) {
     const double l2[2] = {proj_lo(ax) - ((sz / scale) - proj_len(ax)) / 2, proj_lo(ay) - ((sz / scale) - proj_len(ay)) / 2};
     render_view(m, ax, ay, az, l2, scale, vi * sz, sz, &im);
   }
-  if (!write_png(out, im)) return fail_output(Status::Error(StatusCode::kIoError, out + ": cannot write"));
+  if (!(s = write_png(out, im)).ok()) return fail_output(s);
   return kExitOk;
 }
 

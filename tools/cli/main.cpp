@@ -29,17 +29,19 @@ const char kUsage[] =
     "  beyond the paper (0 = the paper's rule; for --stop-hu, inf):\n"
     "  --max-area MM2 (1200)  --ray-length FACTOR (3)  --max-tet-radius MM (20)  --stop-hu HU (-400)\n"
     "  --edge-window SPACINGS (2)  --decimate-feature FRACTION (0.1)  --cavity-ratio R (3.5)\n"
+    "input options (info, reconstruct, core-points, wall-points): --memory-mb N (also bounds the\n"
+    "  inflated copy of a compressed input)  --allow-external-data (detached data files outside\n"
+    "  the header's folder)\n"
     "exit codes: 0 ok, 1 failure writing outputs or internal error, 2 usage, 3 unreadable or\n"
-    "  invalid input, 4 no airway found, 5 memory or size limit reached\n";
+    "  invalid input, 4 no airway found, 5 memory or size limit reached, 129/130/143 hangup,\n"
+    "  interrupt, terminate (temporary files removed)\n";
 
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace airtree::cli;
-  if (argc < 2) {
-    std::fputs(kUsage, stderr);
-    return kExitUsage;
-  }
+  install_signal_cleanup();
+  if (argc < 2) return usage_error("no command given");
   const std::string cmd = argv[1];
   Args args(argc, argv, 2);
   if (cmd == "help" || cmd == "--help" || cmd == "-h") {

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <string>
 
+#include "airtree/io/atomic_file.h"
 #include "airtree/phantom.h"
 
 namespace airtree {
@@ -81,22 +82,9 @@ Status write_truth_json(const std::string& path, const PhantomTruth& truth, cons
   }
   s += "\n}\n";
 
-  // Write to a temporary sibling and rename, so a failure never leaves a partial truth file.
-  const std::string tmp = path + ".tmp";
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Status::Error(StatusCode::kIoError, tmp + ": json: cannot open: " + std::strerror(errno));
-  const bool written = std::fwrite(s.data(), 1, s.size(), f) == s.size();
-  const int saved = errno;
-  if (std::fclose(f) != 0 || !written) {
-    std::remove(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": json: write failed: " + std::strerror(written ? errno : saved));
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    std::remove(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": json: cannot rename: " + std::strerror(e));
-  }
-  return Status::Ok();
+  // One atomic write (an exclusive temporary beside the target, renamed over it), so a failure
+  // never leaves a partial truth file.
+  return io::write_file_atomic(path, "json", s.data(), s.size());
 }
 
 }  // namespace airtree

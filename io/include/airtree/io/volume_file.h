@@ -97,3 +97,21 @@ Status read_dicom_files(const std::vector<std::string>& files, const ReadOptions
                         VolumeFile* out);
 
 }  // namespace airtree::io
+
+namespace airtree::io {
+
+// Intensity statistics of a volume over its finite values (HU after the rescale), and the count
+// of values that are NaN or infinite (a float volume may hold them; an integer one only through
+// an absurd rescale). min/max/mean are NaN when no value is finite. One streaming pass, a row at
+// a time (memory: one row). airtree's engine needs finite intensities: the CLI refuses a volume
+// with non-finite values (exit 3) rather than guess what they mean.
+struct VoxelStats {
+  double min = 0, max = 0, mean = 0;
+  uint64_t finite_count = 0;
+  uint64_t nan_count = 0;
+  uint64_t infinite_count = 0;
+};
+// Returns kOk, kInvalidArgument (a view without voxels) or kLimitExceeded (no memory for a row).
+Status compute_voxel_stats(const VolumeView& view, VoxelStats* out);
+
+}  // namespace airtree::io
