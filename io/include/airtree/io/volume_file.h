@@ -51,7 +51,7 @@ class VolumeFile {
   // Bytes of inflated copies held (the decoded voxels of a compressed input); 0 when the voxels
   // are read in place from file mappings.
   uint64_t inflated_bytes() const noexcept;
-  // The files this volume was read from: the header, then a detached data file if any (empty
+  // The files this volume was read from: a detached data file if any, then the header (empty
   // for a DICOM series). For a host that must not overwrite its input.
   const std::vector<std::string>& source_paths() const noexcept { return sources_; }
 
