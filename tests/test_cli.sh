@@ -49,8 +49,8 @@ python_free_constant
 expect_line "unwritable output message" "$tmp/err" "m.ply"
 [ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?
 
-# Out-of-range tuning values are usage errors (exit 2): a line naming the option and its value,
-# then the hint to run 'airtree help'.
+# Out-of-range tuning values are usage errors (exit 2): one line naming the option and its value,
+# with the hint to run 'airtree help'.
 for bad in "--edge-window -1" "--decimate-feature x" "--cavity-ratio -2" "--max-tet-radius -1"; do
   # shellcheck disable=SC2086
   "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/u.ply" $bad --quiet 2>"$tmp/err"; check "usage: $bad" 2 $?
@@ -71,6 +71,142 @@ done
 # A tight memory limit: exit 5.
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/q.ply" --memory-mb 16 --quiet 2>"$tmp/err"; rc=$?
 check "memory limit" 5 $rc
+
+# ---- Hostile files and surroundings (ISSUE 16) ----
+one_line() {  # one_line NAME FILE: stderr is exactly one line
+  if [ "$(wc -l <"$2")" = 1 ]; then pass=$((pass + 1)); else echo "FAIL: $1: stderr was:"; cat "$2"; failc=$((failc + 1)); fi
+}
+# Usage errors are one line (the message and the help hint together).
+"$bin" 2>"$tmp/err"; check "no command: usage" 2 $?; one_line "no command: one line" "$tmp/err"
+"$bin" reconstruct 2>"$tmp/err"; one_line "missing -o: one line" "$tmp/err"
+"$bin" info a.nii --bogus 2>"$tmp/err"; one_line "unknown option: one line" "$tmp/err"
+expect_line "usage hint on the same line" "$tmp/err" "unknown option --bogus \(run 'airtree help' for usage\)$"
+
+# 1. A FIFO is refused at once (exit 3), as the input and as a detached data file.
+mkfifo "$tmp/fifo.nii"
+timeout 20 "$bin" info "$tmp/fifo.nii" 2>"$tmp/err"; check "fifo input" 3 $?
+expect_line "fifo input message" "$tmp/err" "fifo.nii: nifti: not a regular file \(a FIFO\)"
+mkfifo "$tmp/fifo.raw"
+printf 'ObjectType = Image\nNDims = 3\nDimSize = 4 4 4\nElementType = MET_SHORT\nElementDataFile = fifo.raw\n' >"$tmp/fifo.mhd"
+timeout 20 "$bin" info "$tmp/fifo.mhd" 2>"$tmp/err"; check "fifo ElementDataFile" 3 $?
+expect_line "fifo ElementDataFile message" "$tmp/err" "ElementDataFile 'fifo.raw' cannot be opened: not a regular file \(a FIFO\)"
+printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\ndata file: fifo.raw\n' >"$tmp/fifo.nhdr"
+timeout 20 "$bin" info "$tmp/fifo.nhdr" 2>"$tmp/err"; check "fifo NRRD data file" 3 $?
+
+# 2. A link planted at the report's old fixed temporary name is never written through.
+echo precious >"$tmp/victim"
+ln -s "$tmp/victim" "$tmp/r.json.tmp-airtree"
+ln -s "$tmp/victim" "$tmp/r.json.tmp"
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --quiet 2>"$tmp/err"; check "report beside planted links" 0 $?
+[ "$(cat "$tmp/victim")" = precious ]; check "planted link target untouched" 0 $?
+grep -q '"mesh"' "$tmp/r.json"; check "report written" 0 $?
+# A link at the output name itself is replaced by the file, never followed.
+ln -s "$tmp/victim" "$tmp/l.ply"
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/l.ply" --quiet 2>"$tmp/err"; check "output over a link" 0 $?
+[ "$(cat "$tmp/victim")" = precious ] && [ ! -L "$tmp/l.ply" ]; check "link replaced, target untouched" 0 $?
+rm -f "$tmp/r.json.tmp-airtree" "$tmp/r.json.tmp" "$tmp/r.ply" "$tmp/r.json" "$tmp/l.ply"
+
+# 3. A decompression bomb of 4 MB (a gzip NRRD declaring 1024 x 1024 x 2047 int16 = 4 GB, as 64
+# concatenated gzip members of 64 MB of zeros) is refused from its declared size, in MB.
+head -c 67108864 /dev/zero | gzip -9 >"$tmp/zeros.gz"
+{ printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 1024 1024 2047\nendian: little\nencoding: gzip\n\n'
+  for _ in $(seq 64); do cat "$tmp/zeros.gz"; done; } >"$tmp/bomb.nrrd"
+rm -f "$tmp/zeros.gz"
+[ "$(stat -c %s "$tmp/bomb.nrrd")" -lt 8000000 ]; check "bomb is small" 0 $?
+"$bin" info "$tmp/bomb.nrrd" 2>"$tmp/err"; check "bomb: info" 5 $?
+expect_line "bomb: info message" "$tmp/err" "bomb.nrrd: nrrd: the compressed voxels inflate to 4094 MB, over the limit of 2048 MB"
+"$bin" reconstruct "$tmp/bomb.nrrd" -o "$tmp/b.ply" --memory-mb 64 2>"$tmp/err"; check "bomb: reconstruct --memory-mb 64" 5 $?
+expect_line "bomb: limit in MB" "$tmp/err" "over the limit of 64 MB"
+grep -q 16777216 "$tmp/err"; check "bomb: no byte counts" 1 $?
+rm -f "$tmp/bomb.nrrd"
+# The inflated copy of a real compressed input counts against --memory-mb.
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/q.ply" --memory-mb 16 --quiet 2>"$tmp/err"; check "inflated copy counted" 5 $?
+expect_line "inflated copy message" "$tmp/err" "MB inflated input \+ [0-9]+ MB engine\), over --memory-mb 16"
+
+# 4. A 100 MB header line is refused without reading it.
+{ printf 'NRRD0004\n# '; head -c 104857600 /dev/zero | tr '\0' x; printf '\ntype: short\n\n'; } >"$tmp/long.nrrd"
+"$bin" info "$tmp/long.nrrd" 2>"$tmp/err"; check "100 MB header line" 3 $?
+expect_line "100 MB header line message" "$tmp/err" "long.nrrd: nrrd: header line 2 is longer than 65536 bytes"
+rm -f "$tmp/long.nrrd"
+
+# 5. SIGINT, SIGTERM, SIGHUP during output: exit 130, 143, 129 and nothing left behind. The child
+# is stopped (SIGSTOP) as soon as its temporary output exists, signalled, then continued, so the
+# signal always lands while the temporary is live. A background child of a script starts with
+# SIGINT ignored, and airtree keeps an inherited SIG_IGN (as nohup and shells expect): perl
+# (Debian's essential perl-base) restores the default before exec.
+mkdir "$tmp/sig"
+for spec in INT:130 TERM:143 HUP:129; do
+  sig=${spec%%:*}; want=${spec#*:}
+  rm -f "$tmp/sig"/*
+  perl -e '$SIG{INT} = "DEFAULT"; exec @ARGV' "$bin" phantom "$tmp/sig/s.nii.gz" --truth "$tmp/sig/s.json" 2>/dev/null &
+  pid=$!
+  seen=0
+  for _ in $(seq 12000); do  # up to 60 s
+    if compgen -G "$tmp/sig/s.nii.gz.tmp-*" >/dev/null; then kill -STOP $pid; seen=1; break; fi
+    kill -0 $pid 2>/dev/null || break
+    sleep 0.005
+  done
+  check "SIG$sig: temporary seen" 1 $seen
+  kill -"$sig" $pid; kill -CONT $pid
+  wait $pid; check "SIG$sig exit code" "$want" $?
+  [ -z "$(ls -A "$tmp/sig")" ]; check "SIG$sig: nothing left" 0 $?
+done
+
+# 6. Outputs that are the same file as each other or as the input are refused before any work.
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/x.ply" 2>"$tmp/err"; check "-o = --report" 2 $?
+expect_line "-o = --report message" "$tmp/err" "are the same file"
+[ ! -e "$tmp/x.ply" ]; check "-o = --report: nothing written" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/./x.ply" 2>/dev/null; check "-o = --report via ./" 2 $?
+cp "$tmp/p.nii.gz" "$tmp/p_copy.nii.gz"
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --mask "$tmp/p.nii.gz" 2>"$tmp/err"; check "--mask = input" 2 $?
+expect_line "--mask = input message" "$tmp/err" "is the input file"
+cmp -s "$tmp/p.nii.gz" "$tmp/p_copy.nii.gz"; check "input untouched" 0 $?
+ln -s "$tmp/p.nii.gz" "$tmp/alias.nii.gz"
+"$bin" reconstruct "$tmp/alias.nii.gz" -o "$tmp/x.ply" --mask "$tmp/p.nii.gz" 2>/dev/null; check "--mask = input via a link" 2 $?
+"$bin" reconstruct "$tmp/c.mhd" -o "$tmp/x.ply" --report "$tmp/c.raw" 2>"$tmp/err"; check "--report = detached data file" 2 $?
+"$bin" phantom "$tmp/ph.nii.gz" --truth "$tmp/ph.nii.gz" 2>/dev/null; check "phantom OUT = --truth" 2 $?
+rm -f "$tmp/p_copy.nii.gz" "$tmp/alias.nii.gz"
+
+# 7. Detached data files are confined to the header's folder unless --allow-external-data.
+mkdir -p "$tmp/hdr"
+head -c 128 /dev/zero >"$tmp/outside.raw"
+for df in /etc/passwd ../outside.raw; do
+  printf 'ObjectType = Image\nNDims = 3\nDimSize = 4 4 4\nElementType = MET_SHORT\nElementDataFile = %s\n' "$df" >"$tmp/hdr/e.mhd"
+  "$bin" info "$tmp/hdr/e.mhd" 2>"$tmp/err"; check "ElementDataFile $df refused" 3 $?
+  expect_line "ElementDataFile $df message" "$tmp/err" "is outside the header's folder"
+  printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\ndata file: %s\n' "$df" >"$tmp/hdr/e.nhdr"
+  "$bin" info "$tmp/hdr/e.nhdr" 2>"$tmp/err"; check "NRRD data file $df refused" 3 $?
+done
+"$bin" info "$tmp/hdr/e.mhd" --allow-external-data >/dev/null 2>"$tmp/err"; check "--allow-external-data" 0 $?
+
+# 8. Absurd geometry: exit 3, the accepted range stated. NaN voxels: counted by info, refused by
+# reconstruct.
+meta() {  # meta FILE EXTRA_LINES: a 16^3 MetaImage of zeros with extra header lines
+  printf 'ObjectType = Image\nNDims = 3\nDimSize = 16 16 16\n%bElementType = MET_SHORT\nElementDataFile = LOCAL\n' "$2" >"$1"
+  head -c 8192 /dev/zero >>"$1"
+}
+meta "$tmp/far.mha" 'Offset = 3e38 0 0\n'
+"$bin" reconstruct "$tmp/far.mha" -o "$tmp/far.ply" 2>"$tmp/err"; check "origin 3e38" 3 $?
+expect_line "origin 3e38 message" "$tmp/err" "origin\[0\] = 3e\+38 mm \(accepted: \|origin\| <= 1000000 mm\)"
+meta "$tmp/tiny.mha" 'ElementSpacing = 1e-30 1 1\n'
+"$bin" info "$tmp/tiny.mha" 2>"$tmp/err"; check "spacing 1e-30" 3 $?
+expect_line "spacing 1e-30 message" "$tmp/err" "spacing of axis 0 = 1e-30 mm \(accepted: 0.001 to 100 mm\)"
+meta "$tmp/skew.mha" 'TransformMatrix = 1 0 0 0.5 0.866 0 0 0 1\n'
+"$bin" info "$tmp/skew.mha" 2>"$tmp/err"; check "non-orthogonal direction" 3 $?
+{ printf 'ObjectType = Image\nNDims = 3\nDimSize = 16 16 16\nElementType = MET_FLOAT\nElementDataFile = LOCAL\n'
+  for _ in $(seq 4096); do printf '\x00\x00\xc0\x7f'; done; } >"$tmp/nan.mha"
+"$bin" info "$tmp/nan.mha" >"$tmp/out" 2>"$tmp/err"; check "all-NaN info" 0 $?
+grep -q "non-finite 4096 NaN, 0 infinite voxels" "$tmp/out"; check "info counts NaN" 0 $?
+grep -qE "inf|nan" "$tmp/out" && ! grep -q "non-finite" "$tmp/out"; check "info prints no inf/nan statistics" 1 $?
+"$bin" reconstruct "$tmp/nan.mha" -o "$tmp/nan.ply" 2>"$tmp/err"; check "NaN reconstruct" 3 $?
+expect_line "NaN reconstruct message" "$tmp/err" "4096 NaN and 0 infinite voxels"
+
+# 9. Bytes >= 0x80 and control bytes from a file are escaped in the message.
+printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: \xff\x9b[2J\x1b]0;owned\x07\n\n' >"$tmp/esc.nrrd"
+"$bin" info "$tmp/esc.nrrd" 2>"$tmp/err"; check "escaped bytes: exit" 3 $?
+one_line "escaped bytes message: one line" "$tmp/err"
+grep -qF "encoding '\\xff\\x9b[2J\\x1b]0;owned\\x07' is not supported" "$tmp/err"; check "escaped bytes message" 0 $?
+LC_ALL=C grep -q $'[\x80-\xff\x01-\x09\x0b-\x1f]' "$tmp/err"; check "no raw bytes in the message" 1 $?
 
 echo "$pass passed, $failc failed"
 [ "$failc" = 0 ]
