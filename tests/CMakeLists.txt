@@ -26,3 +26,11 @@ if(TARGET airtree)
   add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${CMAKE_SOURCE_DIR})
   set_tests_properties(cli_contract PROPERTIES LABELS e2e TIMEOUT 600)
 endif()
+
+# A host embedding airtree with add_subdirectory and AIRTREE_SANITIZE=ON links and runs
+# (a full sanitized build of the libraries: a few minutes).
+if(NOT AIRTREE_SANITIZE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  add_test(NAME embed_sanitize COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_embed_sanitize.sh ${CMAKE_SOURCE_DIR}
+                                       ${CMAKE_CURRENT_BINARY_DIR}/embed ${CMAKE_CXX_COMPILER})
+  set_tests_properties(embed_sanitize PROPERTIES LABELS e2e TIMEOUT 1200)
+endif()
