@@ -1,5 +1,7 @@
 #include "inflate.h"
 
+#include "airtree/io/boundary.h"
+
 #include <algorithm>
 #include <climits>
 #include <cmath>
@@ -126,7 +128,7 @@ Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, ui
   MappedFile m;
   Status st = MappedFile::map_anonymous(size_t(bytes), &m);
   if (!st.ok()) return Status::Error(st.code, context + ": " + st.detail);
-  try {
+  AIRTREE_TRY(guarded(context + ": inflating", [&] {
     Inflater inf(source.src, source.size, context);
     AIRTREE_TRY(inf.skip(offset));
     if (bytes > 0) AIRTREE_TRY(inf.read(m.writable_data(), size_t(bytes)));
@@ -134,9 +136,8 @@ Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, ui
       if (total_stream > end) AIRTREE_TRY(inf.skip(total_stream - end));
       AIRTREE_TRY(inf.expect_end());
     }
-  } catch (const std::bad_alloc&) {
-    return Status::Error(StatusCode::kLimitExceeded, context + ": out of memory while inflating");
-  }
+    return Status::Ok();
+  }));
   m.seal();
   *base = m.data();
   out->add_mapping(std::move(m));
