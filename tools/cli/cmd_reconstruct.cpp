@@ -156,7 +156,12 @@ int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std:
     // The slab budget of the core-point stage follows the limit (a quarter of it, at most 64 MB).
     p.core.memory_budget_bytes = std::min<size_t>(p.core.memory_budget_bytes, size_t(p.memory_limit_bytes / 4));
     const uint64_t need = estimate_reconstruct_memory(v.geometry, p);
-    auto mb = [](uint64_t b) { return std::to_string((b + (uint64_t(1) << 20) - 1) >> 20); };
+    auto mb = [](uint64_t b) {  // "0.3", "127": one decimal below 10 MB
+      char buf[32];
+      const double m = double(b) / 1048576.0;
+      std::snprintf(buf, sizeof buf, m < 10 ? "%.1f" : "%.0f", m);
+      return std::string(buf);
+    };
     if (inflated > 0 && inflated + need > limit)
       return fail(Status::Error(StatusCode::kLimitExceeded,
                                 o->input + ": needs about " + mb(inflated + need) + " MB (" + mb(inflated) +
