@@ -28,17 +28,19 @@ const char kUsage[] =
     "  series; --series UID picks another, `info` lists them).\n"
     "tuning options: --NAME VALUE for every parameter 'airtree params' lists, e.g. --rays 200,\n"
     "  --airway-max-hu -500, --seed-count 100, --no-equalize (booleans: --NAME 0|1 or --no-NAME)\n"
+    "input options (info, reconstruct, core-points, wall-points): --memory-mb N (also bounds the\n"
+    "  inflated copy of a compressed input)  --allow-external-data (detached data files outside\n"
+    "  the header's folder)\n"
     "exit codes: 0 ok, 1 failure writing outputs or internal error, 2 usage, 3 unreadable or\n"
-    "  invalid input, 4 no airway found, 5 memory or size limit reached\n";
+    "  invalid input, 4 no airway found, 5 memory or size limit reached, 129/130/143 hangup,\n"
+    "  interrupt, terminate (temporary files removed)\n";
 
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace airtree::cli;
-  if (argc < 2) {
-    std::fputs(kUsage, stderr);
-    return kExitUsage;
-  }
+  install_signal_cleanup();
+  if (argc < 2) return usage_error("no command given");
   const std::string cmd = argv[1];
   Args args(argc, argv, 2);
   if (cmd == "help" || cmd == "--help" || cmd == "-h") {
