@@ -110,12 +110,12 @@ timeout 20 "$bin" info "$tmp/fifo.nhdr" 2>"$tmp/err"; check "fifo NRRD data file
 echo precious >"$tmp/victim"
 ln -s "$tmp/victim" "$tmp/r.json.tmp-airtree"
 ln -s "$tmp/victim" "$tmp/r.json.tmp"
-"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --quiet 2>"$tmp/err"; check "report beside planted links" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --quiet --force 2>"$tmp/err"; check "report beside planted links" 0 $?
 [ "$(cat "$tmp/victim")" = precious ]; check "planted link target untouched" 0 $?
 grep -q '"mesh"' "$tmp/r.json"; check "report written" 0 $?
 # A link at the output name itself is replaced by the file, never followed.
 ln -s "$tmp/victim" "$tmp/l.ply"
-"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/l.ply" --quiet 2>"$tmp/err"; check "output over a link" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/l.ply" --quiet --force 2>"$tmp/err"; check "output over a link" 0 $?
 [ "$(cat "$tmp/victim")" = precious ] && [ ! -L "$tmp/l.ply" ]; check "link replaced, target untouched" 0 $?
 rm -f "$tmp/r.json.tmp-airtree" "$tmp/r.json.tmp" "$tmp/r.ply" "$tmp/r.json" "$tmp/l.ply"
 

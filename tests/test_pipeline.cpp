@@ -3,6 +3,7 @@
 // Delaunay and carving stages report progress and honour a cancel.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <vector>
 
 #include "airtree/carve.h"
@@ -206,4 +207,22 @@ TEST_CASE("carving reports its progress as increasing counts up to its total") {
     CHECK(log.total[i] == log.total[0]);
   }
   CHECK(mesh.triangles == all.mesh.triangles);
+}
+
+TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid input") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 12;
+  std::vector<float> vox(12 * 12 * 12, -1000.0f);
+  std::vector<const unsigned char*> slices(12);
+  for (size_t k = 0; k < 12; ++k) slices[k] = reinterpret_cast<const unsigned char*>(vox.data() + k * 144);
+  VolumeView v;
+  v.geometry = g;
+  v.type = VoxelType::kF32;
+  v.slices = slices.data();
+  vox[777] = std::nanf("");
+  vox[5] = INFINITY;
+  ReconstructResult r;
+  const Status s = reconstruct(v, ReconstructParams{}, Execution{}, &r);
+  CHECK(s.code == StatusCode::kInvalidInput);
+  CHECK(s.detail == "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
 }

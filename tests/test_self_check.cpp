@@ -40,7 +40,7 @@ std::vector<WallPoint> vertices_of(const TriMesh& m) {
 
 SelfCheck run_check(const airtree_test::MemoryVolume& v, const TriMesh& mesh, const SelfCheckParams& p = {}) {
   IntensityClasses classes;
-  REQUIRE(classify_intensities(v.view, vertices_of(mesh), 2, p, &classes).ok());
+  REQUIRE(classify_intensities(v.view, vertices_of(mesh), 2, p, Execution{}, &classes).ok());
   SelfCheck c;
   REQUIRE(self_check(mesh, classes, v.view.geometry, p, &c).ok());
   return c;

@@ -3,8 +3,11 @@
 // calls.
 #include "airtree/pipeline.h"
 
+#include "stage_ticker.h"
+
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <new>
 #include <string>
 #include <thread>
@@ -51,6 +54,7 @@ class Pipeline {
     AIRTREE_FAIL_IF(p_.seed_count < 1 && p_.seed_points_ijk.empty(),
                     StatusCode::kInvalidArgument, "reconstruct: seed_count must be at least 1");
     exec_.threads = exec_.thread_count();  // resolved once for every stage
+    AIRTREE_TRY(check_finite(input));
 
     AIRTREE_TRY(equalize(input));
     if (done(Stage::kEqualize)) return Status::Ok();
@@ -71,6 +75,25 @@ class Pipeline {
 
  private:
   using Clock = std::chrono::steady_clock;
+
+  // Float volumes may hold NaN or infinite voxels, which have no place in the threshold order of
+  // the slices: refused (one pass, floats only; integer types are always finite).
+  Status check_finite(const VolumeView& v) const {
+    if (v.type != VoxelType::kF32 && v.type != VoxelType::kF64) return Status::Ok();
+    std::vector<float> row(size_t(g_.dims[0]));
+    uint64_t bad = 0;
+    detail::StageTicker ticker(exec_.progress, Stage::kEqualize);
+    for (int64_t k = 0; k < g_.dims[2]; ++k) {
+      for (int64_t j = 0; j < g_.dims[1]; ++j) {
+        v.read_row(j, k, row.data());
+        for (float x : row) bad += !std::isfinite(x);
+      }
+      AIRTREE_TRY(ticker.report_if_due(0, uint64_t(g_.dims[2])));
+    }
+    AIRTREE_FAIL_IF(bad != 0, StatusCode::kInvalidInput,
+                    "volume: " + std::to_string(bad) + " NaN or infinite voxels (the reconstruction needs finite intensities)");
+    return Status::Ok();
+  }
 
   bool done(Stage s) const { return p_.last_stage == s; }
   // The set a stage produced is kept in the result when asked for or when it is the last one.
@@ -139,7 +162,7 @@ class Pipeline {
     // points), while the voxels are still mapped.
     if (p_.check.enabled && p_.last_stage >= Stage::kCheck) {
       AIRTREE_TRY(check_limit(exec_, classes_bytes(), "self-check"));
-      AIRTREE_TRY(classify_intensities(volume_, wall_, 2, p_.check, &classes_));
+      AIRTREE_TRY(classify_intensities(volume_, wall_, 2, p_.check, exec_, &classes_));
     }
     // From here on only point sets, so the host may drop the volume's pages before the Delaunay
     // stage, which holds the memory peak.

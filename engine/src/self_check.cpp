@@ -10,6 +10,7 @@
 
 #include "airtree/mesh_stats.h"
 #include "airtree/rasterize.h"
+#include "stage_ticker.h"
 
 namespace airtree {
 namespace {
@@ -55,7 +56,9 @@ std::string failed_rule(const SelfCheck& c, const SelfCheckParams& p) {
 }  // namespace
 
 Status classify_intensities(const VolumeView& volume, const std::vector<WallPoint>& points,
-                            int64_t margin, const SelfCheckParams& params, IntensityClasses* out) {
+                            int64_t margin, const SelfCheckParams& params, const Execution& exec,
+                            IntensityClasses* out) {
+  detail::StageTicker ticker(exec.progress, Stage::kWallPoints);
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "self-check: out is null");
   AIRTREE_FAIL_IF(volume.slices == nullptr, StatusCode::kInvalidArgument, "self-check: no slices");
   *out = IntensityClasses{};
@@ -82,7 +85,12 @@ Status classify_intensities(const VolumeView& volume, const std::vector<WallPoin
   }
   uint64_t v = 0;
   for (int64_t k = 0; k < out->dims[2]; ++k)
-    for (int64_t j = 0; j < out->dims[1]; ++j)
+    for (int64_t j = 0; j < out->dims[1]; ++j) {
+      const Status s = ticker.report_if_due(1, 1);
+      if (!s.ok()) {
+        *out = IntensityClasses{};
+        return s;
+      }
       for (int64_t i = 0; i < out->dims[0]; ++i, ++v) {
         const float hu = volume.hu(out->lo[0] + i, out->lo[1] + j, out->lo[2] + k);
         const int c = hu < params.lumen_hu && hu < params.dark_hu ? 3
@@ -91,6 +99,7 @@ Status classify_intensities(const VolumeView& volume, const std::vector<WallPoin
                                                                     : 0;
         out->bits[size_t(v >> 2)] |= uint8_t(c << (2 * (v & 3)));
       }
+    }
   return Status::Ok();
 }
 

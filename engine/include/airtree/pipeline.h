@@ -98,7 +98,8 @@ struct ReconstructResult {
 // attaches its own gains to a private copy of the view). Never throws, prints or exits.
 // Before each stage its memory need is estimated and checked against exec.memory_limit_bytes;
 // the core-point slab budget is capped at a quarter of the limit.
-// Returns kOk; kInvalidArgument (bad parameters or last_stage); kNoAirway (a volume one voxel
+// Returns kOk; kInvalidArgument (bad parameters or last_stage); kInvalidInput (a float volume
+// with NaN or infinite voxels); kNoAirway (a volume one voxel
 // thick, no core point, nothing survived the filter, no wall point, or an empty surface — the
 // detail says which); kLimitExceeded (memory limit, or bad_alloc); kCancelled (progress returned
 // false); kInternal (Qhull failure). On failure *result holds whatever was computed before the

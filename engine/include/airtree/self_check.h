@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "airtree/execution.h"
 #include "airtree/mesh.h"
 #include "airtree/points.h"
 #include "airtree/status.h"
@@ -56,9 +57,12 @@ struct IntensityClasses {
 
 // Classifies the raw HU (VolumeView::hu) of the voxels of the bounding box of `points` (ijk),
 // grown by `margin` voxels and clipped to the grid, into *out. Memory: a quarter byte per voxel
-// of the box. Returns kOk, kInvalidArgument (no slices), kLimitExceeded (out of memory).
+// of the box. It runs at the end of the wall points (the last read of voxels): progress is
+// reported as Stage::kWallPoints and a cancel is honoured within about 50 ms.
+// Returns kOk, kInvalidArgument (no slices), kLimitExceeded (out of memory), kCancelled.
 Status classify_intensities(const VolumeView& volume, const std::vector<WallPoint>& points,
-                            int64_t margin, const SelfCheckParams& params, IntensityClasses* out);
+                            int64_t margin, const SelfCheckParams& params, const Execution& exec,
+                            IntensityClasses* out);
 
 struct SelfCheck {
   bool ran = false;
