@@ -21,6 +21,7 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
   Status s = reconstruct(ct.view(), ReconstructParams{}, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   CHECK(r.mesh_stats.closed);
+  CHECK(r.mesh_stats.manifold);  // the touching pieces are split (manifold.h)
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
   int64_t trachea = 0, covered = 0, in_other_organ = 0, mask_count = 0;

@@ -122,6 +122,7 @@ TEST_CASE("LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and
   CHECK(outside_share <= 0.02);
   CHECK(lobes_reached >= 4);
   CHECK(r.mesh_stats.closed);
+  CHECK(r.mesh_stats.manifold);
   // A leak into a lung shows as volume: the tree is about 33 mL, the paper's rules alone give
   // 6580 mL, and the two parenchyma blobs the cavity rule of the carving removes add 3.6 mL.
   CHECK(r.mesh_stats.volume_ml < 45);

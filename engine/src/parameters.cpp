@@ -69,6 +69,8 @@ const Row kRows[] = {
                   "a tetrahedron with a wider circumsphere starts in the boundary set", double),
     AIRTREE_PARAM("cavity_ratio", carve.cavity_ratio, "carve", kReal, 0, 1e6, false, "", "0",
                   "a large set meeting the airway through a triangle this much narrower joins B", double),
+    AIRTREE_PARAM("manifold", carve.manifold, "carve", kBoolean, 0, 1, false, "", "0",
+                  "split the edges and vertices where two airway pieces touch (a manifold output)", bool),
     AIRTREE_PARAM("keep_largest_component", carve.keep_largest_component, "carve", kBoolean, 0, 1, false,
                   "", nullptr, "keep only the largest edge-connected component of the surface", bool),
     AIRTREE_PARAM("self_check", check.enabled, "check", kBoolean, 0, 1, false, "", "0",

@@ -210,6 +210,7 @@ class Pipeline {
     const auto t0 = Clock::now();
     AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, g_, p_.carve,
                               exec_, &r_->mesh, &r_->carve_stats));
+    if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&r_->mesh, &r_->manifold_stats));
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
     r_->mesh_stats = mesh_stats(r_->mesh, g_);
     if (p_.keep_intermediates) {

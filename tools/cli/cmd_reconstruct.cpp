@@ -458,6 +458,8 @@ int cmd_reconstruct(Args& a) {
         .key("area_mm2").value(ms.area_mm2)
         .key("closed").value(ms.closed)
         .key("manifold").value(ms.manifold)
+        .key("nonmanifold_edges_split").value(uint64_t(r.manifold_stats.nonmanifold_edges))
+        .key("vertices_split").value(uint64_t(r.manifold_stats.split_vertices))
         .end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
     w.end_object();

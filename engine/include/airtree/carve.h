@@ -34,6 +34,9 @@ struct CarveParams {
   // LIDC-IDRI-0001, the parenchyma pockets 4.1 to 9.0 (phantom) and 6.9, 8.5 (the two blobs
   // beside LIDC-IDRI-0001's left main bronchus). 0 = off (the paper).
   double cavity_ratio = 3.5;
+  // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
+  // output is a manifold (manifold.h). false = the carving's surface as it is.
+  bool manifold = true;
 };
 
 struct CarveStats {

@@ -19,6 +19,7 @@
 #include "airtree/decimate.h"
 #include "airtree/delaunay.h"
 #include "airtree/equalize.h"
+#include "airtree/manifold.h"
 #include "airtree/execution.h"
 #include "airtree/mesh.h"
 #include "airtree/mesh_stats.h"
@@ -76,6 +77,7 @@ struct ReconstructResult {
   TriMesh mesh;                    // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
+  ManifoldStats manifold_stats;    // what make_manifold split (carve.manifold)
   SelfCheck check;                 // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
