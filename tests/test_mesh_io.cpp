@@ -128,7 +128,7 @@ TEST_CASE("world coordinates are LPS through the geometry, winding flipped when 
   ::rmdir(dir.c_str());
 }
 
-TEST_CASE("the PLY header is the documented binary little-endian layout with an LPS comment") {
+TEST_CASE("the PLY header is the documented binary little-endian layout with Slicer's SPACE=LPS") {
   const std::string dir = airtree_test::temp_dir();
   const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
   const TriMesh m = airtree_test::box_mesh(lo, hi);
@@ -141,11 +141,37 @@ TEST_CASE("the PLY header is the documented binary little-endian layout with an 
   std::fclose(f);
   const std::string expected_header =
       "ply\nformat binary_little_endian 1.0\ncomment airtree airway mesh\n"
-      "comment coordinates LPS mm\nelement vertex 8\nproperty float x\nproperty float y\n"
+      "comment SPACE=LPS\nelement vertex 8\nproperty float x\nproperty float y\n"
       "property float z\nelement face 12\nproperty list uchar int vertex_indices\nend_header\n";
   CHECK(b.compare(0, expected_header.size(), expected_header) == 0);
   CHECK(b.size() == expected_header.size() + 8 * 12 + 12 * 13);
   ::unlink(path.c_str());
+  ::rmdir(dir.c_str());
+}
+
+TEST_CASE("every format carries SPACE=LPS for a world mesh and no SPACE token for an ijk mesh") {
+  // 3D Slicer takes a model's coordinate system from this token only (PLY comment, STL header,
+  // OBJ comment); without it an ijk mesh would load as if it were in LPS millimetres.
+  const std::string dir = airtree_test::temp_dir();
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const TriMesh m = airtree_test::box_mesh(lo, hi);
+  for (const char* ext : {".ply", ".stl", ".obj"}) {
+    for (auto space : {airtree::io::MeshSpace::kWorld, airtree::io::MeshSpace::kIjk}) {
+      const std::string path = dir + "/m" + ext;
+      REQUIRE(airtree::io::write_mesh(path, m, airtree::VolumeGeometry(), space).ok());
+      FILE* f = std::fopen(path.c_str(), "rb");
+      REQUIRE(f);
+      std::string head(200, '\0');
+      head.resize(std::fread(&head[0], 1, head.size(), f));
+      std::fclose(f);
+      INFO(ext << (space == airtree::io::MeshSpace::kWorld ? " world" : " ijk"));
+      const bool world = space == airtree::io::MeshSpace::kWorld;
+      CHECK((head.find("SPACE=LPS") != std::string::npos) == world);
+      CHECK(head.find("SPACE=") == (world ? head.find("SPACE=LPS") : std::string::npos));
+      CHECK((head.find("ijk voxel indices") != std::string::npos) == !world);
+      ::unlink(path.c_str());
+    }
+  }
   ::rmdir(dir.c_str());
 }
 

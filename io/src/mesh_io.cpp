@@ -84,7 +84,9 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
     if (flip && c > 0) c = 3 - c;  // (a, b, c) -> (a, c, b)
     return mesh.triangles[3 * t + c];
   };
-  const char* space_name = space == MeshSpace::kWorld ? "LPS mm" : "ijk voxel index";
+  // 3D Slicer reads a model's coordinate system only from the token "SPACE=LPS" (or RAS) in the
+  // header; an ijk mesh carries no SPACE token, so nothing claims a patient space for it.
+  const char* space_tag = space == MeshSpace::kWorld ? "SPACE=LPS" : "coordinates: ijk voxel indices (no patient space)";
 
   std::string b;
   if (ext == ".ply") {
@@ -106,7 +108,7 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
     list.type = ply::Type::kI32;
     list.name = "vertex_indices";
     face.properties.push_back(list);
-    b += ply::write_header({"airtree airway mesh", std::string("coordinates ") + space_name}, {vertex, face});
+    b += ply::write_header({"airtree airway mesh", space_tag}, {vertex, face});
     b.reserve(b.size() + 12 * nv + 13 * nt);
     for (float f : out) put_f32(&b, f);
     for (size_t t = 0; t < nt; ++t) {
@@ -114,7 +116,7 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
       for (int c = 0; c < 3; ++c) put_u32(&b, tri(t, c));
     }
   } else if (ext == ".stl") {
-    std::string header = std::string("airtree airway mesh, ") + space_name;
+    std::string header = std::string("airtree airway mesh ") + space_tag;
     header.resize(80, ' ');
     b += header;
     AIRTREE_FAIL_IF(nt > 0xffffffffu, StatusCode::kInvalidArgument, path + ": stl: too many triangles");
@@ -135,7 +137,7 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
       b.push_back(0);
     }
   } else {
-    b += std::string("# airtree airway mesh, coordinates ") + space_name + "\n";
+    b += std::string("# airtree airway mesh\n# ") + space_tag + "\n";
     b.reserve(b.size() + 40 * nv + 30 * nt);
     char line[128];
     for (size_t v = 0; v < nv; ++v) {

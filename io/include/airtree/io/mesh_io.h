@@ -12,8 +12,8 @@ namespace io {
 
 // Coordinates written to a mesh file.
 enum class MeshSpace {
-  kWorld,  // LPS mm through geometry.index_to_world (the convention 3D Slicer assumes for models)
-  kIjk,    // voxel index coordinates, voxel centres at integers
+  kWorld,  // LPS mm through geometry.index_to_world; header tag SPACE=LPS (the token 3D Slicer reads)
+  kIjk,    // voxel index coordinates, voxel centres at integers; no SPACE tag (no patient space)
 };
 
 // Writes mesh (vertices in ijk, outward in ijk; see TriMesh) to path, format by extension
