@@ -9,6 +9,12 @@
 // largest edge-connected component. Ours, beyond the paper: oversized tetrahedra start in B, and an
 // unclassified set larger than the limit that meets O through a triangle far narrower than its own
 // widest inner triangle joins B instead (CarveParams::cavity_ratio).
+// A partial tetrahedralization (the block-parallel Delaunay) leaves out tetrahedra wider than
+// Tetrahedralization::omitted_radius_mm; when that is at least max_tet_radius_mm, every one of
+// them would have started in B as oversized, so the space they leave is one more member of B (a
+// virtual tetrahedron, index tet_count): each face toward it is scanned like the face toward the
+// oversized tetrahedron it stands for, and the carving is the same as on the full
+// tetrahedralization (docs/delaunay.md).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -76,7 +82,7 @@ class Carver {
     for (int a = 0; a < 3; ++a) scale_[a] = geometry.spacing[a];
   }
 
-  Status validate() const {
+  Status validate() {
     AIRTREE_FAIL_IF(tets_.tet_v.size() % 4 != 0 || tets_.tet_n.size() != tets_.tet_v.size(),
                     StatusCode::kInvalidArgument, "carve: tet_v/tet_n sizes do not match");
     AIRTREE_FAIL_IF(tet_count_ == 0, StatusCode::kInvalidArgument, "carve: no tetrahedra");
@@ -92,8 +98,9 @@ class Carver {
                       "carve: tet_v[" + std::to_string(k) + "] = " +
                           std::to_string(tets_.tet_v[k]) + " is not a point index");
       const uint32_t n = tets_.tet_n[k];
-      AIRTREE_FAIL_IF(n != kNoIndex && n >= tet_count_, StatusCode::kInvalidArgument,
+      AIRTREE_FAIL_IF(n != kNoIndex && n != kOmittedTet && n >= tet_count_, StatusCode::kInvalidArgument,
                       "carve: tet_n[" + std::to_string(k) + "] is not a tetrahedron index");
+      has_omitted_ = has_omitted_ || n == kOmittedTet;
     }
     return Status::Ok();
   }
@@ -158,6 +165,7 @@ class Carver {
         if (!flat) return kNoIndex;  // beyond a hull face's plane: outside the convex hull
         break;
       }
+      if (n == kOmittedTet) break;  // into left-out space (or beyond): brute force decides
       t = n;
     }
     for (size_t u = 0; u < tet_count_; ++u)
@@ -170,6 +178,16 @@ class Carver {
   Status run(const std::vector<float>& seeds_ijk, const CarveParams& params,
              const Progress& progress, TriMesh* mesh, CarveStats* stats) {
     AIRTREE_TRY(validate());
+    if (has_omitted_) {
+      const double bound = tets_.omitted_radius_mm;
+      AIRTREE_FAIL_IF(!(bound > 0) || !(params.max_tet_radius_mm > 0) ||
+                          params.max_tet_radius_mm > bound,
+                      StatusCode::kInvalidArgument,
+                      "carve: the tetrahedralization leaves out tetrahedra wider than " +
+                          std::to_string(bound) + " mm, but max_tet_radius_mm = " +
+                          std::to_string(params.max_tet_radius_mm) +
+                          " (must be > 0 and at most that)");
+    }
     AIRTREE_FAIL_IF(seeds_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
                     "carve: seeds_ijk size is not a multiple of 3");
     CarveStats st;
@@ -263,7 +281,13 @@ class Carver {
   // E: one set for O, one for B, singletons elsewhere (cls_ is meaningful at roots only); then
   // internal triangles by decreasing circumradius merge the sets of their two tetrahedra.
   Status merge_sets(const CarveParams& params, detail::StageTicker* ticker, CarveStats* st) {
-    sets_ = DisjointSet(tet_count_);
+    // The virtual member of B (index tet_count_) stands for the left-out tetrahedra.
+    const uint32_t omitted = uint32_t(tet_count_);
+    sets_ = DisjointSet(tet_count_ + (has_omitted_ ? 1 : 0));
+    if (has_omitted_) {
+      cls_.push_back(kBoundary);
+      b_first_ = omitted;
+    }
     uint32_t o_first = kNoIndex;
     for (size_t t = 0; t < tet_count_; ++t) {
       if (cls_[t] == kAirway) {
@@ -302,12 +326,12 @@ class Carver {
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
     const double cavity_ratio = params.cavity_ratio;
     const bool cavity_rule = cavity_ratio > 0;  // false for NaN too
-    std::vector<double> widest(cavity_rule ? tet_count_ : 0, 0.0);
+    std::vector<double> widest(cavity_rule ? tet_count_ + 1 : 0, 0.0);
     for (size_t fi = 0; fi < faces.size(); ++fi) {
       AIRTREE_TRY(ticker->tick(3 * uint64_t(tet_count_) + fi, total_));
       const Face& f = faces[fi];
       const uint32_t t = uint32_t(f.code >> 2);
-      const uint32_t n = tets_.tet_n[f.code];
+      const uint32_t n = tets_.tet_n[f.code] == kOmittedTet ? omitted : tets_.tet_n[f.code];
       const uint32_t k = sets_.find(t), l = sets_.find(n);
       if (k == l) continue;
       const uint8_t ck = cls_[k], cl = cls_[l];
@@ -346,7 +370,8 @@ class Carver {
       AIRTREE_TRY(ticker->tick(5 * uint64_t(tet_count_) + t, total_));
       if (sets_.find(uint32_t(t)) == b_root) continue;
       for (int i = 0; i < 4; ++i) {
-        const uint32_t n = tets_.tet_n[4 * t + i];
+        uint32_t n = tets_.tet_n[4 * t + i];
+        if (n == kOmittedTet) n = uint32_t(tet_count_);  // the virtual member of B
         if (n == kNoIndex || sets_.find(n) != b_root) continue;
         for (int c = 0; c < 3; ++c) tris->push_back(tets_.tet_v[4 * t + kFaceVerts[i][c]]);
       }
@@ -414,6 +439,7 @@ class Carver {
   std::vector<uint8_t> cls_;    // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;
   uint32_t b_first_ = kNoIndex;  // a tetrahedron of B
+  bool has_omitted_ = false;     // some tet_n is kOmittedTet (then B has a virtual member)
 };
 
 }  // namespace

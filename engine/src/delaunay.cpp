@@ -33,18 +33,24 @@
 // later copies appear in no tet); points Qhull finds within its precision of another vertex are
 // likewise not vertices. Point ids are mapped back to input indices at the end.
 #include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <functional>
+#include <mutex>
+#include <thread>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <new>
 #include <string>
 #include <vector>
 
 #include "airtree/delaunay.h"
-#include "stage_ticker.h"
 
 extern "C" {
 #include <libqhull_r/qhull_ra.h>
@@ -53,32 +59,75 @@ extern "C" {
 namespace airtree {
 namespace {
 
-// An in-memory FILE for Qhull's messages: Qhull must never write to the host's stderr.
-class MemFile {
+// How a Qhull run talks back: a shared stop flag, the calling thread's progress poll (null on
+// worker threads: progress.h allows callbacks from the calling thread only) and this run's
+// vertex count so far.
+struct QhullHook {
+  std::atomic<bool>* cancel = nullptr;
+  std::function<bool()> poll;
+  std::atomic<uint64_t>* vertices = nullptr;
+};
+
+// Qhull's message stream: an in-memory FILE (Qhull must never write to the host's stderr) made
+// with fopencookie, so that every message Qhull prints runs our code on Qhull's own thread. With
+// option 'TFn' Qhull prints a progress line every n new facets (qh_buildtracing, about every
+// 10 ms here); on each message we publish the vertex count, poll the host (calling thread) and,
+// on cancel, set qh->STOPadd ('TA1'), which qh_buildhull checks before adding each point: Qhull
+// then returns normally with a partial hull, which we discard. The progress lines are not kept.
+class QhullSink {
  public:
-  MemFile() { file_ = ::open_memstream(&buf_, &size_); }
-  ~MemFile() {
-    if (file_) std::fclose(file_);
-    std::free(buf_);
+  explicit QhullSink(const QhullHook& hook) : hook_(hook) {
+    cookie_io_functions_t io = {nullptr, &QhullSink::write, nullptr, nullptr};
+    file_ = ::fopencookie(this, "w", io);
+    if (file_) std::setvbuf(file_, nullptr, _IONBF, 0);
   }
-  MemFile(const MemFile&) = delete;
-  MemFile& operator=(const MemFile&) = delete;
+  ~QhullSink() {
+    if (file_) std::fclose(file_);
+  }
+  QhullSink(const QhullSink&) = delete;
+  QhullSink& operator=(const QhullSink&) = delete;
   FILE* get() const { return file_; }
-  // First line of what was written (Qhull error messages start with the essential line).
-  std::string first_line() {
-    if (!file_) return std::string();
-    std::fflush(file_);
-    std::string s(buf_ ? buf_ : "", size_);
-    size_t start = s.find_first_not_of(" \n\r\t");
-    if (start == std::string::npos) return std::string();
-    size_t end = s.find('\n', start);
-    return s.substr(start, end == std::string::npos ? std::string::npos : end - start);
+  void attach(qhT* qh) { qh_ = qh; }
+  bool cancelled() const { return cancelled_; }
+  // Qhull's error line ("QH6xxx ..."), else the first line written.
+  std::string error_line() const {
+    size_t at = text_.find("QH6");
+    if (at == std::string::npos) at = text_.find_first_not_of(" \n\r\t");
+    if (at == std::string::npos) return std::string();
+    const size_t end = text_.find('\n', at);
+    return text_.substr(at, end == std::string::npos ? std::string::npos : end - at);
   }
 
  private:
+  static ssize_t write(void* cookie, const char* buf, size_t size) {
+    QhullSink* self = static_cast<QhullSink*>(cookie);
+    size_t lead = 0;
+    while (lead < size && (buf[lead] == '\n' || buf[lead] == ' ')) ++lead;
+    const bool progress_line = size - lead >= 3 && std::memcmp(buf + lead, "At ", 3) == 0;
+    if (!progress_line && self->text_.size() < kMaxText)
+      self->text_.append(buf, std::min(size, kMaxText - self->text_.size()));
+    self->on_message();
+    return ssize_t(size);
+  }
+  void on_message() {
+    if (qh_ == nullptr) return;
+    if (hook_.vertices) hook_.vertices->store(uint64_t(std::max(0, qh_->num_vertices)), std::memory_order_relaxed);
+    bool stop = hook_.cancel && hook_.cancel->load(std::memory_order_relaxed);
+    if (!stop && hook_.poll && !hook_.poll()) {
+      stop = true;
+      if (hook_.cancel) hook_.cancel->store(true);
+    }
+    if (stop) {
+      cancelled_ = true;
+      qh_->STOPadd = 1;
+    }
+  }
+  static constexpr size_t kMaxText = 16384;
+  QhullHook hook_;
   FILE* file_ = nullptr;
-  char* buf_ = nullptr;
-  size_t size_ = 0;
+  qhT* qh_ = nullptr;
+  std::string text_;
+  bool cancelled_ = false;
 };
 
 // Owns a qhT and frees Qhull's long and short memory on every exit path.
@@ -116,6 +165,10 @@ inline double orient3d(const double* a, const double* b, const double* c, const 
 #ifndef AIRTREE_QHULL_OPTIONS  // overridable only for benchmarking experiments
 #define AIRTREE_QHULL_OPTIONS "qhull d Qbb Qt Qz"
 #endif
+// Progress lines (see QhullSink); they change nothing else.
+#ifndef AIRTREE_QHULL_REPORT
+#define AIRTREE_QHULL_REPORT " TF2000"
+#endif
 #ifndef AIRTREE_QHULL_PRESORT
 #define AIRTREE_QHULL_PRESORT 1
 #endif
@@ -131,11 +184,15 @@ inline uint64_t spread3(uint64_t v) {
   return v;
 }
 
-Status run(const float* xyz, size_t count, const double scale[3], const Progress& progress,
-           Tetrahedralization* out) {
-  AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
-  out->tet_v.clear();
-  out->tet_n.clear();
+// The distinct input points, scaled to physical ijk, in Morton order, with their input indices.
+struct Prepared {
+  std::vector<uint32_t> original;  // point id -> input index
+  std::vector<coordT> pts;         // 3 per point
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  size_t count() const { return original.size(); }
+};
+
+Status prepare(const float* xyz, size_t count, const double scale[3], Prepared* pr) {
   AIRTREE_FAIL_IF(scale == nullptr, StatusCode::kInvalidArgument, "delaunay: null scale");
   for (int a = 0; a < 3; ++a)
     AIRTREE_FAIL_IF(!(std::isfinite(scale[a]) && scale[a] > 0), StatusCode::kInvalidArgument,
@@ -189,7 +246,8 @@ Status run(const float* xyz, size_t count, const double scale[3], const Progress
     }
     return a.index < b.index;
   });
-  std::vector<uint32_t> original;  // Qhull point id -> input index
+  std::vector<uint32_t>& original = pr->original;  // Qhull point id -> input index
+  original.clear();
   original.reserve(count);
   for (size_t r = 0; r < count; ++r) {
     if (r > 0) {
@@ -203,41 +261,52 @@ Status run(const float* xyz, size_t count, const double scale[3], const Progress
   const size_t unique = original.size();
   AIRTREE_FAIL_IF(unique < 4, StatusCode::kInvalidArgument,
                   "delaunay: " + std::to_string(unique) + " distinct points, at least 4 needed");
-  std::vector<coordT> pts(3 * unique);
+  pr->pts.assign(3 * unique, 0.0);
   for (size_t q = 0; q < unique; ++q)
-    for (int a = 0; a < 3; ++a) pts[3 * q + a] = double(xyz[3 * size_t(original[q]) + a]) * scale[a];
+    for (int a = 0; a < 3; ++a)
+      pr->pts[3 * q + a] = double(xyz[3 * size_t(original[q]) + a]) * scale[a];
+  for (int a = 0; a < 3; ++a) {
+    pr->lo[a] = lo[a];
+    pr->hi[a] = hi[a];
+  }
+  return Status::Ok();
+}
 
-  // Qhull cannot be interrupted: progress is reported before and after it, and through the
-  // bookkeeping around it (about a tenth of the stage).
-  detail::StageTicker ticker(progress, Stage::kDelaunay);
-  AIRTREE_TRY(ticker.report(0, 4));
-  MemFile err;
+Status qhull_error(int exitcode, const QhullSink& sink) {
+  std::string msg = sink.error_line();
+  if (msg.empty()) msg = "exit code " + std::to_string(exitcode);
+  switch (exitcode) {
+    case qh_ERRsingular:
+    case qh_ERRprec:
+    case qh_ERRinput:
+      return Status::Error(StatusCode::kInvalidArgument,
+                           "delaunay: degenerate input (all points coplanar or nearly so?): qhull: " + msg);
+    case qh_ERRmem:
+      return Status::Error(StatusCode::kLimitExceeded, "delaunay: qhull: " + msg);
+    default:
+      return Status::Error(StatusCode::kInternal, "delaunay: qhull: " + msg);
+  }
+}
+
+// One Qhull Delaunay of n distinct points (3n coordinates): tets over point ids 0..n-1,
+// positively oriented in pts, neighbours across the face opposite vertex i, kNoIndex on the
+// hull. Returns kCancelled when the hook stopped Qhull.
+Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<uint32_t>* tv_out,
+                      std::vector<uint32_t>* tn_out) {
+  QhullSink err(hook);
   AIRTREE_FAIL_IF(err.get() == nullptr, StatusCode::kLimitExceeded,
                   "delaunay: cannot allocate Qhull's message buffer");
   QhullSession session(err.get());
   qhT* qh = session.get();
   AIRTREE_FAIL_IF(qh == nullptr, StatusCode::kLimitExceeded, "delaunay: cannot allocate Qhull");
+  err.attach(qh);
 
-  char options[] = AIRTREE_QHULL_OPTIONS;
-  const int exitcode = qh_new_qhull(qh, 3, int(unique), pts.data(), False, options, nullptr,
-                                    err.get());
-  if (exitcode != 0) {
-    std::string msg = err.first_line();
-    if (msg.empty()) msg = "exit code " + std::to_string(exitcode);
-    switch (exitcode) {
-      case qh_ERRsingular:
-      case qh_ERRprec:
-      case qh_ERRinput:
-        return Status::Error(StatusCode::kInvalidArgument,
-                             "delaunay: degenerate input (all points coplanar or nearly so?): qhull: " + msg);
-      case qh_ERRmem:
-        return Status::Error(StatusCode::kLimitExceeded, "delaunay: qhull: " + msg);
-      default:
-        return Status::Error(StatusCode::kInternal, "delaunay: qhull: " + msg);
-    }
-  }
+  char options[] = AIRTREE_QHULL_OPTIONS AIRTREE_QHULL_REPORT;
+  const int exitcode = qh_new_qhull(qh, 3, int(n), pts, False, options, nullptr, err.get());
+  err.attach(nullptr);
+  if (err.cancelled()) return Status::Error(StatusCode::kCancelled, "delaunay: cancelled");
+  if (exitcode != 0) return qhull_error(exitcode, err);
 
-  AIRTREE_TRY(ticker.report(3, 4));
   // Map Qhull facet ids to our tetrahedron indices (lower-Delaunay facets only).
   const unsigned facet_id_bound = qh->facet_id;
   std::vector<uint32_t> tet_of_facet(facet_id_bound, kNoIndex);
@@ -250,15 +319,15 @@ Status run(const float* xyz, size_t count, const double scale[3], const Progress
                     StatusCode::kInternal, "delaunay: qhull returned a non-simplicial facet");
     AIRTREE_FAIL_IF(facet->id >= facet_id_bound, StatusCode::kInternal,
                     "delaunay: qhull facet id out of range");
-    AIRTREE_FAIL_IF(tet_count >= size_t(kNoIndex), StatusCode::kLimitExceeded,
-                    "delaunay: more than 2^32-1 tetrahedra");
+    AIRTREE_FAIL_IF(tet_count >= size_t(kNoIndex) - 1, StatusCode::kLimitExceeded,
+                    "delaunay: more than 2^32-2 tetrahedra");
     tet_of_facet[facet->id] = uint32_t(tet_count++);
   }
   AIRTREE_FAIL_IF(tet_count == 0, StatusCode::kInvalidArgument,
                   "delaunay: no tetrahedra (degenerate input)");
 
-  std::vector<uint32_t>& tv = out->tet_v;
-  std::vector<uint32_t>& tn = out->tet_n;
+  std::vector<uint32_t>& tv = *tv_out;
+  std::vector<uint32_t>& tn = *tn_out;
   tv.assign(4 * tet_count, kNoIndex);
   tn.assign(4 * tet_count, kNoIndex);
   std::vector<uint8_t> toporient(tet_count, 0);
@@ -274,20 +343,20 @@ Status run(const float* xyz, size_t count, const double scale[3], const Progress
     for (int i = 0; i < 4; ++i) {
       fv[i] = static_cast<vertexT*>(facet->vertices->e[i].p);
       const ptrdiff_t off = fv[i]->point - first_point;
-      AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= unique,
+      AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= n,
                       StatusCode::kInternal, "delaunay: qhull vertex outside the input points");
       tv[4 * t + i] = uint32_t(off / dim);
     }
     // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i
     // (for simplicial facets Qhull stores it at position i, but it is verified, not assumed).
     // Upper-Delaunay neighbours mean the face lies on the convex hull (kNoIndex).
-    for (int n = 0; n < 4; ++n) {
-      const facetT* neighbor = static_cast<facetT*>(facet->neighbors->e[n].p);
+    for (int nb = 0; nb < 4; ++nb) {
+      const facetT* neighbor = static_cast<facetT*>(facet->neighbors->e[nb].p);
       // Qhull sets are NULL-terminated; a neighbour has at most a few vertices after 'Qt'.
       void* const* nv = &neighbor->vertices->e[0].p;
       int missing = -1, missing_count = 0;
       for (int k = 0; k < 4; ++k) {
-        const int want = (n + k) & 3;  // try vertex n first: usually the missing one
+        const int want = (nb + k) & 3;  // try vertex nb first: usually the missing one
         bool found = false;
         for (int m = 0; nv[m] != nullptr && !found; ++m) found = nv[m] == fv[want];
         if (!found) {
@@ -336,19 +405,565 @@ Status run(const float* xyz, size_t count, const double scale[3], const Progress
       std::swap(tn[4 * t], tn[4 * t + 1]);
     }
   }
+  return Status::Ok();
+}
 
+Status check_symmetric(const std::vector<uint32_t>& tn) {
   // Adjacency must be symmetric; anything else is a Qhull/bookkeeping bug.
+  const size_t tet_count = tn.size() / 4;
   for (size_t t = 0; t < tet_count; ++t) {
     for (int i = 0; i < 4; ++i) {
       const uint32_t u = tn[4 * t + i];
-      if (u == kNoIndex) continue;
+      if (u == kNoIndex || u == kOmittedTet) continue;
+      AIRTREE_FAIL_IF(u >= tet_count, StatusCode::kInternal, "delaunay: neighbour out of range");
       bool back = false;
       for (int k = 0; k < 4; ++k) back |= tn[4 * size_t(u) + k] == uint32_t(t);
       AIRTREE_FAIL_IF(!back, StatusCode::kInternal, "delaunay: asymmetric tetrahedron adjacency");
     }
   }
-  for (uint32_t& v : tv) v = original[v];
-  return ticker.report(4, 4);
+  return Status::Ok();
+}
+
+// Progress of the stage from the calling thread, at most every 50 ms.
+class Poller {
+ public:
+  Poller(const Progress& progress) : progress_(progress), last_(Clock::now()) {}
+  bool due() {
+    const Clock::time_point now = Clock::now();
+    if (now - last_ < std::chrono::milliseconds(50)) return false;
+    last_ = now;
+    return true;
+  }
+  bool report(uint64_t done, uint64_t total) const {
+    return progress_.report(Stage::kDelaunay, std::min(done, total), total);
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  const Progress& progress_;
+  Clock::time_point last_;
+};
+
+// Today's path: one Qhull call on the prepared points. Progress units: 3 per point added by
+// Qhull, then one per point for the bookkeeping.
+Status run_single(Prepared& pr, const Progress& progress, Tetrahedralization* out) {
+  const size_t unique = pr.count();
+  const uint64_t total = 4 * uint64_t(unique);
+  Poller poller(progress);
+  AIRTREE_FAIL_IF(!poller.report(0, total), StatusCode::kCancelled, "delaunay: cancelled");
+  std::atomic<bool> cancel{false};
+  std::atomic<uint64_t> vertices{0};
+  QhullHook hook;
+  hook.cancel = &cancel;
+  hook.vertices = &vertices;
+  hook.poll = [&]() {
+    if (!poller.due()) return true;
+    return poller.report(3 * vertices.load(std::memory_order_relaxed), total);
+  };
+  AIRTREE_TRY(qhull_delaunay(pr.pts.data(), unique, hook, &out->tet_v, &out->tet_n));
+  AIRTREE_FAIL_IF(!poller.report(3 * uint64_t(unique), total), StatusCode::kCancelled,
+                  "delaunay: cancelled");
+  AIRTREE_TRY(check_symmetric(out->tet_n));
+  for (uint32_t& v : out->tet_v) v = pr.original[v];
+  out->omitted_radius_mm = 0;
+  AIRTREE_FAIL_IF(!poller.report(total, total), StatusCode::kCancelled, "delaunay: cancelled");
+  return Status::Ok();
+}
+
+// ---- The block-parallel Delaunay (DelaunayParams::block_margin_mm > 0; docs/delaunay.md) ----
+
+inline uint64_t mix64(uint64_t z) {  // splitmix64 finaliser
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+// Ties between cospherical points: every point moves by at most `amount` per axis along a
+// direction hashed from the bits of its input coordinates (not from its index or its block), so
+// every block sees the same moved point and, the moved points being in general position, every
+// block's Qhull builds the same (unique) Delaunay tetrahedra where their regions overlap.
+void perturb(const float* xyz, Prepared* pr, double amount) {
+  for (size_t q = 0; q < pr->count(); ++q) {
+    uint32_t bits[3];
+    std::memcpy(bits, &xyz[3 * size_t(pr->original[q])], sizeof bits);
+    const uint64_t h = mix64((uint64_t(bits[0]) << 32 | bits[1]) ^ mix64(bits[2] + 0x9e3779b97f4a7c15ULL));
+    for (int a = 0; a < 3; ++a) {
+      const double u = double(mix64(h + uint64_t(a)) >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
+      pr->pts[3 * q + a] += amount * (2 * u - 1);
+    }
+  }
+}
+
+// Circumcentre and circumradius of the tetrahedron over point ids v[0..3], always computed from
+// the ids in increasing order (one code path, not inlined) so that every block gets the same
+// bits for the same tetrahedron and exactly one block owns it. False when flat.
+__attribute__((noinline)) bool circumsphere(const coordT* pts, const uint32_t* v, double c[3],
+                                            double* r) {
+  uint32_t s[4] = {v[0], v[1], v[2], v[3]};
+  std::sort(s, s + 4);
+  const double* a = &pts[3 * size_t(s[0])];
+  double u[3], w[3], x[3];
+  for (int k = 0; k < 3; ++k) {
+    u[k] = pts[3 * size_t(s[1]) + k] - a[k];
+    w[k] = pts[3 * size_t(s[2]) + k] - a[k];
+    x[k] = pts[3 * size_t(s[3]) + k] - a[k];
+  }
+  const double wx[3] = {w[1] * x[2] - w[2] * x[1], w[2] * x[0] - w[0] * x[2], w[0] * x[1] - w[1] * x[0]};
+  const double xu[3] = {x[1] * u[2] - x[2] * u[1], x[2] * u[0] - x[0] * u[2], x[0] * u[1] - x[1] * u[0]};
+  const double uw[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+  const double det = u[0] * wx[0] + u[1] * wx[1] + u[2] * wx[2];
+  if (!(det != 0)) return false;
+  const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+  const double ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+  const double xx = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+  double o[3];
+  for (int k = 0; k < 3; ++k) o[k] = (uu * wx[k] + ww * xu[k] + xx * uw[k]) / (2 * det);
+  *r = std::sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
+  for (int k = 0; k < 3; ++k) c[k] = a[k] + o[k];
+  return std::isfinite(*r) && std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]);
+}
+
+// A k-d split of the points balanced by count; each leaf is a block whose region is a box
+// (half-open: a coordinate equal to a split value belongs to the upper side; the outer boxes
+// reach to infinity), so every circumcentre has exactly one owner.
+class KdSplit {
+ public:
+  struct Box {
+    double lo[3], hi[3];
+  };
+  void build(const coordT* pts, size_t n, int blocks) {
+    pts_ = pts;
+    std::vector<uint32_t> ids(n);
+    for (size_t i = 0; i < n; ++i) ids[i] = uint32_t(i);
+    Box all;
+    for (int a = 0; a < 3; ++a) {
+      all.lo[a] = -HUGE_VAL;
+      all.hi[a] = HUGE_VAL;
+    }
+    node(ids.data(), ids.data() + n, blocks, all);
+  }
+  size_t block_count() const { return boxes_.size(); }
+  const Box& box(size_t b) const { return boxes_[b]; }
+  int owner(const double c[3]) const {
+    uint32_t i = 0;
+    while (nodes_[i].block < 0) i = nodes_[i].child[c[nodes_[i].axis] < nodes_[i].split ? 0 : 1];
+    return nodes_[i].block;
+  }
+
+ private:
+  struct Node {
+    int axis = 0;
+    double split = 0;
+    uint32_t child[2] = {0, 0};
+    int block = -1;
+  };
+  uint32_t node(uint32_t* b, uint32_t* e, int blocks, const Box& box) {
+    const uint32_t me = uint32_t(nodes_.size());
+    nodes_.emplace_back();
+    uint32_t* mid = b;
+    int axis = 0;
+    double split = 0;
+    const int left_blocks = blocks / 2;
+    if (blocks > 1 && e - b >= 16) {
+      double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+      for (const uint32_t* p = b; p != e; ++p)
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = std::fmin(lo[a], pts_[3 * size_t(*p) + a]);
+          hi[a] = std::fmax(hi[a], pts_[3 * size_t(*p) + a]);
+        }
+      for (int a = 1; a < 3; ++a)
+        if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
+      const size_t m = size_t(uint64_t(e - b) * uint64_t(left_blocks) / uint64_t(blocks));
+      const coordT* pts = pts_;
+      std::nth_element(b, b + m, e, [pts, axis](uint32_t x, uint32_t y) {
+        const double px = pts[3 * size_t(x) + axis], py = pts[3 * size_t(y) + axis];
+        return px != py ? px < py : x < y;
+      });
+      split = pts_[3 * size_t(b[m]) + axis];
+      mid = std::partition(b, e, [pts, axis, split](uint32_t x) { return pts[3 * size_t(x) + axis] < split; });
+    }
+    if (mid == b || mid == e) {  // one block (or points that cannot be split)
+      nodes_[me].block = int(boxes_.size());
+      boxes_.push_back(box);
+      return me;
+    }
+    Box lower = box, upper = box;
+    lower.hi[axis] = split;
+    upper.lo[axis] = split;
+    const uint32_t c0 = node(b, mid, left_blocks, lower);
+    const uint32_t c1 = node(mid, e, blocks - left_blocks, upper);
+    nodes_[me].axis = axis;
+    nodes_[me].split = split;
+    nodes_[me].child[0] = c0;
+    nodes_[me].child[1] = c1;
+    return me;
+  }
+  const coordT* pts_ = nullptr;
+  std::vector<Node> nodes_;
+  std::vector<Box> boxes_;
+};
+
+// A face of a kept tetrahedron whose neighbour is not kept by the same block.
+struct CrossFace {
+  uint32_t v[3];   // point ids, increasing
+  uint64_t slot;   // 4 * tetrahedron + face (block-local until merged)
+  uint8_t hull;    // on the block's own hull
+  uint8_t expect;  // 1: the block's neighbour is surely Delaunay and narrow (must be kept
+                   // elsewhere); 2: surely Delaunay and wide (must be left out); 0: unknown
+};
+
+struct BlockResult {
+  std::vector<uint32_t> tet_v, tet_n;  // kept tets; tet_n block-local, kNoIndex = a CrossFace
+  std::vector<CrossFace> cross;
+  std::vector<uint32_t> hull_vertices;  // vertices of the block's hull faces
+  Status status;
+};
+
+// One block: Qhull on its points (own and margin), then the tetrahedra it can vouch for and owns.
+Status run_block(const Prepared& pr, const KdSplit& kd, int b, const std::vector<uint32_t>& ids,
+                 double margin, const QhullHook& hook, BlockResult* res) {
+  const size_t n = ids.size();
+  AIRTREE_FAIL_IF(n < 5, StatusCode::kInvalidArgument, "delaunay: a block has too few points");
+  std::vector<coordT> local(3 * n);
+  for (size_t q = 0; q < n; ++q)
+    for (int a = 0; a < 3; ++a) local[3 * q + a] = pr.pts[3 * size_t(ids[q]) + a];
+  std::vector<uint32_t> tv, tn;
+  AIRTREE_TRY(qhull_delaunay(local.data(), n, hook, &tv, &tn));
+  std::vector<coordT>().swap(local);
+  for (uint32_t& v : tv) v = ids[v];
+  const size_t tet_count = tv.size() / 4;
+  const KdSplit::Box& box = kd.box(size_t(b));
+  // Per tetrahedron: bit 0 kept, bit 1 surely Delaunay (its circumsphere lies inside the block's
+  // box plus margin, where the block has every point), bit 2 narrow (radius <= margin).
+  std::vector<uint8_t> flags(tet_count, 0);
+  std::vector<uint32_t> kept_of(tet_count, kNoIndex);
+  size_t kept = 0;
+  for (size_t t = 0; t < tet_count; ++t) {
+    double c[3], r;
+    if (!circumsphere(pr.pts.data(), &tv[4 * t], c, &r)) continue;
+    bool inside = true;
+    for (int a = 0; a < 3; ++a)
+      inside = inside && c[a] - r >= box.lo[a] - margin && c[a] + r <= box.hi[a] + margin;
+    const bool narrow = r <= margin;
+    uint8_t f = uint8_t((inside ? 2 : 0) | (narrow ? 4 : 0));
+    if (narrow && kd.owner(c) == b) {
+      f |= 1;
+      kept_of[t] = uint32_t(kept++);
+    }
+    flags[t] = f;
+  }
+  res->tet_v.resize(4 * kept);
+  res->tet_n.assign(4 * kept, kNoIndex);
+  for (size_t t = 0; t < tet_count; ++t) {
+    for (int i = 0; i < 4; ++i)
+      if (tn[4 * t + i] == kNoIndex)
+        for (int k = 1; k < 4; ++k) res->hull_vertices.push_back(tv[4 * t + ((i + k) & 3)]);
+    const uint32_t kt = kept_of[t];
+    if (kt == kNoIndex) continue;
+    for (int i = 0; i < 4; ++i) res->tet_v[4 * size_t(kt) + i] = tv[4 * t + i];
+    for (int i = 0; i < 4; ++i) {
+      const uint32_t u = tn[4 * t + i];
+      if (u != kNoIndex && kept_of[u] != kNoIndex) {
+        res->tet_n[4 * size_t(kt) + i] = kept_of[u];
+        continue;
+      }
+      CrossFace cf;
+      int m = 0;
+      for (int k = 0; k < 4; ++k)
+        if (k != i) cf.v[m++] = tv[4 * t + k];
+      std::sort(cf.v, cf.v + 3);
+      cf.slot = 4 * uint64_t(kt) + uint64_t(i);
+      cf.hull = u == kNoIndex;
+      cf.expect = 0;
+      if (u != kNoIndex && (flags[u] & 2)) cf.expect = (flags[u] & 4) ? 1 : 2;
+      res->cross.push_back(cf);
+    }
+  }
+  std::sort(res->hull_vertices.begin(), res->hull_vertices.end());
+  res->hull_vertices.erase(std::unique(res->hull_vertices.begin(), res->hull_vertices.end()),
+                           res->hull_vertices.end());
+  return Status::Ok();
+}
+
+// The convex hull of the given points (Qhull "Qt"): triangles as increasing point-id triples,
+// sorted.
+Status qhull_hull_faces(const Prepared& pr, const std::vector<uint32_t>& ids,
+                        std::vector<std::array<uint32_t, 3>>* faces) {
+  std::vector<coordT> local(3 * ids.size());
+  for (size_t q = 0; q < ids.size(); ++q)
+    for (int a = 0; a < 3; ++a) local[3 * q + a] = pr.pts[3 * size_t(ids[q]) + a];
+  QhullSink err{QhullHook{}};
+  AIRTREE_FAIL_IF(err.get() == nullptr, StatusCode::kLimitExceeded,
+                  "delaunay: cannot allocate Qhull's message buffer");
+  QhullSession session(err.get());
+  qhT* qh = session.get();
+  AIRTREE_FAIL_IF(qh == nullptr, StatusCode::kLimitExceeded, "delaunay: cannot allocate Qhull");
+  char options[] = "qhull Qt";
+  const int exitcode = qh_new_qhull(qh, 3, int(ids.size()), local.data(), False, options, nullptr, err.get());
+  if (exitcode != 0) return qhull_error(exitcode, err);
+  const pointT* first_point = qh->first_point;
+  facetT* facet;
+  FORALLfacets {
+    AIRTREE_FAIL_IF(!facet->simplicial || qh_setsize(qh, facet->vertices) != 3,
+                    StatusCode::kInternal, "delaunay: qhull returned a non-simplicial hull facet");
+    std::array<uint32_t, 3> f;
+    for (int i = 0; i < 3; ++i) {
+      const ptrdiff_t off = static_cast<vertexT*>(facet->vertices->e[i].p)->point - first_point;
+      AIRTREE_FAIL_IF(off < 0 || off % 3 != 0 || size_t(off / 3) >= ids.size(), StatusCode::kInternal,
+                      "delaunay: qhull hull vertex outside the input points");
+      f[i] = ids[size_t(off / 3)];
+    }
+    std::sort(f.begin(), f.end());
+    faces->push_back(f);
+  }
+  std::sort(faces->begin(), faces->end());
+  return Status::Ok();
+}
+
+// Blocks disagreed or one could not be triangulated: a recoverable rounding case.
+struct Disagreement {};
+
+Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double margin,
+                  const Execution& exec, Tetrahedralization* out, DelaunayStats* stats,
+                  bool* fall_back) {
+  *fall_back = false;
+  const size_t n = pr.count();
+  double extent = 0;
+  for (int a = 0; a < 3; ++a) extent = std::fmax(extent, pr.hi[a] - pr.lo[a]);
+  perturb(xyz, &pr, 2e-8 * extent);
+  KdSplit kd;
+  kd.build(pr.pts.data(), n, blocks_wanted);
+  const size_t blocks = kd.block_count();
+  // Every point within the margin of a block's box (a little more, against rounding).
+  const double gather = margin * (1 + 1e-9) + 1e-9 * extent;
+  std::vector<std::vector<uint32_t>> ids(blocks);
+  size_t max_points = 0, total_points = 0;
+  for (size_t b = 0; b < blocks; ++b) {
+    const KdSplit::Box& box = kd.box(b);
+    for (size_t q = 0; q < n; ++q) {
+      const double* p = &pr.pts[3 * q];
+      if (p[0] >= box.lo[0] - gather && p[0] <= box.hi[0] + gather && p[1] >= box.lo[1] - gather &&
+          p[1] <= box.hi[1] + gather && p[2] >= box.lo[2] - gather && p[2] <= box.hi[2] + gather)
+        ids[b].push_back(uint32_t(q));
+    }
+    max_points = std::max(max_points, ids[b].size());
+    total_points += ids[b].size();
+  }
+  if (stats) {
+    stats->blocks = blocks;
+    stats->max_block_points = max_points;
+    stats->total_block_points = total_points;
+  }
+
+  // Threads, and blocks in flight within the memory limit (Qhull: about 2 KB per point).
+  int threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
+  if (exec.memory_limit_bytes > 0) {
+    const uint64_t per_block = 2048 * uint64_t(max_points) + 1;
+    threads = int(std::max<uint64_t>(1, std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block)));
+  }
+  const uint64_t total = 4 * uint64_t(total_points);
+  Poller poller(exec.progress);
+  AIRTREE_FAIL_IF(!poller.report(0, total), StatusCode::kCancelled, "delaunay: cancelled");
+  std::vector<BlockResult> results(blocks);
+  std::unique_ptr<std::atomic<uint64_t>[]> vertices(new std::atomic<uint64_t>[blocks]);
+  for (size_t b = 0; b < blocks; ++b) vertices[b].store(0);
+  std::atomic<size_t> next{0};
+  std::atomic<uint64_t> done_points{0};
+  std::atomic<int> workers_left{0};
+  std::atomic<bool> cancel{false}, failed{false};
+  bool host_cancelled = false;
+  auto done_units = [&]() {
+    uint64_t d = done_points.load(std::memory_order_relaxed);
+    for (size_t b = 0; b < blocks; ++b) d += vertices[b].load(std::memory_order_relaxed);
+    return 3 * d;
+  };
+  auto poll = [&]() {  // calling thread only
+    if (!poller.due()) return true;
+    if (poller.report(done_units(), total)) return true;
+    host_cancelled = true;
+    return false;
+  };
+  auto work = [&](bool caller) {
+    for (;;) {
+      if (cancel.load() || failed.load()) return;
+      const size_t b = next.fetch_add(1);
+      if (b >= blocks) return;
+      QhullHook hook;
+      hook.cancel = &cancel;
+      hook.vertices = &vertices[b];
+      if (caller) hook.poll = poll;
+      try {
+        results[b].status = run_block(pr, kd, int(b), ids[b], margin, hook, &results[b]);
+      } catch (const std::bad_alloc&) {
+        results[b].status = Status::Error(StatusCode::kLimitExceeded, "delaunay: out of memory");
+      }
+      if (!results[b].status.ok()) failed.store(true);
+      done_points.fetch_add(ids[b].size());
+      vertices[b].store(0);
+      if (caller && !poll()) cancel.store(true);
+    }
+  };
+  std::vector<std::thread> pool;
+  Status spawn = Status::Ok();
+  try {
+    for (int t = 1; t < threads; ++t) {
+      workers_left.fetch_add(1);
+      pool.emplace_back([&]() {
+        work(false);
+        workers_left.fetch_sub(1);
+      });
+    }
+  } catch (...) {
+    workers_left.fetch_sub(1);
+    spawn = Status::Error(StatusCode::kInternal, "delaunay: cannot start a thread");
+    cancel.store(true);
+  }
+  work(true);
+  // The calling thread has no block left: it keeps reporting (and honours a cancel) until the
+  // workers are done.
+  while (workers_left.load() > 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (!poll()) cancel.store(true);
+  }
+  for (std::thread& t : pool) t.join();
+  AIRTREE_TRY(spawn);
+  if (host_cancelled) return Status::Error(StatusCode::kCancelled, "delaunay: cancelled");
+  for (const BlockResult& r : results)
+    if (r.status.code == StatusCode::kLimitExceeded || r.status.code == StatusCode::kCancelled)
+      return r.status;
+  for (const BlockResult& r : results)
+    if (!r.status.ok()) {
+      *fall_back = true;
+      return Status::Ok();
+    }
+  std::vector<std::vector<uint32_t>>().swap(ids);
+
+  // Merge: concatenate the kept tetrahedra in block order, link the faces between blocks by
+  // their vertex triples, then tell hull faces from faces toward left-out tetrahedra.
+  std::vector<uint64_t> offset(blocks + 1, 0);
+  for (size_t b = 0; b < blocks; ++b) offset[b + 1] = offset[b] + results[b].tet_v.size() / 4;
+  const uint64_t tet_count = offset[blocks];
+  AIRTREE_FAIL_IF(tet_count >= uint64_t(kOmittedTet), StatusCode::kLimitExceeded,
+                  "delaunay: more than 2^32-2 tetrahedra");
+  AIRTREE_FAIL_IF(tet_count == 0, StatusCode::kInvalidArgument,
+                  "delaunay: no tetrahedra (degenerate input)");
+  std::vector<uint32_t>& tv = out->tet_v;
+  std::vector<uint32_t>& tn = out->tet_n;
+  tv.resize(4 * tet_count);
+  tn.resize(4 * tet_count);
+  std::vector<CrossFace> cross;
+  std::vector<uint32_t> hull_vertices;
+  for (size_t b = 0; b < blocks; ++b) {
+    BlockResult& r = results[b];
+    std::copy(r.tet_v.begin(), r.tet_v.end(), tv.begin() + ptrdiff_t(4 * offset[b]));
+    for (size_t k = 0; k < r.tet_n.size(); ++k)
+      tn[4 * offset[b] + k] = r.tet_n[k] == kNoIndex ? kNoIndex : uint32_t(offset[b] + r.tet_n[k]);
+    for (CrossFace cf : r.cross) {
+      cf.slot += 4 * offset[b];
+      cross.push_back(cf);
+    }
+    hull_vertices.insert(hull_vertices.end(), r.hull_vertices.begin(), r.hull_vertices.end());
+    BlockResult().tet_v.swap(r.tet_v);
+    std::vector<uint32_t>().swap(r.tet_n);
+    std::vector<CrossFace>().swap(r.cross);
+    std::vector<uint32_t>().swap(r.hull_vertices);
+  }
+  AIRTREE_FAIL_IF(!poller.report(3 * uint64_t(total_points), total), StatusCode::kCancelled, "delaunay: cancelled");
+  std::sort(cross.begin(), cross.end(), [](const CrossFace& a, const CrossFace& b) {
+    if (a.v[0] != b.v[0]) return a.v[0] < b.v[0];
+    if (a.v[1] != b.v[1]) return a.v[1] < b.v[1];
+    if (a.v[2] != b.v[2]) return a.v[2] < b.v[2];
+    return a.slot < b.slot;
+  });
+  std::vector<const CrossFace*> hull_candidates;
+  size_t omitted = 0;
+  for (size_t i = 0; i < cross.size();) {
+    size_t j = i + 1;
+    while (j < cross.size() && std::equal(cross[j].v, cross[j].v + 3, cross[i].v)) ++j;
+    if (j - i == 2) {
+      if (cross[i].expect == 2 || cross[i + 1].expect == 2) *fall_back = true;
+      tn[cross[i].slot] = uint32_t(cross[i + 1].slot / 4);
+      tn[cross[i + 1].slot] = uint32_t(cross[i].slot / 4);
+    } else if (j - i == 1) {
+      if (cross[i].expect == 1) *fall_back = true;
+      if (cross[i].hull) {
+        hull_candidates.push_back(&cross[i]);
+      } else {
+        tn[cross[i].slot] = kOmittedTet;
+        ++omitted;
+      }
+    } else {
+      *fall_back = true;
+    }
+    i = j;
+  }
+  if (*fall_back) return Status::Ok();
+  if (!hull_candidates.empty()) {
+    // A face on its block's hull is a hull face iff it is a face of the hull of all points; that
+    // hull's vertices are hull vertices of every block holding them, so the blocks' hull vertices
+    // suffice.
+    std::sort(hull_vertices.begin(), hull_vertices.end());
+    hull_vertices.erase(std::unique(hull_vertices.begin(), hull_vertices.end()), hull_vertices.end());
+    std::vector<std::array<uint32_t, 3>> hull;
+    if (!qhull_hull_faces(pr, hull_vertices, &hull).ok()) {
+      *fall_back = true;
+      return Status::Ok();
+    }
+    for (const CrossFace* cf : hull_candidates) {
+      const std::array<uint32_t, 3> key = {cf->v[0], cf->v[1], cf->v[2]};
+      if (std::binary_search(hull.begin(), hull.end(), key)) {
+        tn[cf->slot] = kNoIndex;
+      } else {
+        tn[cf->slot] = kOmittedTet;
+        ++omitted;
+      }
+    }
+  }
+  if (!check_symmetric(tn).ok()) {
+    *fall_back = true;
+    return Status::Ok();
+  }
+  for (uint32_t& v : tv) v = pr.original[v];
+  out->omitted_radius_mm = omitted > 0 ? margin : 0;
+  if (stats) stats->omitted_faces = omitted;
+  AIRTREE_FAIL_IF(!poller.report(total, total), StatusCode::kCancelled, "delaunay: cancelled");
+  return Status::Ok();
+}
+
+int auto_block_count(size_t points) {
+  if (points < 2 * kDelaunayBlockPoints) return 1;
+  return int(std::min<size_t>(4096, (points + kDelaunayBlockPoints / 2) / kDelaunayBlockPoints));
+}
+
+Status run(const float* xyz, size_t count, const double scale[3], const DelaunayParams& params,
+           const Execution& exec, Tetrahedralization* out, DelaunayStats* stats) {
+  AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
+  out->tet_v.clear();
+  out->tet_n.clear();
+  out->omitted_radius_mm = 0;
+  if (stats) *stats = DelaunayStats{};
+  const double margin = params.block_margin_mm;
+  AIRTREE_FAIL_IF(std::isnan(margin) || std::isinf(margin) || margin < 0, StatusCode::kInvalidArgument,
+                  "delaunay: block_margin_mm = " + std::to_string(margin));
+  Prepared pr;
+  AIRTREE_TRY(prepare(xyz, count, scale, &pr));
+  // An explicit block count (even 1: one Qhull call on the moved points, narrow tetrahedra
+  // only) takes the block path; the automatic count takes it from two blocks on.
+  const int blocks = params.block_count > 0 ? params.block_count : auto_block_count(pr.count());
+  if (margin > 0 && (params.block_count > 0 || blocks > 1)) {
+    bool fall_back = false;
+    AIRTREE_TRY(run_blocks(xyz, pr, blocks, margin, exec, out, stats, &fall_back));
+    if (!fall_back) return Status::Ok();
+    out->tet_v.clear();
+    out->tet_n.clear();
+    out->omitted_radius_mm = 0;
+    if (stats) stats->fell_back = true;
+    AIRTREE_TRY(prepare(xyz, count, scale, &pr));  // the unmoved points
+  } else if (stats) {
+    stats->blocks = 1;
+    stats->max_block_points = stats->total_block_points = pr.count();
+  }
+  return run_single(pr, exec.progress, out);
 }
 
 }  // namespace
@@ -382,21 +997,29 @@ Status delaunay_input_points(const std::vector<WallPoint>& wall, const VolumeGeo
 }
 
 Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
-                               const Execution& exec, Tetrahedralization* out) {
+                               const DelaunayParams& params, const Execution& exec,
+                               Tetrahedralization* out, DelaunayStats* stats) {
   try {
-    Status s = run(xyz, count, scale, exec.progress, out);
+    Status s = run(xyz, count, scale, params, exec, out, stats);
     if (!s.ok() && out) {
       out->tet_v.clear();
       out->tet_n.clear();
+      out->omitted_radius_mm = 0;
     }
     return s;
   } catch (const std::bad_alloc&) {
     if (out) {
       out->tet_v.clear();
       out->tet_n.clear();
+      out->omitted_radius_mm = 0;
     }
     return Status::Error(StatusCode::kLimitExceeded, "delaunay: out of memory");
   }
+}
+
+Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
+                               const Execution& exec, Tetrahedralization* out) {
+  return delaunay_tetrahedralize(xyz, count, scale, DelaunayParams{}, exec, out, nullptr);
 }
 
 }  // namespace airtree

@@ -162,7 +162,11 @@ class Pipeline {
     AIRTREE_TRY(check_limit(exec_, uint64_t(decimated_.size()) * kDelaunayBytesPerPoint, "delaunay"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(delaunay_input_points(decimated_, g_, &xyz_));
-    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, exec_, &tets_));
+    // Blocks in parallel (issue 12): a margin of max_tet_radius_mm keeps every tetrahedron the
+    // carving does not put in B as oversized, so the carved surface is the one of a single call.
+    DelaunayParams dp;
+    dp.block_margin_mm = p_.carve.max_tet_radius_mm;
+    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, dp, exec_, &tets_, nullptr));
     r_->tet_count = tets_.tet_count();
     record(Stage::kDelaunay, t0, decimated_.size(), tets_.tet_count());
     if (keep(Stage::kDecimate)) r_->decimated_points = std::move(decimated_);

@@ -24,11 +24,50 @@ namespace airtree {
 // coplanar / degenerate input: the detail carries Qhull's message); kLimitExceeded (out of memory,
 // more points than Qhull's int index allows); kInternal (any other Qhull error, with its text).
 // Safe on untrusted point values.
-// Progress: Stage::kDelaunay before and after the Qhull call and during the bookkeeping around
-// it; a cancel there returns kCancelled. The Qhull call itself (about 90 % of the stage) cannot
-// be interrupted.
+// Progress: Stage::kDelaunay before, during (about every 0.1 s, from Qhull's own progress
+// messages) and after the Qhull call; a cancel returns kCancelled within about 0.1 s.
 Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
                                const Execution& exec, Tetrahedralization* out);
+
+// Ours, beyond the paper (issue 12; docs/delaunay.md): the block-parallel Delaunay.
+struct DelaunayParams {
+  // > 0: split the points into blocks (a k-d split balanced by point count), triangulate each
+  // block with its own Qhull on its points plus every point within block_margin_mm (physical
+  // ijk) of it, on exec.thread_count() threads, and keep each tetrahedron from the one block
+  // holding its circumcentre when its circumradius is at most block_margin_mm. Wider
+  // tetrahedra are left out: out->omitted_radius_mm = block_margin_mm and faces toward them
+  // carry kOmittedTet (mesh.h). Ties between cospherical points are broken by moving each point
+  // by at most 2e-8 of the input's extent along a direction hashed from its coordinates (the
+  // same in every block), so neighbouring blocks agree; the kept tetrahedra are then exactly
+  // those of one Qhull call on the moved points whose circumradius is at most the margin.
+  // 0 = one Qhull call on the unmoved points (complete, the default).
+  double block_margin_mm = 0;
+  // Number of blocks; 0 = from the point count (below 2 * kDelaunayBlockPoints distinct points
+  // one plain Qhull call on the unmoved points, complete, as with block_margin_mm = 0). An
+  // explicit 1 is one Qhull call on the moved points, narrow tetrahedra only: the reference the
+  // blocks equal. The tetrahedra never depend on the thread count, nor on the block count
+  // (only their order does).
+  int block_count = 0;
+};
+constexpr size_t kDelaunayBlockPoints = 40000;
+
+struct DelaunayStats {
+  size_t blocks = 0;                // Qhull calls made
+  size_t max_block_points = 0;      // largest block including its margin
+  size_t total_block_points = 0;    // sum over blocks (the margins' overhead)
+  size_t omitted_faces = 0;         // faces with tet_n = kOmittedTet
+  bool fell_back = false;           // blocks disagreed (rounding), one plain Qhull call was made
+};
+
+// As above, with blocks when params.block_margin_mm > 0 (and more than one block). Progress:
+// Stage::kDelaunay at least every 0.1 s of Qhull work on the calling thread (Qhull reports its
+// own progress through its message stream), and a cancel stops every running Qhull within
+// about that time (Qhull's 'TA' stop, checked before each point it adds); then kCancelled.
+// Memory: at most as many blocks run at once as exec.memory_limit_bytes allows (about 2 KB per
+// point of a block), at least one. stats may be null.
+Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
+                               const DelaunayParams& params, const Execution& exec,
+                               Tetrahedralization* out, DelaunayStats* stats);
 
 // The Delaunay input of reconstruct(): the wall points' ijk positions followed by 26 frame points
 // on a box a margin outside the volume (its corners, edge midpoints and face centres; margin

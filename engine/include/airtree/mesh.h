@@ -8,6 +8,9 @@
 namespace airtree {
 
 constexpr uint32_t kNoIndex = 0xffffffffu;
+// tet_n value of a face whose neighbour was left out of a partial tetrahedralization (see
+// Tetrahedralization::omitted_radius_mm); never a tetrahedron index.
+constexpr uint32_t kOmittedTet = 0xfffffffeu;
 
 // Indexed triangle mesh; vertices in ijk, shared between triangles; triangles counter-clockwise
 // seen from outside in ijk space (right-handed normal (b-a)x(c-a) points outward in ijk). A
@@ -26,9 +29,14 @@ struct TriMesh {
 // positively oriented: det(v1-v0, v2-v0, v3-v0) > 0 in physical ijk, except zero-volume tets
 // (cospherical input), which carry the combinatorial orientation consistent with their
 // neighbours. Adjacency is symmetric.
+// Partial tetrahedralizations (the block-parallel Delaunay, delaunay.h): when omitted_radius_mm
+// > 0, every Delaunay tetrahedron whose circumradius (physical ijk) is at most omitted_radius_mm
+// is present, wider ones may be left out, and a face whose neighbour was left out has tet_n =
+// kOmittedTet (it is not a hull face). omitted_radius_mm = 0: complete, no kOmittedTet.
 struct Tetrahedralization {
   std::vector<uint32_t> tet_v;
   std::vector<uint32_t> tet_n;
+  double omitted_radius_mm = 0;
   size_t tet_count() const noexcept { return tet_v.size() / 4; }
 };
 
