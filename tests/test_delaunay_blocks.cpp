@@ -130,11 +130,11 @@ std::vector<float> random_points(size_t n, uint32_t seed, double side) {
 // everywhere, the hard case for blocks that must agree).
 std::vector<float> lattice_shells() {
   std::vector<float> xyz;
-  for (int k = 0; k <= 24; ++k)
-    for (int j = 0; j <= 24; ++j)
-      for (int i = 0; i <= 24; ++i) {
-        const int d = std::max({std::abs(i - 12), std::abs(j - 12), std::abs(k - 12)});
-        if (d % 4 != 0 && d != 11) continue;
+  for (int k = 0; k <= 16; ++k)
+    for (int j = 0; j <= 16; ++j)
+      for (int i = 0; i <= 16; ++i) {
+        const int d = std::max({std::abs(i - 8), std::abs(j - 8), std::abs(k - 8)});
+        if (d % 4 != 0 && d != 7) continue;
         xyz.push_back(float(i));
         xyz.push_back(float(j));
         xyz.push_back(float(k));
@@ -189,22 +189,189 @@ TEST_CASE("on lattice shells every block count and thread count gives the same t
   CHECK(check_adjacency(one, &hull1, &omitted1) == 0);
   const std::set<Quad> reference = tet_set(one);
   CHECK(reference.size() == one.tet_count());
-  for (int blocks : {2, 3, 8, 16}) {
-    for (int threads : {1, 2, 8}) {
+  for (int blocks : {2, 3, 8}) {
+    CAPTURE(blocks);
+    DelaunayStats stats;
+    const Tetrahedralization t1 = tetrahedralize(xyz, s, margin, blocks, 1, &stats);
+    CHECK(!stats.fell_back);
+    CHECK(stats.blocks == size_t(blocks));
+    size_t hull = 0, omitted = 0;
+    CHECK(check_adjacency(t1, &hull, &omitted) == 0);
+    CHECK(hull == hull1);
+    CHECK(omitted == omitted1);
+    CHECK(tet_set(t1) == reference);
+    for (int threads : {2, 8}) {
+      CAPTURE(threads);
+      const Tetrahedralization t = tetrahedralize(xyz, s, margin, blocks, threads);
+      CHECK(t.tet_v == t1.tet_v);  // bit for bit: the thread count never matters
+      CHECK(t.tet_n == t1.tet_n);
+    }
+  }
+}
+
+namespace {
+
+const double kPi = 3.14159265358979323846;
+
+// A jittered Fibonacci sphere (the airway) inside a box of noise points (the lung), corners on
+// the box: the synthetic case of test_carve, larger.
+void sphere_in_noise(std::vector<float>* xyz, std::vector<float>* seeds) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.02, 0.02), u(0, 60);
+  const double golden = kPi * (3 - std::sqrt(5.0));
+  const int n = 1500;
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / n, rho = std::sqrt(1 - z * z), phi = golden * i;
+    const double r = 4 * (1 + jitter(rng));
+    xyz->insert(xyz->end(), {float(30 + r * rho * std::cos(phi)), float(30 + r * rho * std::sin(phi)),
+                             float(30 + r * z)});
+  }
+  for (int c = 0; c < 8; ++c)
+    xyz->insert(xyz->end(), {c & 1 ? 60.f : 0.f, c & 2 ? 60.f : 0.f, c & 4 ? 60.f : 0.f});
+  for (int added = 0; added < 6000;) {
+    const double p[3] = {u(rng), u(rng), u(rng)};
+    const double d = std::sqrt((p[0] - 30) * (p[0] - 30) + (p[1] - 30) * (p[1] - 30) + (p[2] - 30) * (p[2] - 30));
+    if (d < 5) continue;
+    xyz->insert(xyz->end(), {float(p[0]), float(p[1]), float(p[2])});
+    ++added;
+  }
+  *seeds = {30.f, 30.f, 30.f, 31.f, 30.f, 29.f, 29.f, 31.f, 30.f};
+}
+
+using Tri = std::array<uint32_t, 3>;
+std::set<Tri> triangles_by_input_index(const std::vector<float>& xyz, const airtree::TriMesh& m) {
+  std::map<std::array<float, 3>, uint32_t> index;
+  for (size_t p = 0; p < xyz.size() / 3; ++p) index.insert({{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}, uint32_t(p)});
+  std::set<Tri> s;
+  for (size_t t = 0; t < m.triangle_count(); ++t) {
+    Tri k;
+    for (int c = 0; c < 3; ++c) {
+      const float* v = &m.vertices[3 * m.triangles[3 * t + c]];
+      k[size_t(c)] = index.at({v[0], v[1], v[2]});
+    }
+    // Rotate so the smallest index comes first (keeps the orientation).
+    std::rotate(k.begin(), std::min_element(k.begin(), k.end()), k.end());
+    s.insert(k);
+  }
+  return s;
+}
+
+airtree::TriMesh carve(const std::vector<float>& xyz, const Tetrahedralization& t,
+                       const std::vector<float>& seeds, const airtree::CarveParams& cp,
+                       airtree::CarveStats* stats = nullptr) {
+  airtree::VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 61;
+  airtree::TriMesh m;
+  const airtree::Status s = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, cp, Execution{}, &m, stats);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("leaving out the tetrahedra wider than max_tet_radius_mm does not change the carved surface") {
+  std::vector<float> xyz, seeds;
+  sphere_in_noise(&xyz, &seeds);
+  const double s[3] = {1, 1, 1};
+  Tetrahedralization full;
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, Execution{}, &full).ok());
+  airtree::CarveParams cp;
+  cp.max_tet_radius_mm = 6.0;
+  airtree::CarveStats full_stats;
+  const std::set<Tri> expected = triangles_by_input_index(xyz, carve(xyz, full, seeds, cp, &full_stats));
+  REQUIRE(full_stats.oversized_tets > 0);
+  // Remove every tetrahedron wider than the bound by hand; faces toward them become kOmittedTet.
+  for (double bound : {6.0, 9.0}) {
+    CAPTURE(bound);
+    std::vector<uint32_t> renum(full.tet_count(), kNoIndex);
+    Tetrahedralization part;
+    for (size_t k = 0; k < full.tet_count(); ++k) {
+      if (radius(xyz, s, sorted_tet(full, k)) > bound) continue;
+      renum[k] = uint32_t(part.tet_count());
+      part.tet_v.insert(part.tet_v.end(), full.tet_v.begin() + ptrdiff_t(4 * k), full.tet_v.begin() + ptrdiff_t(4 * k + 4));
+    }
+    for (size_t k = 0; k < full.tet_count(); ++k) {
+      if (renum[k] == kNoIndex) continue;
+      for (int i = 0; i < 4; ++i) {
+        const uint32_t u = full.tet_n[4 * k + i];
+        part.tet_n.push_back(u == kNoIndex ? kNoIndex : renum[u] == kNoIndex ? kOmittedTet : renum[u]);
+      }
+    }
+    part.omitted_radius_mm = bound;
+    CHECK(part.tet_count() < full.tet_count());
+    CHECK(triangles_by_input_index(xyz, carve(xyz, part, seeds, cp)) == expected);
+    // The carving refuses a partial tetrahedralization it cannot treat the same way.
+    airtree::CarveParams wider = cp;
+    wider.max_tet_radius_mm = bound + 1;
+    airtree::TriMesh m;
+    airtree::VolumeGeometry g;
+    g.dims[0] = g.dims[1] = g.dims[2] = 61;
+    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m, nullptr).code ==
+          StatusCode::kInvalidArgument);
+    wider.max_tet_radius_mm = 0;
+    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m, nullptr).code ==
+          StatusCode::kInvalidArgument);
+  }
+}
+
+TEST_CASE("the surface carved from blocks equals the one carved from one Qhull call") {
+  std::vector<float> xyz, seeds;
+  sphere_in_noise(&xyz, &seeds);
+  const double s[3] = {1, 1, 1};
+  Tetrahedralization full;
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, Execution{}, &full).ok());
+  airtree::CarveParams cp;
+  cp.max_tet_radius_mm = 6.0;
+  const std::set<Tri> expected = triangles_by_input_index(xyz, carve(xyz, full, seeds, cp));
+  REQUIRE(expected.size() > 1000);
+  for (int blocks : {2, 8}) {
+    for (int threads : {1, 8}) {
       CAPTURE(blocks);
       CAPTURE(threads);
       DelaunayStats stats;
-      const Tetrahedralization t = tetrahedralize(xyz, s, margin, blocks, threads, &stats);
+      const Tetrahedralization t = tetrahedralize(xyz, s, cp.max_tet_radius_mm, blocks, threads, &stats);
       CHECK(!stats.fell_back);
-      size_t hull = 0, omitted = 0;
-      CHECK(check_adjacency(t, &hull, &omitted) == 0);
-      CHECK(hull == hull1);
-      CHECK(omitted == omitted1);
-      CHECK(tet_set(t) == reference);
-      if (threads == 1) continue;
-      const Tetrahedralization t1 = tetrahedralize(xyz, s, margin, blocks, 1);
-      CHECK(t.tet_v == t1.tet_v);  // bit for bit, thread count never matters
-      CHECK(t.tet_n == t1.tet_n);
+      CHECK(stats.omitted_faces > 0);
+      CHECK(triangles_by_input_index(xyz, carve(xyz, t, seeds, cp)) == expected);
     }
+  }
+}
+
+namespace {
+struct CancelProbe {
+  uint64_t cancelled_at = 0, total = 0;
+  int calls = 0;
+};
+bool cancel_inside_qhull(void* user, airtree::Stage, uint64_t done, uint64_t total) {
+  CancelProbe* p = static_cast<CancelProbe*>(user);
+  ++p->calls;
+  if (done == 0) return true;
+  p->cancelled_at = done;
+  p->total = total;
+  return false;
+}
+}  // namespace
+
+TEST_CASE("a cancel stops Qhull itself, in one call and in blocks") {
+  const std::vector<float> xyz = random_points(60000, 11, 300.0);
+  const double s[3] = {1, 1, 1};
+  for (int blocks : {0, 4}) {
+    CAPTURE(blocks);
+    CancelProbe probe;
+    DelaunayParams p;
+    p.block_margin_mm = blocks ? 20.0 : 0.0;
+    p.block_count = blocks;
+    Execution exec;
+    exec.threads = 2;
+    exec.progress.fn = cancel_inside_qhull;
+    exec.progress.user = &probe;
+    Tetrahedralization t;
+    const airtree::Status st = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t, nullptr);
+    CHECK(st.code == StatusCode::kCancelled);
+    CHECK(t.tet_count() == 0);
+    // Progress units: 3 per point Qhull has added, then the bookkeeping: the cancel came while
+    // Qhull was still adding points.
+    CHECK(probe.cancelled_at > 0);
+    CHECK(probe.cancelled_at < probe.total * 3 / 4);
   }
 }

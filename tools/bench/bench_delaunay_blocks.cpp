@@ -1,0 +1,252 @@
+// Benchmark and exactness check of the block-parallel Delaunay (issue 12; measures, never asserts).
+// Usage: bench_delaunay_blocks VOLUME [--threads 1,2,4,8] [--blocks 2,4,8,16] [--runs N]
+//        bench_delaunay_blocks --random N[,N...]   (uniform points in a 300 mm cube: scaling)
+// On a volume: runs reconstruct() to the decimated wall points, then the Delaunay of
+// delaunay_input_points as one Qhull call and by blocks (automatic count on each thread count,
+// then explicit counts on 2 threads), carves each with the default CarveParams and compares the
+// carved mesh with the one-call mesh: triangle counts, triangles in one but not the other (as
+// vertex-coordinate triples), volume, and the symmetric vertex Hausdorff distance (mm).
+// Times: wall and CPU seconds of the Delaunay call (median of --runs), CPU time being the figure
+// to trust on a shared machine; peak RSS is the process's (getrusage).
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <map>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "airtree/carve.h"
+#include "airtree/delaunay.h"
+#include "airtree/io/volume_file.h"
+#include "airtree/mesh_stats.h"
+#include "airtree/pipeline.h"
+
+using namespace airtree;
+
+namespace {
+
+double cpu_now() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+double wall_now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+long peak_rss_mb() {
+  rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024;
+}
+
+std::vector<int> parse_list(const char* s) {
+  std::vector<int> v;
+  for (const char* p = s; *p;) {
+    v.push_back(std::atoi(p));
+    while (*p && *p != ',') ++p;
+    if (*p == ',') ++p;
+  }
+  return v;
+}
+
+struct Timed {
+  double wall = 0, cpu = 0;
+  Tetrahedralization tets;
+  DelaunayStats stats;
+  Status status;
+};
+
+Timed run(const std::vector<float>& xyz, const double s[3], double margin, int blocks, int threads,
+          int runs) {
+  std::vector<double> w, c;
+  Timed t;
+  for (int r = 0; r < runs; ++r) {
+    DelaunayParams p;
+    p.block_margin_mm = margin;
+    p.block_count = blocks;
+    Execution exec;
+    exec.threads = threads;
+    const double w0 = wall_now(), c0 = cpu_now();
+    t.status = delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t.tets, &t.stats);
+    w.push_back(wall_now() - w0);
+    c.push_back(cpu_now() - c0);
+  }
+  std::sort(w.begin(), w.end());
+  std::sort(c.begin(), c.end());
+  t.wall = w[w.size() / 2];
+  t.cpu = c[c.size() / 2];
+  return t;
+}
+
+using Tri = std::array<float, 9>;
+std::set<Tri> triangle_set(const TriMesh& m) {
+  std::set<Tri> s;
+  for (size_t t = 0; t < m.triangle_count(); ++t) {
+    std::array<std::array<float, 3>, 3> v;
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) v[size_t(c)][size_t(a)] = m.vertices[3 * m.triangles[3 * t + c] + a];
+    std::sort(v.begin(), v.end());
+    Tri k;
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) k[size_t(3 * c + a)] = v[size_t(c)][size_t(a)];
+    s.insert(k);
+  }
+  return s;
+}
+
+// Largest distance (mm) from a vertex of a to the nearest vertex of b (grid of 4 mm cells).
+double directed_hausdorff(const TriMesh& a, const TriMesh& b, const double sp[3]) {
+  const double cell = 4.0;
+  std::map<std::array<long, 3>, std::vector<size_t>> grid;
+  for (size_t v = 0; v < b.vertex_count(); ++v) {
+    std::array<long, 3> k;
+    for (int x = 0; x < 3; ++x) k[size_t(x)] = long(std::floor(b.vertices[3 * v + x] * sp[x] / cell));
+    grid[k].push_back(v);
+  }
+  double worst = 0;
+  for (size_t v = 0; v < a.vertex_count(); ++v) {
+    double p[3];
+    std::array<long, 3> k;
+    for (int x = 0; x < 3; ++x) {
+      p[x] = a.vertices[3 * v + x] * sp[x];
+      k[size_t(x)] = long(std::floor(p[x] / cell));
+    }
+    double best = HUGE_VAL;
+    for (int ring = 1; ring < 64 && !(best <= (ring - 1) * cell); ++ring) {
+      best = HUGE_VAL;
+      for (long dx = -ring; dx <= ring; ++dx)
+        for (long dy = -ring; dy <= ring; ++dy)
+          for (long dz = -ring; dz <= ring; ++dz) {
+            auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
+            if (it == grid.end()) continue;
+            for (size_t u : it->second) {
+              double d2 = 0;
+              for (int x = 0; x < 3; ++x) {
+                const double d = p[x] - b.vertices[3 * u + x] * sp[x];
+                d2 += d * d;
+              }
+              best = std::min(best, std::sqrt(d2));
+            }
+          }
+    }
+    worst = std::max(worst, best);
+  }
+  return worst;
+}
+
+int random_scaling(const std::vector<int>& sizes, const std::vector<int>& threads, int runs) {
+  std::printf("| points | threads | blocks | block points (max / total) | wall s | CPU s | kpoints/CPU s | peak RSS MB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  for (int n : sizes) {
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<double> u(0, 300);
+    std::vector<float> xyz(3 * size_t(n));
+    for (float& v : xyz) v = float(u(rng));
+    const double s[3] = {1, 1, 1};
+    for (int t : threads) {
+      Timed r = run(xyz, s, 20.0, 0, t, runs);
+      if (!r.status.ok()) {
+        std::printf("error: %s\n", r.status.detail.c_str());
+        return 1;
+      }
+      std::printf("| %d | %d | %zu | %zu / %zu | %.2f | %.2f | %.0f | %ld |\n", n, t, r.stats.blocks,
+                  r.stats.max_block_points, r.stats.total_block_points, r.wall, r.cpu,
+                  n / r.cpu / 1000, peak_rss_mb());
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<int> threads = {1, 2, 4, 8}, blocks = {2, 4, 8, 16};
+  int runs = 1;
+  const char* volume = nullptr;
+  std::vector<int> random_sizes;
+  for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--threads") && a + 1 < argc) threads = parse_list(argv[++a]);
+    else if (!std::strcmp(argv[a], "--blocks") && a + 1 < argc) blocks = parse_list(argv[++a]);
+    else if (!std::strcmp(argv[a], "--runs") && a + 1 < argc) runs = std::max(1, std::atoi(argv[++a]));
+    else if (!std::strcmp(argv[a], "--random") && a + 1 < argc) random_sizes = parse_list(argv[++a]);
+    else volume = argv[a];
+  }
+  if (!random_sizes.empty()) return random_scaling(random_sizes, threads, runs);
+  if (!volume) {
+    std::fprintf(stderr, "usage: bench_delaunay_blocks VOLUME [--threads L] [--blocks L] [--runs N] | --random N,...\n");
+    return 2;
+  }
+  io::VolumeFile file;
+  Status s = io::open_volume(volume, io::ReadOptions{}, &file);
+  if (!s.ok()) {
+    std::fprintf(stderr, "%s\n", s.detail.c_str());
+    return 1;
+  }
+  const VolumeGeometry& g = file.view().geometry;
+  ReconstructParams params;
+  params.last_stage = Stage::kDecimate;
+  ReconstructResult r;
+  s = reconstruct(file.view(), params, Execution{}, &r);
+  if (!s.ok()) {
+    std::fprintf(stderr, "%s\n", s.detail.c_str());
+    return 1;
+  }
+  std::vector<float> xyz;
+  delaunay_input_points(r.decimated_points, g, &xyz);
+  const CarveParams carve;
+  const double margin = carve.max_tet_radius_mm;
+  std::printf("%s: %zu Delaunay points, margin %.1f mm\n\n", volume, xyz.size() / 3, margin);
+  auto carve_it = [&](const Tetrahedralization& t, TriMesh* m) {
+    CarveStats st;
+    Status cs = carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
+    if (!cs.ok()) std::printf("carve: %s\n", cs.detail.c_str());
+  };
+  Timed one = run(xyz, g.spacing, 0, 0, 1, runs);
+  if (!one.status.ok()) {
+    std::fprintf(stderr, "%s\n", one.status.detail.c_str());
+    return 1;
+  }
+  TriMesh ref;
+  carve_it(one.tets, &ref);
+  const std::set<Tri> ref_set = triangle_set(ref);
+  const MeshStats ref_stats = mesh_stats(ref, g);
+  std::printf("| Delaunay | threads | blocks | block points (max / total) | tets | wall s | CPU s | triangles | not in one-call mesh / missing | volume mL | Hausdorff mm |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| one call | 1 | 1 | %zu / %zu | %zu | %.2f | %.2f | %zu | - | %.2f | - |\n", xyz.size() / 3,
+              xyz.size() / 3, one.tets.tet_count(), one.wall, one.cpu, ref.triangle_count(), ref_stats.volume_ml);
+  std::fflush(stdout);
+  std::vector<std::pair<int, int>> plan;  // (blocks, threads)
+  for (int t : threads) plan.push_back({0, t});
+  for (int b : blocks) plan.push_back({b, 2});
+  for (const auto& bt : plan) {
+    Timed b = run(xyz, g.spacing, margin, bt.first, bt.second, runs);
+    if (!b.status.ok()) {
+      std::printf("error: %s\n", b.status.detail.c_str());
+      continue;
+    }
+    TriMesh m;
+    carve_it(b.tets, &m);
+    const std::set<Tri> got = triangle_set(m);
+    size_t extra = 0, missing = 0;
+    for (const Tri& t : got) extra += ref_set.count(t) == 0;
+    for (const Tri& t : ref_set) missing += got.count(t) == 0;
+    const double hd = std::max(directed_hausdorff(m, ref, g.spacing), directed_hausdorff(ref, m, g.spacing));
+    std::printf("| blocks%s | %d | %zu | %zu / %zu | %zu | %.2f | %.2f | %zu | %zu / %zu | %.2f | %.2f |\n",
+                b.stats.fell_back ? " (fell back)" : "", bt.second, b.stats.blocks, b.stats.max_block_points,
+                b.stats.total_block_points, b.tets.tet_count(), b.wall, b.cpu, m.triangle_count(), extra, missing,
+                mesh_stats(m, g).volume_ml, hd);
+    std::fflush(stdout);
+  }
+  std::printf("\npeak RSS %ld MB\n", peak_rss_mb());
+  return 0;
+}
