@@ -93,7 +93,9 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   CHECK(xyz.size() == 3 * (decimated.size() + kFramePointCount));
   CHECK(xyz == r.delaunay_points);
   Tetrahedralization tets;
-  REQUIRE(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, exec, &tets).ok());
+  DelaunayParams dp;  // the pipeline's blocks: a margin of the carving's oversize bound
+  dp.block_margin_mm = params.carve.max_tet_radius_mm;
+  REQUIRE(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, dp, exec, &tets, nullptr).ok());
   CHECK(tets.tet_v == r.tets.tet_v);
   CHECK(tets.tet_n == r.tets.tet_n);
   carve_seed_points(filtered, size_t(params.seed_count), &seeds);

@@ -49,7 +49,7 @@ struct DelaunayParams {
   // (only their order does).
   int block_count = 0;
 };
-constexpr size_t kDelaunayBlockPoints = 40000;
+constexpr size_t kDelaunayBlockPoints = 80000;
 
 struct DelaunayStats {
   size_t blocks = 0;                // Qhull calls made

@@ -85,7 +85,9 @@ struct ReconstructResult {
   std::vector<WallPoint> wall_points;       // compute_wall_points
   std::vector<WallPoint> decimated_points;  // decimate_points
   std::vector<float> delaunay_points;       // delaunay_input_points (decimated + frame), ijk
-  Tetrahedralization tets;                  // delaunay_tetrahedralize of delaunay_points
+  Tetrahedralization tets;                  // delaunay_tetrahedralize of delaunay_points with
+                                            // DelaunayParams::block_margin_mm =
+                                            // carve.max_tet_radius_mm (blocks, delaunay.h)
 };
 
 // Runs the stages from equalization to params.last_stage, each as the stage function of its own
