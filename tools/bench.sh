@@ -10,3 +10,16 @@ command -v qdelaunay >/dev/null || echo "note: qdelaunay (Debian qhull-bin) not 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)" --target bench_pipeline
 ./build/tools/bench_pipeline "$@"
+
+# The block-parallel Delaunay (issue 12; docs/delaunay.md): threads 1/2/4/8 and block counts on
+# LIDC-IDRI-0001 with the carved mesh compared to the one-call mesh, then the scaling table on
+# uniform random points up to 10^6. Skip with AIRTREE_BENCH_DELAUNAY=0.
+if [ "${AIRTREE_BENCH_DELAUNAY:-1}" != 0 ]; then
+  cmake --build build -j"$(nproc)" --target bench_delaunay_blocks
+  lidc="$root/../shared/data/lidc-idri-0001/dicom"
+  if [ -d "$lidc" ]; then
+    ./build/tools/bench_delaunay_blocks "$lidc" --threads 1,2,4,8 --blocks 2,4,8,16
+    ./build/tools/bench_delaunay_blocks "$lidc" --only-blocks --threads 2
+  fi
+  ./build/tools/bench_delaunay_blocks --random 100000,300000,1000000 --threads 1,2,4,8
+fi

@@ -1,5 +1,5 @@
 // Benchmark and exactness check of the block-parallel Delaunay (issue 12; measures, never asserts).
-// Usage: bench_delaunay_blocks VOLUME [--threads 1,2,4,8] [--blocks 2,4,8,16] [--runs N]
+// Usage: bench_delaunay_blocks VOLUME [--threads 1,2,4,8] [--blocks 2,4,8,16] [--runs N] [--only-blocks]
 //        bench_delaunay_blocks --random N[,N...]   (uniform points in a 300 mm cube: scaling)
 // On a volume: runs reconstruct() to the decimated wall points, then the Delaunay of
 // delaunay_input_points as one Qhull call and by blocks (automatic count on each thread count,
@@ -174,7 +174,12 @@ int main(int argc, char** argv) {
   int runs = 1;
   const char* volume = nullptr;
   std::vector<int> random_sizes;
+  bool only_blocks = false;  // no one-call reference: the peak RSS is then the blocks' own
   for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--only-blocks")) {
+      only_blocks = true;
+      continue;
+    }
     if (!std::strcmp(argv[a], "--threads") && a + 1 < argc) threads = parse_list(argv[++a]);
     else if (!std::strcmp(argv[a], "--blocks") && a + 1 < argc) blocks = parse_list(argv[++a]);
     else if (!std::strcmp(argv[a], "--runs") && a + 1 < argc) runs = std::max(1, std::atoi(argv[++a]));
@@ -211,6 +216,17 @@ int main(int argc, char** argv) {
     Status cs = carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
     if (!cs.ok()) std::printf("carve: %s\n", cs.detail.c_str());
   };
+  if (only_blocks) {
+    const long before = peak_rss_mb();
+    for (int t : threads) {
+      Timed b = run(xyz, g.spacing, margin, 0, t, runs);
+      std::printf("blocks, %d threads: %s, %zu blocks (max %zu points), %zu tets, wall %.2f s, CPU %.2f s, "
+                  "peak RSS %ld MB (%ld MB before the Delaunay)\n",
+                  t, b.status.ok() ? "ok" : b.status.detail.c_str(), b.stats.blocks, b.stats.max_block_points,
+                  b.tets.tet_count(), b.wall, b.cpu, peak_rss_mb(), before);
+    }
+    return 0;
+  }
   Timed one = run(xyz, g.spacing, 0, 0, 1, runs);
   if (!one.status.ok()) {
     std::fprintf(stderr, "%s\n", one.status.detail.c_str());
