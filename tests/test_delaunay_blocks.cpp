@@ -207,6 +207,21 @@ TEST_CASE("on lattice shells every block count and thread count gives the same t
       CHECK(t.tet_n == t1.tet_n);
     }
   }
+  // A memory limit below two blocks runs one block at a time, with the same result.
+  DelaunayParams p;
+  p.block_margin_mm = margin;
+  p.block_count = 8;
+  Execution exec;
+  exec.threads = 8;
+  exec.memory_limit_bytes = 1;
+  Tetrahedralization limited;
+  DelaunayStats stats;
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &limited, &stats).ok());
+  CHECK(stats.blocks_in_flight == 1);
+  CHECK(tet_set(limited) == reference);
+  const Tetrahedralization eight = tetrahedralize(xyz, s, margin, 8, 8);
+  CHECK(limited.tet_v == eight.tet_v);
+  CHECK(limited.tet_n == eight.tet_n);
 }
 
 namespace {

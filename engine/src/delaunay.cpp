@@ -755,12 +755,14 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
     stats->total_block_points = total_points;
   }
 
-  // Threads, and blocks in flight within the memory limit (Qhull: about 2 KB per point).
+  // Threads, and blocks in flight within the memory limit (Qhull: 2.4 KB per point measured on
+  // LIDC-IDRI-0001; 2.5 KB are charged).
   int threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
   if (exec.memory_limit_bytes > 0) {
-    const uint64_t per_block = 2048 * uint64_t(max_points) + 1;
+    const uint64_t per_block = 2560 * uint64_t(max_points) + 1;
     threads = int(std::max<uint64_t>(1, std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block)));
   }
+  if (stats) stats->blocks_in_flight = size_t(threads);
   const uint64_t total = 4 * uint64_t(total_points);
   Poller poller(exec.progress);
   AIRTREE_FAIL_IF(!poller.report(0, total), StatusCode::kCancelled, "delaunay: cancelled");
@@ -962,6 +964,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
   } else if (stats) {
     stats->blocks = 1;
     stats->max_block_points = stats->total_block_points = pr.count();
+    stats->blocks_in_flight = 1;
   }
   return run_single(pr, exec.progress, out);
 }

@@ -56,6 +56,7 @@ struct DelaunayStats {
   size_t max_block_points = 0;      // largest block including its margin
   size_t total_block_points = 0;    // sum over blocks (the margins' overhead)
   size_t omitted_faces = 0;         // faces with tet_n = kOmittedTet
+  size_t blocks_in_flight = 0;      // blocks run at once (threads, bounded by the memory limit)
   bool fell_back = false;           // blocks disagreed (rounding), one plain Qhull call was made
 };
 
@@ -63,8 +64,8 @@ struct DelaunayStats {
 // Stage::kDelaunay at least every 0.1 s of Qhull work on the calling thread (Qhull reports its
 // own progress through its message stream), and a cancel stops every running Qhull within
 // about that time (Qhull's 'TA' stop, checked before each point it adds); then kCancelled.
-// Memory: at most as many blocks run at once as exec.memory_limit_bytes allows (about 2 KB per
-// point of a block), at least one. stats may be null.
+// Memory: at most as many blocks run at once as exec.memory_limit_bytes allows (2.5 KB per
+// point of the largest block), at least one. stats may be null.
 Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
                                const DelaunayParams& params, const Execution& exec,
                                Tetrahedralization* out, DelaunayStats* stats);
