@@ -153,6 +153,15 @@ TEST_CASE("on random points the blocks keep exactly the global tetrahedra within
     REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, exec, &global).ok());
   }
   const double margin = 6.0;
+  {
+    // Below 2 * kDelaunayBlockPoints the automatic block count is one plain call: today's result.
+    DelaunayStats stats;
+    const Tetrahedralization small = tetrahedralize(xyz, s, margin, 0, 2, &stats);
+    CHECK(stats.blocks == 1);
+    CHECK(small.tet_v == global.tet_v);
+    CHECK(small.tet_n == global.tet_n);
+    CHECK(small.omitted_radius_mm == 0);
+  }
   std::set<Quad> narrow;
   for (size_t k = 0; k < global.tet_count(); ++k) {
     const Quad q = sorted_tet(global, k);
