@@ -1,5 +1,6 @@
 // Benchmark and exactness check of the block-parallel Delaunay (issue 12; measures, never asserts).
 // Usage: bench_delaunay_blocks VOLUME [--threads 1,2,4,8] [--blocks 2,4,8,16] [--runs N] [--only-blocks]
+//        [--cancel-latency]   (progress gaps and cancel-to-return time on the volume's points)
 //        bench_delaunay_blocks --random N[,N...]   (uniform points in a 300 mm cube: scaling)
 // On a volume: runs reconstruct() to the decimated wall points, then the Delaunay of
 // delaunay_input_points as one Qhull call and by blocks (automatic count on each thread count,
@@ -175,7 +176,12 @@ int main(int argc, char** argv) {
   const char* volume = nullptr;
   std::vector<int> random_sizes;
   bool only_blocks = false;  // no one-call reference: the peak RSS is then the blocks' own
+  bool cancel_latency = false;
   for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--cancel-latency")) {
+      cancel_latency = true;
+      continue;
+    }
     if (!std::strcmp(argv[a], "--only-blocks")) {
       only_blocks = true;
       continue;
@@ -216,6 +222,40 @@ int main(int argc, char** argv) {
     Status cs = carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
     if (!cs.ok()) std::printf("carve: %s\n", cs.detail.c_str());
   };
+  if (cancel_latency) {
+    // Progress gaps and the time from a cancel (asked 1 s into the stage) to the return, for the
+    // one call and for blocks on 2 threads (wall clock: on a loaded machine these are upper bounds).
+    struct Probe {
+      double start = 0, last = 0, max_gap = 0, cancel_at = 0;
+      int calls = 0;
+    };
+    auto fn = [](void* user, Stage, uint64_t, uint64_t) {
+      Probe* p = static_cast<Probe*>(user);
+      const double t = wall_now();
+      if (p->calls++ > 0) p->max_gap = std::max(p->max_gap, t - p->last);
+      p->last = t;
+      if (t - p->start < 1.0) return true;
+      if (p->cancel_at == 0) p->cancel_at = t;
+      return false;
+    };
+    for (int blocks_on : {0, 1}) {
+      Probe probe;
+      Execution exec;
+      exec.threads = 2;
+      exec.progress.fn = fn;
+      exec.progress.user = &probe;
+      DelaunayParams p;
+      p.block_margin_mm = blocks_on ? margin : 0;
+      Tetrahedralization t;
+      probe.start = wall_now();
+      Status st = delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, p, exec, &t, nullptr);
+      const double end = wall_now();
+      std::printf("%s: %s after %.3f s; cancel to return %.3f s; %d progress calls, largest gap %.3f s\n",
+                  blocks_on ? "blocks, 2 threads" : "one call", st.ok() ? "ok" : st.detail.c_str(), end - probe.start,
+                  probe.cancel_at > 0 ? end - probe.cancel_at : -1.0, probe.calls, probe.max_gap);
+    }
+    return 0;
+  }
   if (only_blocks) {
     const long before = peak_rss_mb();
     for (int t : threads) {
