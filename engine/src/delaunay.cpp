@@ -29,6 +29,15 @@
 // budget either. A few-second Delaunay of 300k points needs an incremental (Bowyer-Watson,
 // BRIO/Hilbert order) tetrahedralizer instead of Qhull.
 //
+// Blocks (issue 12, DelaunayParams, docs/delaunay.md): above 2 x kDelaunayBlockPoints points, or
+// when asked, the points are moved by a hashed 2e-8 of their extent (ties), split k-d into blocks,
+// each block triangulated by its own qhT on its points plus a ghost margin, on worker threads;
+// a block keeps the tetrahedra of radius <= margin whose circumcentre it owns (exactly the global
+// ones), and run_blocks sews them by face triples, telling hull faces (one small convex hull of
+// the blocks' hull vertices) from faces toward the left-out wide tetrahedra (kOmittedTet). Any
+// disagreement between blocks falls back to the one call. Qhull's progress lines ('TF', through
+// an fopencookie stream) carry progress and cancel (qh->STOPadd) into every Qhull run.
+//
 // Duplicates: exact duplicate input points are removed before Qhull (the lowest index is kept,
 // later copies appear in no tet); points Qhull finds within its precision of another vertex are
 // likewise not vertices. Point ids are mapped back to input indices at the end.
