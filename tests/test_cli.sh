@@ -58,6 +58,13 @@ grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; 
 expect_line "unwritable output message" "$tmp/err" "m.ply"
 [ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?
 
+# Masks in every format the writers have, by extension (a .seg.nrrd is a Slicer segmentation).
+mkdir -p "$tmp/masks"
+"$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/masks/m.ply" --mask "$tmp/masks/m.seg.nrrd" --quiet 2>"$tmp/err"; check "--mask .seg.nrrd" 0 $?
+grep -aq "^Segment0_Name:=airway$" "$tmp/masks/m.seg.nrrd"; check "segment name in the .seg.nrrd" 0 $?
+"$bin" info "$tmp/masks/m.seg.nrrd" >/dev/null 2>&1; check "the .seg.nrrd reads back" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/masks/x.ply" --mask "$tmp/masks/m.png" --quiet 2>"$tmp/err"; check "--mask bad extension" 2 $?
+
 # Out-of-range tuning values are usage errors (exit 2): one line naming the option and its value,
 # with the hint to run 'airtree help'.
 for bad in "--edge-window -1" "--feature-fraction x" "--cavity-ratio -2" "--max-tet-radius-mm -1" "--rays 0" "--equalize 2"; do

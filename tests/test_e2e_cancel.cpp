@@ -4,11 +4,11 @@
 // stage that does not poll its progress callback shows its full remaining time here.
 //
 // This is the one test with a time bound, because the bound is the contract (a workstation's
-// cancel must feel immediate). The cases that fail today are marked may_fail, with what was
+// cancel must feel immediate). What was
 // measured (2026-12-16, LIDC, 2 threads, a loaded 2-core machine) before the stages polled: core
 // points 2.3 s, decimation 1.9 s, Delaunay 66 s (one Qhull call), carving 3.3 s. Core points
-// (between slices), decimation and carving (stage_ticker.h) now poll; the Delaunay until it runs
-// in blocks.
+// (between slices), decimation and carving (stage_ticker.h) now poll, and the Delaunay through
+// Qhull's progress lines (delaunay.cpp).
 #include <doctest/doctest.h>
 
 #include <atomic>
@@ -86,7 +86,7 @@ TEST_CASE("LIDC: a cancel during core points returns within 0.25 s") {
 TEST_CASE("LIDC: a cancel during the core filter returns within 0.25 s") { check_stage(Stage::kFilter); }
 TEST_CASE("LIDC: a cancel during wall points returns within 0.25 s") { check_stage(Stage::kWallPoints); }
 TEST_CASE("LIDC: a cancel during decimation returns within 0.25 s") { check_stage(Stage::kDecimate); }
-TEST_CASE("LIDC: a cancel during the Delaunay tetrahedralization returns within 0.25 s" * doctest::may_fail()) {
+TEST_CASE("LIDC: a cancel during the Delaunay tetrahedralization returns within 0.25 s") {
   check_stage(Stage::kDelaunay);
 }
 TEST_CASE("LIDC: a cancel during carving returns within 0.25 s") { check_stage(Stage::kCarve); }

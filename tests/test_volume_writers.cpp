@@ -126,6 +126,40 @@ TEST_CASE("MetaImage files written as .mha and .mhd, plain and compressed, read 
   CHECK(count_files(dir) == 6);
 }
 
+TEST_CASE("NRRD files read back identically, and a .seg.nrrd carries Slicer's segment fields") {
+  const std::string dir = airtree_test::temp_dir();
+  const VolumeGeometry g = oblique_geometry();
+  const std::vector<int16_t> v = random_voxels(g, 4);
+  Status st = write_nrrd(dir + "/a.nrrd", g, VoxelType::kI16, v.data(), {{"note", "x y"}});
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  check_round_trip(dir + "/a.nrrd", g, v, 1.0, 0.0, 1e-12);
+  CHECK(write_nrrd(dir + "/b.nrrd", g, VoxelType::kI16, v.data(), {{"bad:=key", "v"}}).code ==
+        StatusCode::kInvalidArgument);
+  CHECK(write_nrrd(dir + "/b.nii", g, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);
+  // A one-segment segmentation: the labelmap reads back as written; the fields Slicer's storage
+  // node reads (vtkMRMLSegmentationStorageNode: Segment<N>_<Key>, Segmentation_<Key>) are there.
+  std::vector<uint8_t> mask(g.voxel_count(), 0);
+  mask[g.dims[0] * (1 + g.dims[1] * 2) + 3] = 1;  // voxel (3, 1, 2)
+  mask[g.dims[0] * (2 + g.dims[1] * 3) + 5] = 1;  // voxel (5, 2, 3)
+  const double color[3] = {0.89, 0.68, 0.55};
+  REQUIRE(write_segmentation_nrrd(dir + "/m.seg.nrrd", g, mask.data(), "airway", color).ok());
+  VolumeFile vf;
+  REQUIRE(open_volume(dir + "/m.seg.nrrd", ReadOptions{}, &vf).ok());
+  CHECK(vf.view().type == VoxelType::kU8);
+  size_t n = 0, bad = 0;
+  for (int64_t k = 0; k < g.dims[2]; ++k)
+    for (int64_t j = 0; j < g.dims[1]; ++j)
+      for (int64_t i = 0; i < g.dims[0]; ++i, ++n) bad += vf.view().hu(i, j, k) != float(mask[n]);
+  CHECK(bad == 0);
+  const io_test::Bytes b = io_test::read_file(dir + "/m.seg.nrrd");
+  const std::string header(b.begin(), b.begin() + std::min<size_t>(b.size(), 2000));
+  for (const char* line : {"\nSegment0_ID:=Segment_1\n", "\nSegment0_Name:=airway\n", "\nSegment0_LabelValue:=1\n",
+                           "\nSegment0_Layer:=0\n", "\nSegment0_Color:=0.89 0.68 0.55\n", "\nSegment0_Extent:=3 5 1 2 2 3\n",
+                           "\nSegmentation_MasterRepresentation:=Binary labelmap\n", "\nspace: left-posterior-superior\n"})
+    CHECK_MESSAGE(header.find(line) != std::string::npos, line);
+  CHECK(header.find("-0,") == std::string::npos);
+}
+
 TEST_CASE("a write that fails leaves neither the file nor a temporary") {
   const std::string dir = airtree_test::temp_dir();
   const VolumeGeometry g = oblique_geometry();

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -227,6 +228,38 @@ void show_stages(ProgressDisplay& display, const ReconstructResult& r) {
   }
 }
 
+enum class MaskFormat { kNone, kNifti, kNrrd, kSegmentation, kMetaImage };
+
+MaskFormat mask_format(const std::string& path) {
+  std::string p = path;
+  for (char& c : p) c = char(std::tolower(static_cast<unsigned char>(c)));
+  const auto ends = [&](const char* e) {
+    const size_t n = std::strlen(e);
+    return p.size() > n && p.compare(p.size() - n, n, e) == 0;
+  };
+  if (ends(".seg.nrrd")) return MaskFormat::kSegmentation;
+  if (ends(".nrrd")) return MaskFormat::kNrrd;
+  if (ends(".nii") || ends(".nii.gz")) return MaskFormat::kNifti;
+  if (ends(".mha") || ends(".mhd")) return MaskFormat::kMetaImage;
+  return MaskFormat::kNone;
+}
+
+// The mask (uint8 0/1 on the input grid) in the format of its extension; a .seg.nrrd is a 3D
+// Slicer segmentation with one segment, "airway".
+Status write_mask(const std::string& path, const VolumeGeometry& g, const std::vector<uint8_t>& mask) {
+  switch (mask_format(path)) {
+    case MaskFormat::kSegmentation: {
+      const double airway_color[3] = {0.89, 0.68, 0.55};  // Slicer's "airway" tan
+      return io::write_segmentation_nrrd(path, g, mask.data(), "airway", airway_color);
+    }
+    case MaskFormat::kNrrd: return io::write_nrrd(path, g, VoxelType::kU8, mask.data());
+    case MaskFormat::kMetaImage: return io::write_metaimage(path, g, VoxelType::kU8, mask.data(), true);
+    case MaskFormat::kNifti:
+    case MaskFormat::kNone: break;
+  }
+  return io::write_nifti(path, g, VoxelType::kU8, mask.data(), 1.0, 0.0);
+}
+
 // One stderr line with the self-check's measurements.
 std::string check_line(const SelfCheck& c) {
   char buf[256];
@@ -307,6 +340,8 @@ int cmd_reconstruct(Args& a) {
     const std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
     if (ext != ".ply" && ext != ".stl" && ext != ".obj") return usage_error("-o must end in .ply, .stl or .obj");
   }
+  if (!mask_path.empty() && mask_format(mask_path) == MaskFormat::kNone)
+    return usage_error("--mask must end in .nii, .nii.gz, .nrrd, .seg.nrrd, .mha or .mhd");
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
@@ -356,7 +391,7 @@ int cmd_reconstruct(Args& a) {
   if (!mask_path.empty()) {
     std::vector<uint8_t> mask;
     if (!(s = rasterize_mesh(r.mesh, g, &mask)).ok() ||
-        !(s = io::write_nifti(mask_path, g, VoxelType::kU8, mask.data(), 1.0, 0.0)).ok()) {
+        !(s = write_mask(mask_path, g, mask)).ok()) {
       outputs.discard();
       return fail_output(s);
     }

@@ -12,7 +12,7 @@ const char kUsage[] =
     "airtree — 3D airway tree meshes from chest CT (Delaunay carving of topological core points)\n"
     "\n"
     "usage:\n"
-    "  airtree reconstruct INPUT -o MESH.{ply,stl,obj} [--space world|ijk] [--mask MASK.nii.gz]\n"
+    "  airtree reconstruct INPUT -o MESH.{ply,stl,obj} [--space world|ijk] [--mask MASK.{nii.gz,nrrd,seg.nrrd,mha}]\n"
     "          [--report REPORT.json] [--dump DIR] [--seed N] [--threads N] [--memory-mb N]\n"
     "          [--seed-point X,Y,Z]... [--seed-space world|ijk] [--quiet] [tuning options]\n"
     "  airtree info INPUT [--json] [--series UID]\n"
