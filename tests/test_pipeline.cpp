@@ -13,6 +13,7 @@
 #include "airtree/delaunay.h"
 #include "airtree/equalize.h"
 #include "airtree/io/volume_file.h"
+#include "airtree/manifold.h"
 #include "airtree/mesh_stats.h"
 #include "airtree/pipeline.h"
 #include "airtree/wall_points.h"
@@ -111,6 +112,7 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   CHECK(seeds == r.seeds_ijk);
   TriMesh mesh;
   REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g, params.carve, exec, &mesh, nullptr).ok());
+  REQUIRE(make_manifold(&mesh, nullptr).ok());  // carve.manifold, as the pipeline does
   CHECK(mesh.vertices == r.mesh.vertices);
   CHECK(mesh.triangles == r.mesh.triangles);
   CHECK(mesh.triangle_count() > 1000);
@@ -208,6 +210,7 @@ TEST_CASE("carving reports its progress as increasing counts up to its total") {
     CHECK(log.done[i - 1] <= log.done[i]);
     CHECK(log.total[i] == log.total[0]);
   }
+  REQUIRE(make_manifold(&mesh, nullptr).ok());
   CHECK(mesh.triangles == all.mesh.triangles);
 }
 

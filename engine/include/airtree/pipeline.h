@@ -5,7 +5,7 @@
 //
 // reconstruct() is the only composer of the stages; every stage is also a plain function of its
 // own header (equalize.h, core_points.h, core_filter.h, wall_points.h, decimate.h, delaunay.h,
-// carve.h; then mesh_stats.h, rasterize.h). reconstruct() owns no files: the caller opens the
+// carve.h and manifold.h, self_check.h; then mesh_stats.h, rasterize.h). reconstruct() owns no files: the caller opens the
 // volume (airtree::io) and writes the outputs.
 #pragma once
 
