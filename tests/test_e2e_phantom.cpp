@@ -5,9 +5,9 @@
 #include <cstdio>
 #include <vector>
 
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
-#include "airtree/score.h"
+#include "phantom/score.h"
 #include "e2e_util.h"
 
 using namespace airtree;

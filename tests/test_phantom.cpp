@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "airtree/io/volume_file.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "test_util.h"
 
 using namespace airtree;

@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "airtree/phantom.h"
-#include "airtree/score.h"
+#include "phantom/phantom.h"
+#include "phantom/score.h"
 
 using namespace airtree;
 

@@ -32,7 +32,7 @@
 #include "airtree/io/point_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
 
 using namespace airtree;

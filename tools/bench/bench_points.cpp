@@ -16,7 +16,7 @@
 #include "airtree/core_filter.h"
 #include "airtree/core_points.h"
 #include "airtree/equalize.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "airtree/random.h"
 #include "airtree/wall_points.h"
 

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "airtree/io/volume_writers.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "cli.h"
 
 namespace airtree::cli {

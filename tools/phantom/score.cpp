@@ -1,5 +1,5 @@
 // ATM'22-style scoring of an airway mask against the phantom truth (see score.h).
-#include "airtree/score.h"
+#include "phantom/score.h"
 
 #include <algorithm>
 #include <cmath>

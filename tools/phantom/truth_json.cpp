@@ -5,7 +5,7 @@
 #include <cstring>
 #include <string>
 
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 
 namespace airtree {
 namespace {

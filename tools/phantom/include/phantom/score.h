@@ -22,7 +22,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
