@@ -12,6 +12,11 @@ if(AIRTREE_BUILD_TOOLS)
   target_link_libraries(airtree PRIVATE airtree::io airtree::engine airtree::phantom ZLIB::ZLIB)
   airtree_warnings(airtree)
 
+  # Per-generation, per-stage diagnosis on the phantom (issue 10).
+  add_executable(airtree-diagnose ${CMAKE_CURRENT_SOURCE_DIR}/diagnose/airtree_diagnose.cpp)
+  target_link_libraries(airtree-diagnose PRIVATE airtree::engine airtree::phantom)
+  airtree_warnings(airtree-diagnose)
+
   # Benchmarks (measure, never assert timing): tools/bench/<name>.cpp -> <name>.
   file(GLOB AIRTREE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
   foreach(src ${AIRTREE_BENCH_SOURCES})

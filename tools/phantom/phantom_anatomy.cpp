@@ -17,7 +17,12 @@ double lung_value(int side, const V3& p, double margin) {
   return dx * dx + dy * dy + dz * dz;
 }
 
-double wall_for(double r) { return std::max(0.6, 0.18 * r); }
+// Wall thickness: wall_share of the lumen diameter in the bronchi (Weibel; about a fifth in small
+// bronchi), growing more slowly above a 2.5 mm radius (the trachea's wall is ~2 mm, not 3).
+double wall_for(const PhantomParams& p, double r) {
+  const double w = 2.0 * p.wall_share * r;
+  return r <= 2.5 ? std::max(0.15, w) : 2.0 * p.wall_share * (2.5 + 0.5 * (r - 2.5));
+}
 
 // Distance from p to the centreline of node n (all its segments).
 double node_distance(const Node& n, const V3& p) {
@@ -62,19 +67,21 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
   trachea.branch.parent = -1;
   trachea.branch.generation = 0;
   trachea.branch.radius_mm = r0;
-  trachea.branch.wall_mm = wall_for(r0);
+  trachea.branch.wall_mm = wall_for(params, r0);
   // The trachea runs slightly posterior as it descends (as in a real thorax).
   trachea.branch.centreline_mm = {V3{0, -2, top_z}, V3{0, 0, 0.5 * (top_z + kCarinaZ)}, V3{0, 4, kCarinaZ}};
   trachea.dir = normalized(sub(trachea.branch.centreline_mm[2], trachea.branch.centreline_mm[1]));
   trachea.normal = {0, 1, 0};  // the main bronchi branch in the coronal plane
-  trachea.wall_hu = rng.range(20, 60);
+  trachea.wall_hu = rng.range(kHuWallMin, kHuWallMax);
   an.nodes.push_back(trachea);
 
   // Main bronchi: right steeper and shorter, left more horizontal and longer (as in adults).
   {
     const V3 carina = trachea.branch.centreline_mm.back();
     const double angle_r = (28 + rng.range(-3, 3)) * kPi / 180, angle_l = (45 + rng.range(-3, 3)) * kPi / 180;
-    const double rr = r0 * rng.range(0.76, 0.80), rl = r0 * rng.range(0.70, 0.74);
+    // Horsfield-style asymmetry from the carina on: the right main bronchus is the major child.
+    const double rr = r0 * (params.major_ratio + rng.range(-0.02, 0.02));
+    const double rl = r0 * (params.minor_ratio + rng.range(-0.02, 0.02));
     const V3 dr = normalized(V3{-std::sin(angle_r), 0.08, -std::cos(angle_r)});
     const V3 dl = normalized(V3{std::sin(angle_l), 0.08, -std::cos(angle_l)});
     const double lr = 4.5 * rr, ll = 5.5 * rl;
@@ -84,12 +91,12 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
       m.branch.parent = 0;
       m.branch.generation = 1;
       m.branch.radius_mm = s == 0 ? rr : rl;
-      m.branch.wall_mm = wall_for(m.branch.radius_mm);
+      m.branch.wall_mm = wall_for(params, m.branch.radius_mm);
       m.dir = s == 0 ? dr : dl;
       m.side = s == 0 ? -1 : 1;
       m.branch.centreline_mm = {carina, add(carina, mul(m.dir, s == 0 ? lr : ll))};
       m.normal = rotate(V3{0, 1, 0}, m.dir, (90 + rng.range(-20, 20)) * kPi / 180);
-      m.wall_hu = rng.range(20, 60);
+      m.wall_hu = rng.range(kHuWallMin, kHuWallMax);
       an.nodes.push_back(m);
     }
   }
@@ -103,25 +110,30 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
     if (dot(u, u) < 1e-12) u = cross(V3{1, 0, 0}, parent.dir);
     u = normalized(u);
     // Major child: larger, smaller angle; minor child: smaller, larger angle (flow-split rule).
-    const double ratio[2] = {rng.range(0.80, 0.88), rng.range(0.70, 0.80)};
-    const double angle[2] = {rng.range(25, 33) * kPi / 180, rng.range(33, 45) * kPi / 180};
-    const double len_factor[2] = {rng.range(2.6, 3.4), rng.range(2.6, 3.4)};
-    const double child_roll = (90 + rng.range(-25, 25)) * kPi / 180;
-    const double hu[2] = {rng.range(20, 60), rng.range(20, 60)};
+    // Ratios about major_ratio and minor_ratio (Horsfield), length length_diameters lumen
+    // diameters (Weibel: about three), the minor child at the wider angle.
+    const double ratio[2] = {params.major_ratio + rng.range(-0.03, 0.03), params.minor_ratio + rng.range(-0.03, 0.03)};
+    const double angle[2] = {rng.range(20, 35) * kPi / 180, rng.range(35, 60) * kPi / 180};
+    const double len_factor[2] = {2 * params.length_diameters * rng.range(0.8, 1.2),
+                                  2 * params.length_diameters * rng.range(0.8, 1.2)};
+    // Each bifurcation plane turns 60-120 degrees from its parent's, so the branches leave the
+    // slice planes at every angle.
+    const double child_roll = (90 + rng.range(-30, 30)) * kPi / 180;
+    const double hu[2] = {rng.range(kHuWallMin, kHuWallMax), rng.range(kHuWallMin, kHuWallMax)};
     const int first = rng.next() & 1 ? 1 : 0;  // which side of the plane the major child takes
     int32_t sibling = -1;
     for (int c = 0; c < 2; ++c) {
       const double r = parent.branch.radius_mm * ratio[c];
       if (r < params.min_radius_mm) continue;
-      const double w = wall_for(r);
+      const double w = wall_for(params, r);
       const double len = len_factor[c] * r;
       const double sign = (c == first) ? 1.0 : -1.0;
       const V3 nominal = normalized(add(mul(parent.dir, std::cos(angle[c])), mul(u, sign * std::sin(angle[c]))));
       // Try the nominal direction, then rolls about the parent axis, then a shorter branch.
       static const double kRolls[] = {0, 30, -30, 60, -60, 90, -90, 120, -120, 150, -150, 180};
       bool placed = false;
-      for (int attempt = 0; attempt < 2 && !placed; ++attempt) {
-        const double l = attempt == 0 ? len : 0.7 * len;
+      for (int attempt = 0; attempt < 3 && !placed; ++attempt) {
+        const double l = len * (attempt == 0 ? 1.0 : attempt == 1 ? 0.7 : 0.5);
         for (double roll : kRolls) {
           const V3 d = normalized(rotate(nominal, parent.dir, roll * kPi / 180));
           const V3 end = add(start, mul(d, l));
@@ -156,7 +168,7 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
       V3 o = sub(n.normal, mul(n.dir, dot(n.normal, n.dir)));
       o = normalized(dot(o, o) < 1e-12 ? cross(n.dir, V3{0, 0, 1}) : o);
       PhantomVessel v;
-      v.radius_mm = 0.8 * n.branch.radius_mm;
+      v.radius_mm = params.artery_ratio * n.branch.radius_mm;
       v.beside_bronchus = true;
       const double off = n.branch.radius_mm + n.branch.wall_mm + v.radius_mm + 0.8;
       const int32_t pa = artery_of[size_t(n.branch.parent)];

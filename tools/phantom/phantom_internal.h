@@ -66,7 +66,10 @@ constexpr double kFatAx = 27, kFatAy = 30, kFatCy = 12;     // mediastinal fat, 
 constexpr double kCarinaZ = 25;
 constexpr double kFatBottomZ = kCarinaZ - 15;
 constexpr double kEsoX = 6, kEsoY = 20, kEsoR = 7;           // esophagus: vertical tube
-constexpr double kHuAir = -1000, kHuTissue = 40, kHuFat = -90, kHuLung = -860, kHuEso = 45;
+// Densities (DESIGN.md, "Small airways"): inflated parenchyma about -850 HU, airway wall and
+// vessels -100..+50 HU before blur.
+constexpr double kHuAir = -1000, kHuTissue = 40, kHuFat = -90, kHuLung = -850, kHuEso = 45;
+constexpr double kHuWallMin = -100, kHuWallMax = 50;
 constexpr double kHuVessel = 40;
 constexpr double kBranchMarginMm = 1.0;  // clearance between unrelated airway walls
 

@@ -13,10 +13,22 @@
 // per-voxel noise) change with the grid.
 //
 // Anatomy: air outside an elliptic body (-1000 HU); soft tissue (40 HU); mediastinal fat (-90 HU)
-// around trachea and esophagus; two ellipsoidal lungs (-860 HU with a smooth texture); the airway
-// tree (lumen -1000 HU, wall 20..60 HU, wall thickness 0.18 r but at least 0.6 mm) from the top slice
-// down to a carina, main bronchi, then random bifurcations kept inside the lungs; pulmonary vessels
-// (40 HU, no wall); an esophagus (soft tissue) behind the trachea with an air pocket. The lungs are
+// around trachea and esophagus; two ellipsoidal lungs (-850 HU with a smooth texture); the airway
+// tree (lumen -1000 HU, wall -100..+50 HU) from the top slice down to a carina, main bronchi, then
+// random bifurcations kept inside the lungs; pulmonary vessels (40 HU, no wall); an esophagus (soft
+// tissue) behind the trachea with an air pocket.
+//
+// Bronchial tree (morphometry): Weibel's symmetric model (E. R. Weibel, Morphometry of the Human
+// Lung, 1963: lumen diameters about 18, 12.2, 8.3, 5.6, 4.5, 3.5, 2.8, 2.3, 1.9, 1.5, 1.3 mm for
+// generations 0-10, lengths about three diameters) made asymmetric as in Horsfield's model (K.
+// Horsfield, G. Cumming, J Appl Physiol 24:373, 1968; the two children of a bronchus differ, here
+// 0.82 and 0.68 of the parent's radius, so that a generation holds a range of calibres and the
+// mean ratio ~0.75 follows Weibel's ~0.8 decline). Trachea lumen radius 7.5 mm; wall a fifth of the
+// lumen diameter (2r/5; ~2 mm for the trachea); the minor child leaves at 35-60 degrees, the major
+// at 20-35; each bifurcation plane is turned 60-120 degrees from its parent's. A child that would
+// leave its lung or come within 1 mm of another bronchus's wall is rolled about its parent's axis,
+// then shortened to 0.7 and 0.5 of its length, else dropped: ~1400 branches to generation 10 in the
+// default seed. An artery of the same calibre runs beside every bronchus from generation 1. The lungs are
 // the ellipsoids centred at (-46, 4, -2) mm (right) and (+46, 4, -2) mm (left), semi-axes
 // (33, 60, 90) mm.
 //
@@ -57,17 +69,28 @@ namespace airtree {
 constexpr double kPhantomFieldOfViewMm[3] = {200.0, 180.0, 200.0};
 
 struct PhantomParams {
-  // Grid. The default is 160 x 144 x 160 voxels of 1.25 mm = kPhantomFieldOfViewMm.
-  int64_t dims[3] = {160, 144, 160};
-  double spacing[3] = {1.25, 1.25, 1.25};
+  // Grid. The default is issue 10's reference case: 308 x 277 x 250 voxels of 0.65 x 0.65 x
+  // 0.8 mm (a thin-slice chest protocol), i.e. kPhantomFieldOfViewMm.
+  int64_t dims[3] = {308, 277, 250};
+  double spacing[3] = {0.65, 0.65, 0.8};
   uint64_t seed = 1;
   // Deepest generation generated (trachea = 0, main bronchi = 1). Branching also stops when a
   // child's lumen radius would fall below min_radius_mm (in mm so that the tree is grid-independent).
-  int generations = 6;
-  double min_radius_mm = 1.2;
-  double trachea_radius_mm = 8.5;
+  int generations = 10;
+  double min_radius_mm = 0.45;
+  // The bronchial tree follows the published morphometry (see the header comment): lumen radius of
+  // the trachea, the major and minor child's share of the parent's radius (Horsfield's asymmetric
+  // branching; +-0.03 per bifurcation), branch length in lumen diameters (Weibel: about 3, +-20 %),
+  // wall thickness as a share of the lumen diameter (about a fifth in small bronchi), and the
+  // radius of the artery beside each bronchus as a share of the bronchus's (about the same calibre).
+  double trachea_radius_mm = 7.5;
+  double major_ratio = 0.82;
+  double minor_ratio = 0.68;
+  double length_diameters = 3.0;
+  double wall_share = 0.2;
+  double artery_ratio = 1.0;
   // Image effects.
-  double noise_hu = 25.0;         // standard deviation of the additive noise (0: none)
+  double noise_hu = 40.0;         // standard deviation of the additive noise (0: none)
   double blur_sigma_vox = 0.7;    // partial-volume Gaussian, in voxels of each axis (0: none)
   double gain_drift = 0.03;       // amplitude of the per-slice gain variation (0: gain 1)
   double lung_texture_hu = 30.0;  // peak amplitude of the smooth lung texture

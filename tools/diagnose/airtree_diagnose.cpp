@@ -1,0 +1,149 @@
+// airtree-diagnose: per-generation, per-stage diagnosis of the pipeline on the phantom (issue 10).
+//
+//   airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU] [--threads N]
+//                    [--selected K] [--set NAME=VALUE]...
+//
+// Generates the phantom (default: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10), runs the
+// whole pipeline keeping every intermediate point set, scan-converts the mesh and prints the table
+// of tools/phantom/include/phantom/diagnose.h (markdown) plus the totals. --set changes one engine
+// parameter by name (see kSettable below), so that a change can be measured against its "off".
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "airtree/pipeline.h"
+#include "phantom/diagnose.h"
+#include "phantom/phantom.h"
+#include "phantom/score.h"
+
+using namespace airtree;
+
+namespace {
+
+bool set_param(ReconstructParams* p, const std::string& kv) {
+  const size_t eq = kv.find('=');
+  if (eq == std::string::npos) return false;
+  const std::string k = kv.substr(0, eq);
+  const double v = std::atof(kv.c_str() + eq + 1);
+  if (k == "filter.selected_count") p->filter.selected_count = int64_t(v);
+  else if (k == "filter.min_count") p->filter.min_count = int(v);
+  else if (k == "filter.directions") p->filter.directions = int(v);
+  else if (k == "wall.rays") p->wall.rays = int(v);
+  else if (k == "wall.edge_window") p->wall.edge_window = v;
+  else if (k == "wall.max_length_factor") p->wall.max_length_factor = v;
+  else if (k == "decimate.feature_fraction") p->decimate.feature_fraction = v;
+  else if (k == "decimate.radius") p->decimate.radius = v;
+  else if (k == "carve.max_cavity_ratio") p->carve.max_cavity_ratio = v;
+  else if (k == "carve.max_unclassified_merge") p->carve.max_unclassified_merge = uint32_t(v);
+  else if (k == "core.airway_upper_hu") p->core.airway_upper_hu = float(v);
+  else if (k == "core.stop_above_hu") p->core.stop_above_hu = float(v);
+  else if (k == "seed_count") p->seed_count = int(v);
+  else return false;
+  return true;
+}
+
+int usage() {
+  std::fputs("usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
+             "                        [--threads N] [--set NAME=VALUE]...\n", stderr);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  PhantomParams pp;
+  ReconstructParams rp;
+  rp.threads = 1;
+  double spacing[3] = {pp.spacing[0], pp.spacing[1], pp.spacing[2]};
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (i + 1 >= argc) return usage();
+    const char* v = argv[++i];
+    if (a == "--seed") pp.seed = std::strtoull(v, nullptr, 10);
+    else if (a == "--spacing") {
+      if (std::sscanf(v, "%lf,%lf,%lf", &spacing[0], &spacing[1], &spacing[2]) != 3) return usage();
+    } else if (a == "--generations") pp.generations = std::atoi(v);
+    else if (a == "--noise") pp.noise_hu = std::atof(v);
+    else if (a == "--threads") rp.threads = std::atoi(v);
+    else if (a == "--set") {
+      if (!set_param(&rp, v)) {
+        std::fprintf(stderr, "airtree-diagnose: unknown or malformed --set '%s'\n", v);
+        return 2;
+      }
+    } else return usage();
+  }
+  for (int d = 0; d < 3; ++d) {
+    pp.spacing[d] = spacing[d];
+    pp.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / spacing[d] + 0.5);
+  }
+  std::vector<int16_t> hu;
+  VolumeGeometry g;
+  PhantomTruth truth;
+  Status s = make_phantom(pp, &hu, &g, &truth);
+  if (!s.ok()) {
+    std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
+    return 1;
+  }
+  std::vector<const unsigned char*> slices(size_t(g.dims[2]));
+  for (size_t k = 0; k < slices.size(); ++k)
+    slices[k] = reinterpret_cast<const unsigned char*>(hu.data() + k * size_t(g.dims[0] * g.dims[1]));
+  VolumeView view;
+  view.geometry = g;
+  view.type = VoxelType::kI16;
+  view.slices = slices.data();
+  rp.keep_intermediates = true;
+  ReconstructResult r;
+  const auto t0 = std::chrono::steady_clock::now();
+  s = reconstruct(view, rp, Progress{}, &r);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!s.ok()) {
+    std::fprintf(stderr, "airtree-diagnose: reconstruct: %s\n", s.detail.c_str());
+    return 1;
+  }
+  // The filter's input: the K lowest-uncertainty core points (its own order, uncertainty first).
+  const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count : default_selected_count(g.voxel_count());
+  std::vector<CorePoint> selected = r.core_points;
+  std::stable_sort(selected.begin(), selected.end(),
+                   [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
+  if (int64_t(selected.size()) > k) selected.resize(size_t(k));
+  std::vector<uint8_t> mask;
+  s = rasterize_mesh(r.mesh, g, &mask);
+  if (!s.ok()) {
+    std::fprintf(stderr, "airtree-diagnose: rasterize: %s\n", s.detail.c_str());
+    return 1;
+  }
+  DiagnoseInputs in;
+  in.core = &r.core_points;
+  in.selected = &selected;
+  in.filtered = &r.filtered_points;
+  in.wall = &r.wall_points;
+  in.mask = mask.data();
+  Diagnosis d;
+  s = diagnose_reconstruction(truth, g, in, ScoreParams{}, &d);
+  if (!s.ok()) {
+    std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
+    return 1;
+  }
+  std::printf("phantom seed %llu, %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, noise %.0f HU, %zu branches; "
+              "reconstruct %.1f s (%d thread%s, with intermediates)\n",
+              (unsigned long long)pp.seed, (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2],
+              g.spacing[0], g.spacing[1], g.spacing[2], pp.noise_hu, truth.branches.size(), secs, rp.threads,
+              rp.threads == 1 ? "" : "s");
+  std::printf("core points %zu, selected %zu (%.1f %% off the airways), filtered %zu, wall %zu, decimated %zu\n",
+              r.core_points.size(), selected.size(), 100 * d.selected_outside_share, r.filtered_points.size(),
+              r.wall_points.size(), r.decimated_points.size());
+  std::printf("\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | detected | radius bias mm |\n");
+  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  for (const GenerationDiagnosis& x : d.per_generation)
+    std::printf("| %d | %lld | %.2f | %.2f | %.2f | %.2f | %.2f | %lld (%.2f) | %+.2f |\n", x.generation,
+                (long long)x.branch_count, x.core, x.selected, x.filtered, x.walled, x.carved,
+                (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm);
+  std::printf("\ntree length %.3f, branches %.3f, leakage %.4f, Dice %.3f, mask %.1f mL of %.1f mL true lumen\n",
+              d.score.tree_length_detected, d.score.branches_detected, d.score.leakage, d.dice, d.mask_volume_ml,
+              d.lumen_volume_ml);
+  return 0;
+}
