@@ -112,17 +112,17 @@ TEST_CASE("region intensities of the default phantom match the anatomy") {
   REQUIRE(n > 1000);
   MESSAGE("trachea lumen mean " << mean << " sd " << sd << " n " << n);
   CHECK(mean == doctest::Approx(-1000).epsilon(0.015));  // within 15 HU; -1024 clamping lifts it slightly
-  CHECK(sd == doctest::Approx(25).epsilon(0.3));          // the noise
-  // Right lower lung parenchyma, far below the airway tree (checked from the truth) and more than
-  // 2.5 mm (two voxels) from every vessel surface, so that neither vessels nor their blur count.
+  CHECK(sd == doctest::Approx(40).epsilon(0.3));          // the noise
+  // Right lower lung parenchyma, more than 2.5 mm from every vessel surface and 4 mm from every
+  // bronchial centreline (the tree reaches the whole lung), so that no structure or its blur counts.
   const V3 lung_lo{-56, -6, -80}, lung_hi{-36, 14, -60};
-  const double lung_c[3] = {-46, 4, -70};
-  REQUIRE(tree_dist(v.truth, lung_c) > 25);
   REQUIRE(v.truth.vessels.size() > 1000);
-  v.box_stats(lung_lo, lung_hi, [&](const double* w) { return vessel_clearance(v.truth, w) > 2.5; }, &mean, &sd, &n);
+  v.box_stats(lung_lo, lung_hi,
+              [&](const double* w) { return vessel_clearance(v.truth, w) > 2.5 && tree_dist(v.truth, w) > 4.0; },
+              &mean, &sd, &n);
   REQUIRE(n > 500);
   MESSAGE("lung parenchyma mean " << mean << " sd " << sd << " n " << n);
-  CHECK(mean == doctest::Approx(-860).epsilon(0.04));  // within ~35 HU (texture amplitude 30)
+  CHECK(mean == doctest::Approx(-850).epsilon(0.04));  // within ~35 HU (texture amplitude 30)
   // The same box with its vessels: brighter by about the vessel share times 900 HU.
   double mean_all, sd_all;
   v.box_stats(lung_lo, lung_hi, [](const double*) { return true; }, &mean_all, &sd_all, &n);
@@ -167,7 +167,7 @@ TEST_CASE("the painted lumen is exactly the truth's lumen mask, walls surround i
         if (d > t.radius_mm + 0.05 && d < t.radius_mm + t.wall_mm - 0.05) {
           ++wall;
           const int16_t h = v.hu[v.index(i, j, k)];
-          bad_wall += h < 20 || h > 60;
+          bad_wall += h < -100 || h > 50;  // walls -100..+50 HU before blur (DESIGN.md)
         }
       }
   CHECK(wall > 500);
@@ -196,9 +196,10 @@ TEST_CASE("the tree has the documented structure: generations, radii, angles and
   VolumeGeometry g;
   REQUIRE(make_phantom_truth(p, &t, &g).ok());
   const auto& b = t.branches;
-  // At most a full binary tree to generation 6; the lungs and collisions drop only a few.
-  CHECK(b.size() <= 127);
-  CHECK(b.size() >= 100);
+  // Generations 0-10; the lungs, collisions and the 0.45 mm radius floor prune the deep ones
+  // (a full binary tree would have 2047 branches).
+  CHECK(b.size() <= 2047);
+  CHECK(b.size() >= 600);
   REQUIRE(b[0].parent == -1);
   CHECK(b[0].generation == 0);
   CHECK(b[0].radius_mm == p.trachea_radius_mm);
@@ -215,11 +216,13 @@ TEST_CASE("the tree has the documented structure: generations, radii, angles and
     CHECK(b[i].generation == par.generation + 1);
     CHECK(b[i].generation <= p.generations);
     CHECK(b[i].radius_mm < par.radius_mm);
-    CHECK(b[i].radius_mm / par.radius_mm >= 0.70);
-    CHECK(b[i].radius_mm / par.radius_mm <= 0.88);
+    // Horsfield-style asymmetry: the major child 0.82 +- 0.03, the minor 0.68 +- 0.03.
+    const double ratio = b[i].radius_mm / par.radius_mm;
+    CHECK(((ratio >= 0.79 - 1e-12 && ratio <= 0.85 + 1e-12) || (ratio >= 0.65 - 1e-12 && ratio <= 0.71 + 1e-12)));
     CHECK(b[i].radius_mm >= p.min_radius_mm);
-    CHECK(b[i].wall_mm >= 0.6 - 1e-12);
-    CHECK(b[i].wall_mm >= 0.18 * b[i].radius_mm - 1e-12);
+    // Wall a fifth of the lumen diameter (growing at half that rate above a 2.5 mm radius).
+    if (b[i].radius_mm <= 2.5) CHECK(b[i].wall_mm == doctest::Approx(std::max(0.15, 0.4 * b[i].radius_mm)));
+    if (b[i].radius_mm > 2.5) CHECK(b[i].wall_mm < 0.4 * b[i].radius_mm);
     // Continuity: a child starts where its parent ends.
     for (int d = 0; d < 3; ++d) CHECK(b[i].centreline_mm.front()[d] == par.centreline_mm.back()[d]);
     if (b[i].generation >= 2) {
@@ -228,11 +231,12 @@ TEST_CASE("the tree has the documented structure: generations, radii, angles and
       double pd[3], cd[3], pl = 0, cl = 0, dp = 0;
       for (int d = 0; d < 3; ++d) pd[d] = a1[d] - a0[d], cd[d] = c1[d] - c0[d], pl += pd[d] * pd[d], cl += cd[d] * cd[d], dp += pd[d] * cd[d];
       const double angle = std::acos(dp / std::sqrt(pl * cl)) * 180 / 3.14159265358979323846;
-      CHECK(angle >= 25 - 1e-9);
-      CHECK(angle <= 45 + 1e-9);
-      const double len_over_r = std::sqrt(cl) / b[i].radius_mm;
-      CHECK(len_over_r >= 0.7 * 2.6 - 1e-9);
-      CHECK(len_over_r <= 3.4 + 1e-9);
+      CHECK(angle >= 20 - 1e-9);
+      CHECK(angle <= 60 + 1e-9);
+      // Three lumen diameters +- 20 %, shortened to 0.7 or 0.5 where the lung or a bronchus is in the way.
+      const double len_over_d = std::sqrt(cl) / (2 * b[i].radius_mm);
+      CHECK(len_over_d >= 0.5 * 0.8 * 3 - 1e-9);
+      CHECK(len_over_d <= 1.2 * 3 + 1e-9);
     }
     // Every centreline point lies inside the field of view.
     for (const V3& q : b[i].centreline_mm) {
@@ -244,6 +248,23 @@ TEST_CASE("the tree has the documented structure: generations, radii, angles and
     }
   }
   CHECK(children_of_root == 2);
+  // Calibres follow Weibel's model: the mean lumen diameter of generations 0-7 within 25 % of
+  // 18, 12.2, 8.3, 5.6, 4.5, 3.5, 2.8, 2.3 mm (generation 0: the issue's 15 mm trachea).
+  const double weibel[8] = {15.0, 12.2, 8.3, 5.6, 4.5, 3.5, 2.8, 2.3};
+  for (int gen = 0; gen <= 7; ++gen) {
+    double sum = 0;
+    int count = 0;
+    for (const PhantomBranch& x : b)
+      if (x.generation == gen) sum += 2 * x.radius_mm, ++count;
+    CAPTURE(gen);
+    REQUIRE(count > 0);
+    CHECK(std::fabs(sum / count - weibel[gen]) <= 0.25 * weibel[gen]);
+  }
+  // Deeper generations exist down to generation 10, with the wide range of calibres of an
+  // asymmetric tree.
+  int deepest = 0;
+  for (const PhantomBranch& x : b) deepest = std::max(deepest, int(x.generation));
+  CHECK(deepest == 10);
   CHECK(t.slice_gain.size() == size_t(g.dims[2]));
   for (float gk : t.slice_gain) CHECK(std::fabs(gk - 1.0f) <= p.gain_drift + 1e-6);
 }
@@ -353,7 +374,7 @@ TEST_CASE("the truth JSON lists every branch with both centreline forms") {
   CHECK(count("\"id\": ") == t.branches.size());
   CHECK(count("\"centreline_ijk\": ") == t.branches.size());
   CHECK(count("\"centreline_mm\": ") == t.branches.size());
-  CHECK(s.find("\"dims\": [160,144,160]") != std::string::npos);
+  CHECK(s.find("\"dims\": [308,277,250]") != std::string::npos);
   CHECK(s.find("\"parent\": -1") != std::string::npos);
   // Braces and brackets balance (a cheap structural check; no JSON parser in the tests).
   int depth = 0, min_depth = 0;
@@ -499,12 +520,22 @@ TEST_CASE("every lung slice of the default phantom is riddled with vessel sectio
     CHECK(sag > 30);
   }
   // Without vessels the lungs are homogeneous: the only holes are the bronchial walls cut by the
-  // slice (5 and 3 at z = -30 for seed 1).
+  // slice, at most one per branch whose wall reaches it (16 and 7 holes at z = -30 for seed 1).
   PhantomParams none;
   none.vessels = false;
   const Volume w(none);
   CHECK(w.truth.vessels.empty());
-  for (int side = -1; side <= 1; side += 2) CHECK(count_lung_holes(w, 2, -30.0, side) <= 6);
+  for (int side = -1; side <= 1; side += 2) {
+    int crossing = 0;
+    for (const PhantomBranch& b : w.truth.branches) {
+      const double z0 = b.centreline_mm.front()[2], z1 = b.centreline_mm.back()[2];
+      const double x = 0.5 * (b.centreline_mm.front()[0] + b.centreline_mm.back()[0]);
+      const double reach = b.radius_mm + b.wall_mm;  // the wall, not only the centreline, is cut
+      crossing += std::fmin(z0, z1) - reach <= -30.0 && std::fmax(z0, z1) + reach >= -30.0 && x * side > 0;
+    }
+    CAPTURE(crossing);
+    CHECK(count_lung_holes(w, 2, -30.0, side) <= crossing);
+  }
 }
 
 TEST_CASE("vessels fill a realistic share of the lungs and keep clear of the airways") {
@@ -578,7 +609,8 @@ TEST_CASE("the vascular trees branch like pulmonary vessels") {
   for (size_t i = 0; i < t.vessels.size(); ++i) {
     const PhantomVessel& v = t.vessels[i];
     CAPTURE(i);
-    CHECK(v.radius_mm >= p.vessel_min_radius_mm - 1e-12);
+    // Tree vessels stop at the minimum radius; the artery beside a bronchus has its calibre.
+    if (!v.beside_bronchus) CHECK(v.radius_mm >= p.vessel_min_radius_mm - 1e-12);
     const double len = seg_dist(v.a_mm.data(), v.b_mm, v.b_mm);
     if (v.parent < 0) {
       if (!v.beside_bronchus) ++roots[v.b_mm[0] < 0 ? 0 : 1];

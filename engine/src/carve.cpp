@@ -282,6 +282,8 @@ class Carver {
       return a.r != b.r ? a.r > b.r : a.code < b.code;
     });
     const uint32_t limit = params.max_unclassified_merge;
+    const double limit_radius = params.limit_radius_mm > 0 ? params.limit_radius_mm : 0.0;
+    const uint32_t limit_floor = std::min(limit, params.limit_floor);
     // Cavity rule (CarveParams::max_cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
     const double cavity_ratio = params.max_cavity_ratio;
@@ -295,8 +297,14 @@ class Carver {
       if (k == l) continue;
       const uint8_t ck = cls[k], cl = cls[l];
       if (ck != kUnclassified && cl != kUnclassified) continue;  // O and B never merge
-      if (ck == kBoundary && sets.size_of_root(l) > limit) continue;
-      if (cl == kBoundary && sets.size_of_root(k) > limit) continue;
+      // Size limit following the local feature size (ours; CarveParams::limit_radius_mm): the
+      // count that protects a set from B shrinks with the circumradius of the triangle being
+      // scanned, i.e. with the calibre of the airway the merge happens in.
+      uint32_t lim = limit;
+      if (limit_radius > 0 && f.r < limit_radius)
+        lim = std::max<uint32_t>(limit_floor, uint32_t(double(limit) * f.r / limit_radius));
+      if (ck == kBoundary && sets.size_of_root(l) > lim) continue;
+      if (cl == kBoundary && sets.size_of_root(k) > lim) continue;
       if (cavity_rule) {
         if (ck == kUnclassified && cl == kUnclassified) {
           const double w = std::max({widest[k], widest[l], f.r});

@@ -44,6 +44,10 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const 
                   "wall points: max_length_factor = " + std::to_string(p.max_length_factor));
   AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
                   "wall points: edge_window = " + std::to_string(p.edge_window));
+  AIRTREE_FAIL_IF(!(p.min_length_factor >= 0 && p.min_length_factor <= 100), StatusCode::kInvalidArgument,
+                  "wall points: min_length_factor = " + std::to_string(p.min_length_factor));
+  AIRTREE_FAIL_IF(!(p.ridge_shift >= 0 && p.ridge_shift <= 1), StatusCode::kInvalidArgument,
+                  "wall points: ridge_shift = " + std::to_string(p.ridge_shift));
   AIRTREE_FAIL_IF(p.threads < 1 || p.threads > 1024, StatusCode::kInvalidArgument,
                   "wall points: threads = " + std::to_string(p.threads));
   AIRTREE_FAIL_IF(cores.size() > (size_t(1) << 40) / size_t(p.rays), StatusCode::kLimitExceeded,
@@ -120,7 +124,8 @@ class BlockGrid {
 template <typename Sampler>
 bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
-              double t_max, double edge_window, float q_value, WallPoint* w) {
+              double t_min, double t_max, double edge_window, double ridge_shift, float q_value,
+              WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -188,6 +193,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
     const float value = v.sample(p[0], p[1], p[2]);
     if (value >= threshold) {
       t_cross = bisect(t_prev, t, threshold);
+      if (t_cross < t_min) return false;  // inside the core point's own lumen: dropped
       at(t_cross, p);
       crossed = true;
       break;
@@ -209,11 +215,16 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
     const double t_end = std::min(t_cross + edge_window, t_exit);
     float peak = threshold;
     double t_peak = t_cross;
+    bool ridge = false;  // the intensity fell clearly after the maximum: a wall with lung beyond
     for (double t = t_cross + h; t <= t_end; t += h) {
       at(t, p);
       const float value = v.sample(p[0], p[1], p[2]);
-      if (value > peak) peak = value, t_peak = t;
-      else if (value < peak - 0.2f * (peak - threshold)) break;  // clearly past the first maximum
+      if (value > peak) {
+        peak = value, t_peak = t;
+      } else if (value < peak - 0.2f * (peak - threshold)) {  // clearly past the first maximum
+        ridge = true;
+        break;
+      }
     }
     const float half = 0.5f * (low + peak);
     double t_edge = t_cross;
@@ -229,7 +240,16 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
         lo = t;
       }
       t_edge = bisect(lo, up, half);
+      // Ridge shift (ours, beyond the paper): where the wall is a ridge between the lumen and
+      // the lung (thin bronchial wall, a fifth of the lumen diameter), the blur spreads it into a
+      // bump whose inner half-maximum lies about 1.2 sigma inside the wall's centre, i.e. well
+      // inside the true lumen edge once the wall is thinner than the blur (generation-4..7
+      // bronchi came out 0.3-0.45 mm narrow at 0.65-1 mm voxels, wall points included). Move the
+      // point the share ridge_shift of the way from that half maximum to the ridge's crest.
+      // A wall backed by soft tissue (no fall after the maximum) is a step: the half maximum is
+      // its edge and the point stays there.
     }
+    if (ridge && ridge_shift > 0) t_edge += ridge_shift * std::max(0.0, t_peak - t_edge);
     at(t_edge, p);
   }
   w->x = float(p[0]);
@@ -267,6 +287,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
       const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
       const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
       const double t_max = p.max_length_factor > 0 ? p.max_length_factor * disk_radius + 2.0 * unit : INFINITY;
+      const double t_min = p.min_length_factor * disk_radius;
       Rng rng(p.seed, i);
       uint32_t kept = 0;
       for (size_t r = 0; r < rays; ++r) {
@@ -274,7 +295,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
         rng.unit_vector(d);
         const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
         WallPoint& w = slots[i * rays + kept];
-        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_max, edge_window, q_value, &w)) {
+        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_min, t_max, edge_window, p.ridge_shift,
+                     q_value, &w)) {
           w.uncertainty = c.uncertainty;
           w.feature_mm = float(disk_radius);
           ++kept;

@@ -31,9 +31,12 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
   const double v = std::atof(kv.c_str() + eq + 1);
   if (k == "filter.selected_count") p->filter.selected_count = int64_t(v);
   else if (k == "filter.min_count") p->filter.min_count = int(v);
+  else if (k == "filter.min_size") p->filter.min_size = int(v);
   else if (k == "filter.directions") p->filter.directions = int(v);
   else if (k == "wall.rays") p->wall.rays = int(v);
   else if (k == "wall.edge_window") p->wall.edge_window = v;
+  else if (k == "wall.ridge_shift") p->wall.ridge_shift = v;
+  else if (k == "wall.min_length_factor") p->wall.min_length_factor = v;
   else if (k == "wall.max_length_factor") p->wall.max_length_factor = v;
   else if (k == "decimate.feature_fraction") p->decimate.feature_fraction = v;
   else if (k == "decimate.radius") p->decimate.radius = v;
@@ -42,6 +45,9 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
   else if (k == "core.airway_upper_hu") p->core.airway_upper_hu = float(v);
   else if (k == "core.stop_above_hu") p->core.stop_above_hu = float(v);
   else if (k == "seed_count") p->seed_count = int(v);
+  else if (k == "carve.limit_radius_mm") p->carve.limit_radius_mm = v;
+  else if (k == "carve.limit_floor") p->carve.limit_floor = uint32_t(v);
+  else if (k == "carve.keep_largest_component") p->carve.keep_largest_component = v != 0;
   else return false;
   return true;
 }
@@ -106,7 +112,9 @@ int main(int argc, char** argv) {
   }
   // The filter's input: the K lowest-uncertainty core points (its own order, uncertainty first).
   const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count : default_selected_count(g.voxel_count());
-  std::vector<CorePoint> selected = r.core_points;
+  std::vector<CorePoint> selected;
+  for (const CorePoint& c : r.core_points)
+    if (c.size >= uint32_t(std::max(1, rp.filter.min_size))) selected.push_back(c);
   std::stable_sort(selected.begin(), selected.end(),
                    [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
   if (int64_t(selected.size()) > k) selected.resize(size_t(k));
@@ -136,12 +144,12 @@ int main(int argc, char** argv) {
   std::printf("core points %zu, selected %zu (%.1f %% off the airways), filtered %zu, wall %zu, decimated %zu\n",
               r.core_points.size(), selected.size(), 100 * d.selected_outside_share, r.filtered_points.size(),
               r.wall_points.size(), r.decimated_points.size());
-  std::printf("\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | detected | radius bias mm |\n");
-  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::printf("\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | detected | radius bias mm | wall offset mm | wall inside |\n");
+  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const GenerationDiagnosis& x : d.per_generation)
-    std::printf("| %d | %lld | %.2f | %.2f | %.2f | %.2f | %.2f | %lld (%.2f) | %+.2f |\n", x.generation,
+    std::printf("| %d | %lld | %.2f | %.2f | %.2f | %.2f | %.2f | %lld (%.2f) | %+.2f | %+.2f | %.2f |\n", x.generation,
                 (long long)x.branch_count, x.core, x.selected, x.filtered, x.walled, x.carved,
-                (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm);
+                (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm, x.wall_offset_mm, x.wall_inside);
   std::printf("\ntree length %.3f, branches %.3f, leakage %.4f, Dice %.3f, mask %.1f mL of %.1f mL true lumen\n",
               d.score.tree_length_detected, d.score.branches_detected, d.score.leakage, d.dice, d.mask_volume_ml,
               d.lumen_volume_ml);

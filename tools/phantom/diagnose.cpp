@@ -289,6 +289,26 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
       out.per_generation[g].radius_bias_mm = median(bias[g]);
     }
 
+    if (inputs.wall && !inputs.wall->empty()) {
+      const SegGrid near(segs, 3.0 * ms + 1.0);
+      std::vector<std::vector<double>> off(gens);
+      std::vector<double> inside(gens, 0.0);
+      for (const WallPoint& w : *inputs.wall) {
+        const double ijk[3] = {w.x, w.y, w.z};
+        double p[3];
+        geometry.index_to_world(ijk, p);
+        double sd = 0;
+        const int32_t b = near.nearest(V3{p[0], p[1], p[2]}, &sd);
+        if (b < 0 || std::fabs(sd) > 3.0 * ms) continue;
+        const PhantomBranch& br = truth.branches[size_t(b)];
+        off[size_t(br.generation)].push_back(sd);
+        if (sd < -0.5 * br.radius_mm) inside[size_t(br.generation)] += 1;
+      }
+      for (size_t g = 0; g < gens; ++g) {
+        out.per_generation[g].wall_offset_mm = median(off[g]);
+        out.per_generation[g].wall_inside = off[g].empty() ? 0.0 : inside[g] / double(off[g].size());
+      }
+    }
     if (inputs.selected && !inputs.selected->empty()) {
       const SegGrid far(segs, 3.0 * ms + 1.0);
       uint64_t outside = 0;

@@ -72,6 +72,13 @@ struct CarveParams {
   // LIDC-IDRI-0001, the parenchyma pockets 4.1 to 9.0 (phantom) and 6.9, 8.5 (the two blobs
   // beside LIDC-IDRI-0001's left main bronchus). 0 = off (the paper).
   double max_cavity_ratio = 3.5;
+  // Ours, beyond the paper: the size limit follows the local feature size. Scanning a triangle
+  // of circumradius r < limit_radius_mm (physical), the limit is max(limit_floor,
+  // max_unclassified_merge * r / limit_radius_mm): a thin bronchus holds few tetrahedra across
+  // its lumen, which B otherwise eats from its open distal end and from every gap in its wall
+  // sampling before they add up to max_unclassified_merge. 0 = the paper's fixed limit.
+  double limit_radius_mm = 6.0;
+  uint32_t limit_floor = 10;
 };
 
 struct CarveStats {

@@ -54,6 +54,13 @@ struct GenerationDiagnosis {
   double branches_detected = 0;
   int64_t radius_branch_count = 0;  // detected branches with a radius estimate
   double radius_bias_mm = 0;        // median over them of (mask radius - true radius); 0 if none
+  // Median signed distance (mm) of the wall points to the true lumen surface of this generation's
+  // branches (wall points within 3 mean spacings of a lumen surface, assigned to the nearest one;
+  // positive = outside the lumen); 0 when none.
+  double wall_offset_mm = 0;
+  // Share of those wall points deeper than half the lumen radius inside the lumen (rays stopped
+  // by noise or partial volume inside the airway: they split its tetrahedra).
+  double wall_inside = 0;
 };
 
 struct Diagnosis {
