@@ -2,11 +2,13 @@
 // (ATM'22-style), and check determinism across thread counts.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <vector>
 
 #include "phantom/phantom.h"
 #include "airtree/pipeline.h"
+#include "phantom/diagnose.h"
 #include "phantom/score.h"
 #include "e2e_util.h"
 
@@ -21,9 +23,16 @@ struct PhantomRun {
   Status status;
 };
 
-void run_default_phantom(int threads, PhantomRun* run, uint64_t seed = 1) {
+// The default phantom (issue 10's case: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10)
+// or, with spacing_xy > 0, the same anatomy on a grid of that spacing (z: 1.25 x it).
+void run_phantom(int threads, PhantomRun* run, uint64_t seed = 1, double spacing_xy = 0) {
   PhantomParams pp;
   pp.seed = seed;
+  if (spacing_xy > 0) {
+    pp.spacing[0] = pp.spacing[1] = spacing_xy;
+    pp.spacing[2] = 1.25 * spacing_xy;
+    for (int d = 0; d < 3; ++d) pp.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / pp.spacing[d] + 0.5);
+  }
   VolumeGeometry g;
   REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
   run->volume.attach(g);
@@ -32,65 +41,86 @@ void run_default_phantom(int threads, PhantomRun* run, uint64_t seed = 1) {
   run->status = reconstruct(run->volume.view, rp, Progress{}, &run->result);
 }
 
-AirwayScore score_run(PhantomRun& run) {
+Diagnosis diagnose_run(PhantomRun& run) {
   const VolumeGeometry& g = run.volume.view.geometry;
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(run.result.mesh, g, &mask).ok());
-  AirwayScore score;
-  REQUIRE(score_airway_mask(mask.data(), g, run.truth, ScoreParams{}, &score).ok());
-  for (const GenerationScore& gs : score.per_generation)
-    MESSAGE("generation " << gs.generation << ": length " << gs.tree_length_detected << ", branches "
-                          << gs.branches_detected_count << "/" << gs.branch_count);
-  MESSAGE("tree length detected " << score.tree_length_detected << ", branches detected "
-                                  << score.branches_detected << ", leakage " << score.leakage
-                                  << ", mesh " << run.result.mesh.triangle_count() << " triangles");
-  return score;
+  DiagnoseInputs in;
+  in.mask = mask.data();
+  Diagnosis d;
+  REQUIRE(diagnose_reconstruction(run.truth, g, in, ScoreParams{}, &d).ok());
+  for (const GenerationDiagnosis& x : d.per_generation)
+    MESSAGE("generation " << x.generation << ": branches " << x.branches_detected_count << "/" << x.branch_count
+                          << ", length " << x.carved << ", radius bias " << x.radius_bias_mm << " mm");
+  MESSAGE("tree length detected " << d.score.tree_length_detected << ", branches detected "
+                                  << d.score.branches_detected << ", leakage " << d.score.leakage << ", Dice "
+                                  << d.dice << ", mask " << d.mask_volume_ml << " of " << d.lumen_volume_ml
+                                  << " mL, mesh " << run.result.mesh.triangle_count() << " triangles");
+  return d;
 }
 
 }  // namespace
 
-TEST_CASE("the default phantom's airway tree is recovered with little leakage") {
-  PhantomRun run;
-  run_default_phantom(2, &run);
-  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
-  const AirwayScore score = score_run(run);
-  CHECK(run.result.mesh_stats.closed);
-  // Issue targets: tree length >= 0.80, branches >= 0.70, leakage <= 0.03. Measured with the
-  // defaults: 0.936, 0.825, 0; generations 0-5 are complete, the misses are generation 6
-  // (lumen radius 1.5-2.7 mm, 4-8 mm long). Without the half-maximum edge of the wall points
-  // (WallPointParams::edge_window = 0) branches fall to 0.64; without the cavity rule of the
-  // carving (CarveParams::max_cavity_ratio = 0) leakage is 0.012 (a pocket of parenchyma).
-  CHECK(score.tree_length_detected >= 0.80);
-  CHECK(score.branches_detected >= 0.70);
-  CHECK(score.leakage <= 0.03);
-  for (const GenerationScore& gs : score.per_generation)
-    if (gs.generation <= 4) CHECK(gs.branches_detected_count == gs.branch_count);
-}
-
-TEST_CASE("the quality targets hold on phantoms of other seeds") {
-  // Measured: seed 2 tree length 0.93, branches 0.80, leakage 0.003; seed 3 0.93, 0.80, 0.001.
-  // Without the cavity rule of the carving (CarveParams::max_cavity_ratio = 0) seed 2 leaks one
-  // 1.7 mL pocket of lung parenchyma walled in by vessels next to a generation-5 bronchus (ijk
-  // 51,93,44; leakage 0.052): its core points pass every test of an airway, and the carving
-  // joined it through a gap in the thin wall between them.
-  for (uint64_t seed : {2u, 3u}) {
+TEST_CASE("the realistic phantom's tree is recovered generation by generation on seeds 1 to 3") {
+  // Issue 10's case. Floors: what the defaults reach on all three seeds (measured: generation 5
+  // 26/27, 29/30, 29/29; generation 6 0.78, 0.87, 0.79; generation 7 0.33, 0.29, 0.37; tree length
+  // 0.41, 0.43, 0.44; branches 0.18, 0.18, 0.19; leakage 0.002, 0.003, 0.015; Dice 0.93, 0.93, 0.92;
+  // mask volume 10 %, 10 %, 9 % below the true lumen). Before the small-airway work (ridge shift,
+  // minimum ray length, minimum component size, feature-size carving limit set to 0) generation 6
+  // was 0.61-0.68, generation 7 0.10-0.20, branches 0.13-0.16, Dice 0.92, and generations 4-6 came
+  // out 0.15-0.30 mm narrow. The issue's targets for generations 6-8 and the whole tree are not
+  // reached (docs/small_airways.md says where the rest is lost).
+  for (uint64_t seed : {1u, 2u, 3u}) {
     CAPTURE(seed);
     PhantomRun run;
-    run_default_phantom(2, &run, seed);
+    run_phantom(2, &run, seed);
     REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
-    const AirwayScore score = score_run(run);
-    CHECK(score.tree_length_detected >= 0.80);
-    CHECK(score.branches_detected >= 0.70);
-    CHECK(score.leakage <= 0.03);
+    CHECK(run.result.mesh_stats.closed);
+    const Diagnosis d = diagnose_run(run);
+    const auto& gen = d.per_generation;
+    REQUIRE(gen.size() == 11);
+    for (int g = 0; g <= 4; ++g) CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+    CHECK(gen[5].branches_detected >= 0.95);
+    CHECK(gen[6].branches_detected >= 0.75);
+    CHECK(gen[7].branches_detected >= 0.25);
+    CHECK(d.score.tree_length_detected >= 0.40);
+    CHECK(d.score.branches_detected >= 0.17);
+    CHECK(d.score.leakage <= 0.02);
+    CHECK(d.dice >= 0.91);
+    CHECK(d.mask_volume_ml >= 0.88 * d.lumen_volume_ml);
+    CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
+    // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-5, 0.2 mm
+    // for generation 6 (measured -0.17, -0.18, -0.17).
+    for (int g = 0; g <= 5; ++g) {
+      CAPTURE(g);
+      CHECK(std::fabs(gen[size_t(g)].radius_bias_mm) <= 0.15);
+    }
+    CHECK(std::fabs(gen[6].radius_bias_mm) <= 0.20);
   }
+}
+
+TEST_CASE("at a routine 1 x 1 x 1.25 mm protocol generations 0 to 4 are recovered") {
+  // Measured with the defaults on seeds 1-3: generations 0-3 complete, generation 4 15/16,
+  // generation 5 0.62-0.67 (before: 0.30-0.43), leakage 0.011-0.022. The issue's target of 0.95
+  // for generations 0-5 is not reached at this resolution.
+  PhantomRun run;
+  run_phantom(2, &run, 1, 1.0);
+  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+  const Diagnosis d = diagnose_run(run);
+  const auto& gen = d.per_generation;
+  for (int g = 0; g <= 3; ++g) CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+  CHECK(gen[4].branches_detected >= 0.90);
+  CHECK(gen[5].branches_detected >= 0.55);
+  CHECK(d.score.leakage <= 0.02);
 }
 
 TEST_CASE("one and two threads give the same mesh on the phantom") {
   PhantomRun one, two;
-  run_default_phantom(1, &one);
-  run_default_phantom(2, &two);
+  run_phantom(1, &one, 1, 1.25);
+  run_phantom(2, &two, 1, 1.25);
   REQUIRE(one.status.ok());
   REQUIRE(two.status.ok());
+  CHECK(one.result.mesh.triangle_count() > 1000);
   CHECK(one.result.mesh.vertices == two.result.mesh.vertices);
   CHECK(one.result.mesh.triangles == two.result.mesh.triangles);
 }

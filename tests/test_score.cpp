@@ -18,7 +18,11 @@ struct Fixture {
   VolumeGeometry geometry;
   std::vector<uint8_t> lumen;
   Fixture() {
-    REQUIRE(make_phantom_truth(PhantomParams{}, &truth, &geometry).ok());
+    // Branches at least 0.65 mm in radius: the voxel nearest to a centreline sample lies within
+    // half a voxel diagonal (0.61 mm on the default grid), so the true lumen mask holds every sample.
+    PhantomParams p;
+    p.min_radius_mm = 0.65;
+    REQUIRE(make_phantom_truth(p, &truth, &geometry).ok());
     REQUIRE(phantom_lumen_mask(truth, geometry, &lumen).ok());
   }
   AirwayScore score(const std::vector<uint8_t>& mask) const {

@@ -81,17 +81,10 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   AIRTREE_TRY(validate(in, g, p));
   out->clear();
   const int64_t k_want = p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
-  const size_t k_all = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
+  const size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
 
   std::vector<uint32_t> order(in.size());
   std::iota(order.begin(), order.end(), 0u);
-  if (p.min_size > 1) {
-    // Ours: components below min_size pixels are not candidates for C (see CoreFilterParams).
-    order.erase(std::remove_if(order.begin(), order.end(),
-                               [&](uint32_t i) { return in[i].size < uint32_t(p.min_size); }),
-                order.end());
-  }
-  const size_t k = std::min(k_all, order.size());
   if (k < order.size()) {
     std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(), ByUncertainty{&in});
     order.resize(k);

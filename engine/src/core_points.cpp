@@ -157,13 +157,15 @@ inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
 }
 
 void process_slice(Worker& w, const float* image, int width, int height, float upper, float stop_above,
-                   int o, int64_t s, size_t max_points, uint64_t max_size) {
+                   int o, int64_t s, size_t max_points, uint64_t max_size, uint32_t min_size) {
   w.slice_points.clear();
   w.topology.reset(image, width, height);
   w.topology.run(upper, &w.slice_points, stop_above);
-  if (max_size > 0)
+  if (max_size > 0 || min_size > 1)
     w.slice_points.erase(std::remove_if(w.slice_points.begin(), w.slice_points.end(),
-                                        [&](const SliceCorePoint& q) { return q.size > max_size; }),
+                                        [&](const SliceCorePoint& q) {
+                                          return (max_size > 0 && q.size > max_size) || q.size < min_size;
+                                        }),
                          w.slice_points.end());
   const size_t need = w.points.size() + w.slice_points.size();
   if (max_points > 0 && need > w.points.capacity()) {
@@ -237,7 +239,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
-                        stop_above, o, s0 + b, max_points, max_size[o]);
+                        stop_above, o, s0 + b, max_points, max_size[o], params.min_component_pixels);
         });
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
@@ -248,7 +250,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
           process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu,
-                        stop_above, o, s, max_points, max_size[o]);
+                        stop_above, o, s, max_points, max_size[o], params.min_component_pixels);
         });
       }
       for (const Worker& w : workers)

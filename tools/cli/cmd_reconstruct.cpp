@@ -108,6 +108,22 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_int(v, 0, UINT32_MAX, &n)) return bad("--size-limit");
     p.carve.max_unclassified_merge = uint32_t(n);
   }
+  if (a.take("--ridge-shift", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 1) return bad("--ridge-shift");
+    p.wall.ridge_shift = d;
+  }
+  if (a.take("--min-ray-length", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--min-ray-length");
+    p.wall.min_length_factor = d;
+  }
+  if (a.take("--min-size", &v)) {
+    if (!parse_int(v, 0, 1000000, &n)) return bad("--min-size");
+    p.core.min_component_pixels = uint32_t(n);
+  }
+  if (a.take("--limit-radius", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--limit-radius");
+    p.carve.limit_radius_mm = d;
+  }
   if (a.take("--seeds", &v)) {
     if (!parse_int(v, 1, 1000000, &n)) return bad("--seeds");
     p.seed_count = int(n);
@@ -194,14 +210,18 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
       .key("tolerance").value(p.wall.tolerance)
       .key("max_length_factor").value(p.wall.max_length_factor)
       .key("edge_window").value(p.wall.edge_window)
+      .key("ridge_shift").value(p.wall.ridge_shift)
+      .key("min_length_factor").value(p.wall.min_length_factor)
       .end_object();
   w.key("decimate_radius").value(p.decimate.radius);
   w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);
   w.key("carve_size_limit").value(uint64_t(p.carve.max_unclassified_merge));
   w.key("carve_max_tet_radius_mm").value(p.carve.max_airway_tet_radius_mm);
   w.key("carve_max_cavity_ratio").value(p.carve.max_cavity_ratio);
+  w.key("carve_limit_radius_mm").value(p.carve.limit_radius_mm);
   w.key("core_max_component_area_mm2").value(p.core.max_component_area_mm2);
   w.key("core_stop_above_hu").value(double(p.core.stop_above_hu));
+  w.key("core_min_component_pixels").value(uint64_t(p.core.min_component_pixels));
   w.key("seed_count").value(p.seed_count);
   w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();

@@ -31,7 +31,7 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
   const double v = std::atof(kv.c_str() + eq + 1);
   if (k == "filter.selected_count") p->filter.selected_count = int64_t(v);
   else if (k == "filter.min_count") p->filter.min_count = int(v);
-  else if (k == "filter.min_size") p->filter.min_size = int(v);
+  else if (k == "core.min_component_pixels") p->core.min_component_pixels = uint32_t(v);
   else if (k == "filter.directions") p->filter.directions = int(v);
   else if (k == "wall.rays") p->wall.rays = int(v);
   else if (k == "wall.edge_window") p->wall.edge_window = v;
@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
   const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count : default_selected_count(g.voxel_count());
   std::vector<CorePoint> selected;
   for (const CorePoint& c : r.core_points)
-    if (c.size >= uint32_t(std::max(1, rp.filter.min_size))) selected.push_back(c);
+    selected.push_back(c);
   std::stable_sort(selected.begin(), selected.end(),
                    [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
   if (int64_t(selected.size()) > k) selected.resize(size_t(k));

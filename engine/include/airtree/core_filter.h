@@ -19,9 +19,6 @@ struct CoreFilterParams {
   int min_count = 8;           // N: the best count must exceed this
   uint64_t seed = 1;
   int threads = 1;
-  // Ours, beyond the paper: core points of components smaller than min_size pixels are not
-  // candidates for C. 0 or 1 = every core point (the paper).
-  int min_size = 2;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
