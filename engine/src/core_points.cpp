@@ -187,6 +187,14 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
                                                                 : std::numeric_limits<float>::infinity();
   // Largest admissible component per orientation, in pixels (0 = no limit).
   uint64_t max_size[3] = {0, 0, 0};
+  // Smallest admitted component per orientation (pixels): min_component_area_mm2 over the pixel area.
+  uint32_t min_size[3] = {0, 0, 0};
+  for (int o = 0; o < 3; ++o) {
+    const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] * vol.geometry.spacing[2] /
+                              vol.geometry.spacing[o];
+    if (params.min_component_area_mm2 > 0 && pixel_area > 0)
+      min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
+  }
   if (params.max_component_area_mm2 > 0)
     for (int o = 0; o < 3; ++o) {
       const double* sp = vol.geometry.spacing;
@@ -239,7 +247,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
         });
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
-                        stop_above, o, s0 + b, max_points, max_size[o], params.min_component_pixels);
+                        stop_above, o, s0 + b, max_points, max_size[o], min_size[o]);
         });
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
@@ -250,7 +258,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
           process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu,
-                        stop_above, o, s, max_points, max_size[o], params.min_component_pixels);
+                        stop_above, o, s, max_points, max_size[o], min_size[o]);
         });
       }
       for (const Worker& w : workers)

@@ -116,9 +116,9 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--min-ray-length");
     p.wall.min_length_factor = d;
   }
-  if (a.take("--min-size", &v)) {
-    if (!parse_int(v, 0, 1000000, &n)) return bad("--min-size");
-    p.core.min_component_pixels = uint32_t(n);
+  if (a.take("--min-area", &v)) {
+    if (!parse_double(v, &d) || d < 0 || d > 1e6) return bad("--min-area");
+    p.core.min_component_area_mm2 = d;
   }
   if (a.take("--limit-radius", &v)) {
     if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--limit-radius");
@@ -221,7 +221,7 @@ void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
   w.key("carve_limit_radius_mm").value(p.carve.limit_radius_mm);
   w.key("core_max_component_area_mm2").value(p.core.max_component_area_mm2);
   w.key("core_stop_above_hu").value(double(p.core.stop_above_hu));
-  w.key("core_min_component_pixels").value(uint64_t(p.core.min_component_pixels));
+  w.key("core_min_component_area_mm2").value(p.core.min_component_area_mm2);
   w.key("seed_count").value(p.seed_count);
   w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();

@@ -29,7 +29,7 @@ const char kUsage[] =
     "  beyond the paper (0 = the paper's rule; for --stop-hu, inf):\n"
     "  --max-area MM2 (1200)  --ray-length FACTOR (3)  --max-tet-radius MM (20)  --stop-hu HU (-400)\n"
     "  --edge-window SPACINGS (2)  --decimate-feature FRACTION (0.1)  --cavity-ratio R (3.5)\n"
-    "  --ridge-shift F (0.5)  --min-ray-length FACTOR (0.5)  --min-size PIXELS (2)  --limit-radius MM (6)\n"
+    "  --ridge-shift F (0.5)  --min-ray-length FACTOR (0)  --min-area MM2 (0.6)  --limit-radius MM (6)\n"
     "exit codes: 0 ok, 1 failure writing outputs or internal error, 2 usage, 3 unreadable or\n"
     "  invalid input, 4 no airway found, 5 memory or size limit reached\n";
 

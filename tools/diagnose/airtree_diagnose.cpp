@@ -31,7 +31,7 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
   const double v = std::atof(kv.c_str() + eq + 1);
   if (k == "filter.selected_count") p->filter.selected_count = int64_t(v);
   else if (k == "filter.min_count") p->filter.min_count = int(v);
-  else if (k == "core.min_component_pixels") p->core.min_component_pixels = uint32_t(v);
+  else if (k == "core.min_component_area_mm2") p->core.min_component_area_mm2 = v;
   else if (k == "filter.directions") p->filter.directions = int(v);
   else if (k == "wall.rays") p->wall.rays = int(v);
   else if (k == "wall.edge_window") p->wall.edge_window = v;

@@ -44,13 +44,14 @@ struct CorePointParams {
   // branches 0.60 -> 0.66, leakage 0.010 -> 0; LIDC-IDRI-0001 32.6 -> 33.3 mL. +inf or NaN =
   // process every pixel.
   float stop_above_hu = -400.0f;
-  // Ours, beyond the paper: a component of fewer pixels than this yields no core point. At its
-  // slowest expansion a single-pixel component is a local minimum: in the lung's noise there are
-  // hundreds of thousands of them, and their low uncertainty took 60 % of the K selected points on
-  // the 0.65 mm phantom, crowding out the 3-8 pixel sections of generation 6-7 bronchi (which then
-  // lacked the points to be walled and carved). Generation-8 sections of 1 pixel are lost with
-  // them (they were rarely selected anyway). 0 or 1 = every component (the paper).
-  uint32_t min_component_pixels = 2;
+  // Ours, beyond the paper: a component whose area (size pixels x the slice's pixel area) is
+  // below this yields no core point. A single pixel of a thin-slice scan (0.42 mm^2 at 0.65 mm)
+  // at its slowest expansion is a local minimum: in the lung's noise there are hundreds of
+  // thousands of them, and their low uncertainty took 60 % of the K selected points on the
+  // 0.65 mm phantom, crowding out the 3-8 pixel sections of generation 6-7 bronchi. In mm^2, not
+  // pixels: on coarse scans (2-4 mm pixels) one pixel is a segmental bronchus. 0 = every
+  // component (the paper).
+  double min_component_area_mm2 = 0.6;
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).

@@ -30,15 +30,20 @@ struct WallPointParams {
   // Ours, beyond the paper: where the ray's rise is a ridge (the intensity falls clearly after
   // its first maximum: a thin wall with lung beyond), move the half-maximum point this share of
   // the way to the ridge's crest, since blur puts the half maximum of a wall thinner than the
-  // blur inside the lumen. 0 = the half maximum (needs edge_window > 0).
+  // blur inside the lumen; only a thin ridge (crest within one mean spacing of the half maximum)
+  // moves. 0 = the half maximum (needs edge_window > 0).
   double ridge_shift = 0.5;
+  // The ridge shift applies only when the smallest spacing is at most this (mm): on coarse scans
+  // (2.7-4 mm voxels) a "thin ridge" within a voxel is any nearby structure and the shift made
+  // the carving leak (60 -> 500 mL on the elastix hemithorax).
+  double ridge_max_spacing_mm = 1.0;
   // Ours, beyond the paper: a ray whose threshold crossing lies closer to its core point than
   // min_length_factor * r (r as for max_length_factor) is dropped. The wall of the core point's
   // own airway is at least about r away (r is the radius of the disk of the slice component's
   // area; an oblique cut only lengthens it), so such a crossing lies inside the lumen: in a
   // small bronchus, whose centre partial volume lifts to about the separating threshold, the
   // first brighter sample. Those points split the lumen's tetrahedra. 0 = keep every ray (the paper).
-  double min_length_factor = 0.5;
+  double min_length_factor = 0.0;
   // Ours, beyond the paper: a ray longer than max_length_factor * r + 2 mean spacings, with r
   // the radius of the disk of the core point's component area (size pixels of its slice), is
   // dropped instead of marching on. Where an airway wall is thin or blurred below the threshold,
