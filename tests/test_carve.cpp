@@ -396,7 +396,8 @@ namespace {
 std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
                                                  const Tetrahedralization& t,
                                                  const std::vector<float>& seeds, uint32_t limit,
-                                                 double max_tet_radius = 0, double cavity_ratio = 0) {
+                                                 double max_tet_radius = 0, double cavity_ratio = 0,
+                                                 double limit_radius = 0, uint32_t limit_floor = 0) {
   const size_t n = t.tet_count();
   auto P = [&](uint32_t v, int a) { return double(xyz[3 * size_t(v) + a]); };
   auto orient = [&](const double* a, const double* b, const double* c, const double* d) {
@@ -461,6 +462,8 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
       }
       if (inside) label[k] = lo;
     }
+  // As carve_surface: no seed in a non-B tetrahedron means no airway (kNoAirway, empty).
+  if (std::find(label.begin(), label.end(), lo) == label.end()) return {};
   std::map<uint32_t, int> cls_of = {{lb, B}, {lo, O}};
   auto klass = [&](uint32_t l) { auto it = cls_of.find(l); return it == cls_of.end() ? U : it->second; };
   struct F { double r; size_t k; int i; };
@@ -494,8 +497,12 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
     const int ck = klass(kl), cl = klass(ll);
     if (ck != U && cl != U) continue;
     auto size = [&](uint32_t l) { return size_t(std::count(label.begin(), label.end(), l)); };
-    if (ck == B && size(ll) > limit) continue;
-    if (cl == B && size(kl) > limit) continue;
+    // The size limit following the local feature size: smaller for narrower triangles.
+    uint32_t lim = limit;
+    if (limit_radius > 0 && f.r < limit_radius)
+      lim = std::max(std::min(limit, limit_floor), uint32_t(double(limit) * f.r / limit_radius));
+    if (ck == B && size(ll) > lim) continue;
+    if (cl == B && size(kl) > lim) continue;
     uint32_t keep = ck != U ? kl : ll, drop = keep == kl ? ll : kl;
     if (cavity_ratio > 0) {
       if (ck == U && cl == U) {
@@ -549,11 +556,15 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     params.max_airway_tet_radius_mm = trial % 2 ? 2.5 : 0.0;
     // The cavity rule: off, the default, and a ratio low enough to fire often in random clouds.
     params.max_cavity_ratio = trial % 3 == 0 ? 0.0 : trial % 3 == 1 ? CarveParams().max_cavity_ratio : 1.5;
+    // The feature-size limit: off, or below the largest radii so that it changes merges.
+    params.limit_radius_mm = trial % 5 < 2 ? 0.0 : 4.0;
+    params.limit_floor = uint32_t(1 + trial % 3);
+    params.limit_max_spacing_mm = 1e9;
     TriMesh m;
     CarveStats st;
     airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, &m, &st);
     const auto expected = naive_carve(xyz, t, seeds, limit, params.max_airway_tet_radius_mm,
-                                      params.max_cavity_ratio);
+                                      params.max_cavity_ratio, params.limit_radius_mm, params.limit_floor);
     if (trial % 2) oversized_seen += st.oversized_tets;
     if (params.max_cavity_ratio == 0) CHECK(st.cavities == 0);
     cavities_seen += st.cavities;

@@ -63,13 +63,13 @@ Diagnosis diagnose_run(PhantomRun& run) {
 
 TEST_CASE("the realistic phantom's tree is recovered generation by generation on seeds 1 to 3") {
   // Issue 10's case. Floors: what the defaults reach on all three seeds (measured: generation 5
-  // 26/27, 29/30, 29/29; generation 6 0.78, 0.87, 0.79; generation 7 0.33, 0.29, 0.37; tree length
-  // 0.41, 0.43, 0.44; branches 0.18, 0.18, 0.19; leakage 0.002, 0.003, 0.015; Dice 0.93, 0.93, 0.92;
-  // mask volume 10 %, 10 %, 9 % below the true lumen). Before the small-airway work (ridge shift,
-  // minimum ray length, minimum component size, feature-size carving limit set to 0) generation 6
-  // was 0.61-0.68, generation 7 0.10-0.20, branches 0.13-0.16, Dice 0.92, and generations 4-6 came
-  // out 0.15-0.30 mm narrow. The issue's targets for generations 6-8 and the whole tree are not
-  // reached (docs/small_airways.md says where the rest is lost).
+  // 26/27, 30/30, 29/29; generation 6 0.80, 0.87, 0.79; generation 7 0.31, 0.26, 0.39; tree length
+  // 0.42, 0.43, 0.44; branches 0.18, 0.18, 0.20; leakage 0.003, 0.004, 0.016; Dice 0.93, 0.93, 0.92;
+  // mask volume 10 %, 10 %, 9 % below the true lumen; radius bias of generation 6 -0.19, -0.18,
+  // -0.15 mm). With the small-airway rules off (ridge shift, minimum component area, feature-size
+  // carving limit) generation 6 was 0.61-0.68, generation 7 0.10-0.20, branches 0.13-0.16, Dice
+  // 0.92, and generations 4-6 came out 0.15-0.30 mm narrow. The issue's targets for generations
+  // 6-8 and the whole tree are not reached (docs/small_airways.md says where the rest is lost).
   for (uint64_t seed : {1u, 2u, 3u}) {
     CAPTURE(seed);
     PhantomRun run;
@@ -90,7 +90,7 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
     CHECK(d.mask_volume_ml >= 0.88 * d.lumen_volume_ml);
     CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
     // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-5, 0.2 mm
-    // for generation 6 (measured -0.17, -0.18, -0.17).
+    // for generation 6.
     for (int g = 0; g <= 5; ++g) {
       CAPTURE(g);
       CHECK(std::fabs(gen[size_t(g)].radius_bias_mm) <= 0.15);
@@ -101,8 +101,8 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
 
 TEST_CASE("at a routine 1 x 1 x 1.25 mm protocol generations 0 to 4 are recovered") {
   // Measured with the defaults on seeds 1-3: generations 0-3 complete, generation 4 15/16,
-  // generation 5 0.62-0.67 (before: 0.30-0.43), leakage 0.011-0.022. The issue's target of 0.95
-  // for generations 0-5 is not reached at this resolution.
+  // generation 5 0.56, 0.67, 0.66 (before: 0.30-0.43), leakage 0.0001-0.004. The issue's target of
+  // 0.95 for generations 0-5 is not reached at this resolution.
   PhantomRun run;
   run_phantom(2, &run, 1, 1.0);
   REQUIRE_MESSAGE(run.status.ok(), run.status.detail);

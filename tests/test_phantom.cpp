@@ -539,7 +539,9 @@ TEST_CASE("every lung slice of the default phantom is riddled with vessel sectio
 }
 
 TEST_CASE("vessels fill a realistic share of the lungs and keep clear of the airways") {
-  PhantomParams p;
+  // The default anatomy on a 1.25 mm grid (the tree is grid-independent; a finer grid only costs
+  // time in the per-voxel distance checks below).
+  PhantomParams p = phantom_params_for_dims(160, 144, 160);
   p.noise_hu = 0;
   p.blur_sigma_vox = 0;
   p.gain_drift = 0;

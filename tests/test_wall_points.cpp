@@ -394,6 +394,7 @@ TEST_CASE("the half-maximum refinement moves wall points out to the midpoint of 
   WallPointParams paper = paper_params(), refined = paper_params();
   paper.rays = refined.rays = 300;
   refined.edge_window = 2.0;
+  refined.ridge_shift = 0;  // the half maximum alone (the ridge shift is tested below)
   std::vector<WallPoint> at_t, at_half;
   REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &at_t).ok());
   REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &at_half).ok());
@@ -424,6 +425,7 @@ TEST_CASE("the half-maximum refinement never moves a point inward") {
   std::vector<CorePoint> cores = {core_at(c, -600.0f, 1.0f)};
   WallPointParams paper = paper_params(), refined = paper_params();
   refined.edge_window = 2.0;
+  refined.ridge_shift = 0;
   std::vector<WallPoint> a, b;
   REQUIRE(compute_wall_points(ph.view, cores, paper, Progress{}, &a).ok());
   REQUIRE(compute_wall_points(ph.view, cores, refined, Progress{}, &b).ok());
@@ -433,4 +435,44 @@ TEST_CASE("the half-maximum refinement never moves a point inward") {
     CHECK(a[i].y == b[i].y);
     CHECK(a[i].z == b[i].z);
   }
+}
+
+TEST_CASE("the ridge shift moves half-maximum points toward a thin wall's crest, never past it") {
+  // Lumen radius 6 mm, a thin bright wall whose crest is at 6.5 mm, lung beyond: a ridge.
+  const double sp[3] = {1, 1, 1};
+  const double c[3] = {20, 20, 20};
+  const double R = 6.0;
+  // A wall thinner than a voxel: crest 0.5 mm outside the lumen edge, 0.5 mm wide (sigma).
+  Phantom ph(41, 41, 41, sp, c, [R](double r) {
+    const double d = (r - R - 0.5) / 0.5;
+    return (r < R ? -1000.0 : -860.0) + 700.0 * std::exp(-0.5 * d * d);
+  });
+  std::vector<CorePoint> cores = {core_at(c, -900.0f, 1.0f)};
+  WallPointParams half = paper_params(), ridge = paper_params();
+  half.rays = ridge.rays = 300;
+  half.edge_window = ridge.edge_window = 2.0;
+  half.ridge_shift = 0;
+  ridge.ridge_shift = 0.5;
+  std::vector<WallPoint> a, b;
+  REQUIRE(compute_wall_points(ph.view, cores, half, Progress{}, &a).ok());
+  REQUIRE(compute_wall_points(ph.view, cores, ridge, Progress{}, &b).ok());
+  REQUIRE(a.size() == b.size());
+  double mean_a = 0, mean_b = 0;
+  int moved = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const double ra = ph.radius(a[i]), rb = ph.radius(b[i]);
+    mean_a += ra / double(a.size()), mean_b += rb / double(a.size());
+    CHECK(rb >= ra - 1e-6);      // never inward
+    CHECK(rb <= R + 0.5 + 0.3);  // never past the crest (6.5 mm; quarter-voxel peak search)
+    moved += rb > ra + 1e-3;
+  }
+  MESSAGE("mean radius at the half maximum " << mean_a << " mm, with the ridge shift " << mean_b);
+  CHECK(moved > int(a.size()) / 2);
+  CHECK(mean_b > mean_a + 0.1);
+  // On a coarse grid (smallest spacing above ridge_max_spacing_mm) the shift is off.
+  ridge.ridge_max_spacing_mm = 0.5;
+  std::vector<WallPoint> d;
+  REQUIRE(compute_wall_points(ph.view, cores, ridge, Progress{}, &d).ok());
+  REQUIRE(d.size() == a.size());
+  for (size_t i = 0; i < a.size(); ++i) CHECK(d[i].x == a[i].x);
 }

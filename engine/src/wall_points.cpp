@@ -124,8 +124,8 @@ class BlockGrid {
 template <typename Sampler>
 bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float threshold,
               double step, double tol, const double hi[3], const BlockGrid<Sampler>* grid,
-              double t_min, double t_max, double edge_window, double ridge_shift, double thin_ridge,
-              float q_value, WallPoint* w) {
+              double t_min, double t_max, double edge_window, double ridge_shift, float q_value,
+              WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
@@ -249,9 +249,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
       // A wall backed by soft tissue (no fall after the maximum) is a step: the half maximum is
       // its edge and the point stays there.
     }
-    // Only a thin ridge (crest within one mean spacing of the half maximum, as the blur of a wall
-    // thinner than a voxel gives) moves: a wider rise is a thick wall or another structure.
-    if (ridge && ridge_shift > 0 && t_peak - t_edge <= thin_ridge) t_edge += ridge_shift * std::max(0.0, t_peak - t_edge);
+    if (ridge && ridge_shift > 0) t_edge += ridge_shift * std::max(0.0, t_peak - t_edge);
     at(t_edge, p);
   }
   w->x = float(p[0]);
@@ -301,7 +299,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
         const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
         WallPoint& w = slots[i * rays + kept];
         if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_min, t_max, edge_window, ridge_shift,
-                     unit, q_value, &w)) {
+                     q_value, &w)) {
           w.uncertainty = c.uncertainty;
           w.feature_mm = float(disk_radius);
           ++kept;

@@ -30,8 +30,7 @@ struct WallPointParams {
   // Ours, beyond the paper: where the ray's rise is a ridge (the intensity falls clearly after
   // its first maximum: a thin wall with lung beyond), move the half-maximum point this share of
   // the way to the ridge's crest, since blur puts the half maximum of a wall thinner than the
-  // blur inside the lumen; only a thin ridge (crest within one mean spacing of the half maximum)
-  // moves. 0 = the half maximum (needs edge_window > 0).
+  // blur inside the lumen. 0 = the half maximum (needs edge_window > 0).
   double ridge_shift = 0.5;
   // The ridge shift applies only when the smallest spacing is at most this (mm): on coarse scans
   // (2.7-4 mm voxels) a "thin ridge" within a voxel is any nearby structure and the shift made
