@@ -282,9 +282,9 @@ class Carver {
       return a.r != b.r ? a.r > b.r : a.code < b.code;
     });
     const uint32_t limit = params.max_unclassified_merge;
-    const double min_spacing = std::min(scale_[0], std::min(scale_[1], scale_[2]));
+    const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
     const double limit_radius =
-        params.limit_radius_mm > 0 && min_spacing <= params.limit_max_spacing_mm ? params.limit_radius_mm : 0.0;
+        params.limit_radius_mm > 0 && max_spacing <= params.limit_max_spacing_mm ? params.limit_radius_mm : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
     // Cavity rule (CarveParams::max_cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.

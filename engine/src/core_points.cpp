@@ -192,7 +192,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   for (int o = 0; o < 3; ++o) {
     const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] * vol.geometry.spacing[2] /
                               vol.geometry.spacing[o];
-    if (params.min_component_area_mm2 > 0 && pixel_area > 0)
+    const double max_spacing = std::max(vol.geometry.spacing[0], std::max(vol.geometry.spacing[1], vol.geometry.spacing[2]));
+    if (params.min_component_area_mm2 > 0 && pixel_area > 0 && max_spacing <= params.min_area_max_spacing_mm)
       min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
   }
   if (params.max_component_area_mm2 > 0)

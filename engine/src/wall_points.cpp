@@ -271,8 +271,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const size_t rays = size_t(p.rays);
   const double edge_window = p.edge_window * unit;
   // The ridge shift is for thin-slice scans only (see WallPointParams::ridge_max_spacing_mm).
-  const double min_spacing = std::min(g.spacing[0], std::min(g.spacing[1], g.spacing[2]));
-  const double ridge_shift = min_spacing <= p.ridge_max_spacing_mm ? p.ridge_shift : 0.0;
+  const double max_spacing = std::max(g.spacing[0], std::max(g.spacing[1], g.spacing[2]));
+  const double ridge_shift = max_spacing <= p.ridge_max_spacing_mm ? p.ridge_shift : 0.0;
   std::vector<WallPoint> slots(cores.size() * rays);
   std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
   AIRTREE_TRY(detail::parallel_chunks(cores.size(), p.threads, Stage::kWallPoints, progress,

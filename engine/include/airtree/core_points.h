@@ -52,6 +52,9 @@ struct CorePointParams {
   // pixels: on coarse scans (2-4 mm pixels) one pixel is a segmental bronchus. 0 = every
   // component (the paper).
   double min_component_area_mm2 = 0.6;
+  // ... applied only to thin-slice scans, whose largest spacing is at most this (mm): on
+  // LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm) the rule lost the right middle lobe bronchus.
+  double min_area_max_spacing_mm = 1.25;
 };
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).

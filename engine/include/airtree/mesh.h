@@ -79,10 +79,10 @@ struct CarveParams {
   // sampling before they add up to max_unclassified_merge. 0 = the paper's fixed limit.
   double limit_radius_mm = 6.0;
   uint32_t limit_floor = 10;
-  // The feature-size limit applies only when the smallest spacing is at most this (mm): on coarse
-  // scans every triangle is "thin" and the lower limit let parenchyma join (COPDGene at 4 mm:
-  // 23 -> 89 mL).
-  double limit_max_spacing_mm = 1.0;
+  // The feature-size limit applies only to thin-slice scans, whose largest spacing is at most
+  // this (mm): on coarse scans every triangle is "thin" and the lower limit let parenchyma join
+  // (COPDGene at 4 mm: 23 -> 89 mL).
+  double limit_max_spacing_mm = 1.25;
 };
 
 struct CarveStats {

@@ -32,10 +32,11 @@ struct WallPointParams {
   // the way to the ridge's crest, since blur puts the half maximum of a wall thinner than the
   // blur inside the lumen. 0 = the half maximum (needs edge_window > 0).
   double ridge_shift = 0.5;
-  // The ridge shift applies only when the smallest spacing is at most this (mm): on coarse scans
-  // (2.7-4 mm voxels) a "thin ridge" within a voxel is any nearby structure and the shift made
-  // the carving leak (60 -> 500 mL on the elastix hemithorax).
-  double ridge_max_spacing_mm = 1.0;
+  // The ridge shift applies only to thin-slice scans, whose largest spacing is at most this (mm):
+  // on coarse or thick-slice scans the ridge within the window is often another structure; it
+  // made the carving leak on the elastix hemithorax (2.7 x 5 mm: 60 -> 500 mL) and lost the right
+  // middle lobe bronchus of LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm).
+  double ridge_max_spacing_mm = 1.25;
   // Ours, beyond the paper: a ray whose threshold crossing lies closer to its core point than
   // min_length_factor * r (r as for max_length_factor) is dropped. The wall of the core point's
   // own airway is at least about r away (r is the radius of the disk of the slice component's
