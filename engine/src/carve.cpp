@@ -323,6 +323,10 @@ class Carver {
         2 * uint64_t(tet_count_), total_));
     AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
     const uint32_t limit = params.size_limit;
+    const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
+    const double limit_radius =
+        params.limit_radius_mm > 0 && max_spacing <= params.limit_max_spacing_mm ? params.limit_radius_mm : 0.0;
+    const uint32_t limit_floor = std::min(limit, params.limit_floor);
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
     const double cavity_ratio = params.cavity_ratio;
@@ -337,8 +341,14 @@ class Carver {
       if (k == l) continue;
       const uint8_t ck = cls_[k], cl = cls_[l];
       if (ck != kUnclassified && cl != kUnclassified) continue;  // O and B never merge
-      if (ck == kBoundary && sets_.size_of_root(l) > limit) continue;
-      if (cl == kBoundary && sets_.size_of_root(k) > limit) continue;
+      // Size limit following the local feature size (ours; CarveParams::limit_radius_mm): the
+      // count that protects a set from B shrinks with the circumradius of the triangle being
+      // scanned, i.e. with the calibre of the airway the merge happens in.
+      uint32_t lim = limit;
+      if (limit_radius > 0 && f.r < limit_radius)
+        lim = std::max<uint32_t>(limit_floor, uint32_t(double(limit) * f.r / limit_radius));
+      if (ck == kBoundary && sets_.size_of_root(l) > lim) continue;
+      if (cl == kBoundary && sets_.size_of_root(k) > lim) continue;
       if (cavity_rule) {
         if (ck == kUnclassified && cl == kUnclassified) {
           const double w = std::max({widest[k], widest[l], f.r});

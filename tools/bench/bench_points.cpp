@@ -17,7 +17,7 @@
 #include "airtree/core_points.h"
 #include "airtree/decimate.h"
 #include "airtree/equalize.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "../../engine/src/random.h"
 #include "airtree/wall_points.h"
 

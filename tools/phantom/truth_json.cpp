@@ -6,7 +6,7 @@
 #include <string>
 
 #include "airtree/io/atomic_file.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 
 namespace airtree {
 namespace {

@@ -37,6 +37,17 @@ struct CarveParams {
   // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
   // output is a manifold (manifold.h). false = the carving's surface as it is.
   bool manifold = true;
+  // Ours, beyond the paper: the size limit follows the local feature size. Scanning a triangle
+  // of circumradius r < limit_radius_mm (physical), the limit is max(limit_floor,
+  // size_limit * r / limit_radius_mm): a thin bronchus holds few tetrahedra across its lumen,
+  // which B otherwise eats from its open distal end and from every gap in its wall sampling
+  // before they add up to size_limit. 0 = the paper's fixed limit.
+  double limit_radius_mm = 6.0;
+  uint32_t limit_floor = 10;
+  // The feature-size limit applies only to thin-slice scans, whose largest spacing is at most
+  // this (mm): on coarse scans every triangle is "thin" and the lower limit let parenchyma join
+  // (COPDGene at 4 mm: 23 -> 89 mL).
+  double limit_max_spacing_mm = 1.25;
 };
 
 struct CarveStats {
