@@ -1,0 +1,121 @@
+// airtree — the airway tree as data: centrelines, branches, generations and measurements.
+//
+//   closed TriMesh (ijk of a grid) ─▶ scan conversion on the grid, cropped to the mesh
+//     ─▶ root: the widest 26-connected piece of the top slab (the trachea where it enters)
+//     ─▶ geodesic distance from the root inside the lumen (Dijkstra, 26 neighbours, mm)
+//     ─▶ level sets of that distance (bins of TreeParams::bin_mm), split into connected pieces:
+//        a tree of cross-sectional slabs whose splits are the bifurcations
+//     ─▶ chains of slabs = branches; spurs and short middle segments removed
+//     ─▶ branch points = least-squares meeting point of the parent's and children's axes
+//     ─▶ per centreline sample: lumen cross-section of the mesh in the plane normal to the
+//        centreline (area, equivalent-circle radius)
+//
+// Why the lumen mask and not the carved tetrahedra's circumcentres: the mask is what every
+// entry point has (a reconstruction, any closed mesh file, a segmentation), while tetrahedra exist
+// only inside reconstruct(); the circumcentres of tetrahedra spanned by scattered wall points are
+// a noisy medial approximation (slivers near the wall put them anywhere in the lumen) that needs
+// the same filtering a skeleton of the mask avoids; and the geodesic level sets give the tree's
+// topology and the order of branches from the root directly, without thinning. The measurements
+// come from the mesh itself (plane sections), not from voxel counts, so they are not quantised by
+// the grid. See docs/tree.md.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "airtree/mesh.h"
+#include "airtree/status.h"
+#include "airtree/volume.h"
+
+namespace airtree {
+
+struct TreeParams {
+  // Width of a level set of the geodesic distance (mm); 0 = 1.5 x the grid's mean spacing (on the
+  // phantom one spacing split single lumens into parallel pieces, two lost the thin late splits).
+  double bin_mm = 0;
+  // A terminal branch shorter (geodesic distance from its branch point to its tip) than
+  // spur_factor x the parent's lumen radius at the branch point is a spur: a bump of the wall,
+  // not a branch. It is removed and the parent continues through.
+  double spur_factor = 1.0;
+  // An internal branch shorter than merge_factor x its own lumen radius joins its two branch
+  // points into one (its children become siblings of it: a trifurcation).
+  double merge_factor = 1.0;
+  // The root is the widest connected piece of the mask within root_slab_mm of the top of the
+  // airway (the most superior index plane holding lumen).
+  double root_slab_mm = 6.0;
+  // Centreline samples every sample_mm (0 = half the grid's mean spacing).
+  double sample_mm = 0;
+  // Rays per cross-section (the section is measured as a star-shaped polygon around the sample).
+  int section_rays = 64;
+  // Hard limit on the cropped analysis grid (voxels); larger gives kLimitExceeded.
+  uint64_t max_grid_voxels = uint64_t(1) << 30;
+};
+
+enum class TreeSide : int8_t { kCentre = 0, kRight = -1, kLeft = 1 };
+// "centre", "right", "left".
+const char* tree_side_name(TreeSide side) noexcept;
+
+struct TreeBranch {
+  int32_t id = 0;       // index in AirwayTree::branches; breadth first, parents before children
+  int32_t parent = -1;  // -1 for the root (trachea)
+  int32_t generation = 0;  // bifurcations counted from the trachea (0); all children of a
+                           // trifurcation get the same generation
+  TreeSide side = TreeSide::kCentre;  // the side of its main bronchus (LPS: +x is left)
+  std::string label;  // stable name: "T", "R"/"L" (main bronchi), then PARENT.n with n = 1 for the
+                      // widest child (by mean diameter), 2 for the next, ...
+  std::vector<int32_t> children;  // ids, widest first
+  // Centreline, world LPS mm, proximal to distal, every TreeParams::sample_mm. A child starts at its
+  // parent's last point (the branch point). Per point: lumen cross-section area (mm^2) in the plane
+  // normal to the centreline and its equivalent-circle radius (mm); NaN where the section is not
+  // a closed curve around the point (at branch points, out of the mesh).
+  std::vector<std::array<double, 3>> points_mm;
+  std::vector<double> area_mm2;
+  std::vector<double> radius_mm;
+  double length_mm = 0;         // polyline length
+  double chord_mm = 0;          // |last - first|
+  double tortuosity = 1;        // length / chord (1 for a straight branch)
+  std::array<double, 3> direction{};  // unit vector first -> last (world)
+  // Over the samples at least one lumen radius away from both ends (all valid samples when none):
+  double mean_diameter_mm = 0;  // mean equivalent-circle diameter
+  double min_diameter_mm = 0;   // minimum equivalent-circle diameter
+  double mean_area_mm2 = 0;
+  bool terminal = true;         // no children
+};
+
+struct AirwayTree {
+  std::vector<TreeBranch> branches;        // branches[0] is the trachea
+  std::vector<int32_t> generation_counts;  // branches per generation, index = generation
+  double total_length_mm = 0;              // sum of branch lengths
+  // Diagnostics.
+  size_t grid_voxels = 0;       // cropped analysis grid
+  size_t lumen_voxels = 0;      // voxels inside the mesh
+  size_t reached_voxels = 0;    // of those, connected to the root
+  size_t slab_count = 0;        // level-set pieces
+  size_t spurs_pruned = 0;      // terminal pieces removed by the spur rule
+  size_t segments_merged = 0;   // short middle segments removed (multifurcations)
+};
+
+// Analyses the airway inside a closed mesh. mesh vertices are in ijk of geometry (as
+// reconstruct() gives them); geometry gives the grid the mesh is scan-converted on (only the part
+// covering the mesh is allocated) and the ijk -> world map of the outputs. The root is found on the
+// most superior index axis (by the direction matrix). Never prints; deterministic.
+// Returns kOk; kInvalidArgument (no triangles, index out of range, bad params or geometry);
+// kInvalidInput ("the mesh is not closed ..." — inside and outside are undefined); kNoAirway (the
+// mesh encloses no voxel of the grid, or no branch point: a blob or a single tube is not a tree —
+// the detail says which); kLimitExceeded (grid over max_grid_voxels, out of memory).
+// On failure *tree is empty. Safe on untrusted meshes.
+Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const TreeParams& params,
+                    AirwayTree* tree);
+
+// For a mesh that comes without a grid (a file in world LPS mm): an identity-direction grid of
+// isotropic spacing_mm covering the mesh's bounding box with a margin of two voxels (spacing_mm
+// <= 0: automatic, the coarsest of 0.4 mm and the spacing that keeps the grid under 32 M voxels),
+// and the mesh's vertices mapped into its ijk. Returns kOk, kInvalidArgument (empty mesh,
+// non-finite vertex), kLimitExceeded (the grid would exceed 2^31 voxels).
+Status tree_grid_for_mesh(const TriMesh& world_mesh, double spacing_mm, VolumeGeometry* geometry,
+                          TriMesh* ijk_mesh);
+
+}  // namespace airtree
