@@ -197,6 +197,15 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   AIRTREE_TRY(report_or_cancel(progress, Stage::kCarve, 1));
   r->mesh_stats = mesh_stats(r->mesh, g);
   AIRTREE_FAIL_IF(r->mesh.triangle_count() == 0, StatusCode::kNoAirway, "the carved surface is empty");
+
+  // The airway tree (optional).
+  if (params.analyze_tree) {
+    AIRTREE_TRY(report_or_cancel(progress, Stage::kTree, 0));
+    t0 = Clock::now();
+    AIRTREE_TRY(analyze_tree(r->mesh, g, params.tree, &r->tree));
+    st[int(Stage::kTree)] = {seconds_since(t0), r->mesh.triangle_count(), r->tree.branches.size()};
+    AIRTREE_TRY(report_or_cancel(progress, Stage::kTree, 1));
+  }
   return Status::Ok();
 }
 

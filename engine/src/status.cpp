@@ -20,7 +20,7 @@ const char* status_code_name(StatusCode code) noexcept {
 
 const char* stage_name(Stage stage) noexcept {
   static const char* const kNames[] = {"read", "equalize", "core_points", "filter", "wall_points",
-                                       "decimate", "delaunay", "carve", "output"};
+                                       "decimate", "delaunay", "carve", "tree", "output"};
   const int s = int(stage);
   return (s >= 0 && s < int(Stage::kCount_)) ? kNames[s] : "unknown";
 }

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "airtree/pipeline.h"
 #include "airtree/progress.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
@@ -80,5 +81,12 @@ int cmd_wall_points(Args& args);
 int cmd_reconstruct(Args& args);
 int cmd_phantom(Args& args);
 int cmd_render(Args& args);
+int cmd_analyze(Args& args);
+// The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
+Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params, AirwayTree* tree);
+// Runs reconstruct() with the tree stage on the volume named by the remaining arguments (the
+// engine options of `reconstruct` apply); -1 on success, else the exit code (error printed).
+int reconstruct_for_tree(Args& args, bool quiet, const TreeParams& tree, ReconstructResult* result,
+                         VolumeGeometry* geometry);
 
 }  // namespace airtree::cli

@@ -13,6 +13,7 @@
 
 #include "airtree/io/mesh_io.h"
 #include "airtree/io/point_io.h"
+#include "airtree/io/tree_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
 #include "airtree/pipeline.h"
@@ -321,6 +322,10 @@ int cmd_reconstruct(Args& a) {
   a.take("--report", &report_path);
   a.take("--dump", &dump_dir);
   a.take("--seed-space", &seed_space);
+  std::string tree_path, tree_csv, tree_vtk;
+  a.take("--tree", &tree_path);
+  a.take("--tree-csv", &tree_csv);
+  a.take("--tree-vtk", &tree_vtk);
   const std::vector<std::string> seed_points = a.take_all("--seed-point");
   const bool quiet = a.flag("--quiet");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
@@ -350,6 +355,7 @@ int cmd_reconstruct(Args& a) {
     for (double c : ijk) o.params.seed_points_ijk.push_back(float(c));
   }
   o.params.keep_intermediates = !dump_dir.empty();
+  o.params.analyze_tree = !tree_path.empty() || !tree_csv.empty() || !tree_vtk.empty();
   // Once the wall points are cast the voxels are no longer needed (outputs use the geometry
   // only): unmapping them before the Delaunay stage lowers the run's peak memory by the volume.
   o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
@@ -363,7 +369,7 @@ int cmd_reconstruct(Args& a) {
   ReconstructResult r;
   Status s = reconstruct(view, o.params, display.progress(), &r);
   const StageRecord* st = r.stages;
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) {
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i) {
     if (st[i].seconds == 0 && st[i].items_in == 0) continue;
     display.stage_done(Stage(i), st[i].seconds, count_note(st[i].items_in, st[i].items_out, ""));
   }
@@ -381,6 +387,17 @@ int cmd_reconstruct(Args& a) {
       return fail_output(s);
     }
     outputs.add(mask_path);
+  }
+  if (o.params.analyze_tree) {
+    for (const auto& [path, write] : {std::pair{tree_path, &io::write_tree_json}, std::pair{tree_csv, &io::write_tree_csv},
+                                      std::pair{tree_vtk, &io::write_tree_vtk}}) {
+      if (path.empty()) continue;
+      if (!(s = write(path, r.tree)).ok()) {
+        outputs.discard();
+        return fail_output(s);
+      }
+      outputs.add(path);
+    }
   }
   if (!dump_dir.empty()) {
     std::string err;
@@ -406,7 +423,7 @@ int cmd_reconstruct(Args& a) {
   display.stage_done(Stage::kOutput, output_seconds, out);
 
   double total = read_seconds + output_seconds;
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i) total += st[i].seconds;
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i) total += st[i].seconds;
   const MeshStats& ms = r.mesh_stats;
   display.message("mesh: " + std::to_string(ms.triangle_count) + " triangles, " +
                   std::to_string(ms.volume_ml).substr(0, 6) + " mL, " +
@@ -426,7 +443,7 @@ int cmd_reconstruct(Args& a) {
           .key("items_in").value(in).key("items_out").value(outn).end_object();
     };
     stage(Stage::kRead, read_seconds, 0, g.voxel_count());
-    for (int i = int(Stage::kEqualize); i <= int(Stage::kCarve); ++i)
+    for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i)
       stage(Stage(i), st[i].seconds, st[i].items_in, st[i].items_out);
     stage(Stage::kOutput, output_seconds, r.mesh.triangle_count(), outputs.count());
     w.end_array();
@@ -464,6 +481,15 @@ int cmd_reconstruct(Args& a) {
         .key("manifold").value(ms.manifold)
         .end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
+    if (o.params.analyze_tree) {
+      std::vector<int64_t> counts(r.tree.generation_counts.begin(), r.tree.generation_counts.end());
+      w.key("tree").begin_object()
+          .key("branch_count").value(uint64_t(r.tree.branches.size()))
+          .key("generation_counts").array(counts.data(), counts.size())
+          .key("total_length_mm").value(r.tree.total_length_mm)
+          .key("spurs_pruned").value(uint64_t(r.tree.spurs_pruned))
+          .end_object();
+    }
     w.end_object();
     if (!(s = write_text_file(report_path, w.str())).ok()) {
       outputs.discard();
@@ -471,6 +497,25 @@ int cmd_reconstruct(Args& a) {
     }
   }
   return kExitOk;
+}
+
+int reconstruct_for_tree(Args& a, bool quiet, const TreeParams& tree, ReconstructResult* r, VolumeGeometry* g) {
+  EngineOptions o;
+  io::VolumeFile file;
+  std::vector<std::string> rest;
+  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  *g = file.view().geometry;
+  o.params.analyze_tree = true;
+  o.params.tree = tree;
+  o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
+  o.params.volume_done_user = &file;
+  ProgressDisplay display(quiet);
+  Status s = reconstruct(file.view(), o.params, display.progress(), r);
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i)
+    if (r->stages[i].seconds != 0 || r->stages[i].items_in != 0)
+      display.stage_done(Stage(i), r->stages[i].seconds, count_note(r->stages[i].items_in, r->stages[i].items_out, ""));
+  if (!s.ok()) return fail(s);
+  return -1;
 }
 
 }  // namespace airtree::cli

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "airtree/io/mesh_io.h"
+#include "airtree/tree.h"
 #include "cli.h"
 
 namespace airtree::cli {
@@ -66,7 +67,7 @@ bool write_png(const std::string& path, const Image& im) {
 
 // One view: screen x = dot(p, ax), screen y (up) = dot(p, ay), depth = dot(p, az) (smaller = nearer).
 void render_view(const TriMesh& m, const double ax[3], const double ay[3], const double az[3],
-                 const double lo[2], double scale, int x0, int size, Image* im) {
+                 const double lo[2], double scale, int x0, int size, bool faded, Image* im) {
   std::vector<float> zbuf(size_t(size) * size_t(size), std::numeric_limits<float>::infinity());
   const size_t nt = m.triangle_count();
   for (size_t t = 0; t < nt; ++t) {
@@ -108,9 +109,61 @@ void render_view(const TriMesh& m, const double ax[3], const double ay[3], const
         // Outside faces warm, inside (back) faces blue: a wrongly oriented mesh shows at once.
         const double r = front ? 235 : 90, g = front ? 170 : 120, b = front ? 140 : 220;
         uint8_t* px8 = &im->rgb[(size_t(y) * size_t(im->w) + size_t(x0 + x)) * 3];
-        px8[0] = uint8_t(r * shade), px8[1] = uint8_t(g * shade), px8[2] = uint8_t(b * shade);
+        // Under centrelines the mesh is washed out towards white so that the lines read through it.
+        const double f = faded ? 0.35 : 1.0;
+        px8[0] = uint8_t(255 - f * (255 - r * shade)), px8[1] = uint8_t(255 - f * (255 - g * shade)),
+        px8[2] = uint8_t(255 - f * (255 - b * shade));
       }
   }
+}
+
+// Colour of a generation (0 = trachea): a fixed qualitative palette, cycling after 10.
+void generation_colour(int g, uint8_t rgb[3]) {
+  static const uint8_t kPalette[10][3] = {{0, 0, 0},     {200, 0, 0},   {0, 110, 220}, {0, 160, 0},   {150, 0, 190},
+                                          {230, 120, 0}, {0, 170, 170}, {200, 0, 120}, {120, 90, 0},  {90, 90, 90}};
+  const uint8_t* c = kPalette[g % 10];
+  rgb[0] = c[0], rgb[1] = c[1], rgb[2] = c[2];
+}
+
+// Centrelines drawn over the (faded) mesh, far segments first, 2 px wide, coloured by generation,
+// with a dot at every branch point.
+void draw_tree(const AirwayTree& tree, const double ax[3], const double ay[3], const double az[3],
+               const double lo[2], double scale, int x0, int size, Image* im) {
+  struct Seg {
+    double depth, x0, y0, x1, y1;
+    int gen;
+  };
+  std::vector<Seg> segs;
+  auto sx = [&](const std::array<double, 3>& p) { return (p[0] * ax[0] + p[1] * ax[1] + p[2] * ax[2] - lo[0]) * scale; };
+  auto sy = [&](const std::array<double, 3>& p) { return size - 1 - (p[0] * ay[0] + p[1] * ay[1] + p[2] * ay[2] - lo[1]) * scale; };
+  auto sz = [&](const std::array<double, 3>& p) { return p[0] * az[0] + p[1] * az[1] + p[2] * az[2]; };
+  for (const TreeBranch& b : tree.branches)
+    for (size_t i = 1; i < b.points_mm.size(); ++i)
+      segs.push_back({0.5 * (sz(b.points_mm[i - 1]) + sz(b.points_mm[i])), sx(b.points_mm[i - 1]), sy(b.points_mm[i - 1]),
+                      sx(b.points_mm[i]), sy(b.points_mm[i]), b.generation});
+  std::sort(segs.begin(), segs.end(), [](const Seg& a, const Seg& b) { return a.depth > b.depth; });
+  auto dot = [&](double x, double y, int r, const uint8_t c[3]) {
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        const int px = int(std::lround(x)) + dx, py = int(std::lround(y)) + dy;
+        if (dx * dx + dy * dy > r * r + r || px < 0 || py < 0 || px >= size || py >= size) continue;
+        uint8_t* p = &im->rgb[(size_t(py) * size_t(im->w) + size_t(x0 + px)) * 3];
+        p[0] = c[0], p[1] = c[1], p[2] = c[2];
+      }
+  };
+  for (const Seg& s : segs) {
+    uint8_t c[3];
+    generation_colour(s.gen, c);
+    const double len = std::hypot(s.x1 - s.x0, s.y1 - s.y0);
+    const int steps = std::max(1, int(std::ceil(len * 2)));
+    for (int k = 0; k <= steps; ++k) {
+      const double t = double(k) / steps;
+      dot(s.x0 + t * (s.x1 - s.x0), s.y0 + t * (s.y1 - s.y0), 1, c);
+    }
+  }
+  const uint8_t black[3] = {0, 0, 0};
+  for (const TreeBranch& b : tree.branches)
+    if (!b.children.empty()) dot(sx(b.points_mm.back()), sy(b.points_mm.back()), 3, black);
 }
 
 }  // namespace
@@ -120,6 +173,7 @@ int cmd_render(Args& a) {
   if (!a.take("-o", &out)) return usage_error("render needs -o OUT.png");
   int64_t size = 600;
   if (a.take("--size", &v) && !parse_int(v, 64, 4096, &size)) return usage_error("invalid --size '" + v + "'");
+  const bool with_tree = a.flag("--tree");
   std::vector<std::string> pos;
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
@@ -130,6 +184,8 @@ int cmd_render(Args& a) {
   Status s = ext == ".stl" ? io::read_mesh_stl(in, &m) : ext == ".obj" ? io::read_mesh_obj(in, &m) : io::read_mesh_ply(in, &m);
   if (!s.ok()) return fail(s);
   if (m.triangle_count() == 0) return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));
+  AirwayTree tree;
+  if (with_tree && !(s = tree_of_mesh_file(in, 0, TreeParams{}, &tree)).ok()) return fail(s);
   // LPS: anterior view looks along +y (patient's right on the image's left), up = +z (superior).
   const double X[3] = {1, 0, 0}, Y[3] = {0, 1, 0}, Z[3] = {0, 0, 1}, mX[3] = {-1, 0, 0}, mY[3] = {0, -1, 0};
   const double* views[3][3] = {{X, Z, Y}, {mY, Z, mX}, {X, mY, Z}};  // anterior, left lateral, superior
@@ -157,7 +213,8 @@ int cmd_render(Args& a) {
       return l;
     };
     const double l2[2] = {proj_lo(ax) - ((sz / scale) - proj_len(ax)) / 2, proj_lo(ay) - ((sz / scale) - proj_len(ay)) / 2};
-    render_view(m, ax, ay, az, l2, scale, vi * sz, sz, &im);
+    render_view(m, ax, ay, az, l2, scale, vi * sz, sz, with_tree, &im);
+    if (with_tree) draw_tree(tree, ax, ay, az, l2, scale, vi * sz, sz, &im);
   }
   if (!write_png(out, im)) return fail_output(Status::Error(StatusCode::kIoError, out + ": cannot write"));
   return kExitOk;

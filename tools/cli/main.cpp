@@ -14,12 +14,15 @@ const char kUsage[] =
     "  airtree reconstruct INPUT -o MESH.{ply,stl,obj} [--space world|ijk] [--mask MASK.nii.gz]\n"
     "          [--report REPORT.json] [--dump DIR] [--seed N] [--threads N] [--memory-mb N]\n"
     "          [--seed-point X,Y,Z]... [--seed-space world|ijk] [--quiet] [tuning options]\n"
+    "          [--tree TREE.json] [--tree-csv BRANCHES.csv] [--tree-vtk LINES.vtk]\n"
     "  airtree info INPUT [--json]\n"
     "  airtree core-points INPUT -o CORE.ply [--threads N] [tuning options]\n"
     "  airtree wall-points INPUT -o WALL.ply [--filtered FILTERED.ply] [--seed N] [--threads N]\n"
     "  airtree phantom OUT.nii.gz --truth TRUTH.json [--dims I,J,K] [--spacing MM] [--seed N]\n"
     "          [--generations N] [--noise HU] [--no-vessels] [--no-esophagus]\n"
-    "  airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX]   (anterior, left, superior)\n"
+    "  airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX] [--tree]   (anterior, left, superior)\n"
+    "  airtree analyze MESH.{ply,stl,obj}|INPUT -o TREE.json [--csv BRANCHES.csv] [--vtk LINES.vtk]\n"
+    "          [--grid MM] [--bin MM] [--spur-factor F] [--merge-factor F] [--quiet] [engine options]\n"
     "  airtree help | version\n"
     "\n"
     "INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, or a DICOM series folder.\n"
@@ -56,5 +59,6 @@ int main(int argc, char** argv) {
   if (cmd == "wall-points") return cmd_wall_points(args);
   if (cmd == "phantom") return cmd_phantom(args);
   if (cmd == "render") return cmd_render(args);
+  if (cmd == "analyze") return cmd_analyze(args);
   return usage_error("unknown command '" + cmd + "'");
 }

@@ -18,6 +18,7 @@
 #include "airtree/points.h"
 #include "airtree/progress.h"
 #include "airtree/status.h"
+#include "airtree/tree.h"
 #include "airtree/volume.h"
 #include "airtree/wall_points.h"
 
@@ -30,6 +31,10 @@ struct ReconstructParams {
   WallPointParams wall;
   DecimateParams decimate;
   CarveParams carve;
+  // Optional last stage: the airway tree of the carved mesh (airtree/tree.h) into
+  // ReconstructResult::tree.
+  bool analyze_tree = false;
+  TreeParams tree;
 
   uint64_t seed = 1;  // one seed for every random choice; per-stage seeds are derived from it
   int threads = 0;    // 0 = all hardware threads; results do not depend on it
@@ -67,6 +72,7 @@ struct ReconstructResult {
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
   std::vector<float> seeds_ijk;    // the seeds used, 3 floats each
+  AirwayTree tree;                 // filled when ReconstructParams::analyze_tree is true
 
   // Filled only when ReconstructParams::keep_intermediates is true.
   std::vector<CorePoint> core_points;
@@ -79,7 +85,8 @@ struct ReconstructResult {
 // gains to a private copy of the view). Never throws, prints or exits.
 // Returns kOk; kInvalidArgument (bad parameters); kNoAirway (a volume one voxel thick, no core
 // point, nothing survived the filter, no wall point, or an empty surface — the detail says which); kLimitExceeded (memory
-// limit, or bad_alloc); kCancelled (progress returned false); kInternal (Qhull failure).
+// limit, or bad_alloc); kCancelled (progress returned false); kInternal (Qhull failure); with
+// analyze_tree, also the statuses of analyze_tree (kNoAirway when the mesh holds no branch point).
 // On failure *result holds whatever was computed before the failing stage.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
                    const Progress& progress, ReconstructResult* result);

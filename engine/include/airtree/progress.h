@@ -14,6 +14,7 @@ enum class Stage : int {
   kDecimate,
   kDelaunay,
   kCarve,
+  kTree,  // airway tree analysis (optional, ReconstructParams::analyze_tree)
   kOutput,
   kCount_
 };
