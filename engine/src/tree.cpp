@@ -404,11 +404,16 @@ class Analyzer {
     pred_.assign(n, kNone);
     using Item = std::pair<float, uint32_t>;
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    // Sources: the root piece's voxels in the topmost index plane it reaches (planar fronts from
+    // the start; every other voxel gets a predecessor, so the slabs form one tree).
+    int32_t root_top = up ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
     for (size_t v = 0; v < n; ++v)
-      if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best) {
-        // Distance from the top plane, so that the root's fronts are planar from the start.
-        dist_[v] = float(std::fabs(double(vox_[3 * v + sup] - top)) * g_.spacing[sup]);
-        queue.push({dist_[v], uint32_t(v)});
+      if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best)
+        root_top = up ? std::max(root_top, vox_[3 * v + sup]) : std::min(root_top, vox_[3 * v + sup]);
+    for (size_t v = 0; v < n; ++v)
+      if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best && vox_[3 * v + sup] == root_top) {
+        dist_[v] = 0;
+        queue.push({0.0f, uint32_t(v)});
       }
     double step[27];
     for (int dk = -1; dk <= 1; ++dk)
@@ -657,7 +662,7 @@ class Analyzer {
     end_bp_.assign(nc, V3{0, 0, 0});
     has_start_bp_.assign(nc, 0);
     has_end_bp_.assign(nc, 0);
-    // Raw points: slab centroids; the distal cap of a terminal chain (slabs narrower than half the
+    // Raw points: slab centroids; the distal cap of a terminal chain (slabs narrower than 0.85 x the
     // chain's typical slab) is dropped: the centreline ends where the full lumen section ends.
     for (size_t c = 0; c < nc; ++c) {
       if (chains_[c].merged) continue;
@@ -667,7 +672,7 @@ class Analyzer {
       const double typical = median(counts);
       size_t last = ch.slabs.size();
       if (ch.children.empty())
-        while (last > 1 && slabs_[ch.slabs[last - 1]].count < 0.5 * typical) --last;
+        while (last > 1 && slabs_[ch.slabs[last - 1]].count < 0.85 * typical) --last;
       for (size_t i = 0; i < last; ++i) pts_[c].push_back(slab_centroid(ch.slabs[i]));
     }
     // Branch points: the point nearest to the axes of the parent (its distal part) and of the
@@ -892,7 +897,27 @@ Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const T
   AIRTREE_FAIL_IF(tree == nullptr, StatusCode::kInvalidArgument, "tree: null output");
   *tree = AirwayTree{};
   try {
-    Analyzer a(mesh, geometry, params);
+    // The analysis grid: isotropic, axis-aligned in world space (so that anisotropic CT slices do not
+    // make level sets coarse along one axis and the top of the airway is the +z end).
+    for (float x : mesh.vertices)
+      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument, "tree: a vertex is not finite");
+    AIRTREE_FAIL_IF(mesh.triangle_count() == 0, StatusCode::kInvalidArgument, "tree: the mesh has no triangles");
+    for (int a = 0; a < 3; ++a)
+      AIRTREE_FAIL_IF(!(geometry.spacing[a] > 0 && std::isfinite(geometry.spacing[a])), StatusCode::kInvalidArgument,
+                      "tree: spacing is not positive");
+    TriMesh world = mesh;
+    for (size_t v = 0; v < world.vertex_count(); ++v) {
+      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1], mesh.vertices[3 * v + 2]};
+      double w[3];
+      geometry.index_to_world(ijk, w);
+      for (int a = 0; a < 3; ++a) world.vertices[3 * v + a] = float(w[a]);
+    }
+    const double s_min = std::min({geometry.spacing[0], geometry.spacing[1], geometry.spacing[2]});
+    const double grid = params.grid_mm > 0 ? params.grid_mm : std::max(0.4, s_min);
+    VolumeGeometry g2;
+    TriMesh m2;
+    AIRTREE_TRY(tree_grid_for_mesh(world, grid, &g2, &m2));
+    Analyzer a(m2, g2, params);
     Status s = a.run(tree);
     if (!s.ok()) {
       AirwayTree empty;

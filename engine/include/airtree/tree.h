@@ -33,6 +33,9 @@
 namespace airtree {
 
 struct TreeParams {
+  // Spacing (mm) of the isotropic, world-aligned grid the mesh is scan-converted on; 0 = the
+  // smallest spacing of the given geometry, but not below 0.4 mm.
+  double grid_mm = 0;
   // Width of a level set of the geodesic distance (mm); 0 = 1.5 x the grid's mean spacing (on the
   // phantom one spacing split single lumens into parallel pieces, two lost the thin late splits).
   double bin_mm = 0;
@@ -40,9 +43,10 @@ struct TreeParams {
   // spur_factor x the parent's lumen radius at the branch point is a spur: a bump of the wall,
   // not a branch. It is removed and the parent continues through.
   double spur_factor = 1.0;
-  // An internal branch shorter than merge_factor x its own lumen radius joins its two branch
+  // An internal branch shorter than merge_factor x its own lumen radius (the median slab radius,
+  // inflated near splits: 1.0 merged the 9 mm right upper lobe bronchus of LIDC-IDRI-0001) joins its two branch
   // points into one (its children become siblings of it: a trifurcation).
-  double merge_factor = 1.0;
+  double merge_factor = 0.5;
   // The root is the widest connected piece of the mask within root_slab_mm of the top of the
   // airway (the most superior index plane holding lumen).
   double root_slab_mm = 6.0;
@@ -99,9 +103,9 @@ struct AirwayTree {
 };
 
 // Analyses the airway inside a closed mesh. mesh vertices are in ijk of geometry (as
-// reconstruct() gives them); geometry gives the grid the mesh is scan-converted on (only the part
-// covering the mesh is allocated) and the ijk -> world map of the outputs. The root is found on the
-// most superior index axis (by the direction matrix). Never prints; deterministic.
+// reconstruct() gives them), which maps them to world LPS mm; the mesh is scan-converted on an
+// isotropic world-aligned grid covering it (TreeParams::grid_mm), and the top of the airway is its
+// most superior (+z) end. Never prints; deterministic.
 // Returns kOk; kInvalidArgument (no triangles, index out of range, bad params or geometry);
 // kInvalidInput ("the mesh is not closed ..." — inside and outside are undefined); kNoAirway (the
 // mesh encloses no voxel of the grid, or no branch point: a blob or a single tube is not a tree —

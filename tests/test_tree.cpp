@@ -1,0 +1,175 @@
+// analyze_tree on synthetic shapes with a known answer (a Y-shaped tube, closed by construction),
+// and on bad input (an open mesh, a fragment, a blob).
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <map>
+#include <vector>
+
+#include "airtree/mesh.h"
+#include "airtree/tree.h"
+#include "mesh_test_shapes.h"
+
+using namespace airtree;
+
+namespace {
+
+// The boundary faces of a voxel mask as a closed, outward mesh (two triangles per face, shared
+// corner vertices): "cuberille". Voxel (i, j, k) is the unit cube centred at (i, j, k).
+TriMesh cuberille(const std::vector<uint8_t>& m, const int64_t d[3]) {
+  TriMesh out;
+  std::map<std::array<int64_t, 3>, uint32_t> corner;
+  auto vid = [&](int64_t x, int64_t y, int64_t z) {  // corner at (x - 0.5, y - 0.5, z - 0.5)
+    auto it = corner.find({x, y, z});
+    if (it != corner.end()) return it->second;
+    const uint32_t id = uint32_t(out.vertex_count());
+    out.vertices.insert(out.vertices.end(), {float(x) - 0.5f, float(y) - 0.5f, float(z) - 0.5f});
+    corner[{x, y, z}] = id;
+    return id;
+  };
+  auto at = [&](int64_t i, int64_t j, int64_t k) {
+    if (i < 0 || j < 0 || k < 0 || i >= d[0] || j >= d[1] || k >= d[2]) return false;
+    return m[size_t(i + d[0] * (j + d[1] * k))] != 0;
+  };
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j)
+      for (int64_t i = 0; i < d[0]; ++i) {
+        if (!at(i, j, k)) continue;
+        for (int axis = 0; axis < 3; ++axis)
+          for (int sgn = -1; sgn <= 1; sgn += 2) {
+            int64_t n[3] = {i, j, k};
+            n[axis] += sgn;
+            if (at(n[0], n[1], n[2])) continue;
+            // The face's 4 corners, counter-clockwise seen from outside (along +sgn*axis).
+            const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+            int64_t c[4][3];
+            const int64_t du[4] = {0, 1, 1, 0}, dv[4] = {0, 0, 1, 1};
+            for (int q = 0; q < 4; ++q) {
+              c[q][0] = i, c[q][1] = j, c[q][2] = k;
+              c[q][axis] += sgn > 0 ? 1 : 0;
+              c[q][u] += du[q];
+              c[q][v] += dv[q];
+            }
+            uint32_t id[4];
+            for (int q = 0; q < 4; ++q) id[q] = vid(c[q][0], c[q][1], c[q][2]);
+            if (sgn > 0) out.triangles.insert(out.triangles.end(), {id[0], id[1], id[2], id[0], id[2], id[3]});
+            else out.triangles.insert(out.triangles.end(), {id[0], id[2], id[1], id[0], id[3], id[2]});
+          }
+      }
+  return out;
+}
+
+double seg_dist(const double p[3], const double a[3], const double b[3]) {
+  double ab[3], ap[3], l2 = 0, t = 0;
+  for (int c = 0; c < 3; ++c) ab[c] = b[c] - a[c], ap[c] = p[c] - a[c], l2 += ab[c] * ab[c], t += ab[c] * ap[c];
+  t = l2 > 0 ? std::fmax(0.0, std::fmin(1.0, t / l2)) : 0;
+  double d = 0;
+  for (int c = 0; c < 3; ++c) d += (ap[c] - t * ab[c]) * (ap[c] - t * ab[c]);
+  return std::sqrt(d);
+}
+
+}  // namespace
+
+TEST_CASE("a Y-shaped tube gives a trachea and two main bronchi with the right sides, lengths and calibres") {
+  // Grid of 1 mm voxels; trachea along -z from the top (z = 79) to the branch point (40, 30, 45);
+  // children 35 degrees either side in the x-z plane, 30 mm long; radii 6 (trachea) and 4.5 mm.
+  const int64_t d[3] = {80, 60, 80};
+  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
+  const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
+  const double s = std::sin(35 * 3.14159265358979 / 180), c = std::cos(35 * 3.14159265358979 / 180);
+  const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c}, right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j)
+      for (int64_t i = 0; i < d[0]; ++i) {
+        const double p[3] = {double(i), double(j), double(k)};
+        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 || seg_dist(p, bp, right) <= 4.5)
+          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
+      }
+  const TriMesh mesh = cuberille(m, d);
+  VolumeGeometry g;  // identity: ijk = world mm; +x is the patient's left, +z superior
+  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
+  REQUIRE(mesh_stats(mesh, g).closed);
+  AirwayTree tree;
+  Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  REQUIRE(tree.branches.size() == 3);
+  const TreeBranch& t = tree.branches[0];
+  CHECK(t.label == "T");
+  CHECK(t.generation == 0);
+  CHECK(t.parent == -1);
+  REQUIRE(t.children.size() == 2);
+  CHECK(tree.generation_counts == std::vector<int32_t>{1, 2});
+  for (int32_t id : t.children) {
+    const TreeBranch& b = tree.branches[size_t(id)];
+    CAPTURE(b.label);
+    CHECK(b.generation == 1);
+    CHECK(b.parent == 0);
+    CHECK(b.terminal);
+    const bool is_left = b.direction[0] > 0;
+    CHECK(b.side == (is_left ? TreeSide::kLeft : TreeSide::kRight));
+    CHECK(b.label == (is_left ? "L" : "R"));
+    // Direction within 5 degrees of the truth.
+    const double* end = is_left ? left : right;
+    double u[3], n = 0, dotp = 0;
+    for (int a = 0; a < 3; ++a) u[a] = end[a] - bp[a], n += u[a] * u[a];
+    for (int a = 0; a < 3; ++a) dotp += b.direction[size_t(a)] * u[a] / std::sqrt(n);
+    CHECK(dotp >= std::cos(5 * 3.14159265358979 / 180));
+    // Length from the branch point to the end of the straight part (the tip's cap is not
+    // centreline): 30 mm, within 2 voxels. Calibre: 9 mm within half a voxel.
+    CHECK(std::fabs(b.length_mm - 30) <= 2.0);
+    CHECK(std::fabs(b.mean_diameter_mm - 9.0) <= 0.5);
+    CHECK(b.min_diameter_mm <= b.mean_diameter_mm);
+    CHECK(b.tortuosity == doctest::Approx(1.0).epsilon(0.02));
+  }
+  // The branch point within 1.5 voxels of the true one; the trachea 12 mm wide and 34 mm long.
+  double e = 0;
+  for (int a = 0; a < 3; ++a) e += (t.points_mm.back()[size_t(a)] - bp[a]) * (t.points_mm.back()[size_t(a)] - bp[a]);
+  MESSAGE("branch point error " << std::sqrt(e) << " mm; trachea " << t.length_mm << " mm, diameter "
+                                << t.mean_diameter_mm << " mm; children " << tree.branches[1].length_mm << ", "
+                                << tree.branches[2].length_mm << " mm, " << tree.branches[1].mean_diameter_mm << ", "
+                                << tree.branches[2].mean_diameter_mm << " mm");
+  CHECK(std::sqrt(e) <= 1.5);
+  CHECK(std::fabs(t.mean_diameter_mm - 12.0) <= 0.5);
+  CHECK(std::fabs(t.length_mm - 34.4) <= 2.0);
+  CHECK(tree.total_length_mm == doctest::Approx(t.length_mm + tree.branches[1].length_mm + tree.branches[2].length_mm));
+  // Points: world coordinates along the branch, radii known away from the ends.
+  CHECK(t.points_mm.size() == t.radius_mm.size());
+  CHECK(t.points_mm.size() == t.area_mm2.size());
+}
+
+TEST_CASE("bad input to the tree analysis gives one clear status, never a crash") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 64;
+  AirwayTree tree;
+  SUBCASE("an empty mesh") {
+    CHECK(analyze_tree(TriMesh{}, g, TreeParams{}, &tree).code == StatusCode::kInvalidArgument);
+  }
+  SUBCASE("an open mesh (a box with a face missing)") {
+    const float lo[3] = {10, 10, 10}, hi[3] = {40, 40, 40};
+    TriMesh m = airtree_test::box_mesh(lo, hi);
+    m.triangles.resize(m.triangles.size() - 6);
+    const Status s = analyze_tree(m, g, TreeParams{}, &tree);
+    CHECK(s.code == StatusCode::kInvalidInput);
+    CHECK(s.detail.find("not closed") != std::string::npos);
+  }
+  SUBCASE("a fragment smaller than the grid resolves") {
+    const float lo[3] = {10, 10, 10}, hi[3] = {10.5f, 10.5f, 10.5f};
+    const Status s = analyze_tree(airtree_test::box_mesh(lo, hi), g, TreeParams{}, &tree);
+    CHECK(s.code == StatusCode::kNoAirway);
+    CHECK(s.detail.find("fragment") != std::string::npos);
+  }
+  SUBCASE("a blob with no branch point") {
+    const double c[3] = {32, 32, 32};
+    const Status s = analyze_tree(airtree_test::sphere_mesh(c, 12, 24, 48), g, TreeParams{}, &tree);
+    CHECK(s.code == StatusCode::kNoAirway);
+    CHECK(s.detail.find("no branch point") != std::string::npos);
+  }
+  SUBCASE("a triangle index out of range") {
+    const float lo[3] = {10, 10, 10}, hi[3] = {40, 40, 40};
+    TriMesh m = airtree_test::box_mesh(lo, hi);
+    m.triangles[4] = 99;
+    CHECK(analyze_tree(m, g, TreeParams{}, &tree).code == StatusCode::kInvalidArgument);
+  }
+  CHECK(tree.branches.empty());
+}
