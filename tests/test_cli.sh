@@ -72,5 +72,48 @@ done
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/q.ply" --memory-mb 16 --quiet 2>"$tmp/err"; rc=$?
 check "memory limit" 5 $rc
 
+# The airway tree: reconstruct --tree, analyze MESH, render --tree, and bad meshes.
+"$bin" phantom "$tmp/tp.nii.gz" --truth "$tmp/tt.json" --dims 64,58,64 >/dev/null 2>&1; check "tree phantom" 0 $?
+"$bin" reconstruct "$tmp/tp.nii.gz" -o "$tmp/tp.ply" --tree "$tmp/tree.json" --tree-csv "$tmp/tree.csv" \
+  --tree-vtk "$tmp/tree.vtk" --report "$tmp/trep.json" --quiet 2>"$tmp/err"; check "reconstruct --tree" 0 $?
+for k in '"tree"' '"generation_counts"' '"total_length_mm"' '"name": "tree"'; do
+  grep -q "$k" "$tmp/trep.json"; check "report has $k" 0 $?
+done
+grep -q '"branches"' "$tmp/tree.json"; check "tree json has branches" 0 $?
+head -1 "$tmp/tree.csv" | grep -qx 'id,label,parent,generation,side,children,terminal,length_mm,chord_mm,tortuosity,mean_diameter_mm,min_diameter_mm,mean_area_mm2,direction_x,direction_y,direction_z,start_x,start_y,start_z,end_x,end_y,end_z,points'
+check "tree csv header (docs/tree.md)" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/mt.json" --csv "$tmp/mt.csv" --vtk "$tmp/mt.vtk" --quiet 2>"$tmp/err"; check "analyze mesh" 0 $?
+py=python3  # the distribution's python holds python3-vtk9 when a pyenv python3 comes first
+python3 -c 'import vtk' 2>/dev/null || py=/usr/bin/python3
+if "$py" -c 'import vtk' 2>/dev/null; then
+  # VTK's own legacy reader: one line per CSV row, radius and generation point data.
+  "$py" - "$tmp/mt.vtk" "$tmp/mt.csv" <<'PY'
+import sys, vtk
+r = vtk.vtkPolyDataReader(); r.SetFileName(sys.argv[1]); r.Update()
+pd = r.GetOutput()
+rows = sum(1 for _ in open(sys.argv[2])) - 1
+pt = pd.GetPointData()
+ok = (r.GetErrorCode() == 0 and pd.GetNumberOfLines() == rows and rows >= 3 and pt.GetArray("radius_mm") is not None
+      and pt.GetArray("generation") is not None and pd.GetNumberOfPoints() > rows)
+rng = pt.GetArray("radius_mm").GetRange() if pt.GetArray("radius_mm") else (0, 0)
+sys.exit(0 if ok and rng[1] > 0 else 1)
+PY
+  check "vtk reads the centrelines" 0 $?
+else
+  echo "skip: python3 vtk module missing (tools/deps.sh installs python3-vtk9)"
+fi
+"$bin" render "$tmp/tp.ply" -o "$tmp/tree.png" --tree --size 128 2>"$tmp/err"; check "render --tree" 0 $?
+[ -s "$tmp/tree.png" ]; check "render --tree png" 0 $?
+printf 'v 0 0 0\nv 10 0 0\nv 0 10 0\nf 1 2 3\n' >"$tmp/open.obj"
+"$bin" analyze "$tmp/open.obj" -o "$tmp/o.json" 2>"$tmp/err"; check "analyze open mesh" 3 $?
+expect_line "open mesh message" "$tmp/err" "open.obj: the mesh is not closed"
+printf 'v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n' >"$tmp/tiny.obj"
+"$bin" analyze "$tmp/tiny.obj" -o "$tmp/o.json" 2>"$tmp/err"; check "analyze tiny fragment" 4 $?
+expect_line "tiny fragment message" "$tmp/err" "tiny.obj: .*fragment"
+printf 'v 20 0 0\nv -20 0 0\nv 0 20 0\nv 0 -20 0\nv 0 0 20\nv 0 0 -20\nf 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n' >"$tmp/blob.obj"
+"$bin" analyze "$tmp/blob.obj" -o "$tmp/o.json" 2>"$tmp/err"; check "analyze blob" 4 $?
+expect_line "blob message" "$tmp/err" "blob.obj: no branch point"
+[ ! -e "$tmp/o.json" ]; check "no tree output on failure" 0 $?
+
 echo "$pass passed, $failc failed"
 [ "$failc" = 0 ]

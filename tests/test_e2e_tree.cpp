@@ -148,17 +148,30 @@ TEST_CASE("the phantom's tree is recovered: branch points, generations, diameter
   PhantomTruth truth;
   REQUIRE(make_phantom(pp, &v.voxels, &g, &truth).ok());
   v.attach(g);
+  ReconstructParams rp;
+  rp.analyze_tree = true;  // calibres measured in the (equalized) CT, as reconstruct --tree does
   ReconstructResult r;
-  Status s = reconstruct(v.view, ReconstructParams{}, Progress{}, &r);
+  Status s = reconstruct(v.view, rp, Progress{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
   AirwayScore ms;
   REQUIRE(score_airway_mask(mask.data(), g, truth, ScoreParams{}, &ms).ok());
 
-  AirwayTree tree;
-  s = analyze_tree(r.mesh, g, TreeParams{}, &tree);
-  REQUIRE_MESSAGE(s.ok(), s.detail);
+  const AirwayTree& tree = r.tree;
+  REQUIRE(tree.calibre_from_image);
+  {
+    // Per generation: the calibre measured in the CT and on the mesh alone, against the truth.
+    std::map<int, std::vector<double>> ei, em;
+    for (const TreeBranch& b : tree.branches) {
+      const PhantomBranch& tb = truth.branches[size_t(true_branch_of(truth, point_at_share(b.points_mm, 0.5)))];
+      ei[tb.generation].push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
+      em[tb.generation].push_back(b.mesh_mean_diameter_mm - 2 * tb.radius_mm);
+    }
+    for (auto& [gen, e] : ei)
+      MESSAGE("generation " << gen << ": " << e.size() << " branches, median diameter error " << median(e)
+                            << " mm in the CT, " << median(em[gen]) << " mm on the mesh");
+  }
   const TreeScore ts = score_tree(tree, truth, g, ms);
   std::vector<double> abs_err;
   for (double e : ts.diameter_errors) abs_err.push_back(std::fabs(e));

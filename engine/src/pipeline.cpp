@@ -140,7 +140,9 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   AIRTREE_TRY(compute_wall_points(volume, filtered, wp, progress, &wall));
   // The last voxel read: from here on only point sets, so the host may drop the volume's pages
   // before the Delaunay stage, which holds the memory peak.
-  if (params.volume_done) params.volume_done(params.volume_done_user);
+  // The tree stage measures calibres in the image: then the volume is held until it is done.
+  const bool tree_reads_image = params.analyze_tree && params.tree.measure_in_image;
+  if (params.volume_done && !tree_reads_image) params.volume_done(params.volume_done_user);
   st[int(Stage::kWallPoints)] = {seconds_since(t0), filtered.size(), wall.size()};
   AIRTREE_FAIL_IF(wall.empty(), StatusCode::kNoAirway, "no wall points were found");
 
@@ -202,7 +204,8 @@ Status run(const VolumeView& input, const ReconstructParams& params, const Progr
   if (params.analyze_tree) {
     AIRTREE_TRY(report_or_cancel(progress, Stage::kTree, 0));
     t0 = Clock::now();
-    AIRTREE_TRY(analyze_tree(r->mesh, g, params.tree, &r->tree));
+    AIRTREE_TRY(analyze_tree(r->mesh, g, params.tree, &r->tree, tree_reads_image ? &volume : nullptr));
+    if (params.volume_done && tree_reads_image) params.volume_done(params.volume_done_user);
     st[int(Stage::kTree)] = {seconds_since(t0), r->mesh.triangle_count(), r->tree.branches.size()};
     AIRTREE_TRY(report_or_cancel(progress, Stage::kTree, 1));
   }

@@ -249,8 +249,8 @@ class Sectioner {
 
 class Analyzer {
  public:
-  Analyzer(const TriMesh& mesh, const VolumeGeometry& g, const TreeParams& p)
-      : mesh_(mesh), g_(g), p_(p) {}
+  Analyzer(const TriMesh& mesh, const VolumeGeometry& g, const TreeParams& p, const VolumeView* image)
+      : mesh_(mesh), g_(g), p_(p), image_(image) {}
 
   Status run(AirwayTree* out) {
     AIRTREE_TRY(validate());
@@ -273,6 +273,8 @@ class Analyzer {
   const TriMesh& mesh_;
   const VolumeGeometry& g_;
   const TreeParams& p_;
+  const VolumeView* image_;
+  std::vector<std::vector<double>> mesh_radius_;
   // Crop of the grid.
   int64_t lo_[3] = {0, 0, 0}, cd_[3] = {0, 0, 0};
   double h_ = 1;  // bin width, mm
@@ -759,6 +761,64 @@ class Analyzer {
     }
   }
 
+  // Lumen area at p in the plane normal to n from the CT: half-maximum edge on each ray; NaN when
+  // fewer than half the rays meet a wall within reach.
+  double image_area(const V3& p, const V3& n, double reach) const {
+    V3 e1 = normalized(cross(n, std::fabs(n[0]) < 0.9 ? V3{1, 0, 0} : V3{0, 1, 0}));
+    const V3 e2 = cross(n, e1);
+    const VolumeGeometry& ig = image_->geometry;
+    const double step = 0.1 * std::min({ig.spacing[0], ig.spacing[1], ig.spacing[2]});
+    const int rays = std::max(8, p_.section_rays / 2);
+    std::vector<float> v;
+    double sum2 = 0;
+    int hits = 0;
+    for (int k = 0; k < rays; ++k) {
+      const double th = 2 * kPi * (k + 0.5) / rays;
+      const V3 d = add(mul(e1, std::cos(th)), mul(e2, std::sin(th)));
+      v.clear();
+      // March out to the first maximum that rises wall_rise_hu above the darkest sample so far.
+      float vmin = std::numeric_limits<float>::infinity();
+      size_t imin = 0, peak = 0;
+      bool found = false;
+      for (size_t s = 0; double(s) * step <= reach; ++s) {
+        const V3 w = add(p, mul(d, double(s) * step));
+        double ijk[3];
+        if (!ig.world_to_index(w.data(), ijk) || !image_->contains(ijk[0], ijk[1], ijk[2])) break;
+        v.push_back(image_->sample(ijk[0], ijk[1], ijk[2]));
+        if (v.back() < vmin) vmin = v.back(), imin = s;
+        if (v.back() >= vmin + float(p_.wall_rise_hu)) {
+          peak = s;
+          // Walk on to the wall's maximum: past noise dips, until the profile falls clearly below
+          // the highest value so far or runs 1.5 spacings beyond it.
+          const double window = 1.5 * ig.mean_spacing();
+          for (size_t q = s + 1; double(q) * step <= reach; ++q) {
+            const V3 w2 = add(p, mul(d, double(q) * step));
+            double ijk2[3];
+            if (!ig.world_to_index(w2.data(), ijk2) || !image_->contains(ijk2[0], ijk2[1], ijk2[2])) break;
+            const float x = image_->sample(ijk2[0], ijk2[1], ijk2[2]);
+            v.push_back(x);
+            if (x > v[peak]) peak = q;
+            if (x < v[peak] - std::max(50.0f, 0.1f * (v[peak] - vmin)) || double(q - peak) * step > window) break;
+          }
+          found = true;
+          break;
+        }
+      }
+      if (!found) continue;
+      const float half = 0.5f * (vmin + v[peak]);
+      for (size_t q = imin + 1; q <= peak; ++q)
+        if (v[q] >= half) {
+          const double f = v[q] > v[q - 1] ? double(half - v[q - 1]) / double(v[q] - v[q - 1]) : 0.0;
+          const double t = (double(q - 1) + f) * step;
+          sum2 += t * t;
+          ++hits;
+          break;
+        }
+    }
+    if (2 * hits < rays) return std::numeric_limits<double>::quiet_NaN();
+    return kPi * sum2 / hits;
+  }
+
   void measure() {
     std::vector<V3> verts(mesh_.vertex_count());
     for (size_t v = 0; v < verts.size(); ++v) {
@@ -769,6 +829,7 @@ class Analyzer {
     const size_t nc = chains_.size();
     area_.assign(nc, {});
     radius_.assign(nc, {});
+    mesh_radius_.assign(nc, {});
     for (size_t c = 0; c < nc; ++c) {
       if (chains_[c].merged) continue;
       const std::vector<V3>& P = pts_[c];
@@ -783,8 +844,16 @@ class Analyzer {
         while (b + 1 < P.size() && arc[b] - arc[i] < r0) ++b;
         const V3 t = normalized(sub(P[b], P[a]));
         const double A = norm(t) > 0 ? sec.area(P[i], t, reach) : std::numeric_limits<double>::quiet_NaN();
-        area_[c].push_back(A);
-        radius_[c].push_back(std::isfinite(A) ? std::sqrt(A / kPi) : A);
+        const double rm = std::isfinite(A) ? std::sqrt(A / kPi) : A;
+        mesh_radius_[c].push_back(rm);
+        double Ai = A;
+        // In the CT, only where the mesh section is closed (not at branch points).
+        if (image_ && std::isfinite(A)) {
+          const double B = image_area(P[i], t, std::min(reach, 2 * rm + 3 * g_.mean_spacing()));
+          if (std::isfinite(B)) Ai = B;
+        }
+        area_[c].push_back(Ai);
+        radius_[c].push_back(std::isfinite(Ai) ? std::sqrt(Ai / kPi) : Ai);
       }
     }
   }
@@ -825,6 +894,11 @@ class Analyzer {
       t.mean_diameter_mm = use.empty() ? nan : sd / double(use.size());
       t.mean_area_mm2 = use.empty() ? nan : sa / double(use.size());
       t.min_diameter_mm = use.empty() ? nan : mn;
+      double smd = 0;
+      size_t nmd = 0;
+      for (double i : use)
+        if (std::isfinite(mesh_radius_[c][size_t(i)])) smd += 2 * mesh_radius_[c][size_t(i)], ++nmd;
+      t.mesh_mean_diameter_mm = nmd ? smd / double(nmd) : nan;
     }
     // Breadth-first ids from the trachea, children widest first.
     auto wider = [&](uint32_t x, uint32_t y) {
@@ -880,6 +954,7 @@ class Analyzer {
         }
       }
     }
+    out->calibre_from_image = image_ != nullptr;
     out->generation_counts.clear();
     out->total_length_mm = 0;
     for (const TreeBranch& t : br) {
@@ -893,7 +968,7 @@ class Analyzer {
 }  // namespace
 
 Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const TreeParams& params,
-                    AirwayTree* tree) {
+                    AirwayTree* tree, const VolumeView* image) {
   AIRTREE_FAIL_IF(tree == nullptr, StatusCode::kInvalidArgument, "tree: null output");
   *tree = AirwayTree{};
   try {
@@ -917,7 +992,7 @@ Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const T
     VolumeGeometry g2;
     TriMesh m2;
     AIRTREE_TRY(tree_grid_for_mesh(world, grid, &g2, &m2));
-    Analyzer a(m2, g2, params);
+    Analyzer a(m2, g2, params, params.measure_in_image && image && image->slices ? image : nullptr);
     Status s = a.run(tree);
     if (!s.ok()) {
       AirwayTree empty;

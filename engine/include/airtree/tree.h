@@ -54,6 +54,14 @@ struct TreeParams {
   double sample_mm = 0;
   // Rays per cross-section (the section is measured as a star-shaped polygon around the sample).
   int section_rays = 64;
+  // With an image (analyze_tree's `image`): each ray is also cast in the CT, and the lumen edge
+  // is the half-maximum point between the darkest sample before the wall and the wall's first
+  // maximum (at least wall_rise_hu above that minimum). The mesh follows the innermost wall
+  // points and is low by about a voxel in diameter in small bronchi; the half-maximum edge is
+  // the standard CT airway measure. reconstruct() passes its volume when this is true (and then
+  // holds the volume until the tree is done).
+  bool measure_in_image = true;
+  double wall_rise_hu = 250;
   // Hard limit on the cropped analysis grid (voxels); larger gives kLimitExceeded.
   uint64_t max_grid_voxels = uint64_t(1) << 30;
 };
@@ -87,12 +95,15 @@ struct TreeBranch {
   double min_diameter_mm = 0;   // minimum equivalent-circle diameter
   double mean_area_mm2 = 0;
   bool terminal = true;         // no children
+  // The same over the mesh sections only (equal to the above when no image was given).
+  double mesh_mean_diameter_mm = 0;
 };
 
 struct AirwayTree {
   std::vector<TreeBranch> branches;        // branches[0] is the trachea
   std::vector<int32_t> generation_counts;  // branches per generation, index = generation
   double total_length_mm = 0;              // sum of branch lengths
+  bool calibre_from_image = false;         // radius/area profiles from the CT (else the mesh)
   // Diagnostics.
   size_t grid_voxels = 0;       // cropped analysis grid
   size_t lumen_voxels = 0;      // voxels inside the mesh
@@ -111,8 +122,11 @@ struct AirwayTree {
 // mesh encloses no voxel of the grid, or no branch point: a blob or a single tube is not a tree —
 // the detail says which); kLimitExceeded (grid over max_grid_voxels, out of memory).
 // On failure *tree is empty. Safe on untrusted meshes.
+// image (optional, not owned, only read): the CT the mesh came from; when given and
+// params.measure_in_image, calibres are measured in it (see TreeParams::measure_in_image); a
+// section where fewer than half the rays find a wall falls back to the mesh.
 Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const TreeParams& params,
-                    AirwayTree* tree);
+                    AirwayTree* tree, const VolumeView* image = nullptr);
 
 // For a mesh that comes without a grid (a file in world LPS mm): an identity-direction grid of
 // isotropic spacing_mm covering the mesh's bounding box with a margin of two voxels (spacing_mm
