@@ -172,6 +172,7 @@ TEST_CASE("the phantom's tree is recovered: branch points, generations, diameter
       MESSAGE("generation " << gen << ": " << e.size() << " branches, median diameter error " << median(e)
                             << " mm in the CT, " << median(em[gen]) << " mm on the mesh");
   }
+
   const TreeScore ts = score_tree(tree, truth, g, ms);
   std::vector<double> abs_err;
   for (double e : ts.diameter_errors) abs_err.push_back(std::fabs(e));

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <new>
 #include <queue>
 #include <string>
@@ -130,13 +131,14 @@ bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
 }
 
 // Point nearest (least squares) to a set of lines; false when they are (nearly) parallel.
-bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us, V3* x) {
+bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us, const std::vector<double>& ws, V3* x) {
   double A[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, b[3] = {0, 0, 0};
   for (size_t l = 0; l < cs.size(); ++l) {
     const V3& u = us[l];
+    const double wl = ws[l];
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) {
-        const double m = (r == c ? 1.0 : 0.0) - u[r] * u[c];
+        const double m = wl * ((r == c ? 1.0 : 0.0) - u[r] * u[c]);
         A[r][c] += m;
         b[r] += m * cs[l][c];
       }
@@ -188,7 +190,7 @@ class Sectioner {
 
   // Area (mm^2) of the section through p normal to n, searching crossings within reach mm; NaN
   // when some ray meets no crossing.
-  double area(const V3& p, const V3& n, double reach) {
+  double area(const V3& p, const V3& n, double reach, V3* centroid = nullptr) {
     V3 e1 = cross(n, std::fabs(n[0]) < 0.9 ? V3{1, 0, 0} : V3{0, 1, 0});
     e1 = normalized(e1);
     const V3 e2 = cross(n, e1);
@@ -218,6 +220,7 @@ class Sectioner {
       if (m == 2) segs_.push_back({pt[0][0], pt[0][1], pt[1][0], pt[1][1]});
     }
     double sum = 0;
+    hits_.clear();
     for (int k = 0; k < rays_; ++k) {
       const double th = 2 * kPi * (k + 0.5) / rays_;
       const double dx = std::cos(th), dy = std::sin(th);
@@ -233,6 +236,20 @@ class Sectioner {
       }
       if (!(best <= reach)) return std::numeric_limits<double>::quiet_NaN();
       sum += best * best;
+      hits_.push_back({best * dx, best * dy});
+    }
+    if (centroid) {
+      // Centroid of the star-shaped polygon of the ray hits (shoelace), back in world space.
+      double a2 = 0, cx = 0, cy = 0;
+      for (size_t k = 0; k < hits_.size(); ++k) {
+        const auto& p0 = hits_[k];
+        const auto& p1 = hits_[(k + 1) % hits_.size()];
+        const double cr = p0[0] * p1[1] - p1[0] * p0[1];
+        a2 += cr;
+        cx += (p0[0] + p1[0]) * cr;
+        cy += (p0[1] + p1[1]) * cr;
+      }
+      *centroid = a2 != 0 ? add(p, add(mul(e1, cx / (3 * a2)), mul(e2, cy / (3 * a2)))) : p;
     }
     return 0.5 * sum * (2 * kPi / rays_);
   }
@@ -245,6 +262,7 @@ class Sectioner {
   KdTree tree_;
   std::vector<uint32_t> found_;
   std::vector<std::array<double, 4>> segs_;
+  std::vector<std::array<double, 2>> hits_;
 };
 
 class Analyzer {
@@ -263,6 +281,8 @@ class Analyzer {
     AIRTREE_FAIL_IF(chains_[0].children.empty(), StatusCode::kNoAirway,
                     "no branch point: the mesh is a blob or a single tube, not a tree (" +
                         std::to_string(out->reached_voxels) + " lumen voxels reached from the top)");
+    build_sectioner();
+    recentre();
     centrelines();
     measure();
     assemble(out);
@@ -275,6 +295,9 @@ class Analyzer {
   const TreeParams& p_;
   const VolumeView* image_;
   std::vector<std::vector<double>> mesh_radius_;
+  std::vector<V3> world_verts_;
+  std::unique_ptr<Sectioner> sec_;
+  std::vector<V3> slab_pos_;  // slab centroids moved to the centre of the mesh section through them
   // Crop of the grid.
   int64_t lo_[3] = {0, 0, 0}, cd_[3] = {0, 0, 0};
   double h_ = 1;  // bin width, mm
@@ -643,7 +666,42 @@ class Analyzer {
     g_.index_to_world(ijk, w.data());
     return w;
   }
-  V3 slab_centroid(uint32_t s) const {
+  void build_sectioner() {
+    world_verts_.resize(mesh_.vertex_count());
+    for (size_t v = 0; v < world_verts_.size(); ++v) {
+      const double ijk[3] = {mesh_.vertices[3 * v], mesh_.vertices[3 * v + 1], mesh_.vertices[3 * v + 2]};
+      g_.index_to_world(ijk, world_verts_[v].data());
+    }
+    sec_.reset(new Sectioner(world_verts_, mesh_.triangles, p_.section_rays));
+  }
+
+  // Slab centroids lean towards the inner side of bends and of the crotch (the level sets are
+  // curved there); the centre of the mesh's cross-section through them, normal to the chain, does
+  // not. Slabs whose section is not closed (at splits and tips) keep their centroid.
+  void recentre() {
+    slab_pos_.assign(slabs_.size(), V3{0, 0, 0});
+    for (size_t s = 0; s < slabs_.size(); ++s)
+      if (slabs_[s].alive && slabs_[s].count > 0) slab_pos_[s] = raw_centroid(uint32_t(s));
+    for (size_t c = 0; c < chains_.size(); ++c) {
+      const std::vector<uint32_t>& sl = chains_[c].slabs;
+      const double r0 = std::max(chains_[c].radius_mm, g_.mean_spacing());
+      std::vector<V3> moved(sl.size());
+      for (size_t i = 0; i < sl.size(); ++i) {
+        moved[i] = slab_pos_[sl[i]];
+        const size_t a = i >= 2 ? i - 2 : 0, b = std::min(sl.size() - 1, i + 2);
+        const V3 t = normalized(sub(slab_pos_[sl[b]], slab_pos_[sl[a]]));
+        if (norm(t) == 0) continue;
+        V3 cen;
+        const double A = sec_->area(slab_pos_[sl[i]], t, 3 * r0 + 2 * g_.mean_spacing(), &cen);
+        if (std::isfinite(A) && norm(sub(cen, slab_pos_[sl[i]])) < r0) moved[i] = cen;
+      }
+      for (size_t i = 0; i < sl.size(); ++i) slab_pos_[sl[i]] = moved[i];
+    }
+  }
+
+  V3 slab_centroid(uint32_t s) const { return slab_pos_.empty() ? raw_centroid(s) : slab_pos_[s]; }
+
+  V3 raw_centroid(uint32_t s) const {
     const double c[3] = {slabs_[s].sum[0] / slabs_[s].count, slabs_[s].sum[1] / slabs_[s].count,
                          slabs_[s].sum[2] / slabs_[s].count};
     return world(c);
@@ -687,6 +745,7 @@ class Analyzer {
       const double d_split = slabs_[chains_[c].slabs.back()].dmax;
       const double rp = chains_[c].radius_mm;
       std::vector<V3> cs, us;
+      std::vector<double> ws;
       V3 lc, lu;
       // Parent: its slabs from one radius after its own start to two radii before the split
       // (the crotch, where the level sets still span both children, bends them).
@@ -694,7 +753,9 @@ class Analyzer {
       std::vector<V3> pp = chain_points(uint32_t(c), d_start + (c == 0 ? 0.0 : rp), d_split - 2 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
-      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu);
+      // The parent's axis is the longest and best fitted: it carries most of the weight, so the
+      // branch point slides along it to where the children's axes meet it.
+      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(double(kids.size()) * 2.0);
       for (uint32_t k : kids) {
         // Child: from one radius after the split to two radii before its own split or its tip.
         const double d0 = slabs_[chains_[k].slabs.front()].dmax;
@@ -703,12 +764,12 @@ class Analyzer {
         std::vector<V3> kp = chain_points(k, d0 + rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk));
         if (kp.size() < 3) kp = chain_points(k, d0 + 0.5 * rk, d1);
         if (kp.size() < 3) kp = chain_points(k, d0, d1);
-        if (fit_line(kp, &lc, &lu)) cs.push_back(lc), us.push_back(lu);
+        if (fit_line(kp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
       }
       const V3 split = slab_centroid(chains_[c].slabs.back());
       V3 bp = split;
       V3 x;
-      if (cs.size() >= 2 && nearest_to_lines(cs, us, &x) && norm(sub(x, split)) <= 2.5 * rp) bp = x;
+      if (cs.size() >= 2 && nearest_to_lines(cs, us, ws, &x) && norm(sub(x, split)) <= 2.5 * rp) bp = x;
       end_bp_[c] = bp;
       has_end_bp_[c] = 1;
       for (uint32_t k : kids) {
@@ -820,12 +881,7 @@ class Analyzer {
   }
 
   void measure() {
-    std::vector<V3> verts(mesh_.vertex_count());
-    for (size_t v = 0; v < verts.size(); ++v) {
-      const double ijk[3] = {mesh_.vertices[3 * v], mesh_.vertices[3 * v + 1], mesh_.vertices[3 * v + 2]};
-      g_.index_to_world(ijk, verts[v].data());
-    }
-    Sectioner sec(verts, mesh_.triangles, p_.section_rays);
+    Sectioner& sec = *sec_;
     const size_t nc = chains_.size();
     area_.assign(nc, {});
     radius_.assign(nc, {});

@@ -150,17 +150,20 @@ Status write_tree_vtk(const std::string& path, const AirwayTree& t) {
       o += (std::isfinite(r) ? num(r, "%.4f") : std::string("-1")) + "\n";
     }
   }
-  o += "SCALARS generation int 1\nLOOKUP_TABLE default\n";
+  // The other arrays as a FIELD: VTK's legacy reader loads every field array by default, but only
+  // the first SCALARS unless asked (ReadAllScalarsOn).
+  o += "FIELD FieldData 2\ngeneration 1 " + std::to_string(n) + " int\n";
   for (const TreeBranch& b : t.branches)
     for (size_t p = 0; p < b.points_mm.size(); ++p) o += std::to_string(b.generation) + "\n";
-  o += "SCALARS branch_id int 1\nLOOKUP_TABLE default\n";
+  o += "branch_id 1 " + std::to_string(n) + " int\n";
   for (const TreeBranch& b : t.branches)
     for (size_t p = 0; p < b.points_mm.size(); ++p) o += std::to_string(b.id) + "\n";
-  o += "CELL_DATA " + std::to_string(t.branches.size()) + "\nSCALARS generation int 1\nLOOKUP_TABLE default\n";
+  const std::string nb = std::to_string(t.branches.size());
+  o += "CELL_DATA " + nb + "\nFIELD FieldData 3\ngeneration 1 " + nb + " int\n";
   for (const TreeBranch& b : t.branches) o += std::to_string(b.generation) + "\n";
-  o += "SCALARS branch_id int 1\nLOOKUP_TABLE default\n";
+  o += "branch_id 1 " + nb + " int\n";
   for (const TreeBranch& b : t.branches) o += std::to_string(b.id) + "\n";
-  o += "SCALARS side int 1\nLOOKUP_TABLE default\n";
+  o += "side 1 " + nb + " int\n";
   for (const TreeBranch& b : t.branches) o += std::to_string(int(b.side)) + "\n";
   return write_atomic(path, "vtk", o);
 }

@@ -28,9 +28,10 @@ Status write_tree_json(const std::string& path, const AirwayTree& tree);
 Status write_tree_csv(const std::string& path, const AirwayTree& tree);
 
 // Legacy VTK polydata (ASCII, "SPACE=LPS" in the header line, which 3D Slicer reads): one
-// polyline per branch; point data radius_mm (unknown samples take the nearest known radius of
-// their branch, -1 when the branch has none), generation, branch_id; cell data generation,
-// branch_id, side (-1 right, 0 centre, 1 left). ParaView, VTK and 3D Slicer open it.
+// polyline per branch; point data: the scalars radius_mm (unknown samples take the nearest known
+// radius of their branch, -1 when the branch has none) and the field arrays generation and
+// branch_id; cell data (field arrays): generation, branch_id, side (-1 right, 0 centre, 1 left).
+// ParaView, VTK and 3D Slicer open it.
 Status write_tree_vtk(const std::string& path, const AirwayTree& tree);
 
 }  // namespace io
