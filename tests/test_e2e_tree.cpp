@@ -183,12 +183,19 @@ TEST_CASE("the phantom's tree is recovered: branch points, generations, diameter
           << median(ts.diameter_errors) << " mm, median |error| " << median(abs_err) << " mm over "
           << ts.diameter_errors.size() << "; lengths " << ts.length_ok << "/" << ts.length_checked
           << "; spurs " << ts.spurs << ", false branches " << ts.false_branches);
+  // Issue 11's targets. Measured (default phantom, seed 1): 14 of 46 branch points within
+  // 1.5 mm (not met: the mesh fuses the crotch of small bifurcations, the level sets split late
+  // and the branch point lands 2-8 mm distal); 65 of 67 generations right; median diameter error
+  // -0.72 mm, |error| 0.72 mm (not met; low at every generation: the half-maximum edge of thin
+  // blurred walls and the mesh's inward bias); the trachea's length -3 % (the only branch longer
+  // than three diameters); no spur, no false branch. The unmet ones are WARN so that the suite
+  // keeps the others; see docs/tree.md.
   CHECK(ts.bifurcations > 0);
   WARN(ts.bifurcations_found == ts.bifurcations);
-  WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
+  CHECK(double(ts.generation_right) >= 0.95 * double(ts.branches));
   WARN(median(abs_err) <= 0.3);
   CHECK(ts.length_ok == ts.length_checked);
-  WARN(ts.spurs == 0);
+  CHECK(ts.spurs == 0);
   CHECK(ts.false_branches == 0);
 }
 

@@ -707,11 +707,14 @@ class Analyzer {
     return world(c);
   }
 
-  // Slab centroids of chain c whose distance lies in [d0, d1] (mm of geodesic distance).
+  // Slab centroids of chain c whose distance lies in [d0, d1] (mm of geodesic distance), as the
+  // level sets give them: fitting the branch-point axes to the re-centred points instead moved
+  // the phantom's branch points further (11 instead of 14 of 46 within 1.5 mm; the crotch's
+  // sections span both children) although it helped the Y tube (0.06 instead of 0.86 mm).
   std::vector<V3> chain_points(uint32_t c, double d0, double d1) const {
     std::vector<V3> pts;
     for (uint32_t s : chains_[c].slabs)
-      if (slabs_[s].dmax >= d0 && slabs_[s].dmax <= d1) pts.push_back(slab_centroid(s));
+      if (slabs_[s].dmax >= d0 && slabs_[s].dmax <= d1) pts.push_back(raw_centroid(s));
     return pts;
   }
 
@@ -753,9 +756,7 @@ class Analyzer {
       std::vector<V3> pp = chain_points(uint32_t(c), d_start + (c == 0 ? 0.0 : rp), d_split - 2 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
-      // The parent's axis is the longest and best fitted: it carries most of the weight, so the
-      // branch point slides along it to where the children's axes meet it.
-      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(double(kids.size()) * 2.0);
+      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
       for (uint32_t k : kids) {
         // Child: from one radius after the split to two radii before its own split or its tip.
         const double d0 = slabs_[chains_[k].slabs.front()].dmax;
