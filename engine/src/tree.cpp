@@ -803,7 +803,7 @@ class Analyzer {
         P.swap(q);
       }
       // Resample every sample_mm.
-      const double step = p_.sample_mm > 0 ? p_.sample_mm : 0.5 * g_.mean_spacing();
+      const double step = p_.sample_mm > 0 ? p_.sample_mm : std::max(0.5, 0.5 * g_.mean_spacing());
       double len = 0;
       for (size_t i = 1; i < P.size(); ++i) len += norm(sub(P[i], P[i - 1]));
       const size_t m = std::max<size_t>(1, size_t(std::ceil(len / step)));
@@ -829,23 +829,34 @@ class Analyzer {
     V3 e1 = normalized(cross(n, std::fabs(n[0]) < 0.9 ? V3{1, 0, 0} : V3{0, 1, 0}));
     const V3 e2 = cross(n, e1);
     const VolumeGeometry& ig = image_->geometry;
-    const double step = 0.1 * std::min({ig.spacing[0], ig.spacing[1], ig.spacing[2]});
+    // A quarter of the smallest spacing: the edge is interpolated between samples anyway.
+    const double step = 0.25 * std::min({ig.spacing[0], ig.spacing[1], ig.spacing[2]});
+    // world -> ijk is affine: map the point and the unit vectors once, then march linearly in ijk.
+    double pijk[3], e1w[3], e2w[3], o0[3], zero[3] = {0, 0, 0};
+    if (!ig.world_to_index(p.data(), pijk) || !ig.world_to_index(zero, o0)) return std::numeric_limits<double>::quiet_NaN();
+    ig.world_to_index(e1.data(), e1w);
+    ig.world_to_index(e2.data(), e2w);
+    for (int k = 0; k < 3; ++k) e1w[k] -= o0[k], e2w[k] -= o0[k];
     const int rays = std::max(8, p_.section_rays / 2);
     std::vector<float> v;
     double sum2 = 0;
     int hits = 0;
     for (int k = 0; k < rays; ++k) {
       const double th = 2 * kPi * (k + 0.5) / rays;
-      const V3 d = add(mul(e1, std::cos(th)), mul(e2, std::sin(th)));
+      const double ct = std::cos(th), sn = std::sin(th);
+      const double dijk[3] = {ct * e1w[0] + sn * e2w[0], ct * e1w[1] + sn * e2w[1], ct * e1w[2] + sn * e2w[2]};
+      auto at = [&](size_t s, double ijk[3]) {
+        for (int k = 0; k < 3; ++k) ijk[k] = pijk[k] + double(s) * step * dijk[k];
+        return image_->contains(ijk[0], ijk[1], ijk[2]);
+      };
       v.clear();
       // March out to the first maximum that rises wall_rise_hu above the darkest sample so far.
       float vmin = std::numeric_limits<float>::infinity();
       size_t imin = 0, peak = 0;
       bool found = false;
       for (size_t s = 0; double(s) * step <= reach; ++s) {
-        const V3 w = add(p, mul(d, double(s) * step));
         double ijk[3];
-        if (!ig.world_to_index(w.data(), ijk) || !image_->contains(ijk[0], ijk[1], ijk[2])) break;
+        if (!at(s, ijk)) break;
         v.push_back(image_->sample(ijk[0], ijk[1], ijk[2]));
         if (v.back() < vmin) vmin = v.back(), imin = s;
         if (v.back() >= vmin + float(p_.wall_rise_hu)) {
@@ -854,9 +865,8 @@ class Analyzer {
           // the highest value so far or runs 1.5 spacings beyond it.
           const double window = 1.5 * ig.mean_spacing();
           for (size_t q = s + 1; double(q) * step <= reach; ++q) {
-            const V3 w2 = add(p, mul(d, double(q) * step));
             double ijk2[3];
-            if (!ig.world_to_index(w2.data(), ijk2) || !image_->contains(ijk2[0], ijk2[1], ijk2[2])) break;
+            if (!at(q, ijk2)) break;
             const float x = image_->sample(ijk2[0], ijk2[1], ijk2[2]);
             v.push_back(x);
             if (x > v[peak]) peak = q;

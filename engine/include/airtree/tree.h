@@ -50,7 +50,7 @@ struct TreeParams {
   // The root is the widest connected piece of the mask within root_slab_mm of the top of the
   // airway (the most superior index plane holding lumen).
   double root_slab_mm = 6.0;
-  // Centreline samples every sample_mm (0 = half the grid's mean spacing).
+  // Centreline samples every sample_mm (0 = half the grid's spacing, at least 0.5 mm).
   double sample_mm = 0;
   // Rays per cross-section (the section is measured as a star-shaped polygon around the sample).
   int section_rays = 64;
