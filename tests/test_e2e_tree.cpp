@@ -13,6 +13,7 @@
 #include "airtree/io/volume_file.h"
 #include "airtree/phantom.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
 #include "airtree/score.h"
 #include "airtree/tree.h"
 #include "e2e_util.h"
@@ -151,7 +152,7 @@ TEST_CASE("the phantom's tree is recovered: branch points, generations, diameter
   ReconstructParams rp;
   rp.analyze_tree = true;  // calibres measured in the (equalized) CT, as reconstruct --tree does
   ReconstructResult r;
-  Status s = reconstruct(v.view, rp, Progress{}, &r);
+  Status s = reconstruct(v.view, rp, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   std::vector<uint8_t> mask;
   REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
@@ -250,7 +251,7 @@ TEST_CASE("LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronch
   ReconstructParams rp;
   rp.analyze_tree = true;
   ReconstructResult r;
-  Status s = reconstruct(ct.view(), rp, Progress{}, &r);
+  Status s = reconstruct(ct.view(), rp, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const AirwayTree& tree = r.tree;
   REQUIRE(!tree.branches.empty());

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "airtree/mesh.h"
+#include "airtree/mesh_stats.h"
 #include "airtree/tree.h"
 #include "mesh_test_shapes.h"
 

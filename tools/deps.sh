@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs the Debian/Ubuntu packages airtree needs, if any is missing (needs root or sudo).
 set -euo pipefail
-pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev)
-# Test-only: the CLI tests read the tree's .vtk back with VTK's own reader and the masks with
-# nibabel (each check is skipped when its module is missing).
+pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev pkg-config)
+# Test oracles only (DICOM encoders/decoders independent of airtree); tests skip without them.
+pkgs+=(dcmtk python3-pydicom python3-gdcm python3-numpy)
+# Test-only: the CLI tests read the tree's .vtk back with VTK's own reader (skipped without it).
 pkgs+=(python3-vtk9 python3-nibabel)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()

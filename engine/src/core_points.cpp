@@ -8,6 +8,7 @@
 #include "airtree/core_points.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <atomic>
@@ -20,6 +21,7 @@
 #include <tuple>
 
 #include "slice_topology.h"
+#include "stage_ticker.h"
 #include "voxel_decode.h"
 
 namespace airtree {
@@ -115,14 +117,26 @@ struct Worker {
   bool failed = false;  // bad_alloc inside the thread
 };
 
+// Cancellation inside a block of slices: the calling thread (worker 0) asks the host between its
+// items, at most every 50 ms (StageTicker); a cancel stops every worker at its next item.
+struct BlockPoll {
+  detail::StageTicker* ticker;
+  uint64_t done, total;  // slices finished before the block, all slices
+  std::atomic<bool> cancelled{false};
+};
+
 // Runs body(worker, item) for items [0, count) on params.threads workers (dynamic scheduling;
 // the result does not depend on which worker took which item after the canonical sort).
 template <typename Body>
-void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body) {
+void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body, BlockPoll* poll) {
   std::atomic<int64_t> next{0};
   auto loop = [&](Worker& w) {
     try {
-      for (int64_t s; (s = next.fetch_add(1)) < count;) body(w, s);
+      for (int64_t s; !poll->cancelled.load(std::memory_order_relaxed) && (s = next.fetch_add(1)) < count;) {
+        body(w, s);
+        if (&w == &workers[0] && !poll->ticker->report_if_due(poll->done, poll->total).ok())
+          poll->cancelled.store(true, std::memory_order_relaxed);
+      }
     } catch (const std::bad_alloc&) {
       w.failed = true;
     }
@@ -175,10 +189,18 @@ void process_slice(Worker& w, const float* image, int width, int height, float u
   if (max_points > 0 && w.points.size() > 2 * max_points) keep_lowest(&w.points, max_points);
 }
 
+// "2.3 MB": a byte count as users read it, in messages.
+std::string megabytes(uint64_t bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f MB", double(bytes) / double(1 << 20));
+  return buf;
+}
+
 Status run_core_points(const VolumeView& vol, const CorePointParams& params,
-                       const Progress& progress, std::vector<CorePoint>* out) {
+                       const Execution& exec, std::vector<CorePoint>* out) {
   const int64_t* d = vol.geometry.dims;
-  const int threads = std::max(1, std::min(params.threads, 256));
+  const int threads = std::min(exec.thread_count(), 256);
+  const Progress& progress = exec.progress;
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
   const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
   const float stop_above = std::isfinite(params.stop_above_hu) ? params.stop_above_hu
@@ -196,8 +218,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
   for (int o = 0; o < 3; ++o)
     if (params.orientations[o]) total += uint64_t(d[o]);
   uint64_t done = 0;
-  if (!progress.report(Stage::kCorePoints, 0, total))
-    return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+  detail::StageTicker ticker(progress, Stage::kCorePoints);
+  AIRTREE_TRY(ticker.report(0, total));
 
   for (int o = 0; o < 3; ++o) {
     if (!params.orientations[o]) continue;
@@ -210,10 +232,9 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     const size_t per_thread = scratch + (o == kSlicePerpI ? 0 : slice_bytes);
     const size_t need = size_t(threads) * (scratch + slice_bytes);
     AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
-                    "core points: memory budget " + std::to_string(params.memory_budget_bytes) +
-                        " B cannot hold one " + std::to_string(width) + "x" +
-                        std::to_string(height) + " slice per thread (needs " +
-                        std::to_string(need) + " B)");
+                    "core points: a memory budget of " + megabytes(params.memory_budget_bytes) +
+                        " cannot hold one " + std::to_string(width) + "x" +
+                        std::to_string(height) + " slice per thread (needs " + megabytes(need) + ")");
     int64_t block;
     std::vector<float> slab;
     if (o == kSlicePerpI) {
@@ -228,17 +249,18 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     }
     for (int64_t s0 = 0; s0 < d[o]; s0 += block) {
       const int64_t count = std::min(block, d[o] - s0);
+      BlockPoll poll{&ticker, done, total};
       if (o == kSlicePerpI) {
         // One pass over the volume fills the slab: slice b holds (u = j, v = k) of i = s0 + b.
         float* sl = slab.data();
         parallel_for(workers, d[2], [&](Worker&, int64_t k) {
           for (int64_t j = 0; j < d[1]; ++j)
             read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
-        });
+        }, &poll);
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
-          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_upper_hu,
+          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_max_hu,
                         stop_above, o, s0 + b, max_points, max_size[o]);
-        });
+        }, &poll);
       } else {
         parallel_for(workers, count, [&](Worker& w, int64_t b) {
           const int64_t s = s0 + b;
@@ -247,15 +269,15 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
           } else {
             for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
           }
-          process_slice(w, w.image.data(), int(width), int(height), params.airway_upper_hu,
+          process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
                         stop_above, o, s, max_points, max_size[o]);
-        });
+        }, &poll);
       }
       for (const Worker& w : workers)
         if (w.failed) throw std::bad_alloc();
+      if (poll.cancelled.load()) return Status::Error(StatusCode::kCancelled, "core points: cancelled");
       done += uint64_t(count);
-      if (!progress.report(Stage::kCorePoints, done, total))
-        return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+      AIRTREE_TRY(ticker.report(done, total));
     }
     for (Worker& w : workers) {
       std::vector<float>().swap(w.image);
@@ -284,17 +306,15 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
 }  // namespace
 
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
-                           const Progress& progress, std::vector<CorePoint>* out) {
+                           const Execution& exec, std::vector<CorePoint>* out) {
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "core points: out is null");
   const int64_t* d = volume.geometry.dims;
   AIRTREE_FAIL_IF(d[0] <= 0 || d[1] <= 0 || d[2] <= 0 || volume.slices == nullptr,
                   StatusCode::kInvalidArgument, "core points: empty volume");
   AIRTREE_FAIL_IF(d[0] > (int64_t(1) << 15) || d[1] > (int64_t(1) << 15) || d[2] > (int64_t(1) << 15),
                   StatusCode::kLimitExceeded, "core points: a dimension exceeds 32768");
-  AIRTREE_FAIL_IF(params.threads < 1, StatusCode::kInvalidArgument,
-                  "core points: threads = " + std::to_string(params.threads));
   try {
-    return run_core_points(volume, params, progress, out);
+    return run_core_points(volume, params, exec, out);
   } catch (const std::bad_alloc&) {
     out->clear();
     return Status::Error(StatusCode::kLimitExceeded, "core points: out of memory");

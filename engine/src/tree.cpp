@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include "airtree/mesh_stats.h"
+#include "airtree/rasterize.h"
 #include "disjoint_set.h"
 // The k-d tree header is moving from the public include directory into engine/src.
 #if __has_include("kdtree.h")

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -11,12 +12,16 @@
 #include <thread>
 #include <vector>
 
+#include "airtree/io/atomic_file.h"
 #include "airtree/io/mesh_io.h"
 #include "airtree/io/point_io.h"
 #include "airtree/io/tree_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
+#include "airtree/parameters.h"
 #include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
+#include "airtree/version.h"
 #include "cli.h"
 #include "json_writer.h"
 
@@ -26,92 +31,62 @@ namespace {
 // Options shared by every command that runs the engine.
 struct EngineOptions {
   ReconstructParams params;
+  Execution exec;
+  InputOptions input_options;
   std::string input;
 };
 
+// CLI spellings renamed when every parameter got one name (parameters.h): a user of an old
+// script is told the new one.
+const char* renamed_flag(const std::string& flag) {
+  static const char* const kRenamed[][2] = {
+      {"--selected", "--selected-count"},         {"--ray-length", "--ray-length-factor"},
+      {"--stop-hu", "--stop-above-hu"},           {"--decimate", "--decimate-radius"},
+      {"--decimate-feature", "--feature-fraction"}, {"--max-tet-radius", "--max-tet-radius-mm"},
+      {"--max-area", "--max-component-area-mm2"}, {"--seeds", "--seed-count"},
+  };
+  for (const auto& r : kRenamed)
+    if (flag == r[0] || flag.rfind(std::string(r[0]) + "=", 0) == 0) return r[1];
+  return nullptr;
+}
+
 bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
-  ReconstructParams& p = o->params;
   std::string v;
   int64_t n = 0;
-  double d = 0;
   auto bad = [&](const std::string& what) {
     *err = "invalid value for " + what + ": '" + v + "'";
     return false;
   };
   if (a.take("--seed", &v)) {
     if (!parse_int(v, 0, INT64_MAX, &n)) return bad("--seed");
-    p.seed = uint64_t(n);
+    o->exec.seed = uint64_t(n);
   }
   if (a.take("--threads", &v)) {
     if (!parse_int(v, 1, 256, &n)) return bad("--threads");
-    p.threads = int(n);
+    o->exec.threads = int(n);
   }
-  if (a.take("--memory-mb", &v)) {
-    if (!parse_int(v, 16, int64_t(1) << 30, &n)) return bad("--memory-mb");
-    p.memory_limit_bytes = uint64_t(n) << 20;
-    // The slab budget of the core-point stage follows the limit (a quarter of it, at most 64 MB).
-    p.core.memory_budget_bytes = std::min<size_t>(p.core.memory_budget_bytes, size_t(p.memory_limit_bytes / 4));
-  }
-  if (a.take("--airway-max-hu", &v)) {
-    if (!parse_double(v, &d) || d < -1100 || d > 3000) return bad("--airway-max-hu");
-    p.core.airway_upper_hu = float(d);
-  }
-  if (a.flag("--no-equalize")) p.equalize.enabled = false;
-  if (a.take("--selected", &v)) {
-    if (!parse_int(v, 1, 100000000, &n)) return bad("--selected");
-    p.filter.selected_count = n;
-  }
-  if (a.take("--directions", &v)) {
-    if (!parse_int(v, 1, 100000, &n)) return bad("--directions");
-    p.filter.directions = int(n);
-  }
-  if (a.take("--rays", &v)) {
-    if (!parse_int(v, 1, 100000, &n)) return bad("--rays");
-    p.wall.rays = int(n);
-  }
-  if (a.take("--ray-length", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 1000) return bad("--ray-length");
-    p.wall.max_length_factor = d;
-  }
-  if (a.take("--stop-hu", &v)) {
-    if (v == "inf" || v == "off") {
-      p.core.stop_above_hu = std::numeric_limits<float>::infinity();
-    } else {
-      if (!parse_double(v, &d)) return bad("--stop-hu");
-      p.core.stop_above_hu = float(d);
+  // Every method parameter under its one name: --name VALUE, booleans also --no-name.
+  for (size_t i = 0; i < parameter_count(); ++i) {
+    const ParamInfo& info = *parameter_info(i);
+    std::string flag = std::string("--") + info.name;
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    double d = 0;
+    bool given = false;
+    if (info.kind == ParamKind::kBoolean && a.flag("--no-" + flag.substr(2))) {
+      d = 0, given = true;
+    } else if (a.take(flag, &v)) {
+      given = true;
+      if (info.allows_infinity && (v == "inf" || v == "off")) d = std::numeric_limits<double>::infinity();
+      else if (!parse_double(v, &d)) return bad(flag);
     }
-  }
-  if (a.take("--decimate", &v)) {
-    if (!parse_double(v, &d) || d <= 0 || d > 100) return bad("--decimate");
-    p.decimate.radius = d;
-  }
-  if (a.take("--edge-window", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--edge-window");
-    p.wall.edge_window = d;
-  }
-  if (a.take("--decimate-feature", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 100) return bad("--decimate-feature");
-    p.decimate.feature_fraction = d;
-  }
-  if (a.take("--cavity-ratio", &v)) {
-    if (!parse_double(v, &d) || d < 0 || d > 1e6) return bad("--cavity-ratio");
-    p.carve.max_cavity_ratio = d;
-  }
-  if (a.take("--max-tet-radius", &v)) {
-    if (!parse_double(v, &d) || d < 0) return bad("--max-tet-radius");
-    p.carve.max_airway_tet_radius_mm = d;
-  }
-  if (a.take("--max-area", &v)) {
-    if (!parse_double(v, &d) || d < 0) return bad("--max-area");
-    p.core.max_component_area_mm2 = d;
-  }
-  if (a.take("--size-limit", &v)) {
-    if (!parse_int(v, 0, UINT32_MAX, &n)) return bad("--size-limit");
-    p.carve.max_unclassified_merge = uint32_t(n);
-  }
-  if (a.take("--seeds", &v)) {
-    if (!parse_int(v, 1, 1000000, &n)) return bad("--seeds");
-    p.seed_count = int(n);
+    if (!given) continue;
+    const Status s = set_parameter(&o->params, info.name, d);
+    if (!s.ok()) {  // s.detail: "NAME = VALUE: expected ..."
+      const size_t colon = s.detail.find(": ");
+      *err = "invalid value for " + flag + ": '" + v + "'" +
+             (colon == std::string::npos ? "" : " (" + s.detail.substr(colon + 2) + ")");
+      return false;
+    }
   }
   if (!a.error().empty()) {
     *err = a.error();
@@ -120,30 +95,72 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   return true;
 }
 
-int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest) {
+// Parses the options, refuses outputs that collide with each other or with the input, opens
+// the input, and charges an inflated copy of it to --memory-mb. Returns -1 when the command may
+// go on, else the exit code. `outputs` are the command's output paths, named by their option.
+int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest,
+               const std::vector<NamedPath>& outputs) {
   std::string err;
+  if (!parse_input_options(a, &o->input_options, &err)) return usage_error(err);
+  std::string series;
+  a.take("--series", &series);  // DICOM folder: Series Instance UID to read
   if (!parse_engine_options(a, o, &err)) return usage_error(err);
-  if (!a.positionals(rest, &err)) return usage_error(err);
+  if (!a.positionals(rest, &err)) {
+    const std::string bad = err.rfind("unknown option ", 0) == 0 ? err.substr(15) : "";
+    if (const char* now = renamed_flag(bad)) err += " (renamed " + std::string(now) + ")";
+    return usage_error(err);
+  }
   if (rest->size() != 1) return usage_error("expected exactly one INPUT");
   o->input = (*rest)[0];
-  Status s = io::open_volume(o->input, io::ReadOptions{}, file);
+  if (std::string why = output_collision({{"input", o->input}}, outputs); !why.empty()) return usage_error(why);
+  io::ReadOptions ro;
+  ro.dicom_series = series;
+  ro.allow_external_data = o->input_options.allow_external_data;
+  const uint64_t limit = o->input_options.memory_limit_bytes;
+  if (limit != 0) ro.max_inflated_bytes = limit;
+  Status s = io::open_volume(o->input, ro, file);
   if (!s.ok()) return fail(s);
+  // A detached data file (.raw, .img) is input too.
+  std::vector<NamedPath> sources;
+  for (const std::string& p : file->source_paths()) sources.push_back({"input", p});
+  if (std::string why = output_collision(sources, outputs); !why.empty()) return usage_error(why);
+  const VolumeView& v = file->view();
+  if (v.type == VoxelType::kF32 || v.type == VoxelType::kF64) {
+    io::VoxelStats vs;
+    if (!(s = io::compute_voxel_stats(v, &vs)).ok()) return fail(s);
+    if (vs.nan_count + vs.infinite_count > 0)
+      return fail(Status::Error(StatusCode::kInvalidInput,
+                                o->input + ": " + file->format() + ": " + std::to_string(vs.nan_count) + " NaN and " +
+                                    std::to_string(vs.infinite_count) +
+                                    " infinite voxels (the reconstruction needs finite intensities)"));
+  }
+  if (limit != 0) {
+    // The inflated copy of a compressed input is this process's memory: it counts against the
+    // limit, and the engine gets the rest (reconstruct() caps its core-point slab budget there).
+    const uint64_t inflated = file->inflated_bytes();
+    o->exec.memory_limit_bytes = limit > inflated ? limit - inflated : 1;
+    const uint64_t need = estimate_reconstruct_memory(v.geometry, o->params, o->exec);
+    auto mb = [](uint64_t b) {  // "0.3", "127": one decimal below 10 MB
+      char buf[32];
+      const double m = double(b) / 1048576.0;
+      std::snprintf(buf, sizeof buf, m < 10 ? "%.1f" : "%.0f", m);
+      return std::string(buf);
+    };
+    if (inflated > 0 && inflated + need > limit)
+      return fail(Status::Error(StatusCode::kLimitExceeded,
+                                o->input + ": needs about " + mb(inflated + need) + " MB (" + mb(inflated) +
+                                    " MB inflated input + " + mb(need) + " MB engine), over --memory-mb " +
+                                    std::to_string(limit >> 20)));
+  }
   return -1;
 }
 
-// Removes every file written so far when a later output fails: no partial result is left.
-class OutputSet {
- public:
-  void add(const std::string& path) { paths_.push_back(path); }
-  uint64_t count() const { return paths_.size(); }
-  void discard() {
-    for (const std::string& p : paths_) ::unlink(p.c_str());
-    paths_.clear();
-  }
-
- private:
-  std::vector<std::string> paths_;
-};
+// Every output path of a --dump DIR.
+void add_dump_outputs(const std::string& dir, std::vector<NamedPath>* outputs) {
+  if (dir.empty()) return;
+  for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"})
+    outputs->push_back({"--dump", dir + "/" + n});
+}
 
 bool make_dir(const std::string& dir, std::string* err) {
   std::string cur;
@@ -174,68 +191,50 @@ void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string&
   w.end_object();
 }
 
-void params_json(JsonWriter& w, const ReconstructParams& p, int threads) {
+// The method parameters under their registry names, then the execution options.
+void params_json(JsonWriter& w, const ReconstructParams& p, const Execution& exec) {
   w.begin_object();
-  w.key("seed").value(p.seed);
-  w.key("threads").value(threads);
-  w.key("memory_limit_bytes").value(p.memory_limit_bytes);
-  w.key("equalize").value(p.equalize.enabled);
-  w.key("airway_upper_hu").value(double(p.core.airway_upper_hu));
-  w.key("core_memory_budget_bytes").value(uint64_t(p.core.memory_budget_bytes));
-  w.key("filter").begin_object()
-      .key("selected_count").value(p.filter.selected_count)
-      .key("directions").value(p.filter.directions)
-      .key("length").value(p.filter.length)
-      .key("epsilon").value(p.filter.epsilon)
-      .key("min_count").value(p.filter.min_count)
-      .end_object();
-  w.key("wall").begin_object()
-      .key("rays").value(p.wall.rays)
-      .key("step").value(p.wall.step)
-      .key("tolerance").value(p.wall.tolerance)
-      .key("max_length_factor").value(p.wall.max_length_factor)
-      .key("edge_window").value(p.wall.edge_window)
-      .end_object();
-  w.key("decimate_radius").value(p.decimate.radius);
-  w.key("decimate_feature_fraction").value(p.decimate.feature_fraction);
-  w.key("carve_size_limit").value(uint64_t(p.carve.max_unclassified_merge));
-  w.key("carve_max_tet_radius_mm").value(p.carve.max_airway_tet_radius_mm);
-  w.key("carve_max_cavity_ratio").value(p.carve.max_cavity_ratio);
-  w.key("core_max_component_area_mm2").value(p.core.max_component_area_mm2);
-  w.key("core_stop_above_hu").value(double(p.core.stop_above_hu));
-  w.key("seed_count").value(p.seed_count);
-  w.key("user_seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
+  w.key("seed").value(exec.seed);
+  w.key("threads").value(exec.thread_count());
+  w.key("memory_limit_bytes").value(exec.memory_limit_bytes);
+  for (size_t i = 0; i < parameter_count(); ++i) {
+    const ParamInfo& info = *parameter_info(i);
+    double v = 0;
+    get_parameter(p, info.name, &v);
+    w.key(info.name);
+    if (info.kind == ParamKind::kBoolean) w.value(v != 0);
+    else if (info.kind == ParamKind::kInteger) w.value(int64_t(v));
+    else if (std::isinf(v)) w.value("inf");
+    else w.value(v);
+  }
+  w.key("seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();
 }
 
 Status write_text_file(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp-airtree";
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Status::Error(StatusCode::kIoError, path + ": cannot write: " + std::strerror(errno));
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": cannot write");
-  }
-  return Status::Ok();
+  return io::write_file_atomic(path, "json", text.data(), text.size());
 }
 
 std::string count_note(uint64_t in, uint64_t out, const char* what) {
   return std::to_string(in) + " -> " + std::to_string(out) + " " + what;
 }
 
-int resolved_threads(const ReconstructParams& p) {
-  return p.threads > 0 ? p.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+// Prints the stages that ran, as reconstruct() recorded them.
+void show_stages(ProgressDisplay& display, const ReconstructResult& r) {
+  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i) {
+    const StageRecord& st = r.stages[i];
+    if (st.seconds == 0 && st.items_in == 0) continue;
+    display.stage_done(Stage(i), st.seconds, count_note(st.items_in, st.items_out, ""));
+  }
 }
 
-// The input view with the slice gains of [IV] attached (gains owned by the caller).
-Status equalized_view(const io::VolumeFile& file, const ReconstructParams& p, ProgressDisplay& display,
-                      std::vector<float>* gains, VolumeView* view) {
-  AIRTREE_TRY(compute_slice_gains(file.view(), p.equalize, display.progress(), gains));
-  *view = file.view();
-  view->slice_gain = gains->data();
-  return Status::Ok();
+// One stderr line with the self-check's measurements.
+std::string check_line(const SelfCheck& c) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "self-check: %s (air %.0f %%, lumen %.0f %%, tissue %.0f %%, %.1f mL, surface/volume %.2f /mm, %.1f mm from the field's edge)",
+                c.passed ? "passed" : "FAILED", 100 * c.dark_share, 100 * c.lumen_share, 100 * c.bright_share, c.volume_ml,
+                c.surface_to_volume, c.edge_gap_mm);
+  return buf;
 }
 
 }  // namespace
@@ -247,21 +246,16 @@ int cmd_core_points(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  if (int rc = open_input(a, &o, &file, &rest, {{"-o", out}}); rc >= 0) return rc;
   ProgressDisplay display(quiet);
-  std::vector<float> gains;
-  VolumeView v;
-  Status s = equalized_view(file, o.params, display, &gains, &v);
+  o.params.last_stage = Stage::kCorePoints;
+  o.exec.progress = display.progress();
+  ReconstructResult r;
+  const Status s = reconstruct(file.view(), o.params, o.exec, &r);
+  show_stages(display, r);
   if (!s.ok()) return fail(s);
-  CorePointParams cp = o.params.core;
-  cp.threads = resolved_threads(o.params);
-  std::vector<CorePoint> core;
-  const double t0 = now_seconds();
-  s = compute_core_points(v, cp, display.progress(), &core);
-  if (!s.ok()) return fail(s);
-  display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
-  s = io::write_core_points_ply(out, core);
-  if (!s.ok()) return fail_output(s);
+  const Status w = io::write_core_points_ply(out, r.core_points);
+  if (!w.ok()) return fail_output(w);
   return kExitOk;
 }
 
@@ -273,41 +267,22 @@ int cmd_wall_points(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  std::vector<NamedPath> planned{{"-o", out}};
+  if (!filtered_out.empty()) planned.push_back({"--filtered", filtered_out});
+  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
   ProgressDisplay display(quiet);
-  const ReconstructParams& p = o.params;
-  const int threads = resolved_threads(p);
-  std::vector<float> gains;
-  VolumeView v;
-  Status s = equalized_view(file, p, display, &gains, &v);
+  // reconstruct() stopped after decimation: the same stages and seeds as a full run.
+  o.params.last_stage = Stage::kDecimate;
+  o.params.keep_intermediates = !filtered_out.empty();
+  o.exec.progress = display.progress();
+  ReconstructResult r;
+  Status s = reconstruct(file.view(), o.params, o.exec, &r);
+  show_stages(display, r);
   if (!s.ok()) return fail(s);
-  // The same stages and derived seeds as reconstruct(), stopped after decimation.
-  std::vector<CorePoint> core, filtered;
-  std::vector<WallPoint> wall, decimated;
-  CorePointParams cp = p.core;
-  cp.threads = threads;
-  double t0 = now_seconds();
-  if (!(s = compute_core_points(v, cp, display.progress(), &core)).ok()) return fail(s);
-  display.stage_done(Stage::kCorePoints, now_seconds() - t0, std::to_string(core.size()) + " core points");
-  CoreFilterParams fp = p.filter;
-  fp.threads = threads;
-  fp.seed = derive_stage_seed(p.seed, 1);
-  t0 = now_seconds();
-  if (!(s = filter_core_points(core, v.geometry, fp, display.progress(), &filtered)).ok()) return fail(s);
-  display.stage_done(Stage::kFilter, now_seconds() - t0, count_note(core.size(), filtered.size(), "core points"));
-  WallPointParams wp = p.wall;
-  wp.threads = threads;
-  wp.seed = derive_stage_seed(p.seed, 2);
-  t0 = now_seconds();
-  if (!(s = compute_wall_points(v, filtered, wp, display.progress(), &wall)).ok()) return fail(s);
-  display.stage_done(Stage::kWallPoints, now_seconds() - t0, std::to_string(wall.size()) + " wall points");
-  t0 = now_seconds();
-  if (!(s = decimate_points(wall, v.geometry, p.decimate, &decimated)).ok()) return fail(s);
-  display.stage_done(Stage::kDecimate, now_seconds() - t0, count_note(wall.size(), decimated.size(), "wall points"));
   OutputSet outputs;
-  if (!(s = io::write_wall_points_ply(out, decimated)).ok()) return fail_output(s);
+  if (!(s = io::write_wall_points_ply(out, r.decimated_points)).ok()) return fail_output(s);
   outputs.add(out);
-  if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, filtered)).ok()) {
+  if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
     outputs.discard();
     return fail_output(s);
   }
@@ -328,6 +303,7 @@ int cmd_reconstruct(Args& a) {
   a.take("--tree-vtk", &tree_vtk);
   const std::vector<std::string> seed_points = a.take_all("--seed-point");
   const bool quiet = a.flag("--quiet");
+  const bool force = a.flag("--force");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
   if (seed_space != "world" && seed_space != "ijk") return usage_error("--seed-space must be world or ijk");
   io::MeshSpace mesh_space = space == "world" ? io::MeshSpace::kWorld : io::MeshSpace::kIjk;
@@ -339,8 +315,15 @@ int cmd_reconstruct(Args& a) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
+  std::vector<NamedPath> planned{{"-o", out}};
+  if (!mask_path.empty()) planned.push_back({"--mask", mask_path});
+  if (!report_path.empty()) planned.push_back({"--report", report_path});
+  if (!tree_path.empty()) planned.push_back({"--tree", tree_path});
+  if (!tree_csv.empty()) planned.push_back({"--tree-csv", tree_csv});
+  if (!tree_vtk.empty()) planned.push_back({"--tree-vtk", tree_vtk});
+  add_dump_outputs(dump_dir, &planned);
   const double t_read = now_seconds();
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
   const double read_seconds = now_seconds() - t_read;
   const VolumeView& view = file.view();
   const VolumeGeometry& g = view.geometry;
@@ -360,20 +343,20 @@ int cmd_reconstruct(Args& a) {
   // only): unmapping them before the Delaunay stage lowers the run's peak memory by the volume.
   o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
   o.params.volume_done_user = &file;
-  const int threads = resolved_threads(o.params);
-
   ProgressDisplay display(quiet);
+  o.exec.progress = display.progress();
+  if (force) o.params.check.enforce = false;  // a failed self-check becomes a warning
   display.stage_done(Stage::kRead, read_seconds,
                      std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
                          std::to_string(g.dims[2]) + " " + file.format());
   ReconstructResult r;
-  Status s = reconstruct(view, o.params, display.progress(), &r);
+  Status s = reconstruct(view, o.params, o.exec, &r);
   const StageRecord* st = r.stages;
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i) {
-    if (st[i].seconds == 0 && st[i].items_in == 0) continue;
-    display.stage_done(Stage(i), st[i].seconds, count_note(st[i].items_in, st[i].items_out, ""));
-  }
+  show_stages(display, r);
+  if (r.check.ran) display.message(check_line(r.check));
   if (!s.ok()) return fail(s);
+  if (r.check.ran && !r.check.passed)
+    std::fprintf(stderr, "airtree: warning: self-check: %s (written anyway: --force)\n", r.check.reason.c_str());
 
   OutputSet outputs;
   const double t_out = now_seconds();
@@ -432,11 +415,11 @@ int cmd_reconstruct(Args& a) {
   if (!report_path.empty()) {
     JsonWriter w;
     w.begin_object();
-    w.key("airtree_version").value("0.1.0");
+    w.key("airtree_version").value(AIRTREE_VERSION_STRING);
     w.key("input");
     geometry_json(w, file, o.input);
     w.key("parameters");
-    params_json(w, o.params, threads);
+    params_json(w, o.params, o.exec);
     w.key("stages").begin_array();
     auto stage = [&](Stage sg, double sec, uint64_t in, uint64_t outn) {
       w.begin_object().key("name").value(stage_name(sg)).key("seconds").value(sec)
@@ -470,6 +453,22 @@ int cmd_reconstruct(Args& a) {
         .key("cavities").value(uint64_t(r.carve_stats.cavities))
         .key("cavity_tets").value(uint64_t(r.carve_stats.cavity_tets))
         .end_object();
+    if (r.check.ran) {
+      const SelfCheck& c = r.check;
+      w.key("self_check").begin_object()
+          .key("passed").value(c.passed)
+          .key("reason").value(c.reason)
+          .key("enforced").value(o.params.check.enforce)
+          .key("voxels").value(c.voxels)
+          .key("dark_share").value(c.dark_share)
+          .key("lumen_share").value(c.lumen_share)
+          .key("bright_share").value(c.bright_share)
+          .key("volume_ml").value(c.volume_ml)
+          .key("surface_to_volume_per_mm").value(c.surface_to_volume)
+          .key("edge_gap_mm").value(c.edge_gap_mm)
+          .key("slice_spacing_mm").value(c.slice_spacing_mm)
+          .end_object();
+    }
     w.key("mesh").begin_object()
         .key("path").value(out)
         .key("space").value(space == "world" ? "LPS mm" : "ijk")
@@ -503,17 +502,16 @@ int reconstruct_for_tree(Args& a, bool quiet, const TreeParams& tree, Reconstruc
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest); rc >= 0) return rc;
+  if (int rc = open_input(a, &o, &file, &rest, {}); rc >= 0) return rc;
   *g = file.view().geometry;
   o.params.analyze_tree = true;
   o.params.tree = tree;
   o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
   o.params.volume_done_user = &file;
   ProgressDisplay display(quiet);
-  Status s = reconstruct(file.view(), o.params, display.progress(), r);
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i)
-    if (r->stages[i].seconds != 0 || r->stages[i].items_in != 0)
-      display.stage_done(Stage(i), r->stages[i].seconds, count_note(r->stages[i].items_in, r->stages[i].items_out, ""));
+  o.exec.progress = display.progress();
+  Status s = reconstruct(file.view(), o.params, o.exec, r);
+  show_stages(display, *r);
   if (!s.ok()) return fail(s);
   return -1;
 }
