@@ -19,6 +19,7 @@
 #include "airtree/decimate.h"
 #include "airtree/delaunay.h"
 #include "airtree/equalize.h"
+#include "airtree/manifold.h"
 #include "airtree/execution.h"
 #include "airtree/mesh.h"
 #include "airtree/mesh_stats.h"
@@ -81,6 +82,7 @@ struct ReconstructResult {
   TriMesh mesh;                    // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
+  ManifoldStats manifold_stats;    // what make_manifold split (carve.manifold)
   SelfCheck check;                 // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
@@ -104,7 +106,8 @@ struct ReconstructResult {
 // attaches its own gains to a private copy of the view). Never throws, prints or exits.
 // Before each stage its memory need is estimated and checked against exec.memory_limit_bytes;
 // the core-point slab budget is capped at a quarter of the limit.
-// Returns kOk; kInvalidArgument (bad parameters or last_stage); kNoAirway (a volume one voxel
+// Returns kOk; kInvalidArgument (bad parameters or last_stage); kInvalidInput (a float volume
+// with NaN or infinite voxels); kNoAirway (a volume one voxel
 // thick, no core point, nothing survived the filter, no wall point, or an empty surface — the
 // detail says which); kLimitExceeded (memory limit, or bad_alloc); kCancelled (progress returned
 // false); kInternal (Qhull failure). On failure *result holds whatever was computed before the
