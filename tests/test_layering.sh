@@ -7,7 +7,7 @@ root=$1
 cd "$root" || exit 1
 fail=0
 bad() { echo "FAIL: $*"; fail=1; }
-types='airtree/(status|progress|volume|points|mesh|version)\.h'
+types='airtree/(status|progress|volume|points|mesh|version|tree_types)\.h'
 while IFS= read -r line; do bad "io includes an engine stage header: $line"; done < <(
   grep -rnE '#include "airtree/[a-z_]+\.h"' io | grep -vE "#include \"$types\"")
 while IFS= read -r line; do bad "engine includes io: $line"; done < <(grep -rn '#include "airtree/io/' engine)

@@ -25,14 +25,6 @@
 
 namespace airtree {
 
-const char* tree_side_name(TreeSide side) noexcept {
-  switch (side) {
-    case TreeSide::kRight: return "right";
-    case TreeSide::kLeft: return "left";
-    default: return "centre";
-  }
-}
-
 namespace {
 
 using V3 = std::array<double, 3>;

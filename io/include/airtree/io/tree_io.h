@@ -4,7 +4,7 @@
 #include <string>
 
 #include "airtree/status.h"
-#include "airtree/tree.h"
+#include "airtree/tree_types.h"
 
 namespace airtree {
 namespace io {
