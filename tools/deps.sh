@@ -4,6 +4,8 @@ set -euo pipefail
 pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev pkg-config)
 # Test oracles only (DICOM encoders/decoders independent of airtree); tests skip without them.
 pkgs+=(dcmtk python3-pydicom python3-gdcm python3-numpy)
+# Test-only: the CLI tests read the tree's .vtk back with VTK's own reader (skipped without it).
+pkgs+=(python3-vtk9 python3-nibabel)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -70,7 +70,11 @@ class Pipeline {
     if (done(Stage::kDelaunay)) return Status::Ok();
     AIRTREE_TRY(carve());
     if (done(Stage::kCarve)) return Status::Ok();
-    return check();
+    // The airway tree (optional): after the self-check, on the accepted mesh.
+    Status s = check();
+    if (s.ok() && tree_wanted()) s = tree();
+    release_volume();
+    return s;
   }
 
  private:
@@ -166,8 +170,8 @@ class Pipeline {
     }
     // From here on only point sets, so the host may drop the volume's pages before the Delaunay
     // stage, which holds the memory peak.
-    volume_ = VolumeView{};
-    if (p_.volume_done) p_.volume_done(p_.volume_done_user);
+    // The tree stage measures calibres in the image: then the volume is held until it is done.
+    if (!(tree_wanted() && p_.tree.measure_in_image)) release_volume();
     record(Stage::kWallPoints, t0, filtered_.size(), wall_.size());
     if (keep(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     std::vector<CorePoint>().swap(filtered_);
@@ -225,6 +229,27 @@ class Pipeline {
     return Status::Ok();
   }
 
+  bool tree_wanted() const { return p_.analyze_tree && p_.last_stage >= Stage::kCheck; }
+  void release_volume() {
+    if (volume_released_) return;
+    volume_released_ = true;
+    volume_ = VolumeView{};
+    if (p_.volume_done) p_.volume_done(p_.volume_done_user);
+  }
+
+  // The airway tree of the carved mesh (airtree/tree.h), its calibres measured in the equalized
+  // volume when TreeParams::measure_in_image.
+  Status tree() {
+    if (!exec_.progress.report(Stage::kTree, 0, 1))
+      return Status::Error(StatusCode::kCancelled, "tree: cancelled");
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(analyze_tree(r_->mesh, g_, p_.tree, &r_->tree, p_.tree.measure_in_image ? &volume_ : nullptr));
+    record(Stage::kTree, t0, r_->mesh.triangle_count(), r_->tree.branches.size());
+    if (!exec_.progress.report(Stage::kTree, 1, 1))
+      return Status::Error(StatusCode::kCancelled, "tree: cancelled");
+    return Status::Ok();
+  }
+
   // Self-check (ours, beyond the paper): refuse a surface that is not an airway tree.
   Status check() {
     if (!p_.check.enabled) return Status::Ok();
@@ -244,6 +269,7 @@ class Pipeline {
   Execution exec_;
   ReconstructResult* r_;
   VolumeGeometry g_;
+  bool volume_released_ = false;
   VolumeView volume_;  // the input with the slice gains; cleared after the last voxel read
   std::vector<CorePoint> core_, filtered_;
   std::vector<WallPoint> wall_, decimated_;

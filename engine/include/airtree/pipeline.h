@@ -27,6 +27,7 @@
 #include "airtree/progress.h"
 #include "airtree/self_check.h"
 #include "airtree/status.h"
+#include "airtree/tree.h"
 #include "airtree/volume.h"
 #include "airtree/wall_points.h"
 
@@ -43,6 +44,10 @@ struct ReconstructParams {
   DecimateParams decimate;
   CarveParams carve;
   SelfCheckParams check;
+  // Optional last stage: the airway tree of the carved mesh (airtree/tree.h) into
+  // ReconstructResult::tree.
+  bool analyze_tree = false;
+  TreeParams tree;
 
   // Seeds for carving (paper III-D): the seed_count lowest-uncertainty filtered core points
   // (carve_seed_points), unless seed_points_ijk (3 floats per seed, ijk) is given, which then
@@ -83,6 +88,7 @@ struct ReconstructResult {
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
   std::vector<float> seeds_ijk;    // the seeds used, 3 floats each (once the filter has run)
+  AirwayTree tree;                 // filled when ReconstructParams::analyze_tree is true
 
   // Each filled when keep_intermediates is true or when its stage is the last one run.
   std::vector<CorePoint> core_points;       // compute_core_points (only the K lowest unless kept)
@@ -107,7 +113,8 @@ struct ReconstructResult {
 // thick, no core point, nothing survived the filter, no wall point, or an empty surface — the
 // detail says which); kLimitExceeded (memory limit, or bad_alloc); kCancelled (progress returned
 // false); kInternal (Qhull failure). On failure *result holds whatever was computed before the
-// failing stage. A result the self-check refuses (params.check.enforce) returns kNoAirway with
+// failing stage. With analyze_tree, also the statuses of analyze_tree (kNoAirway when the
+// mesh holds no branch point). A result the self-check refuses (params.check.enforce) returns kNoAirway with
 // "self-check: REASON" and keeps the mesh and result->check, so a host may still look at it.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
                    const Execution& exec, ReconstructResult* result);

@@ -15,6 +15,7 @@ enum class Stage : int {
   kDelaunay,
   kCarve,
   kCheck,
+  kTree,  // airway tree analysis (optional, ReconstructParams::analyze_tree)
   kOutput,
   kCount_
 };
