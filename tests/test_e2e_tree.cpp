@@ -11,10 +11,10 @@
 #include <vector>
 
 #include "airtree/io/volume_file.h"
-#include "airtree/phantom.h"
+#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
 #include "airtree/rasterize.h"
-#include "airtree/score.h"
+#include "phantom/score.h"
 #include "airtree/tree.h"
 #include "e2e_util.h"
 #include "test_util.h"

@@ -1,9 +1,7 @@
 // Writers for the airway tree: JSON (everything), CSV (one row per branch), legacy VTK polydata.
 #include "airtree/io/tree_io.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "airtree/io/atomic_file.h"
 
 #include <cerrno>
 #include <cmath>
@@ -16,34 +14,9 @@ namespace airtree {
 namespace io {
 namespace {
 
-// Writes bytes to a temporary file next to path, then renames it over path (as mesh_io.cpp).
+// Every tree output goes through the project's one atomic writer (atomic_file.h).
 Status write_atomic(const std::string& path, const std::string& fmt, const std::string& bytes) {
-  std::string tmpl = path + ".tmp.XXXXXX";
-  std::vector<char> name(tmpl.begin(), tmpl.end());
-  name.push_back('\0');
-  const int fd = ::mkstemp(name.data());
-  if (fd < 0)
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot create temporary file: " + std::strerror(errno));
-  const std::string tmp(name.data());
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      const int e = errno;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": write failed: " + std::strerror(e));
-    }
-    done += size_t(w);
-  }
-  ::fchmod(fd, 0644);
-  if (::close(fd) != 0 || ::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    return Status::Error(StatusCode::kIoError, path + ": " + fmt + ": cannot write: " + std::strerror(e));
-  }
-  return Status::Ok();
+  return write_file_atomic(path, fmt, bytes.data(), bytes.size());
 }
 
 std::string num(double v, const char* fmt = "%.6g") {
