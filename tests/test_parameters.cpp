@@ -75,9 +75,9 @@ TEST_CASE("the paper's values of our additions are accepted and infinity only wh
 TEST_CASE("unknown names are refused with the name in the message") {
   ReconstructParams params;
   double v = 0;
-  Status s = set_parameter(&params, "size_limit", 5);
+  Status s = set_parameter(&params, "max_unclassified_merge", 5);
   CHECK(s.code == StatusCode::kInvalidArgument);
-  CHECK(s.detail.find("size_limit") != std::string::npos);
+  CHECK(s.detail.find("max_unclassified_merge") != std::string::npos);
   CHECK(get_parameter(params, nullptr, &v).code == StatusCode::kInvalidArgument);
   CHECK(set_parameter(&params, nullptr, 1).code == StatusCode::kInvalidArgument);
   CHECK(find_parameter("") == nullptr);
