@@ -13,13 +13,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                                          : data[0] % 3 == 1 ? airtree::io::MeshFormat::kStl
                                                             : airtree::io::MeshFormat::kObj;
   airtree::TriMesh mesh;
-  const airtree::Status st = airtree::io::parse_mesh(data + 1, size - 1, format, "fuzz.input", &mesh);
+  const airtree::Status st =
+      airtree::io::parse_mesh(data + 1, size - 1, format, "fuzz.input", &mesh);
   if (st.ok()) {
     if (mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0) __builtin_trap();
     for (uint32_t v : mesh.triangles)
       if (v >= mesh.vertex_count()) __builtin_trap();
-  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos || !mesh.vertices.empty() ||
-             !mesh.triangles.empty()) {
+  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos ||
+             !mesh.vertices.empty() || !mesh.triangles.empty()) {
     __builtin_trap();
   }
   return 0;

@@ -14,7 +14,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.read.max_voxels = uint64_t(1) << 22;  // keeps inflation and the voxel sweep fast
   options.allow_external_files = false;
   airtree::io::VolumeFile volume;
-  const airtree::Status st = airtree::io::detail::decode_metaimage(data, size, nullptr, "fuzz.input", options, &volume);
+  const airtree::Status st =
+      airtree::io::detail::decode_metaimage(data, size, nullptr, "fuzz.input", options, &volume);
   fuzz_check(st, volume);
   return 0;
 }

@@ -15,8 +15,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const unsigned bps = kBytes[data[0] & 3];
   const uint32_t rows = 1u + (data[1] & 63), cols = 1u + (data[2] & 63);
   std::vector<unsigned char> out(size_t(rows) * cols * bps);
-  const airtree::Status st = dd::rle_decode_frame(data + 3, size - 3, rows, cols, bps, out.data(),
-                                                  out.size(), "fuzz");
-  if (!st.ok() && (st.detail.empty() || st.detail.find('\n') != std::string::npos)) __builtin_trap();
+  const airtree::Status st =
+      dd::rle_decode_frame(data + 3, size - 3, rows, cols, bps, out.data(), out.size(), "fuzz");
+  if (!st.ok() && (st.detail.empty() || st.detail.find('\n') != std::string::npos))
+    __builtin_trap();
   return 0;
 }

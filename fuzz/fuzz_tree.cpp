@@ -29,10 +29,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (st.ok()) {
     if (tree.branches.empty() || tree.branches[0].parent != -1) __builtin_trap();
     for (const airtree::TreeBranch& b : tree.branches) {
-      if (b.parent >= int32_t(tree.branches.size()) || b.points_mm.size() != b.radius_mm.size()) __builtin_trap();
-      if (b.parent >= 0 && b.generation != tree.branches[size_t(b.parent)].generation + 1) __builtin_trap();
+      if (b.parent >= int32_t(tree.branches.size()) || b.points_mm.size() != b.radius_mm.size())
+        __builtin_trap();
+      if (b.parent >= 0 && b.generation != tree.branches[size_t(b.parent)].generation + 1)
+        __builtin_trap();
     }
-  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos || !tree.branches.empty()) {
+  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos ||
+             !tree.branches.empty()) {
     __builtin_trap();
   }
   return 0;

@@ -43,7 +43,8 @@ int main(int argc, char** argv) {
     std::vector<uint8_t> buf;
     uint8_t chunk[65536];
     size_t n;
-    while ((n = std::fread(chunk, 1, sizeof chunk, fp)) > 0) buf.insert(buf.end(), chunk, chunk + n);
+    while ((n = std::fread(chunk, 1, sizeof chunk, fp)) > 0)
+      buf.insert(buf.end(), chunk, chunk + n);
     std::fclose(fp);
     LLVMFuzzerTestOneInput(buf.data(), buf.size());
     ++ran;

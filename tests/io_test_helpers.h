@@ -22,7 +22,9 @@ inline void write_file(const std::string& path, const Bytes& b) {
   if (!b.empty()) std::fwrite(b.data(), 1, b.size(), f);
   std::fclose(f);
 }
-inline void write_text(const std::string& path, const std::string& s) { write_file(path, Bytes(s.begin(), s.end())); }
+inline void write_text(const std::string& path, const std::string& s) {
+  write_file(path, Bytes(s.begin(), s.end()));
+}
 inline Bytes read_file(const std::string& path) {
   Bytes b;
   FILE* f = std::fopen(path.c_str(), "rb");
@@ -83,7 +85,8 @@ struct NiftiHeader {
     for (size_t k = 5; k <= 7; ++k) i16(40 + 2 * k, 1);
   }
   // A valid little- or big-endian single-file header: pixdim 1, vox_offset 352, no transform.
-  static NiftiHeader basic(int nx, int ny, int nz, int datatype, int bitpix, bool big_endian = false) {
+  static NiftiHeader basic(int nx, int ny, int nz, int datatype, int bitpix,
+                           bool big_endian = false) {
     NiftiHeader n;
     n.big = big_endian;
     n.i32(0, 348);

@@ -65,7 +65,8 @@ inline airtree::TriMesh sphere_mesh(const double c[3], double r, int stacks, int
   add(0, 0, -r);
   const uint32_t south = uint32_t(m.vertices.size() / 3 - 1);
   auto ring = [&](int s, int l) { return uint32_t(1 + (s - 1) * slices + (l % slices)); };
-  for (int l = 0; l < slices; ++l) m.triangles.insert(m.triangles.end(), {0u, ring(1, l), ring(1, l + 1)});
+  for (int l = 0; l < slices; ++l)
+    m.triangles.insert(m.triangles.end(), {0u, ring(1, l), ring(1, l + 1)});
   for (int s = 1; s + 1 < stacks; ++s)
     for (int l = 0; l < slices; ++l) {
       m.triangles.insert(m.triangles.end(), {ring(s, l), ring(s + 1, l), ring(s + 1, l + 1)});

@@ -154,8 +154,10 @@ TEST_CASE("every writer goes through the atomic file: nothing is left when the f
   TriMesh m;
   m.vertices = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   m.triangles = {0, 1, 2};
-  CHECK(write_nifti(missing + "x.nii.gz", g, VoxelType::kI16, v.data()).code == StatusCode::kIoError);
-  CHECK(write_metaimage(missing + "x.mhd", g, VoxelType::kI16, v.data()).code == StatusCode::kIoError);
+  CHECK(write_nifti(missing + "x.nii.gz", g, VoxelType::kI16, v.data()).code ==
+        StatusCode::kIoError);
+  CHECK(write_metaimage(missing + "x.mhd", g, VoxelType::kI16, v.data()).code ==
+        StatusCode::kIoError);
   CHECK(write_mesh(missing + "x.ply", m, g).code == StatusCode::kIoError);
   CHECK(write_wall_points_ply(missing + "x.ply", {{1, 2, 3, 4}}).code == StatusCode::kIoError);
   CHECK(list_dir(dir).empty());
@@ -164,20 +166,26 @@ TEST_CASE("every writer goes through the atomic file: nothing is left when the f
 TEST_CASE("the boundary guard turns exceptions into statuses and runs the cleanup") {
   int cleaned = 0;
   auto cleanup = [&] { ++cleaned; };
-  Status s = guarded("x.nii: nifti", []() -> Status { throw std::bad_alloc(); }, cleanup);
+  Status s = guarded(
+      "x.nii: nifti", []() -> Status { throw std::bad_alloc(); }, cleanup);
   CHECK(s.code == StatusCode::kLimitExceeded);
   CHECK(s.detail == "x.nii: nifti: out of memory");
-  s = guarded("ctx", []() -> Status { throw std::length_error("vector"); }, cleanup);
+  s = guarded(
+      "ctx", []() -> Status { throw std::length_error("vector"); }, cleanup);
   CHECK(s.code == StatusCode::kLimitExceeded);
-  s = guarded("ctx", []() -> Status { throw std::runtime_error("boom"); }, cleanup);
+  s = guarded(
+      "ctx", []() -> Status { throw std::runtime_error("boom"); }, cleanup);
   CHECK(s.code == StatusCode::kInternal);
   CHECK(s.detail == "ctx: internal error: boom");
-  s = guarded("ctx", []() -> Status { throw 42; }, cleanup);
+  s = guarded(
+      "ctx", []() -> Status { throw 42; }, cleanup);
   CHECK(s.code == StatusCode::kInternal);
-  s = guarded("ctx", [] { return Status::Error(StatusCode::kInvalidInput, "bad"); }, cleanup);
+  s = guarded(
+      "ctx", [] { return Status::Error(StatusCode::kInvalidInput, "bad"); }, cleanup);
   CHECK(s.detail == "bad");
   CHECK(cleaned == 5);
-  s = guarded("ctx", [] { return Status::Ok(); }, cleanup);
+  s = guarded(
+      "ctx", [] { return Status::Ok(); }, cleanup);
   CHECK(s.ok());
   CHECK(cleaned == 5);
 }

@@ -67,10 +67,11 @@ Result carve(const std::vector<float>& xyz, const std::vector<float>& seeds,
              const VolumeGeometry& g, const CarveParams& params = CarveParams()) {
   Tetrahedralization t;
   Result r;
-  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, airtree::Execution{}, &t);
+  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing,
+                                              airtree::Execution{}, &t);
   if (!r.status.ok()) return r;
-  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, params, airtree::Execution{}, &r.mesh,
-                                    &r.stats);
+  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, params,
+                                    airtree::Execution{}, &r.mesh, &r.stats);
   return r;
 }
 
@@ -79,7 +80,8 @@ Result carve(const std::vector<float>& xyz, const std::vector<float>& seeds,
 bool closed_and_consistent(const TriMesh& m) {
   std::map<std::pair<uint32_t, uint32_t>, int> directed;
   for (size_t t = 0; t < m.triangle_count(); ++t)
-    for (int c = 0; c < 3; ++c) directed[{m.triangles[3 * t + c], m.triangles[3 * t + (c + 1) % 3]}]++;
+    for (int c = 0; c < 3; ++c)
+      directed[{m.triangles[3 * t + c], m.triangles[3 * t + (c + 1) % 3]}]++;
   for (const auto& e : directed) {
     if (e.second != 1) return false;
     auto rev = directed.find({e.first.second, e.first.first});
@@ -128,11 +130,14 @@ TEST_CASE("a sampled sphere inside a noisy box is carved into a closed outward s
   std::vector<float> xyz;
   const double c[3] = {30, 30, 30}, r = 10;
   add_sphere(&xyz, c[0], c[1], c[2], r, 2000, &rng);
-  add_box_and_noise(&xyz, 0, 60, 300, [&](const double* p) {
-    const double d = std::sqrt((p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) +
-                               (p[2] - c[2]) * (p[2] - c[2]));
-    return d > r + 3;
-  }, &rng);
+  add_box_and_noise(
+      &xyz, 0, 60, 300,
+      [&](const double* p) {
+        const double d = std::sqrt((p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) +
+                                   (p[2] - c[2]) * (p[2] - c[2]));
+        return d > r + 3;
+      },
+      &rng);
   const VolumeGeometry g = unit_geometry();
   Result res = carve(xyz, {30.f, 30.f, 30.f}, g);
   REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
@@ -162,9 +167,9 @@ struct TwoSpheres {
     std::mt19937 rng(77);
     add_sphere(&xyz, a[0], a[1], a[2], ra, 1600, &rng);
     add_sphere(&xyz, b[0], b[1], b[2], rb, 700, &rng);
-    add_box_and_noise(&xyz, 0, 64, 300, [&](const double* p) {
-      return dist(p, a) > ra + 2 && dist(p, b) > rb + 2;
-    }, &rng);
+    add_box_and_noise(
+        &xyz, 0, 64, 300,
+        [&](const double* p) { return dist(p, a) > ra + 2 && dist(p, b) > rb + 2; }, &rng);
   }
 };
 
@@ -224,9 +229,11 @@ struct Chambers {
     for (size_t i = 0; i < sphere.size(); i += 3) {  // holes where the tube meets the spheres
       const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
       if (p[0] > a[0] && p[0] < b[0] && off_axis(p) < tube) continue;
-      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i), sphere.begin() + std::ptrdiff_t(i + 3));
+      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i),
+                 sphere.begin() + std::ptrdiff_t(i + 3));
     }
-    const double x0 = a[0] + std::sqrt(ra * ra - tube * tube), x1 = b[0] - std::sqrt(rb * rb - tube * tube);
+    const double x0 = a[0] + std::sqrt(ra * ra - tube * tube),
+                 x1 = b[0] - std::sqrt(rb * rb - tube * tube);
     const int around = int(std::ceil(2 * kPi * tube / 0.45));
     std::uniform_real_distribution<double> jitter(-0.01, 0.01);
     for (double x = x0; x <= x1; x += 0.45)
@@ -236,9 +243,13 @@ struct Chambers {
         xyz.push_back(float(a[1] + tube * (1 + jitter(rng)) * std::cos(phi)));
         xyz.push_back(float(a[2] + tube * (1 + jitter(rng)) * std::sin(phi)));
       }
-    add_box_and_noise(&xyz, 0, 64, 300, [&](const double* p) {
-      return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 && (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
-    }, &rng);
+    add_box_and_noise(
+        &xyz, 0, 64, 300,
+        [&](const double* p) {
+          return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 &&
+                 (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
+        },
+        &rng);
   }
 };
 
@@ -256,8 +267,8 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
     const double x1 = c.b[0] - std::sqrt(c.rb * c.rb - tube * tube);
     auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
     auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
-    return ball(c.ra) + ball(c.rb) + kPi * tube * tube * (x1 - x0) - cap(c.ra, c.ra - (x0 - c.a[0])) -
-           cap(c.rb, c.rb - (c.b[0] - x1));
+    return ball(c.ra) + ball(c.rb) + kPi * tube * tube * (x1 - x0) -
+           cap(c.ra, c.ra - (x0 - c.a[0])) - cap(c.rb, c.rb - (c.b[0] - x1));
   };
 
   // Through a channel of radius 1 the second sphere (radius 6) is a cavity of its own: it joins
@@ -266,7 +277,8 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   Result res = carve(narrow.xyz, seed, g);
   REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
   MESSAGE("narrow channel: volume " << signed_volume(res.mesh, g.spacing) << ", cavities "
-                                    << res.stats.cavities << " (" << res.stats.cavity_tets << " tets)");
+                                    << res.stats.cavities << " (" << res.stats.cavity_tets
+                                    << " tets)");
   CHECK(airtree::mesh_stats(res.mesh, g).closed);
   CHECK(res.stats.cavities >= 1);
   CHECK(signed_volume(res.mesh, g.spacing) ==
@@ -274,7 +286,8 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   Result both = carve(narrow.xyz, seed, g, paper);
   REQUIRE(both.status.ok());
   CHECK(both.stats.cavities == 0);
-  CHECK(signed_volume(both.mesh, g.spacing) == doctest::Approx(union_volume(narrow, 1.0)).epsilon(0.02));
+  CHECK(signed_volume(both.mesh, g.spacing) ==
+        doctest::Approx(union_volume(narrow, 1.0)).epsilon(0.02));
 
   // Through a channel of radius 3.5 (more than half the second sphere's radius) both spheres and
   // the channel are the airway. Here the paper's rules also leak into the sparse noise around the
@@ -285,11 +298,12 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   REQUIRE(open.status.ok());
   Result leak = carve(wide.xyz, seed, g, paper);
   REQUIRE(leak.status.ok());
-  MESSAGE("wide channel: volume " << signed_volume(open.mesh, g.spacing) << " (paper: "
-                                  << signed_volume(leak.mesh, g.spacing) << "), union "
-                                  << union_volume(wide, 3.5));
+  MESSAGE("wide channel: volume " << signed_volume(open.mesh, g.spacing)
+                                  << " (paper: " << signed_volume(leak.mesh, g.spacing)
+                                  << "), union " << union_volume(wide, 3.5));
   CHECK(airtree::mesh_stats(open.mesh, g).closed);
-  CHECK(signed_volume(open.mesh, g.spacing) == doctest::Approx(union_volume(wide, 3.5)).epsilon(0.02));
+  CHECK(signed_volume(open.mesh, g.spacing) ==
+        doctest::Approx(union_volume(wide, 3.5)).epsilon(0.02));
   CHECK(signed_volume(leak.mesh, g.spacing) > 2 * union_volume(wide, 3.5));
 }
 
@@ -317,7 +331,8 @@ TEST_CASE("a closed tube is carved with its cylinder volume, anisotropic spacing
   for (double zc : {z0, z1})
     for (double x = -r; x <= r; x += step)
       for (double y = -r; y <= r; y += step)
-        if (std::hypot(x, y) < r - step / 2) push_mm(cx + x + jit(rng), cy + y + jit(rng), zc + jit(rng));
+        if (std::hypot(x, y) < r - step / 2)
+          push_mm(cx + x + jit(rng), cy + y + jit(rng), zc + jit(rng));
   const size_t surface_points = xyz.size() / 3;
   std::uniform_real_distribution<double> u(0, 50);
   for (int c = 0; c < 8; ++c) push_mm(c & 1 ? 50 : 0, c & 2 ? 50 : 0, c & 4 ? 50 : 0);
@@ -331,15 +346,16 @@ TEST_CASE("a closed tube is carved with its cylinder volume, anisotropic spacing
   Result res = carve(xyz, seed, g);
   REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
   CHECK(closed_and_consistent(res.mesh));
-  CHECK(signed_volume(res.mesh, g.spacing) == doctest::Approx(kPi * r * r * (z1 - z0)).epsilon(0.03));
+  CHECK(signed_volume(res.mesh, g.spacing) ==
+        doctest::Approx(kPi * r * r * (z1 - z0)).epsilon(0.03));
   // Only surface samples are used as vertices.
   std::set<std::vector<float>> surf;
   for (size_t p = 0; p < surface_points; ++p)
     surf.insert({xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]});
   size_t foreign = 0;
   for (size_t v = 0; v < res.mesh.vertex_count(); ++v)
-    foreign += !surf.count({res.mesh.vertices[3 * v], res.mesh.vertices[3 * v + 1],
-                            res.mesh.vertices[3 * v + 2]});
+    foreign += !surf.count(
+        {res.mesh.vertices[3 * v], res.mesh.vertices[3 * v + 1], res.mesh.vertices[3 * v + 2]});
   CHECK(foreign == 0);
 }
 
@@ -378,14 +394,17 @@ TEST_CASE("malformed tetrahedralizations are rejected") {
   t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
   TriMesh m;
   const VolumeGeometry g = unit_geometry();
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(),
+                               airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
   t.tet_v = {0, 1, 2, 3};
   t.tet_n = {5, kNoIndex, kNoIndex, kNoIndex};
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f, 0.1f}, g, CarveParams(),
+                               airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
   t.tet_n = {kNoIndex, kNoIndex, kNoIndex, kNoIndex};
-  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f}, g, CarveParams(), airtree::Execution{}, &m, nullptr)
+  CHECK(airtree::carve_surface(xyz.data(), 4, t, {0.1f, 0.1f}, g, CarveParams(),
+                               airtree::Execution{}, &m, nullptr)
             .code == StatusCode::kInvalidArgument);
 }
 
@@ -399,7 +418,8 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
                                                  const Tetrahedralization& t,
                                                  const std::vector<float>& seeds, uint32_t limit,
                                                  double max_tet_radius = 0, double cavity_ratio = 0,
-                                                 double limit_radius = 0, uint32_t limit_floor = 0) {
+                                                 double limit_radius = 0,
+                                                 uint32_t limit_floor = 0) {
   const size_t n = t.tet_count();
   auto P = [&](uint32_t v, int a) { return double(xyz[3 * size_t(v) + a]); };
   auto orient = [&](const double* a, const double* b, const double* c, const double* d) {
@@ -433,7 +453,8 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
         }
       }
       auto det3 = [](const double M[3][3]) {
-        return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+        return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
+               M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
                M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
       };
       const double d = det3(A);
@@ -445,8 +466,9 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
           for (int a = 0; a < 3; ++a) M[row][a] = a == col ? r[row] : A[row][a];
         x[col] = det3(M) / d;
       }
-      const double rad = std::sqrt((x[0] - p0[0]) * (x[0] - p0[0]) + (x[1] - p0[1]) * (x[1] - p0[1]) +
-                                   (x[2] - p0[2]) * (x[2] - p0[2]));
+      const double rad =
+          std::sqrt((x[0] - p0[0]) * (x[0] - p0[0]) + (x[1] - p0[1]) * (x[1] - p0[1]) +
+                    (x[2] - p0[2]) * (x[2] - p0[2]));
       if (rad > max_tet_radius) label[k] = lb;
     }
   for (size_t s = 0; s < seeds.size() / 3; ++s)
@@ -467,8 +489,15 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
   // As carve_surface: no seed in a non-B tetrahedron means no airway (kNoAirway, empty).
   if (std::find(label.begin(), label.end(), lo) == label.end()) return {};
   std::map<uint32_t, int> cls_of = {{lb, B}, {lo, O}};
-  auto klass = [&](uint32_t l) { auto it = cls_of.find(l); return it == cls_of.end() ? U : it->second; };
-  struct F { double r; size_t k; int i; };
+  auto klass = [&](uint32_t l) {
+    auto it = cls_of.find(l);
+    return it == cls_of.end() ? U : it->second;
+  };
+  struct F {
+    double r;
+    size_t k;
+    int i;
+  };
   std::vector<F> faces;
   const int fv[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
   for (size_t k = 0; k < n; ++k)
@@ -515,7 +544,8 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
         if (size(u) > limit && widest[u] > cavity_ratio * f.r) keep = lb, drop = u;
       }
     }
-    for (uint32_t& l : label) if (l == drop) l = keep;
+    for (uint32_t& l : label)
+      if (l == drop) l = keep;
   }
   std::multiset<std::vector<uint32_t>> out;
   for (size_t k = 0; k < n; ++k) {
@@ -549,7 +579,8 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     for (int s = 0; s < 1 + trial % 3; ++s)
       for (int a = 0; a < 3; ++a) seeds.push_back(us(rng));
     Tetrahedralization t;
-    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), count, g.spacing, airtree::Execution{}, &t).ok());
+    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), count, g.spacing, airtree::Execution{}, &t)
+                .ok());
     const uint32_t limit = uint32_t(trial % 4 == 0 ? 100 : 1 + trial % 7);
     CarveParams params;
     params.size_limit = limit;
@@ -564,15 +595,18 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
     params.limit_max_spacing_mm = 1e9;
     TriMesh m;
     CarveStats st;
-    airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params, airtree::Execution{}, &m, &st);
-    const auto expected = naive_carve(xyz, t, seeds, limit, params.max_tet_radius_mm,
-                                      params.cavity_ratio, params.limit_radius_mm, params.limit_floor);
+    airtree::Status s = airtree::carve_surface(xyz.data(), count, t, seeds, g, params,
+                                               airtree::Execution{}, &m, &st);
+    const auto expected =
+        naive_carve(xyz, t, seeds, limit, params.max_tet_radius_mm, params.cavity_ratio,
+                    params.limit_radius_mm, params.limit_floor);
     if (trial % 2) oversized_seen += st.oversized_tets;
     if (params.cavity_ratio == 0) CHECK(st.cavities == 0);
     cavities_seen += st.cavities;
     // Map mesh vertices back to input indices by their (unique) coordinates.
     std::map<std::vector<float>, uint32_t> index;
-    for (int p = 0; p < count; ++p) index[{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}] = uint32_t(p);
+    for (int p = 0; p < count; ++p)
+      index[{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}] = uint32_t(p);
     std::multiset<std::vector<uint32_t>> got;
     for (size_t f = 0; f < m.triangle_count(); ++f) {
       std::vector<uint32_t> tri;
@@ -624,7 +658,8 @@ TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with t
   CHECK(signed_volume(res.mesh, g.spacing) == doctest::Approx(1000.0).epsilon(1e-6));
   for (size_t v = 0; v < res.mesh.vertex_count(); ++v) {
     const float* p = &res.mesh.vertices[3 * v];
-    const bool on_shell = p[0] == lo || p[0] == hi || p[1] == lo || p[1] == hi || p[2] == lo || p[2] == hi;
+    const bool on_shell =
+        p[0] == lo || p[0] == hi || p[1] == lo || p[1] == hi || p[2] == lo || p[2] == hi;
     CHECK(on_shell);
   }
 }

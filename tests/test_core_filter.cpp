@@ -7,9 +7,9 @@
 #include <numeric>
 #include <vector>
 
-#include "test_util.h"
-#include "airtree/core_filter.h"
 #include "../engine/src/random.h"
+#include "airtree/core_filter.h"
+#include "test_util.h"
 
 using namespace airtree;
 
@@ -35,8 +35,8 @@ double seg_dist2(const double p[3], const double a[3], const double b[3]) {
 // The paper's procedure with O(K^2 D) brute force counting in double precision. Ranks seed
 // the generators as documented (Rng(seed, rank in uncertainty order)). Input uncertainties are
 // distinct here, so the order is simply by uncertainty.
-std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>& in, const VolumeGeometry& g,
-                                    const CoreFilterParams& p) {
+std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>& in,
+                                    const VolumeGeometry& g, const CoreFilterParams& p) {
   std::vector<size_t> order(in.size());
   std::iota(order.begin(), order.end(), size_t(0));
   std::sort(order.begin(), order.end(),
@@ -49,7 +49,8 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
     xyz[3 * s + 1] = double(float(double(in[order[s]].y) * g.spacing[1]));
     xyz[3 * s + 2] = double(float(double(in[order[s]].z) * g.spacing[2]));
   }
-  const double lambda = p.streak_length * g.mean_spacing(), eps = p.streak_epsilon * g.mean_spacing();
+  const double lambda = p.streak_length * g.mean_spacing(),
+               eps = p.streak_epsilon * g.mean_spacing();
   std::vector<uint8_t> marked(k, 0);
   for (size_t s = 0; s < k; ++s) {
     Rng rng(derive_stage_seed(seed, 1), s);  // the filter is stage 1 (execution.h)
@@ -101,7 +102,8 @@ Tube make_tube(uint64_t seed, int outliers, const VolumeGeometry& g) {
   for (int s = 0; s < 70; ++s) {
     const double px = 60 * g.spacing[0] + s * m / 1.5, py = 10 * g.spacing[1] + s * m / 1.5,
                  pz = 10 * g.spacing[2] + s * m * 0.5 / 1.5;
-    add(px / g.spacing[0] + jitter(), py / g.spacing[1] + jitter(), pz / g.spacing[2] + jitter(), true);
+    add(px / g.spacing[0] + jitter(), py / g.spacing[1] + jitter(), pz / g.spacing[2] + jitter(),
+        true);
   }
   for (int s = 0; s < 80; ++s) {  // arc of radius 35 voxels in a plane of constant i
     const double a = s / 35.0;

@@ -10,8 +10,8 @@
 #include <tuple>
 #include <vector>
 
-#include "test_util.h"
 #include "airtree/core_points.h"
+#include "test_util.h"
 
 using namespace airtree;
 
@@ -36,7 +36,8 @@ struct TestVolume {
 void make_view(TestVolume* v, int64_t nx, int64_t ny, int64_t nz) {
   v->slices.resize(static_cast<size_t>(nz));
   for (int64_t k = 0; k < nz; ++k)
-    v->slices[size_t(k)] = reinterpret_cast<const unsigned char*>(v->vox.data() + size_t(k * nx * ny));
+    v->slices[size_t(k)] =
+        reinterpret_cast<const unsigned char*>(v->vox.data() + size_t(k * nx * ny));
   v->view.geometry.dims[0] = nx;
   v->view.geometry.dims[1] = ny;
   v->view.geometry.dims[2] = nz;
@@ -45,8 +46,8 @@ void make_view(TestVolume* v, int64_t nx, int64_t ny, int64_t nz) {
 }
 
 // A tube through point c along unit direction d (radius r0), plus optional uniform noise.
-void make_tube(TestVolume* v, int64_t nx, int64_t ny, int64_t nz, const double c[3], const double d[3],
-               double r0, int noise, uint32_t seed) {
+void make_tube(TestVolume* v, int64_t nx, int64_t ny, int64_t nz, const double c[3],
+               const double d[3], double r0, int noise, uint32_t seed) {
   v->vox.assign(size_t(nx * ny * nz), 0);
   std::mt19937 rng(seed);
   for (int64_t k = 0; k < nz; ++k)
@@ -124,7 +125,8 @@ TEST_CASE("a component brighter than the airway bound yields no core point") {
   const int w = 41, h = 37;
   std::vector<float> img(size_t(w * h));
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) img[size_t(y * w + x)] = profile(std::hypot(x - 20.0, y - 18.0), 5.0) + 700.0f;
+    for (int x = 0; x < w; ++x)
+      img[size_t(y * w + x)] = profile(std::hypot(x - 20.0, y - 18.0), 5.0) + 700.0f;
   SliceScratch* scratch = slice_scratch_create();
   std::vector<SliceCorePoint> pts;
   slice_core_points(img.data(), w, h, -500.0f, scratch, &pts);  // lumen at -300 > -500
@@ -235,7 +237,8 @@ TEST_CASE("bounded output is the max_points lowest of the full output for any th
   });
   for (uint64_t m : {uint64_t(1), uint64_t(7), uint64_t(60), uint64_t(full.size() - 1),
                      uint64_t(full.size()), uint64_t(full.size() + 5)}) {
-    std::vector<CorePoint> expect(by_r.begin(), by_r.begin() + std::ptrdiff_t(std::min<uint64_t>(m, by_r.size())));
+    std::vector<CorePoint> expect(
+        by_r.begin(), by_r.begin() + std::ptrdiff_t(std::min<uint64_t>(m, by_r.size())));
     sort_core_points_canonical(&expect);
     for (int threads : {1, 2}) {
       for (int slab : {0, 1}) {

@@ -32,7 +32,8 @@ std::vector<size_t> naive(const std::vector<WallPoint>& in, const VolumeGeometry
                  pz = double(in[i].z) * g.spacing[2];
     for (size_t j = 0; j < in.size(); ++j) {
       if (j == i) continue;
-      const double ex = px - double(in[j].x) * g.spacing[0], ey = py - double(in[j].y) * g.spacing[1],
+      const double ex = px - double(in[j].x) * g.spacing[0],
+                   ey = py - double(in[j].y) * g.spacing[1],
                    ez = pz - double(in[j].z) * g.spacing[2];
       const double r = std::min(r_of(i), r_of(j));
       if (ex * ex + ey * ey + ez * ez < r * r) valid[j] = 0;
@@ -65,7 +66,8 @@ TEST_CASE("decimation of random points keeps the same set as the naive scan") {
   Rng rng(99);
   std::vector<WallPoint> in(4000);
   for (WallPoint& w : in) {
-    w.x = float(20 * rng.uniform()), w.y = float(20 * rng.uniform()), w.z = float(10 * rng.uniform());
+    w.x = float(20 * rng.uniform()), w.y = float(20 * rng.uniform()),
+    w.z = float(10 * rng.uniform());
     w.uncertainty = float(rng.next_u64() % 50);  // many ties: stable order by index matters
   }
   compare(in, g, 1.0 / 3.0);
@@ -108,7 +110,8 @@ TEST_CASE("decimation rejects a non-positive radius and non-finite points") {
   p.decimate_radius = 0;
   CHECK(decimate_points(in, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   in[0].y = NAN;
-  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   std::vector<WallPoint> empty;
   CHECK(decimate_points(empty, g, DecimateParams{}, Execution{}, &out).ok());
   CHECK(out.empty());
@@ -121,12 +124,15 @@ TEST_CASE("decimation by local feature size keeps the same set as the naive scan
   std::vector<WallPoint> in(5000);
   for (size_t i = 0; i < in.size(); ++i) {
     WallPoint& w = in[i];
-    w.x = float(30 * rng.uniform()), w.y = float(30 * rng.uniform()), w.z = float(15 * rng.uniform());
+    w.x = float(30 * rng.uniform()), w.y = float(30 * rng.uniform()),
+    w.z = float(15 * rng.uniform());
     w.uncertainty = float(rng.next_u64() % 40);
     // Feature sizes from 0 to 40 mm spanning several radius classes, some exactly on a class
     // boundary (0.1 * 2.667 mm = the grid radius 0.2667 mm times 1).
     const uint64_t kind = rng.next_u64() % 4;
-    w.feature_mm = kind == 0 ? 0.0f : kind == 1 ? 2.6666667f : float(40 * rng.uniform() * rng.uniform());
+    w.feature_mm = kind == 0   ? 0.0f
+                   : kind == 1 ? 2.6666667f
+                               : float(40 * rng.uniform() * rng.uniform());
   }
   for (double ff : {0.05, 0.1, 0.3, 1.0}) {
     CAPTURE(ff);
@@ -157,8 +163,8 @@ TEST_CASE("a wide-lumen point thins its neighbourhood but never a thin branch's 
   // u: kept first (lowest uncertainty), shot from a 20 mm lumen: r_u = 2 mm.
   // a: 1 mm from u, also from the wide lumen: removed. b: 1 mm from u but from a 2 mm branch
   // (r_b = 1/3 mm): kept. c: 0.2 mm from b, same thin branch: removed by b.
-  std::vector<WallPoint> in = {{10, 10, 10, 0, 20}, {11, 10, 10, 1, 20}, {10, 11, 10, 2, 2},
-                               {10, 11.2f, 10, 3, 2}};
+  std::vector<WallPoint> in = {
+      {10, 10, 10, 0, 20}, {11, 10, 10, 1, 20}, {10, 11, 10, 2, 2}, {10, 11.2f, 10, 3, 2}};
   std::vector<WallPoint> out;
   REQUIRE(decimate_points(in, g, p, Execution{}, &out).ok());
   REQUIRE(out.size() == 2);
@@ -173,14 +179,17 @@ TEST_CASE("decimation rejects a negative feature fraction and non-finite feature
   p.feature_fraction = -1;
   CHECK(decimate_points(in, g, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
   in[0].feature_mm = INFINITY;
-  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   in[0].feature_mm = -2;
-  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   // Coordinates: up to 2^20 grid radii (1 mm voxels: radius 1/3 mm) from the origin, even with
   // feature sizes that put points in coarse radius classes.
   in = {{1e5f, 1, 1, 0, 50}, {-1e5f, 2, 2, 1, 0}};
   REQUIRE(decimate_points(in, g, DecimateParams{}, Execution{}, &out).ok());
   CHECK(out.size() == 2);
   in[1].x = -4e5f;  // 1.2 M radii
-  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(decimate_points(in, g, DecimateParams{}, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
 }

@@ -21,7 +21,9 @@ struct P3 {
 };
 P3 sub(P3 a, P3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 double dot(P3 a, P3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-P3 cross(P3 a, P3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+P3 cross(P3 a, P3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 double orient(P3 a, P3 b, P3 c, P3 d) { return dot(sub(b, a), cross(sub(c, a), sub(d, a))); }
 
 std::vector<P3> scaled(const std::vector<float>& xyz, const double s[3]) {
@@ -59,7 +61,10 @@ double brute_hull_volume(const std::vector<P3>& p) {
         for (size_t m = 0; m < p.size() && !(pos && neg); ++m) {
           if (m == i || m == j || m == k) continue;
           const double o = orient(p[i], p[j], p[k], p[m]);
-          if (o > 0) ++pos; else if (o < 0) ++neg;
+          if (o > 0)
+            ++pos;
+          else if (o < 0)
+            ++neg;
         }
         if (pos && neg) continue;
         vol += std::fabs(orient(p[i], p[j], p[k], g)) / 6.0;
@@ -71,7 +76,8 @@ double total_volume(const Tetrahedralization& t, const std::vector<P3>& p) {
   double v = 0;
   for (size_t k = 0; k < t.tet_count(); ++k)
     v += orient(p[t.tet_v[4 * k]], p[t.tet_v[4 * k + 1]], p[t.tet_v[4 * k + 2]],
-                p[t.tet_v[4 * k + 3]]) / 6.0;
+                p[t.tet_v[4 * k + 3]]) /
+         6.0;
   return v;
 }
 
@@ -92,7 +98,8 @@ void check_structure(const Tetrahedralization& t, const std::vector<P3>& p) {
     CHECK(orient(p[v[0]], p[v[1]], p[v[2]], p[v[3]]) >= -1e-12 * max_abs);
     for (int i = 0; i < 4; ++i) {
       std::vector<uint32_t> f;
-      for (int c = 0; c < 4; ++c) if (c != i) f.push_back(v[c]);
+      for (int c = 0; c < 4; ++c)
+        if (c != i) f.push_back(v[c]);
       std::sort(f.begin(), f.end());
       faces.insert(f);
       const uint32_t u = t.tet_n[4 * k + i];
@@ -113,7 +120,8 @@ void check_structure(const Tetrahedralization& t, const std::vector<P3>& p) {
       const uint32_t f0[3] = {v[fv[i][0]], v[fv[i][1]], v[fv[i][2]]};
       const uint32_t f1[3] = {w[fv[back][0]], w[fv[back][1]], w[fv[back][2]]};
       int start = -1;
-      for (int c = 0; c < 3; ++c) if (f1[c] == f0[0]) start = c;
+      for (int c = 0; c < 3; ++c)
+        if (f1[c] == f0[0]) start = c;
       REQUIRE(start >= 0);
       CHECK(f1[(start + 2) % 3] == f0[1]);  // reversed cyclic order
       CHECK(f1[(start + 1) % 3] == f0[2]);
@@ -150,7 +158,8 @@ TEST_CASE("random points give a Delaunay tetrahedralization that fills their con
   for (int i = 0; i < 60 * 3; ++i) xyz.push_back(u(rng));
   const double scale[3] = {1, 1, 1};
   Tetrahedralization t;
-  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
+  airtree::Status s =
+      airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
@@ -187,7 +196,8 @@ TEST_CASE("a cubic lattice (cospherical input) is tetrahedralized with the cube'
       }
   const double scale[3] = {1.5, 1.5, 1.5};
   Tetrahedralization t;
-  airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, scale, airtree::Execution{}, &t);
+  airtree::Status s =
+      airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, scale, airtree::Execution{}, &t);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const auto p = scaled(xyz, scale);
   check_structure(t, p);
@@ -208,7 +218,8 @@ TEST_CASE("a cubic lattice (cospherical input) is tetrahedralized with the cube'
       if (t.tet_n[4 * k + i] != kNoIndex) continue;
       P3 f[3];
       int c = 0;
-      for (int m = 0; m < 4; ++m) if (m != i) f[c++] = p[t.tet_v[4 * k + m]];
+      for (int m = 0; m < 4; ++m)
+        if (m != i) f[c++] = p[t.tet_v[4 * k + m]];
       const P3 cr = cross(sub(f[1], f[0]), sub(f[2], f[0]));
       hull_area += 0.5 * std::sqrt(dot(cr, cr));
     }
@@ -240,7 +251,8 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
   Tetrahedralization t;
   SUBCASE("fewer than four points") {
     std::vector<float> xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 3, scale, airtree::Execution{}, &t);
+    airtree::Status s =
+        airtree::delaunay_tetrahedralize(xyz.data(), 3, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("at least 4") != std::string::npos);
   }
@@ -248,7 +260,8 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
     std::vector<float> xyz;
     for (int r = 0; r < 20; ++r)
       for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) xyz.push_back(v);
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
+    airtree::Status s =
+        airtree::delaunay_tetrahedralize(xyz.data(), 60, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("3 distinct points") != std::string::npos);
   }
@@ -260,7 +273,8 @@ TEST_CASE("degenerate input returns a clear status and an empty result") {
         xyz.push_back(float(j) + 0.1f * float(i * i));
         xyz.push_back(2.0f);
       }
-    airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), 25, scale, airtree::Execution{}, &t);
+    airtree::Status s =
+        airtree::delaunay_tetrahedralize(xyz.data(), 25, scale, airtree::Execution{}, &t);
     CHECK(s.code == StatusCode::kInvalidArgument);
     CHECK(s.detail.find("qhull") != std::string::npos);
     MESSAGE(s.detail);

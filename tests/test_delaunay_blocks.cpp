@@ -43,11 +43,15 @@ double radius(const std::vector<float>& xyz, const double s[3], const Quad& q) {
     v[a] = p[2][a] - p[0][a];
     w[a] = p[3][a] - p[0][a];
   }
-  const double vw[3] = {v[1] * w[2] - v[2] * w[1], v[2] * w[0] - v[0] * w[2], v[0] * w[1] - v[1] * w[0]};
-  const double wu[3] = {w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]};
-  const double uv[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+  const double vw[3] = {v[1] * w[2] - v[2] * w[1], v[2] * w[0] - v[0] * w[2],
+                        v[0] * w[1] - v[1] * w[0]};
+  const double wu[3] = {w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2],
+                        w[0] * u[1] - w[1] * u[0]};
+  const double uv[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                        u[0] * v[1] - u[1] * v[0]};
   const double det = u[0] * vw[0] + u[1] * vw[1] + u[2] * vw[2];
-  const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2], vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2],
+  const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2],
+               vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2],
                ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
   if (!(std::fabs(det) > 1e-9 * std::sqrt(uu * vv * ww))) return HUGE_VAL;
   double o2 = 0;
@@ -66,7 +70,8 @@ Tetrahedralization tetrahedralize(const std::vector<float>& xyz, const double s[
   Execution exec;
   exec.threads = threads;
   Tetrahedralization t;
-  const airtree::Status st = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t, stats);
+  const airtree::Status st =
+      airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t, stats);
   REQUIRE_MESSAGE(st.ok(), st.detail);
   return t;
 }
@@ -225,7 +230,8 @@ TEST_CASE("on lattice shells every block count and thread count gives the same t
   exec.memory_limit_bytes = 1;
   Tetrahedralization limited;
   DelaunayStats stats;
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &limited, &stats).ok());
+  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &limited, &stats)
+              .ok());
   CHECK(stats.blocks_in_flight == 1);
   CHECK(tet_set(limited) == reference);
   const Tetrahedralization eight = tetrahedralize(xyz, s, margin, 8, 8);
@@ -247,14 +253,15 @@ void sphere_in_noise(std::vector<float>* xyz, std::vector<float>* seeds) {
   for (int i = 0; i < n; ++i) {
     const double z = 1 - 2 * (i + 0.5) / n, rho = std::sqrt(1 - z * z), phi = golden * i;
     const double r = 4 * (1 + jitter(rng));
-    xyz->insert(xyz->end(), {float(30 + r * rho * std::cos(phi)), float(30 + r * rho * std::sin(phi)),
-                             float(30 + r * z)});
+    xyz->insert(xyz->end(), {float(30 + r * rho * std::cos(phi)),
+                             float(30 + r * rho * std::sin(phi)), float(30 + r * z)});
   }
   for (int c = 0; c < 8; ++c)
     xyz->insert(xyz->end(), {c & 1 ? 60.f : 0.f, c & 2 ? 60.f : 0.f, c & 4 ? 60.f : 0.f});
   for (int added = 0; added < 6000;) {
     const double p[3] = {u(rng), u(rng), u(rng)};
-    const double d = std::sqrt((p[0] - 30) * (p[0] - 30) + (p[1] - 30) * (p[1] - 30) + (p[2] - 30) * (p[2] - 30));
+    const double d = std::sqrt((p[0] - 30) * (p[0] - 30) + (p[1] - 30) * (p[1] - 30) +
+                               (p[2] - 30) * (p[2] - 30));
     if (d < 5) continue;
     xyz->insert(xyz->end(), {float(p[0]), float(p[1]), float(p[2])});
     ++added;
@@ -265,7 +272,8 @@ void sphere_in_noise(std::vector<float>* xyz, std::vector<float>* seeds) {
 using Tri = std::array<uint32_t, 3>;
 std::set<Tri> triangles_by_input_index(const std::vector<float>& xyz, const airtree::TriMesh& m) {
   std::map<std::array<float, 3>, uint32_t> index;
-  for (size_t p = 0; p < xyz.size() / 3; ++p) index.insert({{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}, uint32_t(p)});
+  for (size_t p = 0; p < xyz.size() / 3; ++p)
+    index.insert({{xyz[3 * p], xyz[3 * p + 1], xyz[3 * p + 2]}, uint32_t(p)});
   std::set<Tri> s;
   for (size_t t = 0; t < m.triangle_count(); ++t) {
     Tri k;
@@ -286,14 +294,16 @@ airtree::TriMesh carve(const std::vector<float>& xyz, const Tetrahedralization& 
   airtree::VolumeGeometry g;
   g.dims[0] = g.dims[1] = g.dims[2] = 61;
   airtree::TriMesh m;
-  const airtree::Status s = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, cp, Execution{}, &m, stats);
+  const airtree::Status s =
+      airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, g, cp, Execution{}, &m, stats);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   return m;
 }
 
 }  // namespace
 
-TEST_CASE("leaving out the tetrahedra wider than max_tet_radius_mm does not change the carved surface") {
+TEST_CASE(
+    "leaving out the tetrahedra wider than max_tet_radius_mm does not change the carved surface") {
   std::vector<float> xyz, seeds;
   sphere_in_noise(&xyz, &seeds);
   const double s[3] = {1, 1, 1};
@@ -302,7 +312,8 @@ TEST_CASE("leaving out the tetrahedra wider than max_tet_radius_mm does not chan
   airtree::CarveParams cp;
   cp.max_tet_radius_mm = 6.0;
   airtree::CarveStats full_stats;
-  const std::set<Tri> expected = triangles_by_input_index(xyz, carve(xyz, full, seeds, cp, &full_stats));
+  const std::set<Tri> expected =
+      triangles_by_input_index(xyz, carve(xyz, full, seeds, cp, &full_stats));
   REQUIRE(full_stats.oversized_tets > 0);
   // Remove every tetrahedron wider than the bound by hand; faces toward them become kOmittedTet.
   for (double bound : {6.0, 9.0}) {
@@ -312,13 +323,16 @@ TEST_CASE("leaving out the tetrahedra wider than max_tet_radius_mm does not chan
     for (size_t k = 0; k < full.tet_count(); ++k) {
       if (radius(xyz, s, sorted_tet(full, k)) > bound) continue;
       renum[k] = uint32_t(part.tet_count());
-      part.tet_v.insert(part.tet_v.end(), full.tet_v.begin() + ptrdiff_t(4 * k), full.tet_v.begin() + ptrdiff_t(4 * k + 4));
+      part.tet_v.insert(part.tet_v.end(), full.tet_v.begin() + ptrdiff_t(4 * k),
+                        full.tet_v.begin() + ptrdiff_t(4 * k + 4));
     }
     for (size_t k = 0; k < full.tet_count(); ++k) {
       if (renum[k] == kNoIndex) continue;
       for (int i = 0; i < 4; ++i) {
         const uint32_t u = full.tet_n[4 * k + i];
-        part.tet_n.push_back(u == kNoIndex ? kNoIndex : renum[u] == kNoIndex ? kOmittedTet : renum[u]);
+        part.tet_n.push_back(u == kNoIndex          ? kNoIndex
+                             : renum[u] == kNoIndex ? kOmittedTet
+                                                    : renum[u]);
       }
     }
     part.omitted_radius_mm = bound;
@@ -330,11 +344,13 @@ TEST_CASE("leaving out the tetrahedra wider than max_tet_radius_mm does not chan
     airtree::TriMesh m;
     airtree::VolumeGeometry g;
     g.dims[0] = g.dims[1] = g.dims[2] = 61;
-    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m, nullptr).code ==
-          StatusCode::kInvalidArgument);
+    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m,
+                                 nullptr)
+              .code == StatusCode::kInvalidArgument);
     wider.max_tet_radius_mm = 0;
-    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m, nullptr).code ==
-          StatusCode::kInvalidArgument);
+    CHECK(airtree::carve_surface(xyz.data(), xyz.size() / 3, part, seeds, g, wider, Execution{}, &m,
+                                 nullptr)
+              .code == StatusCode::kInvalidArgument);
   }
 }
 
@@ -353,7 +369,8 @@ TEST_CASE("the surface carved from blocks equals the one carved from one Qhull c
       CAPTURE(blocks);
       CAPTURE(threads);
       DelaunayStats stats;
-      const Tetrahedralization t = tetrahedralize(xyz, s, cp.max_tet_radius_mm, blocks, threads, &stats);
+      const Tetrahedralization t =
+          tetrahedralize(xyz, s, cp.max_tet_radius_mm, blocks, threads, &stats);
       CHECK(!stats.fell_back);
       CHECK(stats.omitted_faces > 0);
       CHECK(triangles_by_input_index(xyz, carve(xyz, t, seeds, cp)) == expected);
@@ -390,7 +407,8 @@ TEST_CASE("a cancel stops Qhull itself, in one call and in blocks") {
     exec.progress.fn = cancel_inside_qhull;
     exec.progress.user = &probe;
     Tetrahedralization t;
-    const airtree::Status st = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t, nullptr);
+    const airtree::Status st =
+        airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t, nullptr);
     CHECK(st.code == StatusCode::kCancelled);
     CHECK(t.tet_count() == 0);
     // Progress units: 3 per point Qhull has added, then the bookkeeping: the cancel came while

@@ -50,7 +50,8 @@ struct Case {
 
 }  // namespace
 
-TEST_CASE("the diagnosis reports each stage's share of centreline, Dice and radius bias per generation") {
+TEST_CASE(
+    "the diagnosis reports each stage's share of centreline, Dice and radius bias per generation") {
   const Case c;
   // Core points on the upper half of branch 0 only (z in [0, 20], one per mm), the selected ones
   // on its upper quarter, no filtered point; wall points on a ring of radius 4 mm all along

@@ -22,10 +22,10 @@
 using airtree::Status;
 using airtree::StatusCode;
 using airtree::VoxelType;
-using airtree::io::ReadOptions;
-using airtree::io::VolumeFile;
 using airtree::io::read_dicom_files;
 using airtree::io::read_dicom_folder;
+using airtree::io::ReadOptions;
+using airtree::io::VolumeFile;
 
 namespace {
 
@@ -45,9 +45,9 @@ struct SliceSpec {
   std::vector<uint8_t> pixels;  // raw little-endian bytes; empty: none written
   bool with_sequences = true;   // nested SQ/items of undefined length and a private UN element
   std::string photometric = "MONOCHROME2";
-  std::string frames;           // Number of Frames, written when not empty
-  bool omit_pixels = false;     // no Pixel Data element at all
-  std::string image_type;       // Image Type (0008,0008), written when not empty
+  std::string frames;        // Number of Frames, written when not empty
+  bool omit_pixels = false;  // no Pixel Data element at all
+  std::string image_type;    // Image Type (0008,0008), written when not empty
 };
 
 struct Written {
@@ -64,7 +64,8 @@ class Writer {
   void u32(uint32_t v) { u16(v & 0xFFFF), u16(v >> 16); }
   void tag(uint16_t g, uint16_t e) { u16(g), u16(e); }
   static bool long_vr(const std::string& vr) {
-    for (const char* l : {"OB", "OW", "SQ", "UN", "UT", "OF", "UC", "UR", "OD", "OL", "OV", "SV", "UV"})
+    for (const char* l :
+         {"OB", "OW", "SQ", "UN", "UT", "OF", "UC", "UR", "OD", "OL", "OV", "SV", "UV"})
       if (vr == l) return true;
     return false;
   }
@@ -72,8 +73,10 @@ class Writer {
     tag(g, e);
     if (!explicit_vr) return u32(len);
     b.push_back(uint8_t(vr[0])), b.push_back(uint8_t(vr[1]));
-    if (long_vr(vr)) u16(0), u32(len);
-    else u16(len);
+    if (long_vr(vr))
+      u16(0), u32(len);
+    else
+      u16(len);
   }
   void raw(uint16_t g, uint16_t e, const std::string& vr, const std::vector<uint8_t>& v) {
     header(g, e, vr, uint32_t(v.size()), ex_);
@@ -223,7 +226,8 @@ Series write_series(SliceSpec proto, const std::vector<double>& t, uint64_t seed
   Series out;
   out.dir = airtree_test::temp_dir();
   const double* o = proto.orientation;
-  const double n[3] = {o[1] * o[5] - o[2] * o[4], o[2] * o[3] - o[0] * o[5], o[0] * o[4] - o[1] * o[3]};
+  const double n[3] = {o[1] * o[5] - o[2] * o[4], o[2] * o[3] - o[0] * o[5],
+                       o[0] * o[4] - o[1] * o[3]};
   const double base[3] = {-12.5, 30.25, 100.0};
   for (size_t k = 0; k < t.size(); ++k) {
     SliceSpec s = proto;
@@ -242,7 +246,9 @@ Status read_folder(const std::string& dir, VolumeFile* v) {
   return read_dicom_folder(dir, ReadOptions{}, v);
 }
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 }  // namespace
 
@@ -273,8 +279,11 @@ TEST_CASE("the LIDC-IDRI-0001 series matches pydicom and numpy") {
   for (int i = 0; i < 9; ++i) CHECK(g.direction[i] == doctest::Approx(ident[i]));
   // HU = pixel_array * RescaleSlope + RescaleIntercept, volume indexed [k, j, i] after sorting,
   // computed with /usr/bin/python3 (pydicom 2.x, numpy).
-  struct Probe { int i, j, k; double hu; };
-  const Probe probes[] = {{0, 0, 0, -2048.0},     {256, 256, 0, -12.0},   {255, 200, 66, 192.0},
+  struct Probe {
+    int i, j, k;
+    double hu;
+  };
+  const Probe probes[] = {{0, 0, 0, -2048.0},      {256, 256, 0, -12.0},     {255, 200, 66, 192.0},
                           {100, 300, 132, -144.0}, {511, 511, 132, -2048.0}, {300, 150, 40, 70.0},
                           {256, 100, 90, -1003.0}, {400, 256, 10, -97.0}};
   for (const Probe& p : probes) CHECK(view.hu(p.i, p.j, p.k) == doctest::Approx(p.hu));
@@ -318,7 +327,11 @@ TEST_CASE("an explicit list of the LIDC files in any order gives the same volume
 TEST_CASE("files written by pydicom read back with the values pydicom wrote") {
   // fuzz/make_dicom_seeds.py wrote these with pydicom; stored pixel (i, j) = (7*i + 13*j) % 251
   // minus 100 for the signed files; geometry as asserted below.
-  struct Seed { const char* name; VoxelType type; double offset; };
+  struct Seed {
+    const char* name;
+    VoxelType type;
+    double offset;
+  };
   const Seed seeds[] = {{"explicit_i16.dcm", VoxelType::kI16, -100},
                         {"implicit_u16.dcm", VoxelType::kU16, 0},
                         {"explicit_u8.dcm", VoxelType::kU8, 0},
@@ -351,7 +364,11 @@ TEST_CASE("files written by pydicom read back with the values pydicom wrote") {
 }
 
 TEST_CASE("synthetic series in both VR encodings and all pixel types read back as written") {
-  struct Case { const char* ts; uint16_t bits, rep; VoxelType type; };
+  struct Case {
+    const char* ts;
+    uint16_t bits, rep;
+    VoxelType type;
+  };
   const Case cases[] = {{kExplicit, 16, 1, VoxelType::kI16}, {kImplicit, 16, 1, VoxelType::kI16},
                         {kExplicit, 16, 0, VoxelType::kU16}, {kImplicit, 16, 0, VoxelType::kU16},
                         {kExplicit, 8, 0, VoxelType::kU8},   {kImplicit, 8, 1, VoxelType::kI8},
@@ -426,8 +443,9 @@ TEST_CASE("a folder reader skips non-DICOM files and subfolders, a file list doe
   files.push_back(s.dir + "/README.txt");
   st = read_dicom_files(files, ReadOptions{}, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.dir + "/README.txt: dicom: not a DICOM Part 10 file (no \"DICM\" after the "
-                             "128-byte preamble)");
+  CHECK(st.detail == s.dir +
+                         "/README.txt: dicom: not a DICOM Part 10 file (no \"DICM\" after the "
+                         "128-byte preamble)");
   CHECK(v.view().slices == nullptr);  // a failed read leaves nothing open
 }
 
@@ -451,7 +469,8 @@ TEST_CASE("slices of mixed sizes are rejected naming the file") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.files[2] + ": dicom: slice size 4x6 differs from the series (s000.dcm has 5x6)");
+  CHECK(st.detail ==
+        s.files[2] + ": dicom: slice size 4x6 differs from the series (s000.dcm has 5x6)");
 }
 
 TEST_CASE("a missing slice is reported with the positions around the gap") {
@@ -461,8 +480,9 @@ TEST_CASE("a missing slice is reported with the positions around the gap") {
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
   // base z = 100 along the normal (0,0,1).
-  CHECK(st.detail == s.dir + ": dicom: missing slice between z=104 and z=108 (s002.dcm, s003.dcm): "
-                             "gap 4 mm is 2 steps of 2 mm");
+  CHECK(st.detail == s.dir +
+                         ": dicom: missing slice between z=104 and z=108 (s002.dcm, s003.dcm): "
+                         "gap 4 mm is 2 steps of 2 mm");
 }
 
 TEST_CASE("duplicate slice positions are rejected") {
@@ -480,8 +500,9 @@ TEST_CASE("non-uniform slice spacing is rejected") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.dir + ": dicom: non-uniform slice spacing: step 3 mm between z=104 and "
-                             "z=107 (s002.dcm, s003.dcm), median step 2 mm");
+  CHECK(st.detail == s.dir +
+                         ": dicom: non-uniform slice spacing: step 3 mm between z=104 and "
+                         "z=107 (s002.dcm, s003.dcm), median step 2 mm");
 }
 
 TEST_CASE("mixed orientations are rejected") {
@@ -495,8 +516,9 @@ TEST_CASE("mixed orientations are rejected") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.files[1] + ": dicom: Image Orientation (Patient) differs from the series "
-                                  "(s000.dcm has another orientation; cosine 0: 0.99875 vs 1)");
+  CHECK(st.detail == s.files[1] +
+                         ": dicom: Image Orientation (Patient) differs from the series "
+                         "(s000.dcm has another orientation; cosine 0: 0.99875 vs 1)");
 }
 
 TEST_CASE("of two series in one folder the larger is read, or the one named by UID") {
@@ -518,9 +540,10 @@ TEST_CASE("of two series in one folder the larger is read, or the one named by U
   opt.dicom_series = "1.2.3";
   st = read_dicom_folder(s.dir, opt, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.dir + ": dicom: no series with Series Instance UID 1.2.3; series here: "
-                             "1.2.826.0.1.3680043.2.1143.1 (2 slices), "
-                             "1.2.826.0.1.3680043.2.1143.2 (1 slices)");
+  CHECK(st.detail == s.dir +
+                         ": dicom: no series with Series Instance UID 1.2.3; series here: "
+                         "1.2.826.0.1.3680043.2.1143.1 (2 slices), "
+                         "1.2.826.0.1.3680043.2.1143.2 (1 slices)");
 }
 
 TEST_CASE("a rescale that differs between slices is unsupported") {
@@ -532,12 +555,17 @@ TEST_CASE("a rescale that differs between slices is unsupported") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kUnsupported);
-  CHECK(st.detail == s.files[1] + ": dicom: Rescale Slope/Intercept 1/-1000 differs from the series "
-                                  "(s000.dcm has 1/0); per-slice rescale is not supported");
+  CHECK(st.detail == s.files[1] +
+                         ": dicom: Rescale Slope/Intercept 1/-1000 differs from the series "
+                         "(s000.dcm has 1/0); per-slice rescale is not supported");
 }
 
 TEST_CASE("compressed transfer syntaxes without a decoder are unsupported with their names") {
-  struct Ts { const char* uid; const char* name; const char* hint; };
+  struct Ts {
+    const char* uid;
+    const char* name;
+    const char* hint;
+  };
   const std::string j2k_hint =
       "; airtree has no JPEG-LS/JPEG 2000 decoder (see docs/dicom.md): decompress first, e.g. "
       "gdcmconv --raw";
@@ -597,8 +625,9 @@ TEST_CASE("pixel data shorter than Rows x Columns is rejected") {
   VolumeFile v;
   const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) has 40 bytes, Rows x Columns x "
-                                  "Bits Allocated/8 = 6x5x2 needs 60");
+  CHECK(st.detail == s.files[0] +
+                         ": dicom: Pixel Data (7FE0,0010) has 40 bytes, Rows x Columns x "
+                         "Bits Allocated/8 = 6x5x2 needs 60");
 }
 
 TEST_CASE("a truncated element header is rejected") {
@@ -652,8 +681,9 @@ TEST_CASE("a folder with no DICOM files is an error") {
   VolumeFile v;
   const Status st = read_folder(dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == dir + ": dicom: no DICOM image files in the folder (2 files, 2 without DICM "
-                           "magic, 0 DICOM without Pixel Data)");
+  CHECK(st.detail == dir +
+                         ": dicom: no DICOM image files in the folder (2 files, 2 without DICM "
+                         "magic, 0 DICOM without Pixel Data)");
   const Status missing = read_folder(dir + "/nope", &v);
   CHECK(missing.code == StatusCode::kIoError);
   CHECK(contains(missing.detail, dir + "/nope: dicom: cannot open folder: "));
@@ -672,7 +702,9 @@ TEST_CASE("the voxel-count limit is enforced") {
   CHECK(read_dicom_folder(s.dir, opt, &v).ok());
 }
 
-TEST_CASE("colour, short multi-frame and wrongly encapsulated images are refused with the attribute named") {
+TEST_CASE(
+    "colour, short multi-frame and wrongly encapsulated images are refused with the attribute "
+    "named") {
   {
     SliceSpec proto;
     proto.photometric = "YBR_FULL_422";
@@ -680,8 +712,9 @@ TEST_CASE("colour, short multi-frame and wrongly encapsulated images are refused
     VolumeFile v;
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
     CHECK(st.code == StatusCode::kUnsupported);
-    CHECK(st.detail == s.files[0] + ": dicom: Photometric Interpretation (0028,0004) = "
-                                    "\"YBR_FULL_422\" (only MONOCHROME1/2 supported)");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Photometric Interpretation (0028,0004) = "
+                           "\"YBR_FULL_422\" (only MONOCHROME1/2 supported)");
   }
   {
     SliceSpec proto;
@@ -690,8 +723,9 @@ TEST_CASE("colour, short multi-frame and wrongly encapsulated images are refused
     VolumeFile v;
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
     CHECK(st.code == StatusCode::kInvalidInput);
-    CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) has 60 bytes, Number of "
-                                    "Frames x Rows x Columns x Bits Allocated/8 = 3x6x5x2 needs 180");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Pixel Data (7FE0,0010) has 60 bytes, Number of "
+                           "Frames x Rows x Columns x Bits Allocated/8 = 3x6x5x2 needs 180");
   }
   {
     SliceSpec proto;
@@ -703,8 +737,9 @@ TEST_CASE("colour, short multi-frame and wrongly encapsulated images are refused
     VolumeFile v;
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
     CHECK(st.code == StatusCode::kInvalidInput);
-    CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) is encapsulated (undefined "
-                                    "length) in Explicit VR Little Endian");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Pixel Data (7FE0,0010) is encapsulated (undefined "
+                           "length) in Explicit VR Little Endian");
   }
 }
 
@@ -733,8 +768,9 @@ TEST_CASE("a slice shifted off the line of the others is rejected") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kInvalidInput);
-  CHECK(st.detail == s.files[2] + ": dicom: Image Position (Patient) is 0.5 mm off the line through "
-                                  "the first and last slice");
+  CHECK(st.detail == s.files[2] +
+                         ": dicom: Image Position (Patient) is 0.5 mm off the line through "
+                         "the first and last slice");
 }
 
 namespace {
@@ -786,7 +822,8 @@ TEST_CASE("files without preamble, without file meta and without an extension re
       const uint32_t meta_len = uint32_t(b[140]) | uint32_t(b[141]) << 8;
       cut = 132 + 12 + meta_len;
     }
-    write_file(dir + "/IM" + std::to_string(k), std::vector<uint8_t>(b.begin() + long(cut), b.end()));
+    write_file(dir + "/IM" + std::to_string(k),
+               std::vector<uint8_t>(b.begin() + long(cut), b.end()));
   }
   VolumeFile v;
   const Status st = read_folder(dir, &v);
@@ -835,9 +872,10 @@ TEST_CASE("a tilted-gantry series is refused with the angle") {
   VolumeFile v;
   const Status st = read_folder(s.dir, &v);
   CHECK(st.code == StatusCode::kUnsupported);
-  CHECK(st.detail == s.dir + ": dicom: gantry tilt: slice positions run at 11.3099 degrees to the "
-                             "slice normal; resample the series to an orthogonal grid first "
-                             "(docs/dicom.md)");
+  CHECK(st.detail == s.dir +
+                         ": dicom: gantry tilt: slice positions run at 11.3099 degrees to the "
+                         "slice normal; resample the series to an orthogonal grid first "
+                         "(docs/dicom.md)");
 }
 
 TEST_CASE("a DICOMDIR lists the files, in subfolders, and the CT series among them is read") {
@@ -881,7 +919,8 @@ TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or fra
     Written w = make_dicom(sp);
     encapsulate(&w, {}, {rle8(sp.pixels)});
     const size_t frag = w.bytes.size() - 8 - rle8(sp.pixels).size() - 8;
-    w.bytes[frag + 4] = 0xF0, w.bytes[frag + 5] = 0xFF, w.bytes[frag + 6] = 0xFF, w.bytes[frag + 7] = 0x7F;
+    w.bytes[frag + 4] = 0xF0, w.bytes[frag + 5] = 0xFF, w.bytes[frag + 6] = 0xFF,
+                   w.bytes[frag + 7] = 0x7F;
     write_file(s.files[0], w.bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
     CHECK(st.code == StatusCode::kInvalidInput);
@@ -896,8 +935,9 @@ TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or fra
     encapsulate(&w, {}, {rle8(sp.pixels)});
     write_file(s.files[0], w.bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.detail == s.files[0] + ": dicom: Number of Frames (0028,0008) = 3 but only 1 "
-                                    "fragments in the Pixel Data");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Number of Frames (0028,0008) = 3 but only 1 "
+                           "fragments in the Pixel Data");
   }
   {  // An offset table that does not point at fragments.
     SliceSpec two = sp;
@@ -907,8 +947,9 @@ TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or fra
     encapsulate(&w, {0, 6}, {f, f});
     write_file(s.files[0], w.bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.detail == s.files[0] + ": dicom: Basic Offset Table entry 1 = 6 does not start a "
-                                    "fragment");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Basic Offset Table entry 1 = 6 does not start a "
+                           "fragment");
   }
   {  // An RLE segment longer than the frame, named with the file.
     std::vector<uint8_t> f(64, 0);
@@ -918,15 +959,17 @@ TEST_CASE("hostile encapsulated pixel data is refused naming the fragment or fra
     encapsulate(&w, {}, {f});
     write_file(s.files[0], w.bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.detail == s.files[0] + ": dicom: RLE: segment 1 decodes to more than 30 bytes (5x6): "
-                                    "a run of 128 at byte 0");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: RLE: segment 1 decodes to more than 30 bytes (5x6): "
+                           "a run of 128 at byte 0");
     CHECK(v.view().slices == nullptr);
   }
   {  // Compressed pixel data with a defined length.
     write_file(s.files[0], make_dicom(sp).bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.detail == s.files[0] + ": dicom: Pixel Data (7FE0,0010) has a defined length in RLE "
-                                    "Lossless; compressed pixel data must be encapsulated");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Pixel Data (7FE0,0010) has a defined length in RLE "
+                           "Lossless; compressed pixel data must be encapsulated");
   }
 }
 
@@ -962,7 +1005,8 @@ TEST_CASE("hostile functional groups are refused: an item past its sequence, too
     w.bytes.insert(w.bytes.end(), d.b.begin(), d.b.end());
     write_file(s.files[0], w.bytes);
     const Status st = read_dicom_files(s.files, ReadOptions{}, &v);
-    CHECK(st.detail == s.files[0] + ": dicom: Per-frame Functional Groups Sequence (5200,9230) has "
-                                    "more items than Number of Frames (2)");
+    CHECK(st.detail == s.files[0] +
+                           ": dicom: Per-frame Functional Groups Sequence (5200,9230) has "
+                           "more items than Number of Frames (2)");
   }
 }

@@ -69,8 +69,9 @@ std::vector<uint8_t> dht_17_codes_of_5_bits() {
 std::vector<uint8_t> encode(const std::vector<uint16_t>& img, const JpegSpec& s) {
   std::vector<uint8_t> o = {0xFF, 0xD8};
   marker(&o, 0xC4, dht_17_codes_of_5_bits());
-  marker(&o, 0xC3, {uint8_t(s.precision), uint8_t(s.h >> 8), uint8_t(s.h), uint8_t(s.w >> 8),
-                    uint8_t(s.w), 1, 1, 0x11, 0});
+  marker(&o, 0xC3,
+         {uint8_t(s.precision), uint8_t(s.h >> 8), uint8_t(s.h), uint8_t(s.w >> 8), uint8_t(s.w), 1,
+          1, 0x11, 0});
   if (s.restart) marker(&o, 0xDD, {uint8_t(s.restart >> 8), uint8_t(s.restart)});
   marker(&o, 0xDA, {1, 1, 0x00, uint8_t(s.predictor), 0, uint8_t(s.pt)});
   BitWriter bw;
@@ -99,13 +100,27 @@ std::vector<uint8_t> encode(const std::vector<uint16_t>& img, const JpegSpec& s)
       } else {
         const int32_t ra = v[i - 1], rb = v[i - s.w], rc = v[i - s.w - 1];
         switch (s.predictor) {
-          case 1: px = ra; break;
-          case 2: px = rb; break;
-          case 3: px = rc; break;
-          case 4: px = ra + rb - rc; break;
-          case 5: px = ra + ((rb - rc) >> 1); break;
-          case 6: px = rb + ((ra - rc) >> 1); break;
-          default: px = (ra + rb) >> 1; break;
+          case 1:
+            px = ra;
+            break;
+          case 2:
+            px = rb;
+            break;
+          case 3:
+            px = rc;
+            break;
+          case 4:
+            px = ra + rb - rc;
+            break;
+          case 5:
+            px = ra + ((rb - rc) >> 1);
+            break;
+          case 6:
+            px = rb + ((ra - rc) >> 1);
+            break;
+          default:
+            px = (ra + rb) >> 1;
+            break;
         }
       }
       int32_t d = (v[i] - px) & 0xFFFF;
@@ -140,8 +155,8 @@ Status decode(const std::vector<uint8_t>& stream, uint32_t w, uint32_t h, unsign
               std::vector<uint8_t>* out) {
   out->assign(size_t(w) * h * bps, 0xCD);
   std::vector<uint16_t> scratch(2 * size_t(w));
-  return dd::jpeg_lossless_decode(stream.data(), stream.size(), w, h, bps, out->data(),
-                                  out->size(), scratch.data(), "f");
+  return dd::jpeg_lossless_decode(stream.data(), stream.size(), w, h, bps, out->data(), out->size(),
+                                  scratch.data(), "f");
 }
 
 bool same(const std::vector<uint16_t>& img, const std::vector<uint8_t>& out, unsigned bps,
@@ -201,11 +216,14 @@ std::vector<uint8_t> rle_frame(const std::vector<uint8_t>& samples_le, unsigned 
   return o;
 }
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 }  // namespace
 
-TEST_CASE("JPEG Lossless decodes every predictor, precision, point transform and restart interval") {
+TEST_CASE(
+    "JPEG Lossless decodes every predictor, precision, point transform and restart interval") {
   const uint32_t sizes[][2] = {{1, 1}, {1, 9}, {9, 1}, {17, 5}, {64, 3}};
   int cases = 0;
   uint64_t seed = 100;
@@ -276,8 +294,9 @@ TEST_CASE("hostile JPEG Lossless streams are refused with the reason") {
     b[dht + 4 + 2] = 14;
     const Status st = decode(b, 8, 6, 2, &out);
     CHECK(st.code == StatusCode::kInvalidInput);
-    CHECK(st.detail == "f: JPEG Lossless: DHT table 0 overflows: 3 codes do not fit in lengths up "
-                       "to 1 bits");
+    CHECK(st.detail ==
+          "f: JPEG Lossless: DHT table 0 overflows: 3 codes do not fit in lengths up "
+          "to 1 bits");
   }
   {  // All-ones codes are forbidden too: two 1-bit codes.
     std::vector<uint8_t> b = good;
@@ -290,7 +309,8 @@ TEST_CASE("hostile JPEG Lossless streams are refused with the reason") {
     std::vector<uint8_t> b = good;
     b[find(b, 0xC4) + 4 + 5] = 200;
     const Status st = decode(b, 8, 6, 2, &out);
-    CHECK(st.detail == "f: JPEG Lossless: DHT table 0 declares 200 codes, segment has 17 bytes left");
+    CHECK(st.detail ==
+          "f: JPEG Lossless: DHT table 0 declares 200 codes, segment has 17 bytes left");
   }
   {  // Entropy-coded data cut short.
     std::vector<uint8_t> b(good.begin(), good.begin() + long(find(good, 0xDA) + 14));
@@ -331,7 +351,8 @@ TEST_CASE("hostile JPEG Lossless streams are refused with the reason") {
     std::vector<uint8_t> b(good.begin(), good.begin() + 30);
     CHECK(contains(decode(b, 8, 6, 2, &out).detail, "runs past the end"));
     const std::vector<uint8_t> junk = {0x00, 0x01, 0x02, 0x03};
-    CHECK(decode(junk, 8, 6, 2, &out).detail == "f: JPEG Lossless: no SOI marker (FFD8) at the start");
+    CHECK(decode(junk, 8, 6, 2, &out).detail ==
+          "f: JPEG Lossless: no SOI marker (FFD8) at the start");
   }
 }
 
@@ -372,7 +393,8 @@ TEST_CASE("hostile RLE frames are refused with the segment named") {
     f.push_back(uint8_t(int8_t(-15))), f.push_back(1);
     const Status st = run(f);
     CHECK(st.code == StatusCode::kInvalidInput);
-    CHECK(st.detail == "f: RLE: segment 1 decodes to more than 16 bytes (4x4): a run of 128 at byte 0");
+    CHECK(st.detail ==
+          "f: RLE: segment 1 decodes to more than 16 bytes (4x4): a run of 128 at byte 0");
   }
   {  // A segment that ends early.
     std::vector<uint8_t> f(64, 0);

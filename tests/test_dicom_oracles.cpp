@@ -41,7 +41,8 @@ bool have(const std::string& tool) {
   return std::system(("command -v " + tool + " >/dev/null 2>&1").c_str()) == 0;
 }
 bool have_pydicom() {
-  return std::system((std::string(kPython) + " -c 'import pydicom, numpy' 2>/dev/null").c_str()) == 0;
+  return std::system((std::string(kPython) + " -c 'import pydicom, numpy' 2>/dev/null").c_str()) ==
+         0;
 }
 bool have_gdcm() {
   return std::system((std::string(kPython) + " -c 'import gdcm' 2>/dev/null").c_str()) == 0;
@@ -89,13 +90,14 @@ void check_identical(const VolumeFile& a, const VolumeFile& b) {
     CHECK(va.geometry.spacing[i] == doctest::Approx(vb.geometry.spacing[i]).epsilon(1e-12));
     CHECK(va.geometry.origin[i] == doctest::Approx(vb.geometry.origin[i]).epsilon(1e-12));
   }
-  for (int i = 0; i < 9; ++i) CHECK(va.geometry.direction[i] == doctest::Approx(vb.geometry.direction[i]));
+  for (int i = 0; i < 9; ++i)
+    CHECK(va.geometry.direction[i] == doctest::Approx(vb.geometry.direction[i]));
   CHECK(va.type == vb.type);
   CHECK(va.slope == vb.slope);
   CHECK(va.intercept == vb.intercept);
   CHECK(va.big_endian == vb.big_endian);
-  const size_t slice = size_t(va.geometry.dims[0] * va.geometry.dims[1]) *
-                       airtree::voxel_type_size(va.type);
+  const size_t slice =
+      size_t(va.geometry.dims[0] * va.geometry.dims[1]) * airtree::voxel_type_size(va.type);
   int64_t differing = 0;
   for (int64_t k = 0; k < va.geometry.dims[2] && k < vb.geometry.dims[2]; ++k)
     differing += std::memcmp(va.slices[k], vb.slices[k], slice) != 0;
@@ -183,8 +185,8 @@ TEST_CASE("an Enhanced CT built by pydicom from LIDC slices reads like the singl
     CAPTURE(flag);
     const std::string dir = airtree_test::temp_dir();
     const std::string out = dir + "/enhanced.dcm";
-    REQUIRE(run(std::string(kPython) + " " + kTests + "/make_enhanced_ct.py " +
-                out + flag + list) == 0);
+    REQUIRE(run(std::string(kPython) + " " + kTests + "/make_enhanced_ct.py " + out + flag +
+                list) == 0);
     VolumeFile got;
     st = airtree::io::read_dicom_files({out}, ReadOptions{}, &got);
     REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -218,8 +220,7 @@ namespace {
 void check_against_pydicom(const std::string& path) {
   CAPTURE(path);
   const std::string out = airtree_test::temp_dir() + "/values";
-  REQUIRE(run(std::string(kPython) + " " + kTests + "/dicom_oracle.py " + path +
-              " " + out) == 0);
+  REQUIRE(run(std::string(kPython) + " " + kTests + "/dicom_oracle.py " + path + " " + out) == 0);
   std::FILE* f = std::fopen(out.c_str(), "rb");
   REQUIRE(f != nullptr);
   unsigned rows = 0, cols = 0, frames = 0;
@@ -236,7 +237,8 @@ void check_against_pydicom(const std::string& path) {
   Status st = dd::parse_dicom_header(file.map.data(), file.map.size(), path, uint64_t(1) << 30,
                                      &inflated, &file.h);
   REQUIRE_MESSAGE(st.ok(), st.detail);
-  if (file.h.encapsulated) REQUIRE(dd::frame_fragments(file.h, file.map.data(), &file.ranges, path).ok());
+  if (file.h.encapsulated)
+    REQUIRE(dd::frame_fragments(file.h, file.map.data(), &file.ranges, path).ok());
   CHECK(file.h.rows == rows);
   CHECK(file.h.columns == cols);
   CHECK(file.h.frames == int64_t(frames));
@@ -288,8 +290,8 @@ TEST_CASE("pydicom's test files and GDCM's JPEG Lossless encodings decode to pyd
   for (const char* name : {"CT_small.dcm", "MR_small.dcm"})
     for (const char* ts : {"57", "70"}) {
       const std::string out = dir + "/" + ts + "_" + name;
-      REQUIRE(run(std::string(kPython) + " " + kTests + "/gdcm_jpeg_lossless.py " +
-                  t + name + " " + out + " " + ts) == 0);
+      REQUIRE(run(std::string(kPython) + " " + kTests + "/gdcm_jpeg_lossless.py " + t + name + " " +
+                  out + " " + ts) == 0);
       check_against_pydicom(out);
     }
 }

@@ -13,8 +13,11 @@ using namespace airtree;
 
 TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its trachea label") {
   io::VolumeFile ct, labels;
-  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &ct).ok());
-  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{}, &labels).ok());
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &ct)
+              .ok());
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{},
+                          &labels)
+              .ok());
   const VolumeGeometry& g = ct.view().geometry;
   REQUIRE(labels.view().geometry.voxel_count() == g.voxel_count());
   ReconstructResult r;
@@ -37,7 +40,8 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
         if (mask[v]) ++mask_count, in_other_organ += other_organ;
       }
   MESSAGE("trachea label covered " << double(covered) / double(trachea) << ", mask in other organs "
-                                   << double(in_other_organ) / double(mask_count) << ", " << r.mesh_stats.volume_ml << " mL");
+                                   << double(in_other_organ) / double(mask_count) << ", "
+                                   << r.mesh_stats.volume_ml << " mL");
   CHECK(double(covered) / double(trachea) >= 0.85);
   CHECK(double(in_other_organ) / double(mask_count) <= 0.01);
   // An adult trachea and main and lobar bronchi hold some 20 to 60 mL; a leak into a lung is
@@ -46,7 +50,8 @@ TEST_CASE("the bundled CT crop reconstructs a closed airway mesh covering its tr
   CHECK(r.mesh_stats.volume_ml < 60);
 }
 
-TEST_CASE("unmapping the voxels in volume_done changes nothing: the pipeline never reads them again") {
+TEST_CASE(
+    "unmapping the voxels in volume_done changes nothing: the pipeline never reads them again") {
   const std::string path = airtree_test::test_data("lidc0001_crop.nii.gz");
   io::VolumeFile a, b;
   REQUIRE(io::open_volume(path, io::ReadOptions{}, &a).ok());

@@ -35,8 +35,9 @@ struct CancelProbe {
   static bool callback(void* user, Stage stage, uint64_t done, uint64_t total) {
     auto* self = static_cast<CancelProbe*>(user);
     // Decimation reports no progress: its start is the wall points' last report.
-    const bool starts = stage == self->target ||
-                        (self->target == Stage::kDecimate && stage == Stage::kWallPoints && total > 0 && done == total);
+    const bool starts =
+        stage == self->target || (self->target == Stage::kDecimate && stage == Stage::kWallPoints &&
+                                  total > 0 && done == total);
     if (starts && !self->started.exchange(true)) {
       self->timer = std::thread([self] {
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -71,7 +72,8 @@ void check_stage(Stage stage) {
   REQUIRE(io::open_volume(dicom, io::ReadOptions{}, &file).ok());
   Status st;
   const double latency = cancel_latency(file.view(), stage, &st);
-  MESSAGE(std::string(stage_name(stage)) << ": cancel honoured after " << latency << " s (" << st.detail << ")");
+  MESSAGE(std::string(stage_name(stage))
+          << ": cancel honoured after " << latency << " s (" << st.detail << ")");
   REQUIRE(latency >= 0);
   CHECK(st.code == StatusCode::kCancelled);
   CHECK(latency <= 0.25);
@@ -79,13 +81,21 @@ void check_stage(Stage stage) {
 
 }  // namespace
 
-TEST_CASE("LIDC: a cancel during slice equalization returns within 0.25 s") { check_stage(Stage::kEqualize); }
+TEST_CASE("LIDC: a cancel during slice equalization returns within 0.25 s") {
+  check_stage(Stage::kEqualize);
+}
 TEST_CASE("LIDC: a cancel during core points returns within 0.25 s") {
   check_stage(Stage::kCorePoints);  // polled between slices by the calling thread
 }
-TEST_CASE("LIDC: a cancel during the core filter returns within 0.25 s") { check_stage(Stage::kFilter); }
-TEST_CASE("LIDC: a cancel during wall points returns within 0.25 s") { check_stage(Stage::kWallPoints); }
-TEST_CASE("LIDC: a cancel during decimation returns within 0.25 s") { check_stage(Stage::kDecimate); }
+TEST_CASE("LIDC: a cancel during the core filter returns within 0.25 s") {
+  check_stage(Stage::kFilter);
+}
+TEST_CASE("LIDC: a cancel during wall points returns within 0.25 s") {
+  check_stage(Stage::kWallPoints);
+}
+TEST_CASE("LIDC: a cancel during decimation returns within 0.25 s") {
+  check_stage(Stage::kDecimate);
+}
 TEST_CASE("LIDC: a cancel during the Delaunay tetrahedralization returns within 0.25 s") {
   check_stage(Stage::kDelaunay);
 }

@@ -15,7 +15,9 @@
 
 using namespace airtree;
 
-TEST_CASE("LIDC-IDRI-0001 as JPEG Lossless reads and reconstructs identically to the uncompressed series") {
+TEST_CASE(
+    "LIDC-IDRI-0001 as JPEG Lossless reads and reconstructs identically to the uncompressed "
+    "series") {
   AIRTREE_REQUIRE_SHARED(dicom, "lidc-idri-0001/dicom");
   if (std::system("command -v dcmcjpeg >/dev/null 2>&1") != 0) {
     MESSAGE("skipped: dcmtk (dcmcjpeg) not installed");

@@ -36,7 +36,8 @@ int label_at(const VolumeView& labels, const VolumeGeometry& ct, int64_t i, int6
 
 }  // namespace
 
-TEST_CASE("LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and reaches lobar bronchi") {
+TEST_CASE(
+    "LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and reaches lobar bronchi") {
   AIRTREE_REQUIRE_SHARED(dicom, "lidc-idri-0001/dicom");
   AIRTREE_REQUIRE_SHARED(labels_path, "lidc-idri-0001/labels.nii.gz");
   io::VolumeFile ct, labels;
@@ -55,7 +56,8 @@ TEST_CASE("LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and
   std::vector<uint8_t> lab(mask.size());
   for (int64_t k = 0; k < nz; ++k)
     for (int64_t j = 0; j < ny; ++j)
-      for (int64_t i = 0; i < nx; ++i) lab[at(i, j, k)] = uint8_t(label_at(labels.view(), g, i, j, k));
+      for (int64_t i = 0; i < nx; ++i)
+        lab[at(i, j, k)] = uint8_t(label_at(labels.view(), g, i, j, k));
 
   // Allowed region: lungs and trachea labels dilated by 6 voxels in-plane (4.2 mm) and 2 slices
   // (5 mm): the lobe labels leave the intrapulmonary bronchi out as holes, and the main bronchi
@@ -98,7 +100,8 @@ TEST_CASE("LIDC-IDRI-0001: the mesh covers the trachea, stays in the airways and
             for (int64_t dj = -1; dj <= 1 && !hit; ++dj)
               for (int64_t di = -1; di <= 1 && !hit; ++di) {
                 const int64_t a = i + di, b = j + dj, c = k + dk;
-                if (a >= 0 && b >= 0 && c >= 0 && a < nx && b < ny && c < nz && mask[at(a, b, c)]) hit = true;
+                if (a >= 0 && b >= 0 && c >= 0 && a < nx && b < ny && c < nz && mask[at(a, b, c)])
+                  hit = true;
               }
           trachea_covered += hit;
         }

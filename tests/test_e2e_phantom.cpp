@@ -6,13 +6,13 @@
 #include <cstdio>
 #include <vector>
 
-#include "test_util.h"
-#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
 #include "airtree/rasterize.h"
-#include "phantom/diagnose.h"
-#include "phantom/score.h"
 #include "e2e_util.h"
+#include "phantom/diagnose.h"
+#include "phantom/phantom.h"
+#include "phantom/score.h"
+#include "test_util.h"
 
 using namespace airtree;
 
@@ -33,7 +33,8 @@ void run_phantom(int threads, PhantomRun* run, uint64_t seed = 1, double spacing
   if (spacing_xy > 0) {
     pp.spacing[0] = pp.spacing[1] = spacing_xy;
     pp.spacing[2] = 1.25 * spacing_xy;
-    for (int d = 0; d < 3; ++d) pp.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / pp.spacing[d] + 0.5);
+    for (int d = 0; d < 3; ++d)
+      pp.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / pp.spacing[d] + 0.5);
   }
   VolumeGeometry g;
   REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
@@ -51,12 +52,14 @@ Diagnosis diagnose_run(PhantomRun& run) {
   Diagnosis d;
   REQUIRE(diagnose_reconstruction(run.truth, g, in, ScoreParams{}, &d).ok());
   for (const GenerationDiagnosis& x : d.per_generation)
-    MESSAGE("generation " << x.generation << ": branches " << x.branches_detected_count << "/" << x.branch_count
-                          << ", length " << x.carved << ", radius bias " << x.radius_bias_mm << " mm");
+    MESSAGE("generation " << x.generation << ": branches " << x.branches_detected_count << "/"
+                          << x.branch_count << ", length " << x.carved << ", radius bias "
+                          << x.radius_bias_mm << " mm");
   MESSAGE("tree length detected " << d.score.tree_length_detected << ", branches detected "
-                                  << d.score.branches_detected << ", leakage " << d.score.leakage << ", Dice "
-                                  << d.dice << ", mask " << d.mask_volume_ml << " of " << d.lumen_volume_ml
-                                  << " mL, mesh " << run.result.mesh.triangle_count() << " triangles");
+                                  << d.score.branches_detected << ", leakage " << d.score.leakage
+                                  << ", Dice " << d.dice << ", mask " << d.mask_volume_ml << " of "
+                                  << d.lumen_volume_ml << " mL, mesh "
+                                  << run.result.mesh.triangle_count() << " triangles");
   return d;
 }
 
@@ -80,7 +83,8 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
     const Diagnosis d = diagnose_run(run);
     const auto& gen = d.per_generation;
     REQUIRE(gen.size() == 11);
-    for (int g = 0; g <= 4; ++g) CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+    for (int g = 0; g <= 4; ++g)
+      CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
     CHECK(gen[5].branches_detected >= 0.95);
     CHECK(gen[6].branches_detected >= 0.75);
     CHECK(gen[7].branches_detected >= 0.25);
@@ -109,7 +113,8 @@ TEST_CASE("at a routine 1 x 1 x 1.25 mm protocol generations 0 to 4 are recovere
   REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
   const Diagnosis d = diagnose_run(run);
   const auto& gen = d.per_generation;
-  for (int g = 0; g <= 3; ++g) CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+  for (int g = 0; g <= 3; ++g)
+    CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
   CHECK(gen[4].branches_detected >= 0.90);
   CHECK(gen[5].branches_detected >= 0.55);
   CHECK(d.score.leakage <= 0.02);

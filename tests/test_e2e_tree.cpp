@@ -11,12 +11,12 @@
 #include <vector>
 
 #include "airtree/io/volume_file.h"
-#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
 #include "airtree/rasterize.h"
-#include "phantom/score.h"
 #include "airtree/tree.h"
 #include "e2e_util.h"
+#include "phantom/phantom.h"
+#include "phantom/score.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -24,7 +24,10 @@ using namespace airtree;
 namespace {
 
 using V3 = std::array<double, 3>;
-double dist(const V3& a, const V3& b) { return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2])); }
+double dist(const V3& a, const V3& b) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
+}
 double seg_dist(const V3& p, const V3& a, const V3& b) {
   V3 ab{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, ap{p[0] - a[0], p[1] - a[1], p[2] - a[2]};
   const double l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
@@ -49,7 +52,8 @@ V3 point_at_share(const std::vector<V3>& c, double share) {
     const double l = dist(c[i - 1], c[i]);
     if (at + l >= target && l > 0) {
       const double w = (target - at) / l;
-      return {c[i - 1][0] + w * (c[i][0] - c[i - 1][0]), c[i - 1][1] + w * (c[i][1] - c[i - 1][1]), c[i - 1][2] + w * (c[i][2] - c[i - 1][2])};
+      return {c[i - 1][0] + w * (c[i][0] - c[i - 1][0]), c[i - 1][1] + w * (c[i][1] - c[i - 1][1]),
+              c[i - 1][2] + w * (c[i][2] - c[i - 1][2])};
     }
     at += l;
   }
@@ -69,7 +73,8 @@ int true_branch_of(const PhantomTruth& t, const V3& p) {
 }
 
 struct TreeScore {
-  int bifurcations = 0, bifurcations_found = 0;  // true ones of generation 0-5 whose children the mesh holds
+  int bifurcations = 0,
+      bifurcations_found = 0;  // true ones of generation 0-5 whose children the mesh holds
   double worst_bp_error = 0, bp_tolerance = 0;
   int branches = 0, generation_right = 0;
   std::vector<double> diameter_errors;  // detected - true, generations 0-5
@@ -97,8 +102,11 @@ TreeScore score_tree(const AirwayTree& tree, const PhantomTruth& truth, const Vo
     ++s.bifurcations;
     double best = 1e300;
     for (const V3& d : detected_bps) best = std::min(best, dist(d, b.centreline_mm.back()));
-    if (best <= s.bp_tolerance) ++s.bifurcations_found;
-    else MESSAGE("branch point of true branch " << b.id << " (generation " << b.generation << ") missed by " << best << " mm");
+    if (best <= s.bp_tolerance)
+      ++s.bifurcations_found;
+    else
+      MESSAGE("branch point of true branch " << b.id << " (generation " << b.generation
+                                             << ") missed by " << best << " mm");
     s.worst_bp_error = std::max(s.worst_bp_error, best);
   }
   // Generations, diameters, lengths: each detected branch is matched to the true branch holding
@@ -113,11 +121,17 @@ TreeScore score_tree(const AirwayTree& tree, const PhantomTruth& truth, const Vo
     ++matched_count[t];
     if (polyline_dist(mid, tb.centreline_mm) > tb.radius_mm) ++s.false_branches;
     ++s.branches;
-    if (b.generation == tb.generation) ++s.generation_right;
-    else MESSAGE("branch " << b.id << " (" << b.label << ") generation " << b.generation << ", true " << tb.generation << " (true id " << t << ")");
-    if (tb.generation <= 5 && std::isfinite(b.mean_diameter_mm)) s.diameter_errors.push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
+    if (b.generation == tb.generation)
+      ++s.generation_right;
+    else
+      MESSAGE("branch " << b.id << " (" << b.label << ") generation " << b.generation << ", true "
+                        << tb.generation << " (true id " << t << ")");
+    if (tb.generation <= 5 && std::isfinite(b.mean_diameter_mm))
+      s.diameter_errors.push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
     // Spur: a terminal branch shorter than its parent's lumen radius.
-    if (b.terminal && b.parent >= 0 && b.length_mm < 0.5 * tree.branches[size_t(b.parent)].mean_diameter_mm) ++s.spurs;
+    if (b.terminal && b.parent >= 0 &&
+        b.length_mm < 0.5 * tree.branches[size_t(b.parent)].mean_diameter_mm)
+      ++s.spurs;
   }
   for (const TreeBranch& b : tree.branches) {
     const PhantomBranch& tb = truth.branches[size_t(match[size_t(b.id)])];
@@ -129,7 +143,8 @@ TreeScore score_tree(const AirwayTree& tree, const PhantomTruth& truth, const Vo
     ++s.length_checked;
     const double err = (b.length_mm - tl) / tl;
     if (std::fabs(err) <= 0.10) ++s.length_ok;
-    MESSAGE("length of " << b.label << ": " << b.length_mm << " mm, true " << tl << " mm (" << 100 * err << " %)");
+    MESSAGE("length of " << b.label << ": " << b.length_mm << " mm, true " << tl << " mm ("
+                         << 100 * err << " %)");
   }
   return s;
 }
@@ -142,7 +157,8 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
-TEST_CASE("the phantom's tree is recovered: branch points, generations, diameters, lengths, no spurs") {
+TEST_CASE(
+    "the phantom's tree is recovered: branch points, generations, diameters, lengths, no spurs") {
   PhantomParams pp;
   airtree_test::MemoryVolume v;
   VolumeGeometry g;
@@ -165,25 +181,30 @@ TEST_CASE("the phantom's tree is recovered: branch points, generations, diameter
     // Per generation: the calibre measured in the CT and on the mesh alone, against the truth.
     std::map<int, std::vector<double>> ei, em;
     for (const TreeBranch& b : tree.branches) {
-      const PhantomBranch& tb = truth.branches[size_t(true_branch_of(truth, point_at_share(b.points_mm, 0.5)))];
+      const PhantomBranch& tb =
+          truth.branches[size_t(true_branch_of(truth, point_at_share(b.points_mm, 0.5)))];
       ei[tb.generation].push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
       em[tb.generation].push_back(b.mesh_mean_diameter_mm - 2 * tb.radius_mm);
     }
     for (auto& [gen, e] : ei)
-      MESSAGE("generation " << gen << ": " << e.size() << " branches, median diameter error " << median(e)
-                            << " mm in the CT, " << median(em[gen]) << " mm on the mesh");
+      MESSAGE("generation " << gen << ": " << e.size() << " branches, median diameter error "
+                            << median(e) << " mm in the CT, " << median(em[gen])
+                            << " mm on the mesh");
   }
 
   const TreeScore ts = score_tree(tree, truth, g, ms);
   std::vector<double> abs_err;
   for (double e : ts.diameter_errors) abs_err.push_back(std::fabs(e));
-  MESSAGE("branches " << tree.branches.size() << " (truth " << truth.branches.size() << "), spurs pruned "
-          << tree.spurs_pruned << ", merged " << tree.segments_merged << "; branch points " << ts.bifurcations_found
-          << "/" << ts.bifurcations << " within " << ts.bp_tolerance << " mm (worst " << ts.worst_bp_error
-          << "); generation right " << ts.generation_right << "/" << ts.branches << "; diameter error median "
-          << median(ts.diameter_errors) << " mm, median |error| " << median(abs_err) << " mm over "
-          << ts.diameter_errors.size() << "; lengths " << ts.length_ok << "/" << ts.length_checked
-          << "; spurs " << ts.spurs << ", false branches " << ts.false_branches);
+  MESSAGE("branches " << tree.branches.size() << " (truth " << truth.branches.size()
+                      << "), spurs pruned " << tree.spurs_pruned << ", merged "
+                      << tree.segments_merged << "; branch points " << ts.bifurcations_found << "/"
+                      << ts.bifurcations << " within " << ts.bp_tolerance << " mm (worst "
+                      << ts.worst_bp_error << "); generation right " << ts.generation_right << "/"
+                      << ts.branches << "; diameter error median " << median(ts.diameter_errors)
+                      << " mm, median |error| " << median(abs_err) << " mm over "
+                      << ts.diameter_errors.size() << "; lengths " << ts.length_ok << "/"
+                      << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
+                      << ts.false_branches);
   // Issue 11's targets. Measured (default phantom, seed 1): 14 of 46 branch points within
   // 1.5 mm (not met: the mesh fuses the crotch of small bifurcations, the level sets split late
   // and the branch point lands 2-8 mm distal); 65 of 67 generations right; median diameter error
@@ -253,7 +274,9 @@ int nearest_lobe(const VolumeView& labels, const V3& w, double max_mm) {
 
 }  // namespace
 
-TEST_CASE("LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronchi and the trachea's calibre") {
+TEST_CASE(
+    "LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronchi and the trachea's "
+    "calibre") {
   AIRTREE_REQUIRE_SHARED(dicom, "lidc-idri-0001/dicom");
   AIRTREE_REQUIRE_SHARED(labels_path, "lidc-idri-0001/labels.nii.gz");
   io::VolumeFile ct, labels;
@@ -277,7 +300,8 @@ TEST_CASE("LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronch
   for (int64_t k = 0; k < lg.dims[2]; ++k)
     for (int64_t j = 0; j < lg.dims[1]; ++j)
       for (int64_t i = 0; i < lg.dims[0]; ++i)
-        if (int(lv.hu(i, j, k)) == kTrachea) kmin = std::min(kmin, double(k)), kmax = std::max(kmax, double(k));
+        if (int(lv.hu(i, j, k)) == kTrachea)
+          kmin = std::min(kmin, double(k)), kmax = std::max(kmax, double(k));
   REQUIRE(kmax >= kmin);
   for (const V3& p : t.points_mm) {
     double l[3];
@@ -288,11 +312,14 @@ TEST_CASE("LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronch
   }
   // Equivalent-circle diameter of the label: per axial slice in the middle half of its extent.
   std::vector<double> label_d;
-  for (int64_t k = int64_t(kmin + 0.25 * (kmax - kmin)); k <= int64_t(kmin + 0.75 * (kmax - kmin)); ++k) {
+  for (int64_t k = int64_t(kmin + 0.25 * (kmax - kmin)); k <= int64_t(kmin + 0.75 * (kmax - kmin));
+       ++k) {
     int64_t n = 0;
     for (int64_t j = 0; j < lg.dims[1]; ++j)
       for (int64_t i = 0; i < lg.dims[0]; ++i) n += int(lv.hu(i, j, k)) == kTrachea;
-    if (n > 0) label_d.push_back(2 * std::sqrt(double(n) * lg.spacing[0] * lg.spacing[1] / 3.14159265358979));
+    if (n > 0)
+      label_d.push_back(2 *
+                        std::sqrt(double(n) * lg.spacing[0] * lg.spacing[1] / 3.14159265358979));
   }
   const double label_diameter = median(label_d);
   // Lobar bronchi: each terminal branch serves the lobe nearest its end; the lobar bronchus of a
@@ -321,15 +348,17 @@ TEST_CASE("LIDC-IDRI-0001: the trachea root, two main bronchi, five lobar bronch
     }
     lobar[lobe] = common.back();
     const TreeBranch& lb = tree.branches[size_t(common.back())];
-    MESSAGE("lobe " << lobe << ": " << ids.size() << " terminals, lobar bronchus " << lb.label << " (generation "
-                    << lb.generation << ", " << std::string(tree_side_name(lb.side)) << ", diameter "
-                    << lb.mean_diameter_mm << " mm)");
+    MESSAGE("lobe " << lobe << ": " << ids.size() << " terminals, lobar bronchus " << lb.label
+                    << " (generation " << lb.generation << ", "
+                    << std::string(tree_side_name(lb.side)) << ", diameter " << lb.mean_diameter_mm
+                    << " mm)");
   }
   std::string gc;
   for (int c : tree.generation_counts) gc += std::to_string(c) + " ";
-  MESSAGE("branches " << tree.branches.size() << " (per generation " << gc << "), total length " << tree.total_length_mm
-                      << " mm; trachea samples on labelled slices " << on_label_slices << ", inside " << inside
-                      << "; trachea diameter " << t.mean_diameter_mm << " mm, label " << label_diameter << " mm");
+  MESSAGE("branches " << tree.branches.size() << " (per generation " << gc << "), total length "
+                      << tree.total_length_mm << " mm; trachea samples on labelled slices "
+                      << on_label_slices << ", inside " << inside << "; trachea diameter "
+                      << t.mean_diameter_mm << " mm, label " << label_diameter << " mm");
   CHECK(on_label_slices > 10);
   CHECK(double(inside) >= 0.95 * double(on_label_slices));
   // Two main bronchi, one each side.

@@ -6,8 +6,8 @@
 #include <random>
 #include <vector>
 
-#include "test_util.h"
 #include "airtree/equalize.h"
+#include "test_util.h"
 
 using namespace airtree;
 
@@ -33,7 +33,8 @@ void make_drift(DriftVolume* v, int64_t nx, int64_t ny, int64_t nz, uint32_t see
   for (int64_t k = 0; k < nz; ++k) {
     for (size_t p = 0; p < field.size(); ++p)
       v->vox[size_t(k) * field.size() + p] = float(field[p] * v->drift[size_t(k)] - 1024.0);
-    v->slices[size_t(k)] = reinterpret_cast<const unsigned char*>(v->vox.data() + size_t(k) * field.size());
+    v->slices[size_t(k)] =
+        reinterpret_cast<const unsigned char*>(v->vox.data() + size_t(k) * field.size());
   }
   v->view.geometry.dims[0] = nx;
   v->view.geometry.dims[1] = ny;

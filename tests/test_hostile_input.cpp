@@ -42,7 +42,8 @@ int run_with_deadline(const std::function<int()>& fn, double seconds) {
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   int status = 0;
   while (std::chrono::steady_clock::now() < until) {
-    if (::waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 100;
+    if (::waitpid(pid, &status, WNOHANG) == pid)
+      return WIFEXITED(status) ? WEXITSTATUS(status) : 100;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   ::kill(pid, SIGKILL);
@@ -54,7 +55,8 @@ int run_with_deadline(const std::function<int()>& fn, double seconds) {
 int expect_fifo_refused(const std::string& path, const std::string& what) {
   VolumeFile vf;
   const Status s = open_volume(path, ReadOptions{}, &vf);
-  const bool ok = s.code == StatusCode::kIoError && s.detail.find("not a regular file (a FIFO)") != std::string::npos &&
+  const bool ok = s.code == StatusCode::kIoError &&
+                  s.detail.find("not a regular file (a FIFO)") != std::string::npos &&
                   s.detail.find(what) != std::string::npos;
   if (!ok) std::fprintf(stderr, "unexpected: %s\n", s.detail.c_str());
   return ok ? 0 : 1;
@@ -67,7 +69,9 @@ std::string fifo(const std::string& name) {
   return p;
 }
 
-const std::string kMeta = "ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\nElementSpacing = 1 1 1\nElementType = MET_SHORT\n";
+const std::string kMeta =
+    "ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\nElementSpacing = 1 1 1\nElementType = "
+    "MET_SHORT\n";
 const std::string kNrrd = "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 3 2\nendian: little\n";
 
 Status open_bytes(const std::string& name, const Bytes& b, const ReadOptions& o = ReadOptions{}) {
@@ -96,7 +100,9 @@ bool is_ascii_line(const std::string& s) {
 
 }  // namespace
 
-TEST_CASE("a FIFO is refused without blocking: as the input, the ElementDataFile, the NRRD data file and the .img") {
+TEST_CASE(
+    "a FIFO is refused without blocking: as the input, the ElementDataFile, the NRRD data file and "
+    "the .img") {
   const std::string in = fifo("x.nii");
   CHECK(run_with_deadline([&] { return expect_fifo_refused(in, "x.nii"); }, 10) == 0);
   const std::string unknown = fifo("noext");
@@ -104,19 +110,24 @@ TEST_CASE("a FIFO is refused without blocking: as the input, the ElementDataFile
 
   fifo("meta.raw");
   io_test::write_text(dir() + "/meta.mhd", kMeta + "ElementDataFile = meta.raw\n");
-  CHECK(run_with_deadline([&] { return expect_fifo_refused(dir() + "/meta.mhd", "ElementDataFile 'meta.raw'"); }, 10) ==
-        0);
+  CHECK(run_with_deadline(
+            [&] { return expect_fifo_refused(dir() + "/meta.mhd", "ElementDataFile 'meta.raw'"); },
+            10) == 0);
 
   fifo("nrrd.raw");
   io_test::write_text(dir() + "/d.nhdr", kNrrd + "encoding: raw\ndata file: nrrd.raw\n");
-  CHECK(run_with_deadline([&] { return expect_fifo_refused(dir() + "/d.nhdr", "data file 'nrrd.raw'"); }, 10) == 0);
+  CHECK(run_with_deadline(
+            [&] { return expect_fifo_refused(dir() + "/d.nhdr", "data file 'nrrd.raw'"); }, 10) ==
+        0);
 
   io_test::NiftiHeader h = io_test::NiftiHeader::basic(4, 3, 2, 4, 16);
   h.f32(108, 0.0f);
   std::memcpy(h.h.data() + 344, "ni1\0", 4);
   io_test::write_file(dir() + "/pair.hdr", Bytes(h.h.begin(), h.h.begin() + 348));
   fifo("pair.img");
-  CHECK(run_with_deadline([&] { return expect_fifo_refused(dir() + "/pair.hdr", "image file 'pair.img'"); }, 10) == 0);
+  CHECK(run_with_deadline(
+            [&] { return expect_fifo_refused(dir() + "/pair.hdr", "image file 'pair.img'"); },
+            10) == 0);
 }
 
 TEST_CASE("a character device is not a volume") {
@@ -134,7 +145,8 @@ TEST_CASE("a decompression bomb is refused from its declared size, before anythi
   VolumeFile vf;
   Status s = open_volume(p, ReadOptions{}, &vf);  // default: 2048 MB for an inflated copy
   CHECK(s.code == StatusCode::kLimitExceeded);
-  CHECK(s.detail == p + ": nifti: the compressed voxels inflate to 4094 MB, over the limit of 2048 MB for an inflated "
+  CHECK(s.detail == p + ": nifti: the compressed voxels inflate to 4094 MB, over the limit of 2048 "
+                        "MB for an inflated "
                         "copy (ReadOptions::max_inflated_bytes, CLI --memory-mb)");
   ReadOptions low;
   low.max_inflated_bytes = uint64_t(64) << 20;
@@ -152,7 +164,8 @@ TEST_CASE("a compressed stream too short for its declared size is truncated, wha
   unlimited.max_inflated_bytes = 0;
   const Status s = open_bytes("short.nii.gz", small, unlimited);
   CHECK(s.code == StatusCode::kInvalidInput);
-  CHECK(s.detail.find("compressed bytes cannot inflate to the 4292870496 bytes declared") != std::string::npos);
+  CHECK(s.detail.find("compressed bytes cannot inflate to the 4292870496 bytes declared") !=
+        std::string::npos);
 }
 
 TEST_CASE("the inflated-copy limit admits a compressed volume that fits and counts it") {
@@ -176,16 +189,18 @@ TEST_CASE("the inflated-copy limit admits a compressed volume that fits and coun
 
 TEST_CASE("a header line longer than 64 KiB is refused before it is copied") {
   const std::string longline(size_t(1) << 19, 'x');
-  Status s = open_bytes("long.nrrd", io_test::text_bytes("NRRD0004\n# " + longline + "\n" + kNrrd.substr(9) + "\n"));
+  Status s = open_bytes(
+      "long.nrrd", io_test::text_bytes("NRRD0004\n# " + longline + "\n" + kNrrd.substr(9) + "\n"));
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(s.detail.find("nrrd: header line 2 is longer than 65536 bytes") != std::string::npos);
-  s = open_bytes("long.mha", io_test::text_bytes("ObjectType = Image\nComment = " + longline + "\n" + kMeta +
-                                                 "ElementDataFile = LOCAL\n"));
+  s = open_bytes("long.mha", io_test::text_bytes("ObjectType = Image\nComment = " + longline +
+                                                 "\n" + kMeta + "ElementDataFile = LOCAL\n"));
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(s.detail.find("metaimage: header line 2 is longer than 65536 bytes") != std::string::npos);
   // A line just under the bound is fine.
   const std::string ok_comment(60000, 'y');
-  s = open_bytes("ok.nrrd", io_test::concat(io_test::text_bytes(kNrrd + "# " + ok_comment + "\nencoding: raw\n\n"),
+  s = open_bytes("ok.nrrd", io_test::concat(io_test::text_bytes(kNrrd + "# " + ok_comment +
+                                                                "\nencoding: raw\n\n"),
                                             Bytes(48, 1)));
   CHECK_MESSAGE(s.ok(), s.detail);
 }
@@ -197,12 +212,14 @@ TEST_CASE("detached data files stay in the header's folder unless allowed") {
   ::mkdir((sub + "/h/data").c_str(), 0755);
   io_test::write_file(sub + "/outside.raw", Bytes(48, 1));
   io_test::write_file(sub + "/h/data/inside.raw", Bytes(48, 1));
-  auto meta = [&](const std::string& name, const std::string& file, const ReadOptions& o = ReadOptions{}) {
+  auto meta = [&](const std::string& name, const std::string& file,
+                  const ReadOptions& o = ReadOptions{}) {
     io_test::write_text(sub + "/h/" + name, kMeta + "ElementDataFile = " + file + "\n");
     VolumeFile vf;
     return open_volume(sub + "/h/" + name, o, &vf);
   };
-  auto nrrd = [&](const std::string& name, const std::string& file, const ReadOptions& o = ReadOptions{}) {
+  auto nrrd = [&](const std::string& name, const std::string& file,
+                  const ReadOptions& o = ReadOptions{}) {
     io_test::write_text(sub + "/h/" + name, kNrrd + "encoding: raw\ndata file: " + file + "\n");
     VolumeFile vf;
     return open_volume(sub + "/h/" + name, o, &vf);
@@ -211,10 +228,12 @@ TEST_CASE("detached data files stay in the header's folder unless allowed") {
                                  std::string("data/../../outside.raw"), sub + "/outside.raw"}) {
     Status s = meta("a.mhd", bad);
     CHECK(s.code == StatusCode::kInvalidInput);
-    CHECK(s.detail.find("ElementDataFile '" + bad + "' is outside the header's folder") != std::string::npos);
+    CHECK(s.detail.find("ElementDataFile '" + bad + "' is outside the header's folder") !=
+          std::string::npos);
     s = nrrd("a.nhdr", bad);
     CHECK(s.code == StatusCode::kInvalidInput);
-    CHECK(s.detail.find("data file '" + bad + "' is outside the header's folder") != std::string::npos);
+    CHECK(s.detail.find("data file '" + bad + "' is outside the header's folder") !=
+          std::string::npos);
   }
   CHECK(meta("b.mhd", "data/inside.raw").ok());
   CHECK(nrrd("b.nhdr", "data/./inside.raw").ok());
@@ -282,14 +301,17 @@ TEST_CASE("geometry fuzzing: a header is accepted exactly when its geometry is p
     const int kind = (trial & 4) ? (trial >> 3) % 2 : pick_kind(rng);
     for (int k = 0; k < 3; ++k)
       for (int r = 0; r < 3; ++r) cols[k][r] = rot[k][r];
-    if (kind == 1) cols[0][2] += 0.004;                 // within tolerance
+    if (kind == 1) cols[0][2] += 0.004;                    // within tolerance
     if (kind == 2) cols[1][0] += 0.2, cols[1][1] *= 0.98;  // sheared
-    if (kind == 3) cols[2][0] = cols[0][0], cols[2][1] = cols[0][1], cols[2][2] = 1e-3;  // near parallel
-    if (kind == 4) for (double& x : cols[2]) x *= 1.5;      // not unit length
+    if (kind == 3)
+      cols[2][0] = cols[0][0], cols[2][1] = cols[0][1], cols[2][2] = 1e-3;  // near parallel
+    if (kind == 4)
+      for (double& x : cols[2]) x *= 1.5;  // not unit length
     // MetaImage stores spacing and direction apart (TransformMatrix columns as given), so every
     // case above reaches the reader unchanged.
     std::string h = "ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\nElementType = MET_SHORT\n";
-    h += "ElementSpacing = " + g17(spacing[0]) + " " + g17(spacing[1]) + " " + g17(spacing[2]) + "\n";
+    h += "ElementSpacing = " + g17(spacing[0]) + " " + g17(spacing[1]) + " " + g17(spacing[2]) +
+         "\n";
     h += "Offset = " + g17(origin[0]) + " " + g17(origin[1]) + " " + g17(origin[2]) + "\n";
     h += "TransformMatrix =";
     for (int k = 0; k < 3; ++k)
@@ -319,20 +341,27 @@ TEST_CASE("NIfTI and NRRD geometry: the issue's origin of 3e38 and spacing of 1e
   Status s = open_bytes("far.nii", io_test::concat(n.h, Bytes(48, 0)));
   CHECK(s.code == StatusCode::kInvalidInput);
   INFO(s.detail);
-  CHECK(s.detail.find("nifti (sform): origin[0] = -3.00000001e+38 mm (accepted: |origin| <= 1000000 mm)") !=
+  CHECK(s.detail.find(
+            "nifti (sform): origin[0] = -3.00000001e+38 mm (accepted: |origin| <= 1000000 mm)") !=
         std::string::npos);
   n.srow(0, -1e-30f, 0, 0, 0);
   s = open_bytes("tiny.nii", io_test::concat(n.h, Bytes(48, 0)));
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(s.detail.find("spacing of axis 0") != std::string::npos);
-  s = open_bytes("tiny.nrrd", io_test::concat(io_test::text_bytes(kNrrd + "encoding: raw\nspacings: 1e-30 1 1\n\n"),
-                                              Bytes(48, 0)));
+  s = open_bytes(
+      "tiny.nrrd",
+      io_test::concat(io_test::text_bytes(kNrrd + "encoding: raw\nspacings: 1e-30 1 1\n\n"),
+                      Bytes(48, 0)));
   CHECK(s.code == StatusCode::kInvalidInput);
-  CHECK(s.detail.find("nrrd (spacings): spacing of axis 0 = 1e-30 mm (accepted: 0.001 to 100 mm)") != std::string::npos);
-  s = open_bytes("far.nrrd", io_test::concat(io_test::text_bytes(kNrrd + "encoding: raw\nspace: LPS\n"
-                                                                         "space directions: (1,0,0) (0,1,0) (0,0,1)\n"
-                                                                         "space origin: (0,0,2e7)\n\n"),
-                                             Bytes(48, 0)));
+  CHECK(
+      s.detail.find("nrrd (spacings): spacing of axis 0 = 1e-30 mm (accepted: 0.001 to 100 mm)") !=
+      std::string::npos);
+  s = open_bytes(
+      "far.nrrd",
+      io_test::concat(io_test::text_bytes(kNrrd + "encoding: raw\nspace: LPS\n"
+                                                  "space directions: (1,0,0) (0,1,0) (0,0,1)\n"
+                                                  "space origin: (0,0,2e7)\n\n"),
+                      Bytes(48, 0)));
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(s.detail.find("origin[2] = 20000000 mm") != std::string::npos);
 }
@@ -346,9 +375,10 @@ TEST_CASE("NaN and infinite voxels are counted and left out of the statistics") 
   Bytes data(v.size() * 4);
   std::memcpy(data.data(), v.data(), data.size());
   const std::string p = dir() + "/nan.mha";
-  io_test::write_file(p, io_test::concat(io_test::text_bytes("ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\n"
-                                                             "ElementType = MET_FLOAT\nElementDataFile = LOCAL\n"),
-                                         data));
+  io_test::write_file(
+      p, io_test::concat(io_test::text_bytes("ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\n"
+                                             "ElementType = MET_FLOAT\nElementDataFile = LOCAL\n"),
+                         data));
   VolumeFile vf;
   REQUIRE(open_volume(p, ReadOptions{}, &vf).ok());
   VoxelStats st;
@@ -362,9 +392,10 @@ TEST_CASE("NaN and infinite voxels are counted and left out of the statistics") 
   // All NaN: no statistics at all (not "min inf, max -inf").
   std::fill(v.begin(), v.end(), std::numeric_limits<float>::quiet_NaN());
   std::memcpy(data.data(), v.data(), data.size());
-  io_test::write_file(p, io_test::concat(io_test::text_bytes("ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\n"
-                                                             "ElementType = MET_FLOAT\nElementDataFile = LOCAL\n"),
-                                         data));
+  io_test::write_file(
+      p, io_test::concat(io_test::text_bytes("ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\n"
+                                             "ElementType = MET_FLOAT\nElementDataFile = LOCAL\n"),
+                         data));
   REQUIRE(open_volume(p, ReadOptions{}, &vf).ok());
   REQUIRE(compute_voxel_stats(vf.view(), &st).ok());
   CHECK(st.nan_count == 24);
@@ -374,7 +405,8 @@ TEST_CASE("NaN and infinite voxels are counted and left out of the statistics") 
 }
 
 TEST_CASE("bytes >= 0x80 and control bytes from a file are escaped in messages") {
-  Status s = open_bytes("hi.nrrd", io_test::text_bytes(kNrrd + "encoding: \xff\x9b[31m\x1b]0;x\n\n"));
+  Status s =
+      open_bytes("hi.nrrd", io_test::text_bytes(kNrrd + "encoding: \xff\x9b[31m\x1b]0;x\n\n"));
   CHECK(s.code == StatusCode::kUnsupported);
   CHECK(s.detail.find("encoding '\\xff\\x9b[31m\\x1b]0;x' is not supported") != std::string::npos);
   CHECK(is_ascii_line(s.detail));

@@ -35,7 +35,8 @@ double seg_dist2(const float* p, const float* a, const float* b) {
 
 // The tree works in float: a point whose exact distance is within rel of the bound may fall on
 // either side. Every other point must be classified exactly as the oracle does.
-void check_same(std::vector<uint32_t> got, const std::vector<double>& d2, double bound2, double rel) {
+void check_same(std::vector<uint32_t> got, const std::vector<double>& d2, double bound2,
+                double rel) {
   std::sort(got.begin(), got.end());
   REQUIRE(std::adjacent_find(got.begin(), got.end()) == got.end());  // no duplicates
   std::vector<uint8_t> in(d2.size(), 0);
@@ -46,13 +47,15 @@ void check_same(std::vector<uint32_t> got, const std::vector<double>& d2, double
   for (size_t i = 0; i < d2.size(); ++i) {
     if (std::fabs(d2[i] - bound2) <= rel * (bound2 + 1e-12)) continue;  // ambiguous in float
     if ((d2[i] <= bound2) != bool(in[i])) {
-      FAIL_CHECK("point " << i << " d2=" << d2[i] << " bound2=" << bound2 << " reported=" << int(in[i]));
+      FAIL_CHECK("point " << i << " d2=" << d2[i] << " bound2=" << bound2
+                          << " reported=" << int(in[i]));
       return;
     }
   }
 }
 
-void check_all_queries(const std::vector<float>& pts, uint64_t seed, float lo, float hi, double rel) {
+void check_all_queries(const std::vector<float>& pts, uint64_t seed, float lo, float hi,
+                       double rel) {
   const size_t n = pts.size() / 3;
   KdTree tree;
   tree.build(pts.data(), n);
@@ -144,7 +147,8 @@ TEST_CASE("queries on a set where all points are equal agree with brute force") 
 
 TEST_CASE("queries on collinear points agree with brute force") {
   std::vector<float> pts;
-  for (int i = 0; i < 1000; ++i) pts.insert(pts.end(), {float(i) * 0.25f, 2.0f * float(i) * 0.25f, 3.0f});
+  for (int i = 0; i < 1000; ++i)
+    pts.insert(pts.end(), {float(i) * 0.25f, 2.0f * float(i) * 0.25f, 3.0f});
   check_all_queries(pts, 9, -5, 260, 1e-5);
   // A segment along the line itself catches exactly the points of its span.
   KdTree tree;

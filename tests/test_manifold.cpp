@@ -15,7 +15,8 @@ using namespace airtree;
 namespace {
 
 // Two boxes in one mesh with their coincident vertices merged (so that they share what touches).
-TriMesh merged_boxes(const float lo1[3], const float hi1[3], const float lo2[3], const float hi2[3]) {
+TriMesh merged_boxes(const float lo1[3], const float hi1[3], const float lo2[3],
+                     const float hi2[3]) {
   const TriMesh a = airtree_test::box_mesh(lo1, hi1), b = airtree_test::box_mesh(lo2, hi2);
   TriMesh m;
   std::map<std::vector<float>, uint32_t> index;

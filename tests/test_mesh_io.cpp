@@ -2,8 +2,8 @@
 // geometry, atomic failure, and readers on hand-built (independent) and broken files.
 #include <doctest/doctest.h>
 
-#include <sys/stat.h>
 #include <dirent.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -30,7 +30,8 @@ bool exists(const std::string& p) {
 size_t entries(const std::string& dir) {
   size_t n = 0;
   if (DIR* d = ::opendir(dir.c_str())) {
-    while (dirent* e = ::readdir(d)) n += std::strcmp(e->d_name, ".") && std::strcmp(e->d_name, "..");
+    while (dirent* e = ::readdir(d))
+      n += std::strcmp(e->d_name, ".") && std::strcmp(e->d_name, "..");
     ::closedir(d);
   }
   return n;
@@ -203,11 +204,13 @@ TEST_CASE("bad extensions and unwritable paths fail without leaving files") {
 TEST_CASE("readers take independently built files and reject broken ones with the path") {
   const std::string dir = airtree_test::temp_dir();
   // A hand-built PLY: one triangle, little-endian floats 0,0,0 1,0,0 0,1,0 (bytes written here).
-  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
-                    "property float y\nproperty float z\nelement face 1\n"
-                    "property list uchar int vertex_indices\nend_header\n";
-  const unsigned char verts[36] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x80, 0x3f, 0, 0, 0, 0,
-                                   0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x80, 0x3f, 0, 0, 0, 0};
+  std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+      "property float y\nproperty float z\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n";
+  const unsigned char verts[36] = {0, 0, 0,    0,    0, 0, 0,    0,    0, 0, 0, 0,
+                                   0, 0, 0x80, 0x3f, 0, 0, 0,    0,    0, 0, 0, 0,
+                                   0, 0, 0,    0,    0, 0, 0x80, 0x3f, 0, 0, 0, 0};
   ply.append(reinterpret_cast<const char*>(verts), 36);
   const unsigned char face[13] = {3, 0, 0, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0};
   ply.append(reinterpret_cast<const char*>(face), 13);
@@ -265,7 +268,8 @@ TEST_CASE("parsing mesh bytes in memory gives what the file readers give, errors
   const struct {
     const char* ext;
     airtree::io::MeshFormat format;
-  } cases[] = {{".ply", airtree::io::MeshFormat::kPly}, {".stl", airtree::io::MeshFormat::kStl},
+  } cases[] = {{".ply", airtree::io::MeshFormat::kPly},
+               {".stl", airtree::io::MeshFormat::kStl},
                {".obj", airtree::io::MeshFormat::kObj}};
   for (const auto& k : cases) {
     CAPTURE(k.ext);
@@ -278,15 +282,19 @@ TEST_CASE("parsing mesh bytes in memory gives what the file readers give, errors
     for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) bytes.append(buf, n);
     std::fclose(f);
     TriMesh from_file, from_bytes;
-    if (k.format == airtree::io::MeshFormat::kPly) REQUIRE(airtree::io::read_mesh_ply(path, &from_file).ok());
-    if (k.format == airtree::io::MeshFormat::kStl) REQUIRE(airtree::io::read_mesh_stl(path, &from_file).ok());
-    if (k.format == airtree::io::MeshFormat::kObj) REQUIRE(airtree::io::read_mesh_obj(path, &from_file).ok());
+    if (k.format == airtree::io::MeshFormat::kPly)
+      REQUIRE(airtree::io::read_mesh_ply(path, &from_file).ok());
+    if (k.format == airtree::io::MeshFormat::kStl)
+      REQUIRE(airtree::io::read_mesh_stl(path, &from_file).ok());
+    if (k.format == airtree::io::MeshFormat::kObj)
+      REQUIRE(airtree::io::read_mesh_obj(path, &from_file).ok());
     const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
     REQUIRE(airtree::io::parse_mesh(data, bytes.size(), k.format, "mem", &from_bytes).ok());
     CHECK(from_bytes.vertices == from_file.vertices);
     CHECK(from_bytes.triangles == from_file.triangles);
     // Truncated bytes: a one-line error naming the given name, and an empty mesh.
-    const airtree::Status s = airtree::io::parse_mesh(data, bytes.size() / 2, k.format, "mem", &from_bytes);
+    const airtree::Status s =
+        airtree::io::parse_mesh(data, bytes.size() / 2, k.format, "mem", &from_bytes);
     if (k.format != airtree::io::MeshFormat::kObj) {  // half an OBJ can still be a valid OBJ
       CHECK_FALSE(s.ok());
       CHECK(s.detail.rfind("mem: ", 0) == 0);
@@ -295,6 +303,7 @@ TEST_CASE("parsing mesh bytes in memory gives what the file readers give, errors
     ::unlink(path.c_str());
   }
   TriMesh none;
-  CHECK_FALSE(airtree::io::parse_mesh(nullptr, 0, airtree::io::MeshFormat::kPly, "mem", &none).ok());
+  CHECK_FALSE(
+      airtree::io::parse_mesh(nullptr, 0, airtree::io::MeshFormat::kPly, "mem", &none).ok());
   ::rmdir(dir.c_str());
 }

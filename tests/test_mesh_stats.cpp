@@ -44,7 +44,8 @@ TEST_CASE("an inward mesh has negative volume and a mesh with a hole is not clos
   airtree::VolumeGeometry g;
   const float centre[3] = {0, 0, 0};
   airtree::TriMesh m = airtree_test::octahedron_mesh(centre, 10);
-  for (size_t t = 0; t < m.triangle_count(); ++t) std::swap(m.triangles[3 * t + 1], m.triangles[3 * t + 2]);
+  for (size_t t = 0; t < m.triangle_count(); ++t)
+    std::swap(m.triangles[3 * t + 1], m.triangles[3 * t + 2]);
   CHECK(airtree::mesh_stats(m, g).volume_ml == doctest::Approx(-4.0 / 3.0).epsilon(1e-9));
   m.triangles.resize(m.triangles.size() - 3);
   const airtree::MeshStats st = airtree::mesh_stats(m, g);
@@ -66,7 +67,8 @@ TEST_CASE("two boxes sharing one edge are closed but not manifold; a flipped fac
   // Weld the shared edge's vertices so that the edge is really shared.
   for (size_t v = off; v < both.vertex_count(); ++v)
     for (size_t u = 0; u < off; ++u)
-      if (both.vertices[3 * v] == both.vertices[3 * u] && both.vertices[3 * v + 1] == both.vertices[3 * u + 1] &&
+      if (both.vertices[3 * v] == both.vertices[3 * u] &&
+          both.vertices[3 * v + 1] == both.vertices[3 * u + 1] &&
           both.vertices[3 * v + 2] == both.vertices[3 * u + 2])
         for (uint32_t& t : both.triangles)
           if (t == v) t = uint32_t(u);

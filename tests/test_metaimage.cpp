@@ -23,8 +23,12 @@ Bytes ramp(int nx, int ny, int nz, bool big) {
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
         const uint16_t v = uint16_t(int16_t(3 * i - 7 * j + 11 * k));
-        if (big) b.push_back(static_cast<unsigned char>(v >> 8)), b.push_back(static_cast<unsigned char>(v & 0xff));
-        else b.push_back(static_cast<unsigned char>(v & 0xff)), b.push_back(static_cast<unsigned char>(v >> 8));
+        if (big)
+          b.push_back(static_cast<unsigned char>(v >> 8)),
+              b.push_back(static_cast<unsigned char>(v & 0xff));
+        else
+          b.push_back(static_cast<unsigned char>(v & 0xff)),
+              b.push_back(static_cast<unsigned char>(v >> 8));
       }
   return b;
 }
@@ -32,7 +36,8 @@ Bytes ramp(int nx, int ny, int nz, bool big) {
 void check_ramp(const VolumeView& v) {
   for (int k = 0; k < v.geometry.dims[2]; ++k)
     for (int j = 0; j < v.geometry.dims[1]; ++j)
-      for (int i = 0; i < v.geometry.dims[0]; ++i) REQUIRE(v.hu(i, j, k) == float(3 * i - 7 * j + 11 * k));
+      for (int i = 0; i < v.geometry.dims[0]; ++i)
+        REQUIRE(v.hu(i, j, k) == float(3 * i - 7 * j + 11 * k));
 }
 
 }  // namespace
@@ -70,7 +75,8 @@ TEST_CASE("TransformMatrix lists the direction of each index axis in turn, as IT
       "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = True\n"
       "TransformMatrix = 0 1 0 -1 0 0 0 0 1\nOffset = 1.5 -2 3\nElementSpacing = 0.5 0.25 2\n"
       "DimSize = 5 4 3\nElementType = MET_SHORT\nElementDataFile = LOCAL\n";
-  io_test::write_file(dir + "/r.mha", io_test::concat(io_test::text_bytes(hdr), ramp(5, 4, 3, true)));
+  io_test::write_file(dir + "/r.mha",
+                      io_test::concat(io_test::text_bytes(hdr), ramp(5, 4, 3, true)));
   VolumeFile vf;
   Status st = read_metaimage(dir + "/r.mha", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -115,8 +121,11 @@ TEST_CASE("HeaderSize -1 takes the last bytes of the data file") {
 
 TEST_CASE("a compressed mha without CompressedDataSize inflates the rest of the file") {
   const std::string dir = airtree_test::temp_dir();
-  const std::string hdr = "NDims = 3\nDimSize = 5 4 3\nCompressedData = True\nElementType = MET_SHORT\nElementDataFile = LOCAL\n";
-  io_test::write_file(dir + "/c.mha", io_test::concat(io_test::text_bytes(hdr), io_test::zlib_bytes(ramp(5, 4, 3, false))));
+  const std::string hdr =
+      "NDims = 3\nDimSize = 5 4 3\nCompressedData = True\nElementType = MET_SHORT\nElementDataFile "
+      "= LOCAL\n";
+  io_test::write_file(dir + "/c.mha", io_test::concat(io_test::text_bytes(hdr),
+                                                      io_test::zlib_bytes(ramp(5, 4, 3, false))));
   VolumeFile vf;
   Status st = read_metaimage(dir + "/c.mha", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);

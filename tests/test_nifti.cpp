@@ -16,8 +16,8 @@ using io_test::NiftiHeader;
 
 namespace {
 
-void check_geometry(const VolumeGeometry& g, const int64_t dims[3], const double sp[3], const double org[3],
-                    const double dir[9], double tol = 1e-4) {
+void check_geometry(const VolumeGeometry& g, const int64_t dims[3], const double sp[3],
+                    const double org[3], const double dir[9], double tol = 1e-4) {
   for (int a = 0; a < 3; ++a) {
     CHECK(g.dims[a] == dims[a]);
     CHECK(g.spacing[a] == doctest::Approx(sp[a]).epsilon(1e-6));
@@ -33,9 +33,12 @@ Bytes ramp_i16(int nx, int ny, int nz, bool big) {
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
         const int16_t v = int16_t(i + 10 * j + 100 * k - 50);
-        const unsigned char lo = static_cast<unsigned char>(uint16_t(v) & 0xff), hi = static_cast<unsigned char>(uint16_t(v) >> 8);
-        if (big) b.push_back(hi), b.push_back(lo);
-        else b.push_back(lo), b.push_back(hi);
+        const unsigned char lo = static_cast<unsigned char>(uint16_t(v) & 0xff),
+                            hi = static_cast<unsigned char>(uint16_t(v) >> 8);
+        if (big)
+          b.push_back(hi), b.push_back(lo);
+        else
+          b.push_back(lo), b.push_back(hi);
       }
   return b;
 }
@@ -113,7 +116,8 @@ TEST_CASE("a big-endian qform file gives the rotated LPS geometry and rescaled v
   CHECK(vf.view().big_endian);
   for (int k = 0; k < 2; ++k)
     for (int j = 0; j < 3; ++j)
-      for (int i = 0; i < 4; ++i) CHECK(vf.view().hu(i, j, k) == 2.0f * float(i + 10 * j + 100 * k - 50) - 1024.0f);
+      for (int i = 0; i < 4; ++i)
+        CHECK(vf.view().hu(i, j, k) == 2.0f * float(i + 10 * j + 100 * k - 50) - 1024.0f);
 }
 
 TEST_CASE("the sform is preferred to the qform when sform_code is positive") {
@@ -221,7 +225,9 @@ TEST_CASE("a 4D file is read as its first volume") {
   NiftiHeader n = NiftiHeader::basic(4, 3, 2, 4, 16);
   n.dims(4, 4, 3, 2, 2);
   Bytes second(4 * 3 * 2 * 2, 0x7f);
-  io_test::write_file(dir + "/4d.nii.gz", io_test::gzip_bytes(io_test::concat(io_test::concat(n.h, ramp_i16(4, 3, 2, false)), second)));
+  io_test::write_file(
+      dir + "/4d.nii.gz",
+      io_test::gzip_bytes(io_test::concat(io_test::concat(n.h, ramp_i16(4, 3, 2, false)), second)));
   VolumeFile vf;
   Status st = read_nifti(dir + "/4d.nii.gz", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);

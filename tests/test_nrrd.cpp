@@ -20,8 +20,12 @@ Bytes ramp_u16(int nx, int ny, int nz, bool big) {
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
         const uint16_t v = uint16_t(i + 20 * j + 400 * k);
-        if (big) b.push_back(static_cast<unsigned char>(v >> 8)), b.push_back(static_cast<unsigned char>(v & 0xff));
-        else b.push_back(static_cast<unsigned char>(v & 0xff)), b.push_back(static_cast<unsigned char>(v >> 8));
+        if (big)
+          b.push_back(static_cast<unsigned char>(v >> 8)),
+              b.push_back(static_cast<unsigned char>(v & 0xff));
+        else
+          b.push_back(static_cast<unsigned char>(v & 0xff)),
+              b.push_back(static_cast<unsigned char>(v >> 8));
       }
   return b;
 }
@@ -29,7 +33,8 @@ Bytes ramp_u16(int nx, int ny, int nz, bool big) {
 void check_ramp(const VolumeView& v) {
   for (int k = 0; k < v.geometry.dims[2]; ++k)
     for (int j = 0; j < v.geometry.dims[1]; ++j)
-      for (int i = 0; i < v.geometry.dims[0]; ++i) REQUIRE(v.hu(i, j, k) == float(i + 20 * j + 400 * k));
+      for (int i = 0; i < v.geometry.dims[0]; ++i)
+        REQUIRE(v.hu(i, j, k) == float(i + 20 * j + 400 * k));
 }
 
 }  // namespace
@@ -60,15 +65,18 @@ TEST_CASE("the COPDGene gzip NRRD matches an independent gzip parse") {
   CHECK(io_test::sum_volume(v) == -150669474.0);
 }
 
-TEST_CASE("a detached RAS header with big-endian data, line skip and byte skip is converted to LPS") {
+TEST_CASE(
+    "a detached RAS header with big-endian data, line skip and byte skip is converted to LPS") {
   const std::string dir = airtree_test::temp_dir();
-  io_test::write_text(dir + "/d.nhdr",
-                      "NRRD0005\n# comment\ntype: unsigned short int\ndimension: 3\n"
-                      "space: right-anterior-superior\nsizes: 5 4 3\n"
-                      "space directions: (0,2,0) (-1.5, 0, 0) (0,0,3)\nspace origin: (10,20,30)\n"
-                      "kinds: domain domain domain\nendian: big\nencoding: raw\nline skip: 2\nbyte skip: 3\n"
-                      "units:=mm\ndata file: d.raw\n");
-  io_test::write_file(dir + "/d.raw", io_test::concat(io_test::text_bytes("junk line\nmore\nabc"), ramp_u16(5, 4, 3, true)));
+  io_test::write_text(
+      dir + "/d.nhdr",
+      "NRRD0005\n# comment\ntype: unsigned short int\ndimension: 3\n"
+      "space: right-anterior-superior\nsizes: 5 4 3\n"
+      "space directions: (0,2,0) (-1.5, 0, 0) (0,0,3)\nspace origin: (10,20,30)\n"
+      "kinds: domain domain domain\nendian: big\nencoding: raw\nline skip: 2\nbyte skip: 3\n"
+      "units:=mm\ndata file: d.raw\n");
+  io_test::write_file(dir + "/d.raw", io_test::concat(io_test::text_bytes("junk line\nmore\nabc"),
+                                                      ramp_u16(5, 4, 3, true)));
   VolumeFile vf;
   Status st = read_nrrd(dir + "/d.nhdr", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -86,10 +94,12 @@ TEST_CASE("a detached RAS header with big-endian data, line skip and byte skip i
 
 TEST_CASE("byte skip -1 reads the last bytes and spacings apply without a space") {
   const std::string dir = airtree_test::temp_dir();
-  const std::string hdr = "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 5 4 3\nspacings: 0.5 0.75 2\n"
-                          "endian: little\nencoding: raw\nbyte skip: -1\n\n";
+  const std::string hdr =
+      "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 5 4 3\nspacings: 0.5 0.75 2\n"
+      "endian: little\nencoding: raw\nbyte skip: -1\n\n";
   io_test::write_file(dir + "/e.nrrd",
-                      io_test::concat(io_test::concat(io_test::text_bytes(hdr), Bytes(9, 0)), ramp_u16(5, 4, 3, false)));
+                      io_test::concat(io_test::concat(io_test::text_bytes(hdr), Bytes(9, 0)),
+                                      ramp_u16(5, 4, 3, false)));
   VolumeFile vf;
   Status st = open_volume(dir + "/e.nrrd", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -100,10 +110,14 @@ TEST_CASE("byte skip -1 reads the last bytes and spacings apply without a space"
 
 TEST_CASE("gzip encoding with a byte skip in the inflated stream") {
   const std::string dir = airtree_test::temp_dir();
-  const std::string hdr = "NRRD0004\r\ntype: ushort\r\ndimension: 3\r\nsizes: 5 4 3\r\nendian: little\r\n"
-                          "encoding: gz\r\nbyte skip: 4\r\nspace: LPS\r\nspace directions: (1,0,0) (0,1,0) (0,0,1)\r\n\r\n";
-  io_test::write_file(dir + "/f.nrrd",
-                      io_test::concat(io_test::text_bytes(hdr), io_test::gzip_bytes(io_test::concat(Bytes(4, 0), ramp_u16(5, 4, 3, false)))));
+  const std::string hdr =
+      "NRRD0004\r\ntype: ushort\r\ndimension: 3\r\nsizes: 5 4 3\r\nendian: little\r\n"
+      "encoding: gz\r\nbyte skip: 4\r\nspace: LPS\r\nspace directions: (1,0,0) (0,1,0) "
+      "(0,0,1)\r\n\r\n";
+  io_test::write_file(
+      dir + "/f.nrrd",
+      io_test::concat(io_test::text_bytes(hdr),
+                      io_test::gzip_bytes(io_test::concat(Bytes(4, 0), ramp_u16(5, 4, 3, false)))));
   VolumeFile vf;
   Status st = read_nrrd(dir + "/f.nrrd", ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -115,15 +129,19 @@ TEST_CASE("every NRRD type alias of the eight voxel types is accepted") {
   const struct {
     const char* name;
     VoxelType type;
-  } aliases[] = {{"signed char", VoxelType::kI8}, {"int8_t", VoxelType::kI8},   {"uchar", VoxelType::kU8},
-                 {"uint8", VoxelType::kU8},       {"short int", VoxelType::kI16}, {"signed short int", VoxelType::kI16},
-                 {"int16_t", VoxelType::kI16},    {"unsigned short", VoxelType::kU16}, {"int", VoxelType::kI32},
-                 {"signed int", VoxelType::kI32}, {"uint32_t", VoxelType::kU32}, {"unsigned int", VoxelType::kU32},
+  } aliases[] = {{"signed char", VoxelType::kI8}, {"int8_t", VoxelType::kI8},
+                 {"uchar", VoxelType::kU8},       {"uint8", VoxelType::kU8},
+                 {"short int", VoxelType::kI16},  {"signed short int", VoxelType::kI16},
+                 {"int16_t", VoxelType::kI16},    {"unsigned short", VoxelType::kU16},
+                 {"int", VoxelType::kI32},        {"signed int", VoxelType::kI32},
+                 {"uint32_t", VoxelType::kU32},   {"unsigned int", VoxelType::kU32},
                  {"float", VoxelType::kF32},      {"double", VoxelType::kF64}};
   for (const auto& a : aliases) {
     const size_t bytes = 2 * 2 * 2 * voxel_type_size(a.type);
-    const std::string hdr = std::string("NRRD0004\ntype: ") + a.name + "\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n";
-    io_test::write_file(dir + "/t.nrrd", io_test::concat(io_test::text_bytes(hdr), Bytes(bytes, 0)));
+    const std::string hdr = std::string("NRRD0004\ntype: ") + a.name +
+                            "\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n";
+    io_test::write_file(dir + "/t.nrrd",
+                        io_test::concat(io_test::text_bytes(hdr), Bytes(bytes, 0)));
     VolumeFile vf;
     Status st = read_nrrd(dir + "/t.nrrd", ReadOptions{}, &vf);
     CHECK_MESSAGE(st.ok(), a.name, ": ", st.detail);

@@ -26,9 +26,13 @@ TEST_CASE("every parameter has a unique name and round-trips through set and get
     std::string field = p.field, path = p.field;
     for (char& c : path) c = c == '.' ? '_' : c;
     const std::string name = p.name;
-    if (name == "equalize") CHECK(field == "equalize.enabled");
-    else if (name == "self_check") CHECK(field == "check.enabled");
-    else CHECK((field.substr(field.rfind('.') + 1) == name || (path == name && field.rfind("check.", 0) == 0)));
+    if (name == "equalize")
+      CHECK(field == "equalize.enabled");
+    else if (name == "self_check")
+      CHECK(field == "check.enabled");
+    else
+      CHECK((field.substr(field.rfind('.') + 1) == name ||
+             (path == name && field.rfind("check.", 0) == 0)));
     CHECK(find_parameter(p.name) == &p);
     std::string dashed = p.name;
     for (char& c : dashed) c = c == '_' ? '-' : c;
@@ -40,8 +44,10 @@ TEST_CASE("every parameter has a unique name and round-trips through set and get
     const double v = p.kind == ParamKind::kBoolean ? 1 - def : p.max;
     REQUIRE(set_parameter(&params, p.name, v).ok());
     REQUIRE(get_parameter(params, p.name, &got).ok());
-    if (p.kind == ParamKind::kReal && v > 1e30) CHECK(float(got) == float(v));  // float fields
-    else CHECK(got == doctest::Approx(v).epsilon(1e-6));
+    if (p.kind == ParamKind::kReal && v > 1e30)
+      CHECK(float(got) == float(v));  // float fields
+    else
+      CHECK(got == doctest::Approx(v).epsilon(1e-6));
     // Out of range: refused, unchanged.
     const double below = p.min - (p.kind == ParamKind::kReal ? std::fabs(p.min) * 0.5 + 1 : 1);
     const Status s = set_parameter(&params, p.name, below);
@@ -50,7 +56,8 @@ TEST_CASE("every parameter has a unique name and round-trips through set and get
     REQUIRE(get_parameter(params, p.name, &got).ok());
     CHECK(got == doctest::Approx(v).epsilon(1e-6));
     CHECK(set_parameter(&params, p.name, std::nan("")).code == StatusCode::kInvalidArgument);
-    if (p.kind != ParamKind::kReal) CHECK(set_parameter(&params, p.name, p.min + 0.5).code == StatusCode::kInvalidArgument);
+    if (p.kind != ParamKind::kReal)
+      CHECK(set_parameter(&params, p.name, p.min + 0.5).code == StatusCode::kInvalidArgument);
   }
 }
 
@@ -94,7 +101,8 @@ TEST_CASE("the README's parameter table lists exactly the registry, with each CL
   REQUIRE(begin != std::string::npos);
   const std::string doc = readme.substr(begin, readme.find("\n## ", begin + 1) - begin);
   size_t rows = 0;
-  for (size_t pos = doc.find("\n| `"); pos != std::string::npos; pos = doc.find("\n| `", pos + 1)) ++rows;
+  for (size_t pos = doc.find("\n| `"); pos != std::string::npos; pos = doc.find("\n| `", pos + 1))
+    ++rows;
   CHECK(rows == parameter_count());
   for (size_t i = 0; i < parameter_count(); ++i) {
     const ParamInfo& p = *parameter_info(i);

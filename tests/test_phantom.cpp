@@ -25,7 +25,8 @@ using V3 = std::array<double, 3>;
 
 double seg_dist(const double w[3], const V3& a, const V3& b) {
   double ab[3], ap[3], l2 = 0, dp = 0;
-  for (int d = 0; d < 3; ++d) ab[d] = b[d] - a[d], ap[d] = w[d] - a[d], l2 += ab[d] * ab[d], dp += ab[d] * ap[d];
+  for (int d = 0; d < 3; ++d)
+    ab[d] = b[d] - a[d], ap[d] = w[d] - a[d], l2 += ab[d] * ab[d], dp += ab[d] * ap[d];
   const double t = std::fmin(1.0, std::fmax(0.0, l2 > 0 ? dp / l2 : 0.0));
   double d2 = 0;
   for (int d = 0; d < 3; ++d) d2 += (ap[d] - ab[d] * t) * (ap[d] - ab[d] * t);
@@ -45,7 +46,9 @@ double tree_dist(const PhantomTruth& t, const double w[3]) {
   return best;
 }
 
-double vessel_dist(const PhantomVessel& v, const double w[3]) { return seg_dist(w, v.a_mm, v.b_mm); }
+double vessel_dist(const PhantomVessel& v, const double w[3]) {
+  return seg_dist(w, v.a_mm, v.b_mm);
+}
 
 // Distance from w to the nearest vessel surface (negative inside a vessel).
 double vessel_clearance(const PhantomTruth& t, const double w[3]) {
@@ -88,7 +91,9 @@ struct Volume {
           const double ijk[3] = {double(i), double(j), double(k)};
           double w[3];
           g.index_to_world(ijk, w);
-          if (w[0] < lo[0] || w[0] > hi[0] || w[1] < lo[1] || w[1] > hi[1] || w[2] < lo[2] || w[2] > hi[2]) continue;
+          if (w[0] < lo[0] || w[0] > hi[0] || w[1] < lo[1] || w[1] > hi[1] || w[2] < lo[2] ||
+              w[2] > hi[2])
+            continue;
           if (!keep(w)) continue;
           const double v = ungained(i, j, k);
           s += v, s2 += v * v, ++n;
@@ -107,35 +112,44 @@ TEST_CASE("region intensities of the default phantom match the anatomy") {
   double mean, sd;
   int64_t n;
   // Trachea lumen, more than 3 voxels inside its wall (no partial volume), below the top slices.
-  v.box_stats({-20, -20, 40}, {20, 20, 95}, [&](const double* w) { return branch_dist(trachea, w) < trachea.radius_mm - 3 * 1.25; },
-              &mean, &sd, &n);
+  v.box_stats(
+      {-20, -20, 40}, {20, 20, 95},
+      [&](const double* w) { return branch_dist(trachea, w) < trachea.radius_mm - 3 * 1.25; },
+      &mean, &sd, &n);
   REQUIRE(n > 1000);
   MESSAGE("trachea lumen mean " << mean << " sd " << sd << " n " << n);
-  CHECK(mean == doctest::Approx(-1000).epsilon(0.015));  // within 15 HU; -1024 clamping lifts it slightly
-  CHECK(sd == doctest::Approx(40).epsilon(0.3));          // the noise
+  CHECK(mean ==
+        doctest::Approx(-1000).epsilon(0.015));   // within 15 HU; -1024 clamping lifts it slightly
+  CHECK(sd == doctest::Approx(40).epsilon(0.3));  // the noise
   // Right lower lung parenchyma, more than 2.5 mm from every vessel surface and 4 mm from every
   // bronchial centreline (the tree reaches the whole lung), so that no structure or its blur counts.
   const V3 lung_lo{-56, -6, -80}, lung_hi{-36, 14, -60};
   REQUIRE(v.truth.vessels.size() > 1000);
-  v.box_stats(lung_lo, lung_hi,
-              [&](const double* w) { return vessel_clearance(v.truth, w) > 2.5 && tree_dist(v.truth, w) > 4.0; },
-              &mean, &sd, &n);
+  v.box_stats(
+      lung_lo, lung_hi,
+      [&](const double* w) {
+        return vessel_clearance(v.truth, w) > 2.5 && tree_dist(v.truth, w) > 4.0;
+      },
+      &mean, &sd, &n);
   REQUIRE(n > 500);
   MESSAGE("lung parenchyma mean " << mean << " sd " << sd << " n " << n);
   CHECK(mean == doctest::Approx(-850).epsilon(0.04));  // within ~35 HU (texture amplitude 30)
   // The same box with its vessels: brighter by about the vessel share times 900 HU.
   double mean_all, sd_all;
-  v.box_stats(lung_lo, lung_hi, [](const double*) { return true; }, &mean_all, &sd_all, &n);
+  v.box_stats(
+      lung_lo, lung_hi, [](const double*) { return true; }, &mean_all, &sd_all, &n);
   MESSAGE("lung mean with vessels " << mean_all << " n " << n);
   CHECK(mean_all > mean + 10);
   CHECK(mean_all < -700);
   // Left lateral chest wall (soft tissue between the lung and the skin).
-  v.box_stats({84, -4, -40}, {88, 4, 40}, [](const double*) { return true; }, &mean, &sd, &n);
+  v.box_stats(
+      {84, -4, -40}, {88, 4, 40}, [](const double*) { return true; }, &mean, &sd, &n);
   REQUIRE(n > 500);
   MESSAGE("chest wall mean " << mean << " sd " << sd << " n " << n);
   CHECK(std::fabs(mean - 40) < 6);
   // Air outside the body, in the anterior corners.
-  v.box_stats({-100, -90, -100}, {-90, -84, 100}, [](const double*) { return true; }, &mean, &sd, &n);
+  v.box_stats(
+      {-100, -90, -100}, {-90, -84, 100}, [](const double*) { return true; }, &mean, &sd, &n);
   REQUIRE(n > 500);
   CHECK(std::fabs(mean - (-1000)) < 15);
 }
@@ -181,10 +195,13 @@ TEST_CASE("the painted lumen is exactly the truth's lumen mask, walls surround i
         const double ijk[3] = {double(i), double(j), double(k)};
         double w[3];
         v.g.index_to_world(ijk, w);
-        if (seg_dist(w, v.truth.esophagus_air_mm[0], v.truth.esophagus_air_mm[1]) > v.truth.esophagus_air_radius_mm) continue;
+        if (seg_dist(w, v.truth.esophagus_air_mm[0], v.truth.esophagus_air_mm[1]) >
+            v.truth.esophagus_air_radius_mm)
+          continue;
         ++pocket;
         pocket_bad += v.hu[v.index(i, j, k)] != -1000;
-        for (const PhantomBranch& b : v.truth.branches) CHECK(branch_dist(b, w) - b.radius_mm > 2 * 1.25);
+        for (const PhantomBranch& b : v.truth.branches)
+          CHECK(branch_dist(b, w) - b.radius_mm > 2 * 1.25);
       }
   CHECK(pocket > 100);
   CHECK(pocket_bad == 0);
@@ -218,18 +235,23 @@ TEST_CASE("the tree has the documented structure: generations, radii, angles and
     CHECK(b[i].radius_mm < par.radius_mm);
     // Horsfield-style asymmetry: the major child 0.82 +- 0.03, the minor 0.68 +- 0.03.
     const double ratio = b[i].radius_mm / par.radius_mm;
-    CHECK(((ratio >= 0.79 - 1e-12 && ratio <= 0.85 + 1e-12) || (ratio >= 0.65 - 1e-12 && ratio <= 0.71 + 1e-12)));
+    CHECK(((ratio >= 0.79 - 1e-12 && ratio <= 0.85 + 1e-12) ||
+           (ratio >= 0.65 - 1e-12 && ratio <= 0.71 + 1e-12)));
     CHECK(b[i].radius_mm >= p.min_radius_mm);
     // Wall a fifth of the lumen diameter (growing at half that rate above a 2.5 mm radius).
-    if (b[i].radius_mm <= 2.5) CHECK(b[i].wall_mm == doctest::Approx(std::max(0.15, 0.4 * b[i].radius_mm)));
+    if (b[i].radius_mm <= 2.5)
+      CHECK(b[i].wall_mm == doctest::Approx(std::max(0.15, 0.4 * b[i].radius_mm)));
     if (b[i].radius_mm > 2.5) CHECK(b[i].wall_mm < 0.4 * b[i].radius_mm);
     // Continuity: a child starts where its parent ends.
     for (int d = 0; d < 3; ++d) CHECK(b[i].centreline_mm.front()[d] == par.centreline_mm.back()[d]);
     if (b[i].generation >= 2) {
-      const V3 &a0 = par.centreline_mm[par.centreline_mm.size() - 2], &a1 = par.centreline_mm.back();
+      const V3 &a0 = par.centreline_mm[par.centreline_mm.size() - 2],
+               &a1 = par.centreline_mm.back();
       const V3 &c0 = b[i].centreline_mm.front(), &c1 = b[i].centreline_mm.back();
       double pd[3], cd[3], pl = 0, cl = 0, dp = 0;
-      for (int d = 0; d < 3; ++d) pd[d] = a1[d] - a0[d], cd[d] = c1[d] - c0[d], pl += pd[d] * pd[d], cl += cd[d] * cd[d], dp += pd[d] * cd[d];
+      for (int d = 0; d < 3; ++d)
+        pd[d] = a1[d] - a0[d], cd[d] = c1[d] - c0[d], pl += pd[d] * pd[d], cl += cd[d] * cd[d],
+        dp += pd[d] * cd[d];
       const double angle = std::acos(dp / std::sqrt(pl * cl)) * 180 / 3.14159265358979323846;
       CHECK(angle >= 20 - 1e-9);
       CHECK(angle <= 60 + 1e-9);
@@ -296,11 +318,13 @@ TEST_CASE("a twice finer grid holds the same anatomy in millimetres") {
     CHECK(x.radius_mm == y.radius_mm);
     REQUIRE(x.centreline_mm.size() == y.centreline_mm.size());
     for (size_t k = 0; k < x.centreline_mm.size(); ++k)
-      for (int d = 0; d < 3; ++d) CHECK(x.centreline_mm[k][d] == doctest::Approx(y.centreline_mm[k][d]).epsilon(1e-12));
+      for (int d = 0; d < 3; ++d)
+        CHECK(x.centreline_mm[k][d] == doctest::Approx(y.centreline_mm[k][d]).epsilon(1e-12));
   }
   // Both grids cover the same box.
   for (int d = 0; d < 3; ++d) {
-    CHECK(a.g.origin[d] - 0.5 * a.g.spacing[d] == doctest::Approx(b.g.origin[d] - 0.5 * b.g.spacing[d]));
+    CHECK(a.g.origin[d] - 0.5 * a.g.spacing[d] ==
+          doctest::Approx(b.g.origin[d] - 0.5 * b.g.spacing[d]));
   }
   // Lumen volume (mL) and its centroid (mm) agree between the grids.
   double vol[2], cen[2][3];
@@ -321,7 +345,8 @@ TEST_CASE("a twice finer grid holds the same anatomy in millimetres") {
     vol[s] = n * vs[s]->g.spacing[0] * vs[s]->g.spacing[1] * vs[s]->g.spacing[2] / 1000.0;
     for (int d = 0; d < 3; ++d) cen[s][d] = c[d] / n;
   }
-  MESSAGE("lumen volume " << vol[0] << " / " << vol[1] << " mL, centroid dz " << cen[0][2] - cen[1][2] << " mm");
+  MESSAGE("lumen volume " << vol[0] << " / " << vol[1] << " mL, centroid dz "
+                          << cen[0][2] - cen[1][2] << " mm");
   CHECK(vol[0] == doctest::Approx(vol[1]).epsilon(0.05));
   for (int d = 0; d < 3; ++d) CHECK(std::fabs(cen[0][d] - cen[1][d]) < 0.2);  // a sixth of a voxel
   // The mean HU over the whole box (a volume integral) agrees too.
@@ -345,7 +370,8 @@ TEST_CASE("the slice gain is applied to HU + 1024 as documented") {
     const double gk = a.truth.slice_gain[size_t(k)];
     for (int64_t j = 0; j < a.g.dims[1]; ++j)
       for (int64_t i = 0; i < a.g.dims[0]; ++i) {
-        const double expect = std::fmax(-1024.0, (double(b.hu[b.index(i, j, k)]) + 1024.0) * gk - 1024.0);
+        const double expect =
+            std::fmax(-1024.0, (double(b.hu[b.index(i, j, k)]) + 1024.0) * gk - 1024.0);
         bad += std::fabs(double(a.hu[a.index(i, j, k)]) - expect) > 0.5 + 1e-9;
       }
   }
@@ -408,11 +434,13 @@ TEST_CASE("invalid phantom parameters are rejected with invalid_argument") {
 TEST_CASE("the bundled LIDC crop is an exact sub-block of the shared scan, geometry included") {
   AIRTREE_REQUIRE_SHARED(full_path, "lidc-idri-0001/ct_small.nii.gz");
   io::VolumeFile crop, full, labels;
-  Status s = io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &crop);
+  Status s =
+      io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &crop);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   s = io::open_volume(full_path, io::ReadOptions{}, &full);
   REQUIRE_MESSAGE(s.ok(), s.detail);
-  s = io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{}, &labels);
+  s = io::open_volume(airtree_test::test_data("lidc0001_crop_labels.nii.gz"), io::ReadOptions{},
+                      &labels);
   REQUIRE_MESSAGE(s.ok(), s.detail);
   const VolumeView& c = crop.view();
   const VolumeView& f = full.view();
@@ -428,7 +456,8 @@ TEST_CASE("the bundled LIDC crop is an exact sub-block of the shared scan, geome
     CHECK(c.geometry.spacing[d] == doctest::Approx(f.geometry.spacing[d]).epsilon(1e-6));
     CHECK(c.geometry.origin[d] == doctest::Approx(expect[d]).epsilon(1e-6));
   }
-  for (int e = 0; e < 9; ++e) CHECK(c.geometry.direction[e] == doctest::Approx(f.geometry.direction[e]));
+  for (int e = 0; e < 9; ++e)
+    CHECK(c.geometry.direction[e] == doctest::Approx(f.geometry.direction[e]));
   int64_t differ = 0;
   for (int64_t k = 0; k < c.geometry.dims[2]; ++k)
     for (int64_t j = 0; j < c.geometry.dims[1]; ++j)
@@ -531,7 +560,8 @@ TEST_CASE("every lung slice of the default phantom is riddled with vessel sectio
       const double z0 = b.centreline_mm.front()[2], z1 = b.centreline_mm.back()[2];
       const double x = 0.5 * (b.centreline_mm.front()[0] + b.centreline_mm.back()[0]);
       const double reach = b.radius_mm + b.wall_mm;  // the wall, not only the centreline, is cut
-      crossing += std::fmin(z0, z1) - reach <= -30.0 && std::fmax(z0, z1) + reach >= -30.0 && x * side > 0;
+      crossing +=
+          std::fmin(z0, z1) - reach <= -30.0 && std::fmax(z0, z1) + reach >= -30.0 && x * side > 0;
     }
     CAPTURE(crossing);
     CHECK(count_lung_holes(w, 2, -30.0, side) <= crossing);
@@ -593,7 +623,8 @@ TEST_CASE("vessels fill a realistic share of the lungs and keep clear of the air
     // The distal end lies inside the lung, the vessel surface 1 mm inside its boundary (trunks
     // start in the mediastinum, so only the distal end is checked).
     const int side = s.b_mm[0] < 0 ? -1 : 1;
-    outside_lung += lung_value(side, s.b_mm[0], s.b_mm[1], s.b_mm[2], s.radius_mm + 1.0) > 1.0 + 1e-9;
+    outside_lung +=
+        lung_value(side, s.b_mm[0], s.b_mm[1], s.b_mm[2], s.radius_mm + 1.0) > 1.0 + 1e-9;
   }
   MESSAGE(tree << " tree vessels, worst airway clearance margin " << worst << " mm");
   CHECK(tree > 2000);
@@ -634,14 +665,17 @@ TEST_CASE("the vascular trees branch like pulmonary vessels") {
       const double a = par.b_mm[d] - par.a_mm[d], b = v.b_mm[d] - v.a_mm[d];
       dp += a * b, pl += a * a, cl += b * b;
     }
-    const double angle = std::acos(std::fmax(-1.0, std::fmin(1.0, dp / std::sqrt(pl * cl)))) * 180 / 3.14159265358979323846;
+    const double angle = std::acos(std::fmax(-1.0, std::fmin(1.0, dp / std::sqrt(pl * cl)))) * 180 /
+                         3.14159265358979323846;
     CHECK(angle >= 20 - 1e-6);
     CHECK(angle <= 50 + 1e-6);
     CHECK(len >= 2 * v.radius_mm - 1e-9);  // 4-6 r, shortened to 0.7 or 0.5 when blocked
     CHECK(len <= 6 * v.radius_mm + 1e-9);
   }
-  for (size_t i = 0; i < t.vessels.size(); ++i) terminals += !t.vessels[i].beside_bronchus && kids[i] == 0;
-  MESSAGE(children << " child vessels, " << terminals << " terminals, trunks " << roots[0] << " / " << roots[1]);
+  for (size_t i = 0; i < t.vessels.size(); ++i)
+    terminals += !t.vessels[i].beside_bronchus && kids[i] == 0;
+  MESSAGE(children << " child vessels, " << terminals << " terminals, trunks " << roots[0] << " / "
+                   << roots[1]);
   CHECK(double(ratio_ok) > 0.9 * double(children));
   CHECK(roots[0] >= p.vessel_roots);
   CHECK(roots[1] >= p.vessel_roots);

@@ -26,8 +26,9 @@ namespace {
 bool same_cores(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b) {
   if (a.size() != b.size()) return false;
   for (size_t i = 0; i < a.size(); ++i)
-    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z || a[i].uncertainty != b[i].uncertainty ||
-        a[i].threshold != b[i].threshold || a[i].size != b[i].size || a[i].orientation != b[i].orientation)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
+        a[i].uncertainty != b[i].uncertainty || a[i].threshold != b[i].threshold ||
+        a[i].size != b[i].size || a[i].orientation != b[i].orientation)
       return false;
   return true;
 }
@@ -35,15 +36,16 @@ bool same_cores(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b
 bool same_walls(const std::vector<WallPoint>& a, const std::vector<WallPoint>& b) {
   if (a.size() != b.size()) return false;
   for (size_t i = 0; i < a.size(); ++i)
-    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z || a[i].uncertainty != b[i].uncertainty ||
-        a[i].feature_mm != b[i].feature_mm)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
+        a[i].uncertainty != b[i].uncertainty || a[i].feature_mm != b[i].feature_mm)
       return false;
   return true;
 }
 
 // The bundled crop of LIDC-IDRI-0001 (real CT, 121x91x78): small enough to run many times.
 void open_crop(io::VolumeFile* file) {
-  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, file).ok());
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, file)
+              .ok());
 }
 
 // Fewer core points and rays than the defaults: the same pipeline, a few times faster (these
@@ -105,13 +107,16 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   Tetrahedralization tets;
   DelaunayParams dp;  // the pipeline's blocks: a margin of the carving's oversize bound
   dp.block_margin_mm = params.carve.max_tet_radius_mm;
-  REQUIRE(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, dp, exec, &tets, nullptr).ok());
+  REQUIRE(delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, dp, exec, &tets, nullptr)
+              .ok());
   CHECK(tets.tet_v == r.tets.tet_v);
   CHECK(tets.tet_n == r.tets.tet_n);
   carve_seed_points(filtered, size_t(params.seed_count), &seeds);
   CHECK(seeds == r.seeds_ijk);
   TriMesh mesh;
-  REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g, params.carve, exec, &mesh, nullptr).ok());
+  REQUIRE(
+      carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g, params.carve, exec, &mesh, nullptr)
+          .ok());
   REQUIRE(make_manifold(&mesh, nullptr).ok());  // carve.manifold, as the pipeline does
   CHECK(mesh.vertices == r.mesh.vertices);
   CHECK(mesh.triangles == r.mesh.triangles);
@@ -132,7 +137,8 @@ TEST_CASE("last_stage stops after each stage and keeps that stage's output") {
     p.last_stage = last;
     ReconstructResult r;
     REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
-    CHECK(r.mesh.triangles == (last == Stage::kCarve ? all.mesh.triangles : std::vector<uint32_t>{}));
+    CHECK(r.mesh.triangles ==
+          (last == Stage::kCarve ? all.mesh.triangles : std::vector<uint32_t>{}));
     CHECK_FALSE(r.check.ran);  // the self-check is the stage after carving
     CHECK(r.slice_gains == all.slice_gains);
     // Only the last stage's set is kept, and it equals the full run's.
@@ -200,8 +206,8 @@ TEST_CASE("carving reports its progress as increasing counts up to its total") {
   ReconstructResult all;
   REQUIRE(reconstruct(file.view(), full, Execution{}, &all).ok());
   TriMesh mesh;
-  REQUIRE(carve_surface(r.delaunay_points.data(), r.delaunay_points.size() / 3, r.tets, all.seeds_ijk,
-                        file.view().geometry, CarveParams{}, exec, &mesh, nullptr)
+  REQUIRE(carve_surface(r.delaunay_points.data(), r.delaunay_points.size() / 3, r.tets,
+                        all.seeds_ijk, file.view().geometry, CarveParams{}, exec, &mesh, nullptr)
               .ok());
   REQUIRE(log.done.size() >= 2);
   CHECK(log.done.front() == 0);
@@ -219,7 +225,8 @@ TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid inpu
   g.dims[0] = g.dims[1] = g.dims[2] = 12;
   std::vector<float> vox(12 * 12 * 12, -1000.0f);
   std::vector<const unsigned char*> slices(12);
-  for (size_t k = 0; k < 12; ++k) slices[k] = reinterpret_cast<const unsigned char*>(vox.data() + k * 144);
+  for (size_t k = 0; k < 12; ++k)
+    slices[k] = reinterpret_cast<const unsigned char*>(vox.data() + k * 144);
   VolumeView v;
   v.geometry = g;
   v.type = VoxelType::kF32;
@@ -229,5 +236,6 @@ TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid inpu
   ReconstructResult r;
   const Status s = reconstruct(v, ReconstructParams{}, Execution{}, &r);
   CHECK(s.code == StatusCode::kInvalidInput);
-  CHECK(s.detail == "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
+  CHECK(s.detail ==
+        "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
 }

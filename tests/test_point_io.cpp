@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "airtree/io/point_io.h"
 #include "../engine/src/random.h"
+#include "airtree/io/point_io.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -27,9 +27,10 @@ std::string slurp(const std::string& path) {
   return s.str();
 }
 
-Status parse(const std::string& bytes, std::vector<CorePoint>* out, size_t max_points = size_t(1) << 28) {
-  return io::parse_core_points_ply(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(),
-                                   "mem.ply", out, max_points);
+Status parse(const std::string& bytes, std::vector<CorePoint>* out,
+             size_t max_points = size_t(1) << 28) {
+  return io::parse_core_points_ply(reinterpret_cast<const unsigned char*>(bytes.data()),
+                                   bytes.size(), "mem.ply", out, max_points);
 }
 
 std::vector<CorePoint> sample_cores() {
@@ -60,7 +61,8 @@ TEST_CASE("core points round-trip through PLY with the documented byte layout") 
   REQUIRE(bytes.size() == header.size() + 257 * 25);
   CHECK(bytes.substr(0, header.size()) == header);
   // Record 5 decoded by hand (little endian, packed, in header order).
-  const unsigned char* r = reinterpret_cast<const unsigned char*>(bytes.data()) + header.size() + 5 * 25;
+  const unsigned char* r =
+      reinterpret_cast<const unsigned char*>(bytes.data()) + header.size() + 5 * 25;
   float f[5];
   std::memcpy(f, r, 20);  // this test host is little endian, like the format
   CHECK(f[0] == v[5].x);
@@ -106,9 +108,10 @@ TEST_CASE("wall points round-trip through PLY; an empty set is a valid file") {
 TEST_CASE("the reader accepts other writers' layouts: extra properties, doubles, other elements") {
   // Hand-written file: a `camera` element before the vertices, double coordinates, an extra
   // property between them, CRLF line ends.
-  std::string s = "ply\r\nformat binary_little_endian 1.0\r\nelement camera 2\r\nproperty short id\r\n"
-                  "element vertex 2\r\nproperty double x\r\nproperty uchar red\r\nproperty double y\r\n"
-                  "property double z\r\nend_header\r\n";
+  std::string s =
+      "ply\r\nformat binary_little_endian 1.0\r\nelement camera 2\r\nproperty short id\r\n"
+      "element vertex 2\r\nproperty double x\r\nproperty uchar red\r\nproperty double y\r\n"
+      "property double z\r\nend_header\r\n";
   s += std::string(4, '\x07');  // two cameras
   for (int i = 0; i < 2; ++i) {
     const double x = 1.5 + i, y = -2.0, z = 1e3;
@@ -127,8 +130,9 @@ TEST_CASE("the reader accepts other writers' layouts: extra properties, doubles,
 }
 
 TEST_CASE("the reader rejects malformed, truncated and oversized files with the field named") {
-  const std::string ok_header = "ply\nformat binary_little_endian 1.0\nelement vertex 2\n"
-                                "property float x\nproperty float y\nproperty float z\nend_header\n";
+  const std::string ok_header =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\n"
+      "property float x\nproperty float y\nproperty float z\nend_header\n";
   std::vector<CorePoint> out;
   CHECK(parse(ok_header + std::string(24, '\0'), &out).ok());
   Status s = parse(ok_header + std::string(23, '\0'), &out);
@@ -136,20 +140,32 @@ TEST_CASE("the reader rejects malformed, truncated and oversized files with the 
   CHECK(s.detail == "mem.ply: ply: element vertex: truncated");
   CHECK(parse("plx\n", &out).code == StatusCode::kInvalidInput);
   CHECK(parse("", &out).code == StatusCode::kInvalidInput);
-  CHECK(parse("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nend_header\n", &out).code ==
-        StatusCode::kUnsupported);
-  s = parse("ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
-            "end_header\n" + std::string(8, '\0'), &out);
+  CHECK(
+      parse("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nend_header\n", &out).code ==
+      StatusCode::kUnsupported);
+  s = parse(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+      "end_header\n" +
+          std::string(8, '\0'),
+      &out);
   CHECK(s.detail == "mem.ply: ply: property z: missing");
-  s = parse("ply\nformat binary_little_endian 1.0\nelement vertex 99999999999999999999\nend_header\n", &out);
+  s = parse(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999999999999\nend_header\n",
+      &out);
   CHECK(s.code == StatusCode::kInvalidInput);
-  s = parse("ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\nproperty float y\n"
-            "property float z\nend_header\n", &out, 10);
+  s = parse(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\nproperty float "
+      "y\n"
+      "property float z\nend_header\n",
+      &out, 10);
   CHECK(s.code == StatusCode::kLimitExceeded);
-  CHECK(parse("ply\nformat binary_little_endian 1.0\nelement vertex 1\n", &out).code == StatusCode::kInvalidInput);
-  s = parse("ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
-            "property float z\nproperty float orientation\nend_header\n" + std::string(12, '\0') + "\x00\x00\xc0\x7f",
-            &out);  // orientation = NaN
+  CHECK(parse("ply\nformat binary_little_endian 1.0\nelement vertex 1\n", &out).code ==
+        StatusCode::kInvalidInput);
+  s = parse(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+      "property float z\nproperty float orientation\nend_header\n" +
+          std::string(12, '\0') + "\x00\x00\xc0\x7f",
+      &out);  // orientation = NaN
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(out.empty());
 }

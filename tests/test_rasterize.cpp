@@ -25,7 +25,8 @@ TEST_CASE("a rasterized sphere mesh agrees with the analytic ball") {
   for (int k = 0; k < 48; ++k)
     for (int j = 0; j < 48; ++j)
       for (int i = 0; i < 48; ++i) {
-        const double d = std::sqrt((i - c[0]) * (i - c[0]) + (j - c[1]) * (j - c[1]) + (k - c[2]) * (k - c[2]));
+        const double d =
+            std::sqrt((i - c[0]) * (i - c[0]) + (j - c[1]) * (j - c[1]) + (k - c[2]) * (k - c[2]));
         const bool in = d < r;
         ball += in;
         differ += in != (mask[i + 48 * (j + 48 * size_t(k))] != 0);
@@ -79,7 +80,9 @@ TEST_CASE("invalid grids and indices are rejected") {
   std::vector<uint8_t> mask;
   CHECK(airtree::rasterize_mesh(m, g, &mask).code == airtree::StatusCode::kInvalidArgument);
   g.dims[1] = 0;
-  CHECK(airtree::rasterize_mesh(airtree::TriMesh(), g, &mask).code == airtree::StatusCode::kInvalidArgument);
+  CHECK(airtree::rasterize_mesh(airtree::TriMesh(), g, &mask).code ==
+        airtree::StatusCode::kInvalidArgument);
   g.dims[0] = g.dims[1] = g.dims[2] = 1 << 20;
-  CHECK(airtree::rasterize_mesh(airtree::TriMesh(), g, &mask).code == airtree::StatusCode::kLimitExceeded);
+  CHECK(airtree::rasterize_mesh(airtree::TriMesh(), g, &mask).code ==
+        airtree::StatusCode::kLimitExceeded);
 }

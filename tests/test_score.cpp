@@ -32,7 +32,8 @@ struct Fixture {
     return s;
   }
   uint64_t index(int64_t i, int64_t j, int64_t k) const {
-    return (uint64_t(k) * uint64_t(geometry.dims[1]) + uint64_t(j)) * uint64_t(geometry.dims[0]) + uint64_t(i);
+    return (uint64_t(k) * uint64_t(geometry.dims[1]) + uint64_t(j)) * uint64_t(geometry.dims[0]) +
+           uint64_t(i);
   }
 };
 
@@ -50,7 +51,8 @@ double brute_surface_distance(const PhantomTruth& t, const double w[3], int32_t*
       const auto& a = b.centreline_mm[s];
       const auto& c = b.centreline_mm[s + 1];
       double ab[3], ap[3], l2 = 0, dp = 0;
-      for (int d = 0; d < 3; ++d) ab[d] = c[d] - a[d], ap[d] = w[d] - a[d], l2 += ab[d] * ab[d], dp += ab[d] * ap[d];
+      for (int d = 0; d < 3; ++d)
+        ab[d] = c[d] - a[d], ap[d] = w[d] - a[d], l2 += ab[d] * ab[d], dp += ab[d] * ap[d];
       const double t01 = std::fmin(1.0, std::fmax(0.0, dp / l2));
       double d2 = 0;
       for (int d = 0; d < 3; ++d) d2 += (ap[d] - ab[d] * t01) * (ap[d] - ab[d] * t01);
@@ -82,7 +84,8 @@ TEST_CASE("the truth's own lumen mask detects the whole tree and leaks nothing")
   for (const PhantomBranch& b : f.truth.branches)
     for (size_t p = 0; p + 1 < b.centreline_mm.size(); ++p) {
       double d2 = 0;
-      for (int d = 0; d < 3; ++d) d2 += std::pow(b.centreline_mm[p + 1][d] - b.centreline_mm[p][d], 2);
+      for (int d = 0; d < 3; ++d)
+        d2 += std::pow(b.centreline_mm[p + 1][d] - b.centreline_mm[p][d], 2);
       len += std::sqrt(d2);
     }
   CHECK(s.length_mm == doctest::Approx(len).epsilon(1e-12));
@@ -182,16 +185,20 @@ TEST_CASE("leakage and its generation match a brute-force distance to every bran
   REQUIRE(expected > 1000);
   const AirwayScore s = f.score(mask);
   CHECK(s.leak_voxel_count == expected);
-  for (const GenerationScore& g : s.per_generation) CHECK(g.leak_voxel_count == expected_gen[size_t(g.generation)]);
+  for (const GenerationScore& g : s.per_generation)
+    CHECK(g.leak_voxel_count == expected_gen[size_t(g.generation)]);
 }
 
 TEST_CASE("invalid scorer arguments are rejected with invalid_argument") {
   const Fixture f;
   AirwayScore s;
-  CHECK(score_airway_mask(nullptr, f.geometry, f.truth, ScoreParams{}, &s).code == StatusCode::kInvalidArgument);
+  CHECK(score_airway_mask(nullptr, f.geometry, f.truth, ScoreParams{}, &s).code ==
+        StatusCode::kInvalidArgument);
   ScoreParams bad;
   bad.sample_step_vox = 0;
-  CHECK(score_airway_mask(f.lumen.data(), f.geometry, f.truth, bad, &s).code == StatusCode::kInvalidArgument);
+  CHECK(score_airway_mask(f.lumen.data(), f.geometry, f.truth, bad, &s).code ==
+        StatusCode::kInvalidArgument);
   PhantomTruth empty;
-  CHECK(score_airway_mask(f.lumen.data(), f.geometry, empty, ScoreParams{}, &s).code == StatusCode::kInvalidArgument);
+  CHECK(score_airway_mask(f.lumen.data(), f.geometry, empty, ScoreParams{}, &s).code ==
+        StatusCode::kInvalidArgument);
 }

@@ -25,7 +25,8 @@ airtree_test::MemoryVolume make_volume(Air air) {
   v.voxels.resize(60 * 60 * 60);
   for (int k = 0; k < 60; ++k)
     for (int j = 0; j < 60; ++j)
-      for (int i = 0; i < 60; ++i) v.voxels[size_t(i + 60 * (j + 60 * k))] = air(i, j, k) ? -1000 : 40;
+      for (int i = 0; i < 60; ++i)
+        v.voxels[size_t(i + 60 * (j + 60 * k))] = air(i, j, k) ? -1000 : 40;
   v.attach(g);
   return v;
 }
@@ -38,7 +39,8 @@ std::vector<WallPoint> vertices_of(const TriMesh& m) {
   return w;
 }
 
-SelfCheck run_check(const airtree_test::MemoryVolume& v, const TriMesh& mesh, const SelfCheckParams& p = {}) {
+SelfCheck run_check(const airtree_test::MemoryVolume& v, const TriMesh& mesh,
+                    const SelfCheckParams& p = {}) {
   IntensityClasses classes;
   REQUIRE(classify_intensities(v.view, vertices_of(mesh), 2, p, Execution{}, &classes).ok());
   SelfCheck c;
@@ -56,7 +58,8 @@ TriMesh tube() {
 }  // namespace
 
 TEST_CASE("an air-filled tube reaching the top of the field passes the self-check") {
-  const auto v = make_volume([](int i, int j, int k) { return i > 25 && i < 36 && j > 25 && j < 36 && k > 10; });
+  const auto v = make_volume(
+      [](int i, int j, int k) { return i > 25 && i < 36 && j > 25 && j < 36 && k > 10; });
   SelfCheckParams p;
   p.min_volume_ml = 1.0;
   const SelfCheck c = run_check(v, tube(), p);
@@ -77,7 +80,8 @@ TEST_CASE("an air-filled tube reaching the top of the field passes the self-chec
 
 TEST_CASE("a surface through tissue is refused as tissue") {
   // Half of the tube is air, half tissue: 50 % tissue.
-  const auto v = make_volume([](int i, int j, int k) { return i > 25 && i < 31 && j > 25 && j < 36 && k > 10; });
+  const auto v = make_volume(
+      [](int i, int j, int k) { return i > 25 && i < 31 && j > 25 && j < 36 && k > 10; });
   const SelfCheck c = run_check(v, tube());
   CHECK_FALSE(c.passed);
   CHECK(c.bright_share == doctest::Approx(0.5).epsilon(0.1));

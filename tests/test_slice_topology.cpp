@@ -119,7 +119,11 @@ bool marching_squares(const Image& im, const std::vector<char>& f, double t, dou
       int n = 0;
       for (int k = 0; k < 4; ++k) {
         const int k1 = (k + 1) % 4;
-        if (in[k]) { qx[n] = px[k]; qy[n] = py[k]; cross[n++] = false; }
+        if (in[k]) {
+          qx[n] = px[k];
+          qy[n] = py[k];
+          cross[n++] = false;
+        }
         if (in[k] != in[k1]) {
           const int a = in[k] ? k : k1, b = in[k] ? k1 : k;
           if (!(val[b] > val[a])) return false;
@@ -159,7 +163,8 @@ TEST_CASE("insertion order is increasing value with ties broken by row-major ind
   }
 }
 
-TEST_CASE("hole counts, sizes and border flags match a from-scratch labelling after every insertion") {
+TEST_CASE(
+    "hole counts, sizes and border flags match a from-scratch labelling after every insertion") {
   std::mt19937 rng(12345);
   int checked_with_holes = 0;
   for (int it = 0; it < 150; ++it) {
@@ -202,7 +207,8 @@ TEST_CASE("hole counts, sizes and border flags match a from-scratch labelling af
   CHECK(checked_with_holes > 1000);  // the oracle actually saw holes
 }
 
-TEST_CASE("contour area is exact and perimeter within the documented chord error after every insertion") {
+TEST_CASE(
+    "contour area is exact and perimeter within the documented chord error after every insertion") {
   std::mt19937 rng(777);
   // Low enough that the components below it rarely reach the border before merging with
   // brighter (untracked) ones, which exercises the rebuild of sums.
@@ -217,7 +223,8 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
       // merge into tracked ones first.
       for (int y = 0; y < im.h; ++y)
         for (int x = 0; x < im.w; ++x)
-          if (x == 0 || y == 0 || x == im.w - 1 || y == im.h - 1) im.v[size_t(y * im.w + x)] = 400.0f;
+          if (x == 0 || y == 0 || x == im.w - 1 || y == im.h - 1)
+            im.v[size_t(y * im.w + x)] = 400.0f;
     }
     SliceTopology topo;
     topo.reset(im.v.data(), im.w, im.h);
@@ -253,7 +260,7 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
           REQUIRE(topo.area(uint32_t(rep), t) == doctest::Approx(a).epsilon(1e-9).scale(1e3));
           const double pi = topo.perimeter(uint32_t(rep), t);
           REQUIRE(pi >= per - 1e-6);  // the chord of a convex function lies above it
-          if (per < 1e-6) {  // the contour of F at its own value can be a point
+          if (per < 1e-6) {           // the contour of F at its own value can be a point
             REQUIRE(pi == doctest::Approx(per).scale(1.0).epsilon(1e-6));
             continue;
           }
@@ -274,7 +281,7 @@ TEST_CASE("contour area is exact and perimeter within the documented chord error
   // Untracked components (minimum above kUpper) merged into tracked ones, so rebuilt sums were
   // checked too.
   MESSAGE("pixels whose squares were rebuilt: " << rebuilt);
-  CHECK(rebuilt > 100);  // 269 with these seeds
+  CHECK(rebuilt > 100);          // 269 with these seeds
   CHECK(exact_p > checked / 2);  // most contours have no 2-adjacent-vertex square in use
   // Measured 0.052 worst (seed 777, random noise, the hardest case: large value swings between
   // neighbouring squares); documented in slice_topology.h.
@@ -293,7 +300,9 @@ TEST_CASE("square contributions reproduce the unit square and a single vertex tr
   CHECK(full.p0 == 0.0);
 }
 
-TEST_CASE("stopping above the brightest pixel changes nothing; an early stop ends admissible components") {
+TEST_CASE(
+    "stopping above the brightest pixel changes nothing; an early stop ends admissible "
+    "components") {
   std::mt19937 rng(777);
   for (int it = 0; it < 60; ++it) {
     const Image im = random_image(rng, 2 + it % 4);
@@ -317,9 +326,11 @@ TEST_CASE("stopping above the brightest pixel changes nothing; an early stop end
   const int w = 15, h = 15;
   std::vector<float> img(size_t(w * h));
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) img[size_t(y * w + x)] = float(10 * (std::abs(x - 7) + std::abs(y - 7)));
+    for (int x = 0; x < w; ++x)
+      img[size_t(y * w + x)] = float(10 * (std::abs(x - 7) + std::abs(y - 7)));
   img[size_t(7 * w + 7)] = -100.0f;
-  img[size_t(7 * w + 6)] = img[size_t(7 * w + 8)] = img[size_t(6 * w + 7)] = img[size_t(8 * w + 7)] = -50.0f;
+  img[size_t(7 * w + 6)] = img[size_t(7 * w + 8)] = img[size_t(6 * w + 7)] =
+      img[size_t(8 * w + 7)] = -50.0f;
   SliceTopology topo;
   std::vector<SliceCorePoint> out;
   topo.reset(img.data(), w, h);

@@ -10,12 +10,15 @@
 using namespace airtree;
 
 TEST_CASE("sort_with_ticks gives std::stable_sort's order, ties included") {
-  for (size_t n : {size_t(0), size_t(1), size_t(1000), size_t(65536), size_t(65537), size_t(300001)}) {
+  for (size_t n :
+       {size_t(0), size_t(1), size_t(1000), size_t(65536), size_t(65537), size_t(300001)}) {
     Rng rng(5, n);
     std::vector<std::pair<int, int>> v(n);
     for (size_t i = 0; i < n; ++i) v[i] = {int(rng.uniform() * 50), int(i)};  // many ties on .first
     auto want = v;
-    const auto less = [](const std::pair<int, int>& a, const std::pair<int, int>& b) { return a.first < b.first; };
+    const auto less = [](const std::pair<int, int>& a, const std::pair<int, int>& b) {
+      return a.first < b.first;
+    };
     std::stable_sort(want.begin(), want.end(), less);
     detail::StageTicker ticker(Progress{}, Stage::kCarve);
     REQUIRE(detail::sort_with_ticks(&v, less, &ticker, 0, 1).ok());

@@ -54,8 +54,10 @@ TriMesh cuberille(const std::vector<uint8_t>& m, const int64_t d[3]) {
             }
             uint32_t id[4];
             for (int q = 0; q < 4; ++q) id[q] = vid(c[q][0], c[q][1], c[q][2]);
-            if (sgn > 0) out.triangles.insert(out.triangles.end(), {id[0], id[1], id[2], id[0], id[2], id[3]});
-            else out.triangles.insert(out.triangles.end(), {id[0], id[2], id[1], id[0], id[3], id[2]});
+            if (sgn > 0)
+              out.triangles.insert(out.triangles.end(), {id[0], id[1], id[2], id[0], id[2], id[3]});
+            else
+              out.triangles.insert(out.triangles.end(), {id[0], id[2], id[1], id[0], id[3], id[2]});
           }
       }
   return out;
@@ -63,7 +65,8 @@ TriMesh cuberille(const std::vector<uint8_t>& m, const int64_t d[3]) {
 
 double seg_dist(const double p[3], const double a[3], const double b[3]) {
   double ab[3], ap[3], l2 = 0, t = 0;
-  for (int c = 0; c < 3; ++c) ab[c] = b[c] - a[c], ap[c] = p[c] - a[c], l2 += ab[c] * ab[c], t += ab[c] * ap[c];
+  for (int c = 0; c < 3; ++c)
+    ab[c] = b[c] - a[c], ap[c] = p[c] - a[c], l2 += ab[c] * ab[c], t += ab[c] * ap[c];
   t = l2 > 0 ? std::fmax(0.0, std::fmin(1.0, t / l2)) : 0;
   double d = 0;
   for (int c = 0; c < 3; ++c) d += (ap[c] - t * ab[c]) * (ap[c] - t * ab[c]);
@@ -72,19 +75,23 @@ double seg_dist(const double p[3], const double a[3], const double b[3]) {
 
 }  // namespace
 
-TEST_CASE("a Y-shaped tube gives a trachea and two main bronchi with the right sides, lengths and calibres") {
+TEST_CASE(
+    "a Y-shaped tube gives a trachea and two main bronchi with the right sides, lengths and "
+    "calibres") {
   // Grid of 1 mm voxels; trachea along -z from the top (z = 79) to the branch point (40, 30, 45);
   // children 35 degrees either side in the x-z plane, 30 mm long; radii 6 (trachea) and 4.5 mm.
   const int64_t d[3] = {80, 60, 80};
   std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
   const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
   const double s = std::sin(35 * 3.14159265358979 / 180), c = std::cos(35 * 3.14159265358979 / 180);
-  const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c}, right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
+  const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c},
+               right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
   for (int64_t k = 0; k < d[2]; ++k)
     for (int64_t j = 0; j < d[1]; ++j)
       for (int64_t i = 0; i < d[0]; ++i) {
         const double p[3] = {double(i), double(j), double(k)};
-        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 || seg_dist(p, bp, right) <= 4.5)
+        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 ||
+            seg_dist(p, bp, right) <= 4.5)
           m[size_t(i + d[0] * (j + d[1] * k))] = 1;
       }
   const TriMesh mesh = cuberille(m, d);
@@ -127,15 +134,18 @@ TEST_CASE("a Y-shaped tube gives a trachea and two main bronchi with the right s
   }
   // The branch point within 1.5 voxels of the true one; the trachea 12 mm wide and 34 mm long.
   double e = 0;
-  for (int a = 0; a < 3; ++a) e += (t.points_mm.back()[size_t(a)] - bp[a]) * (t.points_mm.back()[size_t(a)] - bp[a]);
-  MESSAGE("branch point error " << std::sqrt(e) << " mm; trachea " << t.length_mm << " mm, diameter "
-                                << t.mean_diameter_mm << " mm; children " << tree.branches[1].length_mm << ", "
-                                << tree.branches[2].length_mm << " mm, " << tree.branches[1].mean_diameter_mm << ", "
+  for (int a = 0; a < 3; ++a)
+    e += (t.points_mm.back()[size_t(a)] - bp[a]) * (t.points_mm.back()[size_t(a)] - bp[a]);
+  MESSAGE("branch point error " << std::sqrt(e) << " mm; trachea " << t.length_mm
+                                << " mm, diameter " << t.mean_diameter_mm << " mm; children "
+                                << tree.branches[1].length_mm << ", " << tree.branches[2].length_mm
+                                << " mm, " << tree.branches[1].mean_diameter_mm << ", "
                                 << tree.branches[2].mean_diameter_mm << " mm");
   CHECK(std::sqrt(e) <= 1.5);
   CHECK(std::fabs(t.mean_diameter_mm - 12.0) <= 0.5);
   CHECK(std::fabs(t.length_mm - 34.4) <= 2.0);
-  CHECK(tree.total_length_mm == doctest::Approx(t.length_mm + tree.branches[1].length_mm + tree.branches[2].length_mm));
+  CHECK(tree.total_length_mm ==
+        doctest::Approx(t.length_mm + tree.branches[1].length_mm + tree.branches[2].length_mm));
   // Points: world coordinates along the branch, radii known away from the ends.
   CHECK(t.points_mm.size() == t.radius_mm.size());
   CHECK(t.points_mm.size() == t.area_mm2.size());

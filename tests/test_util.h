@@ -12,7 +12,8 @@
 namespace airtree_test {
 
 // An Execution with the given threads, seed and progress (the stage functions' last options).
-inline airtree::Execution exec_with(int threads, uint64_t seed = 1, airtree::Progress progress = {}) {
+inline airtree::Execution exec_with(int threads, uint64_t seed = 1,
+                                    airtree::Progress progress = {}) {
   airtree::Execution e;
   e.threads = threads;
   e.seed = seed;
@@ -39,9 +40,9 @@ inline std::string temp_dir() {
 }  // namespace airtree_test
 
 // Skips the rest of a test case with a message when a shared data file is missing.
-#define AIRTREE_REQUIRE_SHARED(var, rel)                                               \
-  std::string var = airtree_test::shared_data(rel);                                    \
-  if (var.empty()) {                                                                   \
-    MESSAGE("skipped: ../shared/data/" rel " is missing");                              \
-    return;                                                                            \
+#define AIRTREE_REQUIRE_SHARED(var, rel)                   \
+  std::string var = airtree_test::shared_data(rel);        \
+  if (var.empty()) {                                       \
+    MESSAGE("skipped: ../shared/data/" rel " is missing"); \
+    return;                                                \
   }

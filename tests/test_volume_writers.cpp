@@ -33,7 +33,8 @@ VolumeGeometry oblique_geometry() {
                        y * x * (1 - c) + z * s, c + y * y * (1 - c),     y * z * (1 - c) - x * s,
                        z * x * (1 - c) - y * s, z * y * (1 - c) + x * s, c + z * z * (1 - c)};
   for (int r = 0; r < 3; ++r)
-    for (int col = 0; col < 3; ++col) g.direction[3 * r + col] = R[3 * r + col] * (col == 2 ? -1.0 : 1.0);
+    for (int col = 0; col < 3; ++col)
+      g.direction[3 * r + col] = R[3 * r + col] * (col == 2 ? -1.0 : 1.0);
   return g;
 }
 
@@ -46,8 +47,8 @@ std::vector<int16_t> random_voxels(const VolumeGeometry& g, unsigned seed) {
 }
 
 // Reads back and compares geometry (within float precision for NIfTI) and every voxel.
-void check_round_trip(const std::string& path, const VolumeGeometry& g, const std::vector<int16_t>& v,
-                      double slope, double intercept, double tol) {
+void check_round_trip(const std::string& path, const VolumeGeometry& g,
+                      const std::vector<int16_t>& v, double slope, double intercept, double tol) {
   VolumeFile vf;
   Status st = open_volume(path, ReadOptions{}, &vf);
   REQUIRE_MESSAGE(st.ok(), st.detail);
@@ -135,7 +136,8 @@ TEST_CASE("NRRD files read back identically, and a .seg.nrrd carries Slicer's se
   check_round_trip(dir + "/a.nrrd", g, v, 1.0, 0.0, 1e-12);
   CHECK(write_nrrd(dir + "/b.nrrd", g, VoxelType::kI16, v.data(), {{"bad:=key", "v"}}).code ==
         StatusCode::kInvalidArgument);
-  CHECK(write_nrrd(dir + "/b.nii", g, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);
+  CHECK(write_nrrd(dir + "/b.nii", g, VoxelType::kI16, v.data()).code ==
+        StatusCode::kInvalidArgument);
   // A one-segment segmentation: the labelmap reads back as written; the fields Slicer's storage
   // node reads (vtkMRMLSegmentationStorageNode: Segment<N>_<Key>, Segmentation_<Key>) are there.
   std::vector<uint8_t> mask(g.voxel_count(), 0);
@@ -153,9 +155,11 @@ TEST_CASE("NRRD files read back identically, and a .seg.nrrd carries Slicer's se
   CHECK(bad == 0);
   const io_test::Bytes b = io_test::read_file(dir + "/m.seg.nrrd");
   const std::string header(b.begin(), b.begin() + std::min<size_t>(b.size(), 2000));
-  for (const char* line : {"\nSegment0_ID:=Segment_1\n", "\nSegment0_Name:=airway\n", "\nSegment0_LabelValue:=1\n",
-                           "\nSegment0_Layer:=0\n", "\nSegment0_Color:=0.89 0.68 0.55\n", "\nSegment0_Extent:=3 5 1 2 2 3\n",
-                           "\nSegmentation_MasterRepresentation:=Binary labelmap\n", "\nspace: left-posterior-superior\n"})
+  for (const char* line : {"\nSegment0_ID:=Segment_1\n", "\nSegment0_Name:=airway\n",
+                           "\nSegment0_LabelValue:=1\n", "\nSegment0_Layer:=0\n",
+                           "\nSegment0_Color:=0.89 0.68 0.55\n", "\nSegment0_Extent:=3 5 1 2 2 3\n",
+                           "\nSegmentation_MasterRepresentation:=Binary labelmap\n",
+                           "\nspace: left-posterior-superior\n"})
     CHECK_MESSAGE(header.find(line) != std::string::npos, line);
   CHECK(header.find("-0,") == std::string::npos);
 }
@@ -169,9 +173,12 @@ TEST_CASE("a write that fails leaves neither the file nor a temporary") {
   CHECK(st.detail.find("x.nii: nifti: cannot create a temporary file") != std::string::npos);
   VolumeGeometry bad = g;
   bad.spacing[1] = std::nan("");
-  CHECK(write_nifti(dir + "/y.nii", bad, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);
-  CHECK(write_metaimage(dir + "/y.mha", bad, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);
-  CHECK(write_metaimage(dir + "/y.nii", g, VoxelType::kI16, v.data()).code == StatusCode::kInvalidArgument);
+  CHECK(write_nifti(dir + "/y.nii", bad, VoxelType::kI16, v.data()).code ==
+        StatusCode::kInvalidArgument);
+  CHECK(write_metaimage(dir + "/y.mha", bad, VoxelType::kI16, v.data()).code ==
+        StatusCode::kInvalidArgument);
+  CHECK(write_metaimage(dir + "/y.nii", g, VoxelType::kI16, v.data()).code ==
+        StatusCode::kInvalidArgument);
   CHECK(count_files(dir) == 0);
 }
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <vector>
 
-#include "test_util.h"
 #include "airtree/wall_points.h"
+#include "test_util.h"
 
 using namespace airtree;
 
@@ -35,7 +35,8 @@ struct Phantom {
     for (int64_t k = 0; k < n2; ++k)
       for (int64_t j = 0; j < n1; ++j)
         for (int64_t i = 0; i < n0; ++i) {
-          const double dx = (i - c[0]) * spacing[0], dy = (j - c[1]) * spacing[1], dz = (k - c[2]) * spacing[2];
+          const double dx = (i - c[0]) * spacing[0], dy = (j - c[1]) * spacing[1],
+                       dz = (k - c[2]) * spacing[2];
           voxels[size_t((k * n1 + j) * n0 + i)] = float(f(std::sqrt(dx * dx + dy * dy + dz * dz)));
         }
     for (int64_t k = 0; k < n2; ++k)
@@ -46,14 +47,17 @@ struct Phantom {
     view.slices = slices.data();
   }
   double radius(const WallPoint& w) const {
-    const double dx = (w.x - centre[0]) * view.geometry.spacing[0], dy = (w.y - centre[1]) * view.geometry.spacing[1],
+    const double dx = (w.x - centre[0]) * view.geometry.spacing[0],
+                 dy = (w.y - centre[1]) * view.geometry.spacing[1],
                  dz = (w.z - centre[2]) * view.geometry.spacing[2];
     return std::sqrt(dx * dx + dy * dy + dz * dz);
   }
 };
 
 // Dark ball, bright outside, smooth (logistic) radial profile: the -500 isosurface is r = R.
-double ball_profile(double r, double R) { return -1000.0 + 1000.0 / (1.0 + std::exp(-(r - R) / 1.5)); }
+double ball_profile(double r, double R) {
+  return -1000.0 + 1000.0 / (1.0 + std::exp(-(r - R) / 1.5));
+}
 
 CorePoint core_at(const double c[3], float threshold, float uncertainty) {
   CorePoint p;
@@ -83,7 +87,8 @@ TEST_CASE("wall points from the centre of a ball lie on the threshold isosurface
     worst_v = std::max(worst_v, std::fabs(double(ph.view.sample(w.x, w.y, w.z)) + 500.0));
     const double r = ph.radius(w);
     worst_r = std::max(worst_r, std::fabs(r - R));
-    const double u[3] = {(w.x - c[0]) * sp[0] / r, (w.y - c[1]) * sp[1] / r, (w.z - c[2]) * sp[2] / r};
+    const double u[3] = {(w.x - c[0]) * sp[0] / r, (w.y - c[1]) * sp[1] / r,
+                         (w.z - c[2]) * sp[2] / r};
     for (int a = 0; a < 3; ++a) mean[a] += u[a] / double(out.size());
     equatorial += std::fabs(u[2]) < 0.5;
   }
@@ -187,27 +192,32 @@ TEST_CASE("wall points reject bad parameters") {
   std::vector<WallPoint> out;
   WallPointParams p = paper_params();
   p.rays = 0;
-  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   p = paper_params();
   p.ray_step = 0;
-  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   p = paper_params();
   p.edge_window = -1;
-  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   p.edge_window = NAN;
-  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   p = paper_params();
   VolumeView empty = ph.view;
   empty.slices = nullptr;
-  CHECK(compute_wall_points(empty, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(empty, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
 }
 
 // White-box: the ray marcher's type-specialised sampler must equal VolumeView::sample() bit for
 // bit, so that the wall points are defined by the public sampling semantics.
 #include <cstring>
 
-#include "../engine/src/trilinear.h"
 #include "../engine/src/random.h"
+#include "../engine/src/trilinear.h"
 
 namespace {
 
@@ -218,7 +228,8 @@ void check_sampler(VoxelType type, uint64_t seed) {
   std::vector<T> buf(size_t(n0 * n1 * n2));
   for (T& v : buf) v = T(double(rng.next_u64() % 200) - (T(-1) < T(0) ? 100.0 : 0.0));
   std::vector<const unsigned char*> sl;
-  for (int64_t k = 0; k < n2; ++k) sl.push_back(reinterpret_cast<const unsigned char*>(&buf[size_t(k * n0 * n1)]));
+  for (int64_t k = 0; k < n2; ++k)
+    sl.push_back(reinterpret_cast<const unsigned char*>(&buf[size_t(k * n0 * n1)]));
   const float gain[4] = {1.0f, 0.9f, 1.13f, 1.01f};
   for (int variant = 0; variant < 4; ++variant) {
     VolumeView v;
@@ -269,17 +280,22 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
         double v = -900 + 80 * (rng.uniform() - 0.5);
         const double dx = i - 20.0, dy = j - 30.0;  // tube along k, radius 5, wall to 7
         const double r = std::sqrt(dx * dx + dy * dy);
-        if (r < 5) v = -1000;
-        else if (r < 7) v = 20;
+        if (r < 5)
+          v = -1000;
+        else if (r < 7)
+          v = 20;
         const double ex = i - 50.0, ez = k - 20.0;  // tube along j, radius 3, wall to 4.5
         const double s = std::sqrt(ex * ex + ez * ez);
-        if (s < 3) v = -1000;
-        else if (s < 4.5) v = 30;
+        if (s < 3)
+          v = -1000;
+        else if (s < 4.5)
+          v = 30;
         if (rng.uniform() < 0.0005) v = 200;
         vox[size_t((k * n1 + j) * n0 + i)] = int16_t(v);
       }
   std::vector<const unsigned char*> sl;
-  for (int64_t k = 0; k < n2; ++k) sl.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n0 * n1)]));
+  for (int64_t k = 0; k < n2; ++k)
+    sl.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n0 * n1)]));
   std::vector<float> gain(static_cast<size_t>(n2));
   for (size_t k = 0; k < gain.size(); ++k) gain[k] = float(1.0 + 0.02 * std::sin(double(k)));
   VolumeView v;
@@ -290,7 +306,8 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
   v.slice_gain = gain.data();
   std::vector<CorePoint> cores;
   for (int n = 0; n < 40; ++n) {
-    const double q[3] = {20 + 2 * (rng.uniform() - 0.5), 30 + 2 * (rng.uniform() - 0.5), 44 * rng.uniform()};
+    const double q[3] = {20 + 2 * (rng.uniform() - 0.5), 30 + 2 * (rng.uniform() - 0.5),
+                         44 * rng.uniform()};
     cores.push_back(core_at(q, -500.0f, float(n)));
   }
   for (int n = 0; n < 40; ++n) {
@@ -308,7 +325,8 @@ TEST_CASE("empty-space skipping leaves the wall points bit-identical") {
   REQUIRE(plain.size() > 4000);
   size_t long_rays = 0;
   for (size_t i = 0; i < plain.size(); ++i) {
-    REQUIRE((plain[i].x == skipped[i].x && plain[i].y == skipped[i].y && plain[i].z == skipped[i].z));
+    REQUIRE(
+        (plain[i].x == skipped[i].x && plain[i].y == skipped[i].y && plain[i].z == skipped[i].z));
     long_rays += std::fabs(plain[i].x - 35.0f) > 20.0f;  // far from the start: crossed dark blocks
   }
   CHECK(long_rays > 200);
@@ -338,7 +356,8 @@ TEST_CASE("rays longer than the bound from the core point's component size are d
   REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &out).ok());
   CHECK(out.size() == 150);
   p.ray_length_factor = -1;
-  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
 }
 
 namespace {
@@ -346,7 +365,8 @@ namespace {
 // A thin blurred airway wall: lumen -1000 HU inside R, a Gaussian bump peaking at -400 HU at
 // R + 0.8 mm, lung at -860 HU beyond (the values of a small bronchus at 1.25 mm voxels).
 double thin_wall_profile(double r, double R) {
-  const double lung = r < R ? -1000.0 : -1000.0 + 140.0 * (1.0 - std::exp(-(r - R) * (r - R) / 2.0));
+  const double lung =
+      r < R ? -1000.0 : -1000.0 + 140.0 * (1.0 - std::exp(-(r - R) * (r - R) / 2.0));
   const double d = (r - R - 0.8) / 1.1;
   return lung + 600.0 * std::exp(-0.5 * d * d);
 }
@@ -363,7 +383,9 @@ double half_max_radius(const Phantom& ph, const WallPoint& w, float threshold, d
   const double phys[3] = {(w.x - c[0]) * sp[0], (w.y - c[1]) * sp[1], (w.z - c[2]) * sp[2]};
   const double len = std::sqrt(phys[0] * phys[0] + phys[1] * phys[1] + phys[2] * phys[2]);
   const double d[3] = {phys[0] / len / sp[0], phys[1] / len / sp[1], phys[2] / len / sp[2]};
-  auto value = [&](double t) { return double(ph.view.sample(c[0] + t * d[0], c[1] + t * d[1], c[2] + t * d[2])); };
+  auto value = [&](double t) {
+    return double(ph.view.sample(c[0] + t * d[0], c[1] + t * d[1], c[2] + t * d[2]));
+  };
   const double dt = 1e-3;  // mm
   double t = 0, low = value(0);
   while (value(t) < threshold) low = std::min(low, value(t)), t += dt;

@@ -69,7 +69,8 @@ double tet_circumradius(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3&
   // Circumcentre offset from a: (|u|^2 (v x w) + |v|^2 (w x u) + |w|^2 (u x v)) / (2 det).
   const Vec3 vw = cross(v, w), wu = cross(w, u), uv = cross(u, v);
   const double uu = dot(u, u), vv = dot(v, v), ww = dot(w, w);
-  const Vec3 o = {(uu * vw.x + vv * wu.x + ww * uv.x) / (2 * det), (uu * vw.y + vv * wu.y + ww * uv.y) / (2 * det),
+  const Vec3 o = {(uu * vw.x + vv * wu.x + ww * uv.x) / (2 * det),
+                  (uu * vw.y + vv * wu.y + ww * uv.y) / (2 * det),
                   (uu * vw.z + vv * wu.z + ww * uv.z) / (2 * det)};
   return std::sqrt(dot(o, o));
 }
@@ -95,10 +96,11 @@ class Carver {
                       "carve: geometry.spacing[" + std::to_string(a) + "] is not positive");
     for (size_t k = 0; k < tets_.tet_v.size(); ++k) {
       AIRTREE_FAIL_IF(tets_.tet_v[k] >= count_, StatusCode::kInvalidArgument,
-                      "carve: tet_v[" + std::to_string(k) + "] = " +
-                          std::to_string(tets_.tet_v[k]) + " is not a point index");
+                      "carve: tet_v[" + std::to_string(k) +
+                          "] = " + std::to_string(tets_.tet_v[k]) + " is not a point index");
       const uint32_t n = tets_.tet_n[k];
-      AIRTREE_FAIL_IF(n != kNoIndex && n != kOmittedTet && n >= tet_count_, StatusCode::kInvalidArgument,
+      AIRTREE_FAIL_IF(n != kNoIndex && n != kOmittedTet && n >= tet_count_,
+                      StatusCode::kInvalidArgument,
                       "carve: tet_n[" + std::to_string(k) + "] is not a tetrahedron index");
       has_omitted_ = has_omitted_ || n == kOmittedTet;
     }
@@ -124,8 +126,8 @@ class Carver {
     return orient3d(v[0], v[1], v[2], v[3]);
   }
   bool degenerate(double vol, const double lambda[4]) const {
-    const double s = std::fabs(lambda[0]) + std::fabs(lambda[1]) + std::fabs(lambda[2]) +
-                     std::fabs(lambda[3]);
+    const double s =
+        std::fabs(lambda[0]) + std::fabs(lambda[1]) + std::fabs(lambda[2]) + std::fabs(lambda[3]);
     return !(vol > 1e-12 * s);
   }
   bool contains(size_t t, const Vec3& q) const {
@@ -180,13 +182,12 @@ class Carver {
     AIRTREE_TRY(validate());
     if (has_omitted_) {
       const double bound = tets_.omitted_radius_mm;
-      AIRTREE_FAIL_IF(!(bound > 0) || !(params.max_tet_radius_mm > 0) ||
-                          params.max_tet_radius_mm > bound,
-                      StatusCode::kInvalidArgument,
-                      "carve: the tetrahedralization leaves out tetrahedra wider than " +
-                          std::to_string(bound) + " mm, but max_tet_radius_mm = " +
-                          std::to_string(params.max_tet_radius_mm) +
-                          " (must be > 0 and at most that)");
+      AIRTREE_FAIL_IF(
+          !(bound > 0) || !(params.max_tet_radius_mm > 0) || params.max_tet_radius_mm > bound,
+          StatusCode::kInvalidArgument,
+          "carve: the tetrahedralization leaves out tetrahedra wider than " +
+              std::to_string(bound) + " mm, but max_tet_radius_mm = " +
+              std::to_string(params.max_tet_radius_mm) + " (must be > 0 and at most that)");
     }
     AIRTREE_FAIL_IF(seeds_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
                     "carve: seeds_ijk size is not a multiple of 3");
@@ -226,7 +227,8 @@ class Carver {
         }
       }
       if (cls_[t] == kBoundary || !(r_max > 0)) continue;
-      const double r = tet_circumradius(tet_point(t, 0), tet_point(t, 1), tet_point(t, 2), tet_point(t, 3));
+      const double r =
+          tet_circumradius(tet_point(t, 0), tet_point(t, 1), tet_point(t, 2), tet_point(t, 3));
       if (std::isfinite(r) && r > r_max) {
         cls_[t] = kBoundary;
         ++st->boundary_tets;
@@ -238,7 +240,8 @@ class Carver {
 
   // O: tetrahedra holding a seed. The walk starts at a tetrahedron incident to the vertex
   // nearest the seed.
-  Status classify_seeds(const std::vector<float>& seeds_ijk, detail::StageTicker* ticker, CarveStats* st) {
+  Status classify_seeds(const std::vector<float>& seeds_ijk, detail::StageTicker* ticker,
+                        CarveStats* st) {
     std::vector<uint32_t> incident(count_, kNoIndex);
     for (size_t t = 0; t < tet_count_; ++t)
       for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
@@ -292,9 +295,15 @@ class Carver {
     uint32_t o_first = kNoIndex;
     for (size_t t = 0; t < tet_count_; ++t) {
       if (cls_[t] == kAirway) {
-        if (o_first == kNoIndex) o_first = uint32_t(t); else sets_.unite(o_first, uint32_t(t));
+        if (o_first == kNoIndex)
+          o_first = uint32_t(t);
+        else
+          sets_.unite(o_first, uint32_t(t));
       } else if (cls_[t] == kBoundary) {
-        if (b_first_ == kNoIndex) b_first_ = uint32_t(t); else sets_.unite(b_first_, uint32_t(t));
+        if (b_first_ == kNoIndex)
+          b_first_ = uint32_t(t);
+        else
+          sets_.unite(b_first_, uint32_t(t));
       }
     }
     cls_[sets_.find(o_first)] = kAirway;
@@ -313,19 +322,23 @@ class Carver {
       for (int i = 0; i < 4; ++i) {
         const uint32_t n = tets_.tet_n[4 * t + i];
         if (n == kNoIndex || n < t) continue;
-        const double r = circumradius(tet_point(t, kFaceVerts[i][0]), tet_point(t, kFaceVerts[i][1]),
-                                      tet_point(t, kFaceVerts[i][2]));
+        const double r =
+            circumradius(tet_point(t, kFaceVerts[i][0]), tet_point(t, kFaceVerts[i][1]),
+                         tet_point(t, kFaceVerts[i][2]));
         faces.push_back({r, 4 * uint64_t(t) + uint64_t(i)});
       }
     }
     AIRTREE_TRY(detail::sort_with_ticks(
-        &faces, [](const Face& a, const Face& b) { return a.r != b.r ? a.r > b.r : a.code < b.code; }, ticker,
-        2 * uint64_t(tet_count_), total_));
+        &faces,
+        [](const Face& a, const Face& b) { return a.r != b.r ? a.r > b.r : a.code < b.code; },
+        ticker, 2 * uint64_t(tet_count_), total_));
     AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
     const uint32_t limit = params.size_limit;
     const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
     const double limit_radius =
-        params.limit_radius_mm > 0 && max_spacing <= params.limit_max_spacing_mm ? params.limit_radius_mm : 0.0;
+        params.limit_radius_mm > 0 && max_spacing <= params.limit_max_spacing_mm
+            ? params.limit_radius_mm
+            : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
@@ -392,8 +405,8 @@ class Carver {
 
   // The output: the largest edge-connected component of the initial reconstruction (or all of
   // it), vertices compacted in order of first use.
-  Status keep_component(const std::vector<uint32_t>& tris, bool largest_only, detail::StageTicker* ticker,
-                        TriMesh* mesh, CarveStats* st) const {
+  Status keep_component(const std::vector<uint32_t>& tris, bool largest_only,
+                        detail::StageTicker* ticker, TriMesh* mesh, CarveStats* st) const {
     const size_t tri_count = tris.size() / 3;
     struct Edge {
       uint32_t a, b, tri;
@@ -407,8 +420,8 @@ class Carver {
     }
     // Stable: equal edges keep their triangle order, as the components need no more.
     AIRTREE_TRY(detail::sort_with_ticks(
-        &edges, [](const Edge& x, const Edge& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; }, ticker,
-        6 * uint64_t(tet_count_), total_));
+        &edges, [](const Edge& x, const Edge& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; },
+        ticker, 6 * uint64_t(tet_count_), total_));
     DisjointSet comps(tri_count);
     for (size_t e = 1; e < edges.size(); ++e)
       if (edges[e].a == edges[e - 1].a && edges[e].b == edges[e - 1].b)
@@ -423,7 +436,8 @@ class Carver {
       if (seen[r]) continue;
       seen[r] = 1;
       ++st->components;
-      if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root)) best_root = r;
+      if (best_root == kNoIndex || comps.size_of_root(r) > comps.size_of_root(best_root))
+        best_root = r;
     }
     mesh->vertices.clear();
     mesh->triangles.clear();
@@ -450,8 +464,8 @@ class Carver {
   const Tetrahedralization& tets_;
   size_t tet_count_;
   double scale_[3];
-  uint64_t total_ = 1;          // progress units of the whole carving
-  std::vector<uint8_t> cls_;    // kUnclassified / kAirway / kBoundary (at set roots)
+  uint64_t total_ = 1;        // progress units of the whole carving
+  std::vector<uint8_t> cls_;  // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;
   uint32_t b_first_ = kNoIndex;  // a tetrahedron of B
   bool has_omitted_ = false;     // some tet_n is kOmittedTet (then B has a virtual member)
@@ -464,7 +478,8 @@ void carve_seed_points(const std::vector<CorePoint>& filtered, size_t count,
   const size_t n = std::min(filtered.size(), count);
   seeds_ijk->clear();
   seeds_ijk->reserve(3 * n);
-  for (size_t i = 0; i < n; ++i) seeds_ijk->insert(seeds_ijk->end(), {filtered[i].x, filtered[i].y, filtered[i].z});
+  for (size_t i = 0; i < n; ++i)
+    seeds_ijk->insert(seeds_ijk->end(), {filtered[i].x, filtered[i].y, filtered[i].z});
 }
 
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,

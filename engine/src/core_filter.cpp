@@ -13,8 +13,8 @@
 #include <string>
 
 #include "kdtree.h"
-#include "random.h"
 #include "points_parallel.h"
+#include "random.h"
 #include "segment_distance.h"
 
 namespace airtree {
@@ -29,8 +29,8 @@ int64_t default_selected_count(uint64_t voxel_count) noexcept {
 namespace {
 
 bool finite_point(const CorePoint& p) noexcept {
-  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(p.uncertainty) &&
-         std::isfinite(p.threshold);
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) &&
+         std::isfinite(p.uncertainty) && std::isfinite(p.threshold);
 }
 
 // (uncertainty, then the canonical order of sort_core_points_canonical, then input index):
@@ -52,17 +52,21 @@ struct ByUncertainty {
   }
 };
 
-Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const CoreFilterParams& p) {
+Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
+                const CoreFilterParams& p) {
   for (int a = 0; a < 3; ++a)
-    AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
-                    "core filter: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
+    AIRTREE_FAIL_IF(
+        !(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
+        "core filter: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
   AIRTREE_FAIL_IF(p.selected_count < 0, StatusCode::kInvalidArgument,
                   "core filter: selected_count = " + std::to_string(p.selected_count));
   AIRTREE_FAIL_IF(p.directions < 1 || p.directions > 1000000, StatusCode::kInvalidArgument,
                   "core filter: directions = " + std::to_string(p.directions));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_length) && p.streak_length > 0), StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_length) && p.streak_length > 0),
+                  StatusCode::kInvalidArgument,
                   "core filter: streak_length = " + std::to_string(p.streak_length));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0), StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0),
+                  StatusCode::kInvalidArgument,
                   "core filter: streak_epsilon = " + std::to_string(p.streak_epsilon));
   AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
@@ -70,21 +74,24 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g, const
                   "core filter: " + std::to_string(in.size()) + " points");
   for (size_t i = 0; i < in.size(); ++i)
     AIRTREE_FAIL_IF(!finite_point(in[i]), StatusCode::kInvalidArgument,
-                    "core filter: point " + std::to_string(i) + " has a non-finite coordinate, uncertainty or threshold");
+                    "core filter: point " + std::to_string(i) +
+                        " has a non-finite coordinate, uncertainty or threshold");
   return Status::Ok();
 }
 
-Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, const CoreFilterParams& p,
-                   const Execution& exec, std::vector<CorePoint>* out) {
+Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
+                   const CoreFilterParams& p, const Execution& exec, std::vector<CorePoint>* out) {
   AIRTREE_TRY(validate(in, g, p));
   out->clear();
-  const int64_t k_want = p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
+  const int64_t k_want =
+      p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
   const size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
 
   std::vector<uint32_t> order(in.size());
   std::iota(order.begin(), order.end(), 0u);
   if (k < order.size()) {
-    std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(), ByUncertainty{&in});
+    std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(),
+                      ByUncertainty{&in});
     order.resize(k);
   } else {
     std::sort(order.begin(), order.end(), ByUncertainty{&in});
@@ -112,37 +119,40 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
   // with the same distance function as KdTree::count_near_segment, hence the same counts.
   const uint64_t seed = derive_stage_seed(exec.seed, 1);
   const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
-  AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress, "core filter",
-                                      [&](size_t b, size_t e) {
-    std::vector<uint32_t> cand;
-    std::vector<float> cxyz;
-    for (size_t s = b; s < e; ++s) {
-      Rng rng(seed, s);
-      const float* q = &xyz[3 * s];
-      cand.clear();
-      tree.radius_search(q, reach * reach, &cand);
-      cxyz.resize(3 * cand.size());
-      for (size_t c = 0; c < cand.size(); ++c)
-        for (int a = 0; a < 3; ++a) cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
-      size_t best = 0;
-      float end[3] = {q[0], q[1], q[2]};
-      for (int t = 0; t < p.directions; ++t) {
-        double d[3];
-        rng.unit_vector(d);
-        const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
-                              float(q[2] + lambda * d[2])};
-        const detail::SegmentRef seg(q, tip);
-        size_t count = 0;
-        for (size_t c = 0; c < cand.size(); ++c) count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
-        if (count > best) {  // first best direction wins ties
-          best = count;
-          end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
-        }
-      }
-      best_count[s] = uint32_t(best);
-      for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
-    }
-  }));
+  AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress,
+                                      "core filter", [&](size_t b, size_t e) {
+                                        std::vector<uint32_t> cand;
+                                        std::vector<float> cxyz;
+                                        for (size_t s = b; s < e; ++s) {
+                                          Rng rng(seed, s);
+                                          const float* q = &xyz[3 * s];
+                                          cand.clear();
+                                          tree.radius_search(q, reach * reach, &cand);
+                                          cxyz.resize(3 * cand.size());
+                                          for (size_t c = 0; c < cand.size(); ++c)
+                                            for (int a = 0; a < 3; ++a)
+                                              cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
+                                          size_t best = 0;
+                                          float end[3] = {q[0], q[1], q[2]};
+                                          for (int t = 0; t < p.directions; ++t) {
+                                            double d[3];
+                                            rng.unit_vector(d);
+                                            const float tip[3] = {float(q[0] + lambda * d[0]),
+                                                                  float(q[1] + lambda * d[1]),
+                                                                  float(q[2] + lambda * d[2])};
+                                            const detail::SegmentRef seg(q, tip);
+                                            size_t count = 0;
+                                            for (size_t c = 0; c < cand.size(); ++c)
+                                              count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
+                                            if (count > best) {  // first best direction wins ties
+                                              best = count;
+                                              end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
+                                            }
+                                          }
+                                          best_count[s] = uint32_t(best);
+                                          for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
+                                        }
+                                      }));
 
   // Marking is cheap (one query per accepted point) and done serially, so no shared writes.
   std::vector<uint8_t> marked(k, 0);
@@ -166,7 +176,8 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g, co
 Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
                           const CoreFilterParams& params, const Execution& exec,
                           std::vector<CorePoint>* out) {
-  if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "core filter: out is null");
+  if (out == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, "core filter: out is null");
   try {
     return filter_impl(in, geometry, params, exec, out);
   } catch (const std::bad_alloc&) {

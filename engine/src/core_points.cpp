@@ -8,12 +8,12 @@
 #include "airtree/core_points.h"
 
 #include <algorithm>
-#include <cstdio>
-#include <cmath>
-#include <limits>
 #include <atomic>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <new>
 #include <string>
 #include <system_error>
@@ -96,16 +96,33 @@ void read_span(const VolumeView& vol, int64_t j, int64_t k, int64_t i0, int64_t 
   const bool swap = vol.big_endian != host_big_endian();
   const double g = vol.slice_gain ? double(vol.slice_gain[k]) : 1.0;
   const float a = float(vol.slope * g);
-  const float b = vol.slice_gain ? float((vol.intercept + 1024.0) * g - 1024.0) : float(vol.intercept);
+  const float b =
+      vol.slice_gain ? float((vol.intercept + 1024.0) * g - 1024.0) : float(vol.intercept);
   switch (vol.type) {
-    case VoxelType::kU8: scatter_span<uint8_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kI8: scatter_span<int8_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kU16: scatter_span<uint16_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kI16: scatter_span<int16_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kU32: scatter_span<uint32_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kI32: scatter_span<int32_t>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kF32: scatter_span<float>(p, n, swap, a, b, out, stride); break;
-    case VoxelType::kF64: scatter_span<double>(p, n, swap, a, b, out, stride); break;
+    case VoxelType::kU8:
+      scatter_span<uint8_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kI8:
+      scatter_span<int8_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kU16:
+      scatter_span<uint16_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kI16:
+      scatter_span<int16_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kU32:
+      scatter_span<uint32_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kI32:
+      scatter_span<int32_t>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kF32:
+      scatter_span<float>(p, n, swap, a, b, out, stride);
+      break;
+    case VoxelType::kF64:
+      scatter_span<double>(p, n, swap, a, b, out, stride);
+      break;
   }
 }
 
@@ -132,7 +149,8 @@ void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body,
   std::atomic<int64_t> next{0};
   auto loop = [&](Worker& w) {
     try {
-      for (int64_t s; !poll->cancelled.load(std::memory_order_relaxed) && (s = next.fetch_add(1)) < count;) {
+      for (int64_t s;
+           !poll->cancelled.load(std::memory_order_relaxed) && (s = next.fetch_add(1)) < count;) {
         body(w, s);
         if (&w == &workers[0] && !poll->ticker->report_if_due(poll->done, poll->total).ok())
           poll->cancelled.store(true, std::memory_order_relaxed);
@@ -157,11 +175,17 @@ void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body,
 inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
   CorePoint c;
   if (o == kSlicePerpK) {
-    c.x = q.u; c.y = q.v; c.z = float(s);
+    c.x = q.u;
+    c.y = q.v;
+    c.z = float(s);
   } else if (o == kSlicePerpJ) {
-    c.x = q.u; c.y = float(s); c.z = q.v;
+    c.x = q.u;
+    c.y = float(s);
+    c.z = q.v;
   } else {
-    c.x = float(s); c.y = q.u; c.z = q.v;
+    c.x = float(s);
+    c.y = q.u;
+    c.z = q.v;
   }
   c.uncertainty = q.uncertainty;
   c.threshold = q.threshold;
@@ -170,15 +194,17 @@ inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
   return c;
 }
 
-void process_slice(Worker& w, const float* image, int width, int height, float upper, float stop_above,
-                   int o, int64_t s, size_t max_points, uint64_t max_size, uint32_t min_size) {
+void process_slice(Worker& w, const float* image, int width, int height, float upper,
+                   float stop_above, int o, int64_t s, size_t max_points, uint64_t max_size,
+                   uint32_t min_size) {
   w.slice_points.clear();
   w.topology.reset(image, width, height);
   w.topology.run(upper, &w.slice_points, stop_above);
   if (max_size > 0 || min_size > 1)
     w.slice_points.erase(std::remove_if(w.slice_points.begin(), w.slice_points.end(),
                                         [&](const SliceCorePoint& q) {
-                                          return (max_size > 0 && q.size > max_size) || q.size < min_size;
+                                          return (max_size > 0 && q.size > max_size) ||
+                                                 q.size < min_size;
                                         }),
                          w.slice_points.end());
   const size_t need = w.points.size() + w.slice_points.size();
@@ -198,24 +224,27 @@ std::string megabytes(uint64_t bytes) {
   return buf;
 }
 
-Status run_core_points(const VolumeView& vol, const CorePointParams& params,
-                       const Execution& exec, std::vector<CorePoint>* out) {
+Status run_core_points(const VolumeView& vol, const CorePointParams& params, const Execution& exec,
+                       std::vector<CorePoint>* out) {
   const int64_t* d = vol.geometry.dims;
   const int threads = std::min(exec.thread_count(), 256);
   const Progress& progress = exec.progress;
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
   const size_t max_points = size_t(std::min<uint64_t>(params.max_points, uint64_t(1) << 40));
-  const float stop_above = std::isfinite(params.stop_above_hu) ? params.stop_above_hu
-                                                                : std::numeric_limits<float>::infinity();
+  const float stop_above = std::isfinite(params.stop_above_hu)
+                               ? params.stop_above_hu
+                               : std::numeric_limits<float>::infinity();
   // Largest admissible component per orientation, in pixels (0 = no limit).
   uint64_t max_size[3] = {0, 0, 0};
   // Smallest admitted component per orientation (pixels): min_component_area_mm2 over the pixel area.
   uint32_t min_size[3] = {0, 0, 0};
   for (int o = 0; o < 3; ++o) {
-    const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] * vol.geometry.spacing[2] /
-                              vol.geometry.spacing[o];
-    const double max_spacing = std::max(vol.geometry.spacing[0], std::max(vol.geometry.spacing[1], vol.geometry.spacing[2]));
-    if (params.min_component_area_mm2 > 0 && pixel_area > 0 && max_spacing <= params.min_area_max_spacing_mm)
+    const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] *
+                              vol.geometry.spacing[2] / vol.geometry.spacing[o];
+    const double max_spacing = std::max(vol.geometry.spacing[0],
+                                        std::max(vol.geometry.spacing[1], vol.geometry.spacing[2]));
+    if (params.min_component_area_mm2 > 0 && pixel_area > 0 &&
+        max_spacing <= params.min_area_max_spacing_mm)
       min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
   }
   if (params.max_component_area_mm2 > 0)
@@ -244,8 +273,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
     const size_t need = size_t(threads) * (scratch + slice_bytes);
     AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
                     "core points: a memory budget of " + megabytes(params.memory_budget_bytes) +
-                        " cannot hold one " + std::to_string(width) + "x" +
-                        std::to_string(height) + " slice per thread (needs " + megabytes(need) + ")");
+                        " cannot hold one " + std::to_string(width) + "x" + std::to_string(height) +
+                        " slice per thread (needs " + megabytes(need) + ")");
     int64_t block;
     std::vector<float> slab;
     if (o == kSlicePerpI) {
@@ -264,29 +293,41 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params,
       if (o == kSlicePerpI) {
         // One pass over the volume fills the slab: slice b holds (u = j, v = k) of i = s0 + b.
         float* sl = slab.data();
-        parallel_for(workers, d[2], [&](Worker&, int64_t k) {
-          for (int64_t j = 0; j < d[1]; ++j)
-            read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
-        }, &poll);
-        parallel_for(workers, count, [&](Worker& w, int64_t b) {
-          process_slice(w, sl + size_t(b) * pixels, int(width), int(height), params.airway_max_hu,
-                        stop_above, o, s0 + b, max_points, max_size[o], min_size[o]);
-        }, &poll);
+        parallel_for(
+            workers, d[2],
+            [&](Worker&, int64_t k) {
+              for (int64_t j = 0; j < d[1]; ++j)
+                read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
+            },
+            &poll);
+        parallel_for(
+            workers, count,
+            [&](Worker& w, int64_t b) {
+              process_slice(w, sl + size_t(b) * pixels, int(width), int(height),
+                            params.airway_max_hu, stop_above, o, s0 + b, max_points, max_size[o],
+                            min_size[o]);
+            },
+            &poll);
       } else {
-        parallel_for(workers, count, [&](Worker& w, int64_t b) {
-          const int64_t s = s0 + b;
-          if (o == kSlicePerpK) {
-            vol.read_slice(s, w.image.data());
-          } else {
-            for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
-          }
-          process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
-                        stop_above, o, s, max_points, max_size[o], min_size[o]);
-        }, &poll);
+        parallel_for(
+            workers, count,
+            [&](Worker& w, int64_t b) {
+              const int64_t s = s0 + b;
+              if (o == kSlicePerpK) {
+                vol.read_slice(s, w.image.data());
+              } else {
+                for (int64_t k = 0; k < d[2]; ++k)
+                  vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
+              }
+              process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
+                            stop_above, o, s, max_points, max_size[o], min_size[o]);
+            },
+            &poll);
       }
       for (const Worker& w : workers)
         if (w.failed) throw std::bad_alloc();
-      if (poll.cancelled.load()) return Status::Error(StatusCode::kCancelled, "core points: cancelled");
+      if (poll.cancelled.load())
+        return Status::Error(StatusCode::kCancelled, "core points: cancelled");
       done += uint64_t(count);
       AIRTREE_TRY(ticker.report(done, total));
     }
@@ -322,8 +363,9 @@ Status compute_core_points(const VolumeView& volume, const CorePointParams& para
   const int64_t* d = volume.geometry.dims;
   AIRTREE_FAIL_IF(d[0] <= 0 || d[1] <= 0 || d[2] <= 0 || volume.slices == nullptr,
                   StatusCode::kInvalidArgument, "core points: empty volume");
-  AIRTREE_FAIL_IF(d[0] > (int64_t(1) << 15) || d[1] > (int64_t(1) << 15) || d[2] > (int64_t(1) << 15),
-                  StatusCode::kLimitExceeded, "core points: a dimension exceeds 32768");
+  AIRTREE_FAIL_IF(
+      d[0] > (int64_t(1) << 15) || d[1] > (int64_t(1) << 15) || d[2] > (int64_t(1) << 15),
+      StatusCode::kLimitExceeded, "core points: a dimension exceeds 32768");
   try {
     return run_core_points(volume, params, exec, out);
   } catch (const std::bad_alloc&) {

@@ -19,10 +19,10 @@ namespace {
 
 // The 27 cell offsets ordered by distance class: own cell, 6 faces, 12 edges, 8 corners.
 constexpr int kNeighbours[27][3] = {
-    {0, 0, 0},    {0, 0, -1},  {0, -1, 0},  {-1, 0, 0},  {1, 0, 0},   {0, 1, 0},   {0, 0, 1},
-    {0, -1, -1},  {-1, 0, -1}, {1, 0, -1},  {0, 1, -1},  {-1, -1, 0}, {1, -1, 0},  {-1, 1, 0},
-    {1, 1, 0},    {0, -1, 1},  {-1, 0, 1},  {1, 0, 1},   {0, 1, 1},   {-1, -1, -1}, {1, -1, -1},
-    {-1, 1, -1},  {1, 1, -1},  {-1, -1, 1}, {1, -1, 1},  {-1, 1, 1},  {1, 1, 1}};
+    {0, 0, 0},   {0, 0, -1},  {0, -1, 0},  {-1, 0, 0}, {1, 0, 0},   {0, 1, 0},    {0, 0, 1},
+    {0, -1, -1}, {-1, 0, -1}, {1, 0, -1},  {0, 1, -1}, {-1, -1, 0}, {1, -1, 0},   {-1, 1, 0},
+    {1, 1, 0},   {0, -1, 1},  {-1, 0, 1},  {1, 0, 1},  {0, 1, 1},   {-1, -1, -1}, {1, -1, -1},
+    {-1, 1, -1}, {1, 1, -1},  {-1, -1, 1}, {1, -1, 1}, {-1, 1, 1},  {1, 1, 1}};
 
 // Radii come in classes: class c holds kept points with r_u in [r0 2^c, r0 2^(c+1)), r0 the grid
 // radius, and has its own hash with cells of r0 2^(c+1) (a hair more), so a point closer than
@@ -35,18 +35,21 @@ struct RadiusClass {
   bool used = false;
 };
 
-Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, const DecimateParams& p,
-                     const Progress& progress, std::vector<WallPoint>* out) {
+Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g,
+                     const DecimateParams& p, const Progress& progress,
+                     std::vector<WallPoint>* out) {
   detail::StageTicker ticker(progress, Stage::kDecimate);
   const uint64_t total = 2 * uint64_t(in.size()) + 1;
   AIRTREE_TRY(ticker.report(0, total));
   for (int a = 0; a < 3; ++a)
-    AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
-                    "decimate: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
+    AIRTREE_FAIL_IF(
+        !(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
+        "decimate: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
   const double r0 = p.decimate_radius * g.mean_spacing();
   AIRTREE_FAIL_IF(!(std::isfinite(r0) && r0 > 0), StatusCode::kInvalidArgument,
                   "decimate: decimate_radius = " + std::to_string(p.decimate_radius));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.feature_fraction) && p.feature_fraction >= 0), StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(!(std::isfinite(p.feature_fraction) && p.feature_fraction >= 0),
+                  StatusCode::kInvalidArgument,
                   "decimate: feature_fraction = " + std::to_string(p.feature_fraction));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX) / 2, StatusCode::kLimitExceeded,
                   "decimate: " + std::to_string(in.size()) + " points");
@@ -54,18 +57,22 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   for (size_t i = 0; i < in.size(); ++i) {
     AIRTREE_FAIL_IF(!std::isfinite(in[i].uncertainty), StatusCode::kInvalidArgument,
                     "decimate: point " + std::to_string(i) + " has a non-finite uncertainty");
-    AIRTREE_FAIL_IF(!(std::isfinite(in[i].feature_mm) && in[i].feature_mm >= 0), StatusCode::kInvalidArgument,
-                    "decimate: point " + std::to_string(i) + " has feature size " + std::to_string(in[i].feature_mm));
+    AIRTREE_FAIL_IF(!(std::isfinite(in[i].feature_mm) && in[i].feature_mm >= 0),
+                    StatusCode::kInvalidArgument,
+                    "decimate: point " + std::to_string(i) + " has feature size " +
+                        std::to_string(in[i].feature_mm));
     const float c[3] = {in[i].x, in[i].y, in[i].z};
     // Within 2^20 grid radii of the origin: every class's cell coordinates then fit the hash.
     for (int a = 0; a < 3; ++a)
-      AIRTREE_FAIL_IF(!(std::fabs(double(c[a]) * g.spacing[a] / r0) < double(detail::VoxelHash::kMaxCell) - 1),
-                      StatusCode::kInvalidArgument,
-                      "decimate: point " + std::to_string(i) + " is non-finite or more than 2^20 radii out");
+      AIRTREE_FAIL_IF(
+          !(std::fabs(double(c[a]) * g.spacing[a] / r0) < double(detail::VoxelHash::kMaxCell) - 1),
+          StatusCode::kInvalidArgument,
+          "decimate: point " + std::to_string(i) + " is non-finite or more than 2^20 radii out");
     max_feature = std::max(max_feature, double(in[i].feature_mm));
   }
   int class_count = 1;
-  while (class_count < kClasses && std::ldexp(r0, class_count) <= p.feature_fraction * max_feature) ++class_count;
+  while (class_count < kClasses && std::ldexp(r0, class_count) <= p.feature_fraction * max_feature)
+    ++class_count;
   std::vector<RadiusClass> classes(static_cast<size_t>(class_count));
   for (int c = 0; c < class_count; ++c) {
     classes[c].cell = std::ldexp(r0, c + 1) * (1.0 + 1e-9);
@@ -75,8 +82,8 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
   std::vector<uint32_t> order(in.size());
   std::iota(order.begin(), order.end(), 0u);
   AIRTREE_TRY(detail::sort_with_ticks(
-      &order, [&in](uint32_t a, uint32_t b) { return in[a].uncertainty < in[b].uncertainty; }, &ticker,
-      in.size(), total));
+      &order, [&in](uint32_t a, uint32_t b) { return in[a].uncertainty < in[b].uncertainty; },
+      &ticker, in.size(), total));
 
   // Kept points: physical coordinates, squared radius, and a per-cell singly linked list (head in
   // the hash of the point's class).
@@ -112,8 +119,8 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g, 
         double g2 = 0;
         for (int a = 0; a < 3; ++a) g2 += d[a] < 0 ? gap_lo[a] : d[a] > 0 ? gap_hi[a] : 0.0;
         if (g2 >= std::fmin(rc.max_r2, r2)) continue;
-        for (uint32_t k = rc.hash.find(c[0] + d[0], c[1] + d[1], c[2] + d[2]); k != detail::VoxelHash::kEmpty;
-             k = next[k]) {
+        for (uint32_t k = rc.hash.find(c[0] + d[0], c[1] + d[1], c[2] + d[2]);
+             k != detail::VoxelHash::kEmpty; k = next[k]) {
           const double* q = &kept_xyz[3 * size_t(k)];
           const double ex = px[0] - q[0], ey = px[1] - q[1], ez = px[2] - q[2];
           if (ex * ex + ey * ey + ez * ez < std::fmin(kept_r2[k], r2)) {

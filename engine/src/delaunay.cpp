@@ -46,17 +46,17 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <functional>
-#include <mutex>
-#include <thread>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <new>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "airtree/delaunay.h"
@@ -120,7 +120,8 @@ class QhullSink {
   }
   void on_message() {
     if (qh_ == nullptr) return;
-    if (hook_.vertices) hook_.vertices->store(uint64_t(std::max(0, qh_->num_vertices)), std::memory_order_relaxed);
+    if (hook_.vertices)
+      hook_.vertices->store(uint64_t(std::max(0, qh_->num_vertices)), std::memory_order_relaxed);
     bool stop = hook_.cancel && hook_.cancel->load(std::memory_order_relaxed);
     if (!stop && hook_.poll && !hook_.poll()) {
       stop = true;
@@ -288,8 +289,9 @@ Status qhull_error(int exitcode, const QhullSink& sink) {
     case qh_ERRsingular:
     case qh_ERRprec:
     case qh_ERRinput:
-      return Status::Error(StatusCode::kInvalidArgument,
-                           "delaunay: degenerate input (all points coplanar or nearly so?): qhull: " + msg);
+      return Status::Error(
+          StatusCode::kInvalidArgument,
+          "delaunay: degenerate input (all points coplanar or nearly so?): qhull: " + msg);
     case qh_ERRmem:
       return Status::Error(StatusCode::kLimitExceeded, "delaunay: qhull: " + msg);
     default:
@@ -352,8 +354,8 @@ Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<
     for (int i = 0; i < 4; ++i) {
       fv[i] = static_cast<vertexT*>(facet->vertices->e[i].p);
       const ptrdiff_t off = fv[i]->point - first_point;
-      AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= n,
-                      StatusCode::kInternal, "delaunay: qhull vertex outside the input points");
+      AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= n, StatusCode::kInternal,
+                      "delaunay: qhull vertex outside the input points");
       tv[4 * t + i] = uint32_t(off / dim);
     }
     // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i
@@ -402,13 +404,18 @@ Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<
   long long agree = 0, disagree = 0;
   for (size_t t = 0; t < tet_count; ++t) {
     if (std::fabs(vol[t]) <= degenerate_tol) continue;
-    if ((vol[t] > 0) == (toporient[t] != 0)) ++agree; else ++disagree;
+    if ((vol[t] > 0) == (toporient[t] != 0))
+      ++agree;
+    else
+      ++disagree;
   }
   const bool top_means_positive = agree >= disagree;
   for (size_t t = 0; t < tet_count; ++t) {
     bool positive;
-    if (std::fabs(vol[t]) > degenerate_tol) positive = vol[t] > 0;
-    else positive = (toporient[t] != 0) == top_means_positive;
+    if (std::fabs(vol[t]) > degenerate_tol)
+      positive = vol[t] > 0;
+    else
+      positive = (toporient[t] != 0) == top_means_positive;
     if (!positive) {
       std::swap(tv[4 * t], tv[4 * t + 1]);
       std::swap(tn[4 * t], tn[4 * t + 1]);
@@ -495,7 +502,8 @@ void perturb(const float* xyz, Prepared* pr, double amount) {
   for (size_t q = 0; q < pr->count(); ++q) {
     uint32_t bits[3];
     std::memcpy(bits, &xyz[3 * size_t(pr->original[q])], sizeof bits);
-    const uint64_t h = mix64((uint64_t(bits[0]) << 32 | bits[1]) ^ mix64(bits[2] + 0x9e3779b97f4a7c15ULL));
+    const uint64_t h =
+        mix64((uint64_t(bits[0]) << 32 | bits[1]) ^ mix64(bits[2] + 0x9e3779b97f4a7c15ULL));
     for (int a = 0; a < 3; ++a) {
       const double u = double(mix64(h + uint64_t(a)) >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
       pr->pts[3 * q + a] += amount * (2 * u - 1);
@@ -517,9 +525,12 @@ __attribute__((noinline)) bool circumsphere(const coordT* pts, const uint32_t* v
     w[k] = pts[3 * size_t(s[2]) + k] - a[k];
     x[k] = pts[3 * size_t(s[3]) + k] - a[k];
   }
-  const double wx[3] = {w[1] * x[2] - w[2] * x[1], w[2] * x[0] - w[0] * x[2], w[0] * x[1] - w[1] * x[0]};
-  const double xu[3] = {x[1] * u[2] - x[2] * u[1], x[2] * u[0] - x[0] * u[2], x[0] * u[1] - x[1] * u[0]};
-  const double uw[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+  const double wx[3] = {w[1] * x[2] - w[2] * x[1], w[2] * x[0] - w[0] * x[2],
+                        w[0] * x[1] - w[1] * x[0]};
+  const double xu[3] = {x[1] * u[2] - x[2] * u[1], x[2] * u[0] - x[0] * u[2],
+                        x[0] * u[1] - x[1] * u[0]};
+  const double uw[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                        u[0] * w[1] - u[1] * w[0]};
   const double det = u[0] * wx[0] + u[1] * wx[1] + u[2] * wx[2];
   if (!(det != 0)) return false;
   const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
@@ -589,7 +600,8 @@ class KdSplit {
         return px != py ? px < py : x < y;
       });
       split = pts_[3 * size_t(b[m]) + axis];
-      mid = std::partition(b, e, [pts, axis, split](uint32_t x) { return pts[3 * size_t(x) + axis] < split; });
+      mid = std::partition(
+          b, e, [pts, axis, split](uint32_t x) { return pts[3 * size_t(x) + axis] < split; });
     }
     if (mid == b || mid == e) {  // one block (or points that cannot be split)
       nodes_[me].block = int(boxes_.size());
@@ -708,7 +720,8 @@ Status qhull_hull_faces(const Prepared& pr, const std::vector<uint32_t>& ids,
   qhT* qh = session.get();
   AIRTREE_FAIL_IF(qh == nullptr, StatusCode::kLimitExceeded, "delaunay: cannot allocate Qhull");
   char options[] = "qhull Qt";
-  const int exitcode = qh_new_qhull(qh, 3, int(ids.size()), local.data(), False, options, nullptr, err.get());
+  const int exitcode =
+      qh_new_qhull(qh, 3, int(ids.size()), local.data(), False, options, nullptr, err.get());
   if (exitcode != 0) return qhull_error(exitcode, err);
   const pointT* first_point = qh->first_point;
   facetT* facet;
@@ -718,7 +731,8 @@ Status qhull_hull_faces(const Prepared& pr, const std::vector<uint32_t>& ids,
     std::array<uint32_t, 3> f;
     for (int i = 0; i < 3; ++i) {
       const ptrdiff_t off = static_cast<vertexT*>(facet->vertices->e[i].p)->point - first_point;
-      AIRTREE_FAIL_IF(off < 0 || off % 3 != 0 || size_t(off / 3) >= ids.size(), StatusCode::kInternal,
+      AIRTREE_FAIL_IF(off < 0 || off % 3 != 0 || size_t(off / 3) >= ids.size(),
+                      StatusCode::kInternal,
                       "delaunay: qhull hull vertex outside the input points");
       f[i] = ids[size_t(off / 3)];
     }
@@ -769,7 +783,8 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
   int threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
   if (exec.memory_limit_bytes > 0) {
     const uint64_t per_block = 2560 * uint64_t(max_points) + 1;
-    threads = int(std::max<uint64_t>(1, std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block)));
+    threads = int(std::max<uint64_t>(
+        1, std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block)));
   }
   if (stats) stats->blocks_in_flight = size_t(threads);
   const uint64_t total = 4 * uint64_t(total_points);
@@ -879,7 +894,8 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
     std::vector<CrossFace>().swap(r.cross);
     std::vector<uint32_t>().swap(r.hull_vertices);
   }
-  AIRTREE_FAIL_IF(!poller.report(3 * uint64_t(total_points), total), StatusCode::kCancelled, "delaunay: cancelled");
+  AIRTREE_FAIL_IF(!poller.report(3 * uint64_t(total_points), total), StatusCode::kCancelled,
+                  "delaunay: cancelled");
   std::sort(cross.begin(), cross.end(), [](const CrossFace& a, const CrossFace& b) {
     if (a.v[0] != b.v[0]) return a.v[0] < b.v[0];
     if (a.v[1] != b.v[1]) return a.v[1] < b.v[1];
@@ -914,7 +930,8 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
     // hull's vertices are hull vertices of every block holding them, so the blocks' hull vertices
     // suffice.
     std::sort(hull_vertices.begin(), hull_vertices.end());
-    hull_vertices.erase(std::unique(hull_vertices.begin(), hull_vertices.end()), hull_vertices.end());
+    hull_vertices.erase(std::unique(hull_vertices.begin(), hull_vertices.end()),
+                        hull_vertices.end());
     std::vector<std::array<uint32_t, 3>> hull;
     if (!qhull_hull_faces(pr, hull_vertices, &hull).ok()) {
       *fall_back = true;
@@ -954,7 +971,8 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
   out->omitted_radius_mm = 0;
   if (stats) *stats = DelaunayStats{};
   const double margin = params.block_margin_mm;
-  AIRTREE_FAIL_IF(std::isnan(margin) || std::isinf(margin) || margin < 0, StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(std::isnan(margin) || std::isinf(margin) || margin < 0,
+                  StatusCode::kInvalidArgument,
                   "delaunay: block_margin_mm = " + std::to_string(margin));
   Prepared pr;
   AIRTREE_TRY(prepare(xyz, count, scale, &pr));

@@ -25,8 +25,10 @@ inline float sq(float v) noexcept { return v * v; }
 inline float box_dist2(const float lo[3], const float hi[3], const float q[3]) noexcept {
   float d = 0;
   for (int a = 0; a < 3; ++a) {
-    if (q[a] < lo[a]) d += sq(lo[a] - q[a]);
-    else if (q[a] > hi[a]) d += sq(q[a] - hi[a]);
+    if (q[a] < lo[a])
+      d += sq(lo[a] - q[a]);
+    else if (q[a] > hi[a])
+      d += sq(q[a] - hi[a]);
   }
   return d;
 }
@@ -38,8 +40,8 @@ inline float point_dist2(const float* p, const float q[3]) noexcept {
 // A query segment with the bounds used for pruning.
 struct Segment {
   detail::SegmentRef ref;
-  float mid[3], ball2;   // ball around the midpoint that contains every accepted point
-  float lo[3], hi[3];    // bounding box of the segment, grown by eps
+  float mid[3], ball2;  // ball around the midpoint that contains every accepted point
+  float lo[3], hi[3];   // bounding box of the segment, grown by eps
 };
 
 Segment make_segment(const float a[3], const float b[3], float eps2) noexcept {
@@ -113,7 +115,9 @@ uint32_t KdTree::build_node(uint32_t begin, uint32_t end, int depth) {
     const uint32_t mid = begin + (end - begin) / 2;
     const float* c = xyz_.data();
     std::nth_element(perm_.begin() + begin, perm_.begin() + mid, perm_.begin() + end,
-                     [c, axis](uint32_t x, uint32_t y) { return c[3 * size_t(x) + axis] < c[3 * size_t(y) + axis]; });
+                     [c, axis](uint32_t x, uint32_t y) {
+                       return c[3 * size_t(x) + axis] < c[3 * size_t(y) + axis];
+                     });
     n.left = build_node(begin, mid, depth + 1);
     n.right = build_node(mid, end, depth + 1);
   }
@@ -141,7 +145,10 @@ void KdTree::radius_search(const float q[3], float radius2, std::vector<uint32_t
 
 bool KdTree::nearest(const float q[3], uint32_t* index, float* dist2) const {
   if (count_ == 0) return false;
-  struct Entry { uint32_t node; float d2; };
+  struct Entry {
+    uint32_t node;
+    float d2;
+  };
   Entry stack[kStackSize];
   int top = 0;
   stack[top++] = {0, box_dist2(nodes_[0].lo, nodes_[0].hi, q)};

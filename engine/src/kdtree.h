@@ -34,13 +34,13 @@ class KdTree {
 
  private:
   struct Node {
-    float lo[3], hi[3];     // bounding box of the node's points
-    uint32_t begin, end;    // range in perm_
-    uint32_t left, right;   // child nodes, 0 for a leaf (root is node 0, never a child)
+    float lo[3], hi[3];    // bounding box of the node's points
+    uint32_t begin, end;   // range in perm_
+    uint32_t left, right;  // child nodes, 0 for a leaf (root is node 0, never a child)
   };
   size_t count_ = 0;
-  std::vector<float> xyz_;       // 3*count, in permuted order
-  std::vector<uint32_t> perm_;   // permuted position -> original index
+  std::vector<float> xyz_;      // 3*count, in permuted order
+  std::vector<uint32_t> perm_;  // permuted position -> original index
   std::vector<Node> nodes_;
   uint32_t build_node(uint32_t begin, uint32_t end, int depth);
 };

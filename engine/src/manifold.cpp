@@ -19,7 +19,9 @@ struct Vec {
 };
 Vec sub(const Vec& a, const Vec& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 double dot(const Vec& a, const Vec& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-Vec cross(const Vec& a, const Vec& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+Vec cross(const Vec& a, const Vec& b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 
 struct HalfEdge {
   uint32_t lo, hi;  // the undirected edge
@@ -32,17 +34,20 @@ Status run(TriMesh* m, ManifoldStats* st) {
   for (size_t k = 0; k < tri.size(); ++k)
     AIRTREE_FAIL_IF(tri[k] >= nv, StatusCode::kInvalidArgument,
                     "manifold: triangle index " + std::to_string(tri[k]) + " out of range");
-  AIRTREE_FAIL_IF(3 * nt >= size_t(kNoIndex), StatusCode::kLimitExceeded, "manifold: too many triangles");
+  AIRTREE_FAIL_IF(3 * nt >= size_t(kNoIndex), StatusCode::kLimitExceeded,
+                  "manifold: too many triangles");
   const auto from = [&](uint32_t h) { return tri[h]; };
   const auto to = [&](uint32_t h) { return tri[3 * (h / 3) + (h % 3 + 1) % 3]; };
   const auto opposite = [&](uint32_t h) { return tri[3 * (h / 3) + (h % 3 + 2) % 3]; };
   const auto pos = [&](uint32_t v) {
-    return Vec{m->vertices[3 * size_t(v)], m->vertices[3 * size_t(v) + 1], m->vertices[3 * size_t(v) + 2]};
+    return Vec{m->vertices[3 * size_t(v)], m->vertices[3 * size_t(v) + 1],
+               m->vertices[3 * size_t(v) + 2]};
   };
 
   // Half-edges grouped by undirected edge.
   std::vector<HalfEdge> hes(3 * nt);
-  for (uint32_t h = 0; h < 3 * nt; ++h) hes[h] = {std::min(from(h), to(h)), std::max(from(h), to(h)), h};
+  for (uint32_t h = 0; h < 3 * nt; ++h)
+    hes[h] = {std::min(from(h), to(h)), std::max(from(h), to(h)), h};
   std::sort(hes.begin(), hes.end(), [](const HalfEdge& a, const HalfEdge& b) {
     return a.lo != b.lo ? a.lo < b.lo : a.hi != b.hi ? a.hi < b.hi : a.h < b.h;
   });
@@ -58,7 +63,8 @@ Status run(TriMesh* m, ManifoldStats* st) {
     while (e < hes.size() && hes[e].lo == hes[b].lo && hes[e].hi == hes[b].hi) ++e;
     const uint32_t lo = hes[b].lo, hi = hes[b].hi;
     if (e - b == 2) {
-      if (from(hes[b].h) != from(hes[b + 1].h)) twin[hes[b].h] = hes[b + 1].h, twin[hes[b + 1].h] = hes[b].h;
+      if (from(hes[b].h) != from(hes[b + 1].h))
+        twin[hes[b].h] = hes[b + 1].h, twin[hes[b + 1].h] = hes[b].h;
     } else if (e - b > 2) {
       ++st->nonmanifold_edges;
       // Around the axis u = lo -> hi: a triangle whose half-edge runs against u bounds, on its
@@ -71,11 +77,13 @@ Status run(TriMesh* m, ManifoldStats* st) {
         const Vec d = sub(pos(opposite(hes[k].h)), a);
         spokes.push_back({std::atan2(dot(d, y), dot(d, x)), hes[k].h, from(hes[k].h) == lo});
       }
-      std::sort(spokes.begin(), spokes.end(),
-                [](const Spoke& p, const Spoke& q) { return p.angle != q.angle ? p.angle < q.angle : p.h < q.h; });
+      std::sort(spokes.begin(), spokes.end(), [](const Spoke& p, const Spoke& q) {
+        return p.angle != q.angle ? p.angle < q.angle : p.h < q.h;
+      });
       const size_t n = spokes.size();
       bool alternating = n % 2 == 0;
-      for (size_t k = 0; k < n && alternating; ++k) alternating = spokes[k].along != spokes[(k + 1) % n].along;
+      for (size_t k = 0; k < n && alternating; ++k)
+        alternating = spokes[k].along != spokes[(k + 1) % n].along;
       if (alternating) {
         for (size_t k = 0; k < n; ++k) {
           if (spokes[k].along) continue;
@@ -121,8 +129,9 @@ Status run(TriMesh* m, ManifoldStats* st) {
         fan_vertex[r] = v;
       } else {
         fan_vertex[r] = uint32_t(m->vertices.size() / 3);
-        m->vertices.insert(m->vertices.end(), {m->vertices[3 * size_t(v)], m->vertices[3 * size_t(v) + 1],
-                                               m->vertices[3 * size_t(v) + 2]});
+        m->vertices.insert(m->vertices.end(),
+                           {m->vertices[3 * size_t(v)], m->vertices[3 * size_t(v) + 1],
+                            m->vertices[3 * size_t(v) + 2]});
         ++st->split_vertices;
       }
     }

@@ -66,7 +66,8 @@ MeshStats mesh_stats(const TriMesh& mesh, const VolumeGeometry& geometry) {
     for (size_t e = 0; e < edges.size();) {
       size_t f = e;
       int64_t balance = 0;
-      while (f < edges.size() && (edges[f] >> 1) == (edges[e] >> 1)) balance += (edges[f++] & 1) ? 1 : -1;
+      while (f < edges.size() && (edges[f] >> 1) == (edges[e] >> 1))
+        balance += (edges[f++] & 1) ? 1 : -1;
       closed &= balance == 0;
       manifold &= (f - e) == 2;
       e = f;

@@ -17,10 +17,11 @@ namespace airtree {
 namespace {
 
 // Bytes per item, measured on the bundled CT and phantoms (rounded up): the estimate errs high.
-constexpr uint64_t kCoreBytes = sizeof(CorePoint) * 2;           // vector growth
+constexpr uint64_t kCoreBytes = sizeof(CorePoint) * 2;  // vector growth
 constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
-constexpr uint64_t kDelaunayBytesPerPoint = 2300;  // Qhull facets + our tets + carving (measured ~2.1 KB)
-constexpr uint64_t kCoreFractionOfVoxels = 40;                    // at most 1 core point / 40 voxels
+constexpr uint64_t kDelaunayBytesPerPoint =
+    2300;  // Qhull facets + our tets + carving (measured ~2.1 KB)
+constexpr uint64_t kCoreFractionOfVoxels = 40;  // at most 1 core point / 40 voxels
 
 Status check_limit(const Execution& exec, uint64_t need, const char* stage) {
   if (exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes)
@@ -47,12 +48,13 @@ class Pipeline {
                     std::string("reconstruct: last_stage cannot be ") + stage_name(p_.last_stage));
     // A copy: the host may release the volume (and its view) in params.volume_done.
     g_ = input.geometry;
-    AIRTREE_FAIL_IF(g_.dims[0] < 2 || g_.dims[1] < 2 || g_.dims[2] < 2, StatusCode::kNoAirway,
-                    "the volume is a single voxel thick along an axis: no airway tree can be traced");
+    AIRTREE_FAIL_IF(
+        g_.dims[0] < 2 || g_.dims[1] < 2 || g_.dims[2] < 2, StatusCode::kNoAirway,
+        "the volume is a single voxel thick along an axis: no airway tree can be traced");
     AIRTREE_FAIL_IF(p_.seed_points_ijk.size() % 3 != 0, StatusCode::kInvalidArgument,
                     "reconstruct: seed_points_ijk must hold 3 floats per seed");
-    AIRTREE_FAIL_IF(p_.seed_count < 1 && p_.seed_points_ijk.empty(),
-                    StatusCode::kInvalidArgument, "reconstruct: seed_count must be at least 1");
+    AIRTREE_FAIL_IF(p_.seed_count < 1 && p_.seed_points_ijk.empty(), StatusCode::kInvalidArgument,
+                    "reconstruct: seed_count must be at least 1");
     exec_.threads = exec_.thread_count();  // resolved once for every stage
     AIRTREE_TRY(check_finite(input));
 
@@ -95,7 +97,8 @@ class Pipeline {
       AIRTREE_TRY(ticker.report_if_due(0, uint64_t(g_.dims[2])));
     }
     AIRTREE_FAIL_IF(bad != 0, StatusCode::kInvalidInput,
-                    "volume: " + std::to_string(bad) + " NaN or infinite voxels (the reconstruction needs finite intensities)");
+                    "volume: " + std::to_string(bad) +
+                        " NaN or infinite voxels (the reconstruction needs finite intensities)");
     return Status::Ok();
   }
 
@@ -121,11 +124,13 @@ class Pipeline {
   Status core_points() {
     CorePointParams cp = p_.core;
     if (exec_.memory_limit_bytes != 0)
-      cp.memory_budget_bytes = std::min<uint64_t>(cp.memory_budget_bytes, exec_.memory_limit_bytes / 4);
+      cp.memory_budget_bytes =
+          std::min<uint64_t>(cp.memory_budget_bytes, exec_.memory_limit_bytes / 4);
     AIRTREE_TRY(check_limit(exec_, cp.memory_budget_bytes, "core points"));
     if (cp.max_points == 0 && !keep(Stage::kCorePoints))
-      cp.max_points = uint64_t(p_.filter.selected_count > 0 ? p_.filter.selected_count
-                                                            : default_selected_count(g_.voxel_count()));
+      cp.max_points =
+          uint64_t(p_.filter.selected_count > 0 ? p_.filter.selected_count
+                                                : default_selected_count(g_.voxel_count()));
     const auto t0 = Clock::now();
     Status s = compute_core_points(volume_, cp, exec_, &core_);
     if (s.code == StatusCode::kLimitExceeded && exec_.memory_limit_bytes != 0)
@@ -150,16 +155,19 @@ class Pipeline {
     AIRTREE_FAIL_IF(filtered_.empty(), StatusCode::kNoAirway,
                     "no core point survived the filter: no streak of at least " +
                         std::to_string(p_.filter.streak_min_count + 1) + " aligned core points");
-    if (!p_.seed_points_ijk.empty()) r_->seeds_ijk = p_.seed_points_ijk;
-    else carve_seed_points(filtered_, size_t(p_.seed_count), &r_->seeds_ijk);
+    if (!p_.seed_points_ijk.empty())
+      r_->seeds_ijk = p_.seed_points_ijk;
+    else
+      carve_seed_points(filtered_, size_t(p_.seed_count), &r_->seeds_ijk);
     if (done(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     return Status::Ok();
   }
 
   // [III-C] wall points: the last read of voxels.
   Status wall_points() {
-    AIRTREE_TRY(check_limit(exec_, uint64_t(filtered_.size()) * uint64_t(std::max(0, p_.wall.rays)) * kWallBytes,
-                            "wall points"));
+    AIRTREE_TRY(check_limit(
+        exec_, uint64_t(filtered_.size()) * uint64_t(std::max(0, p_.wall.rays)) * kWallBytes,
+        "wall points"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(compute_wall_points(volume_, filtered_, p_.wall, exec_, &wall_));
     // The self-check's image classes, over the box the surface can reach (its vertices are wall
@@ -194,14 +202,16 @@ class Pipeline {
 
   // [III-D] Delaunay of the decimated wall points and the frame.
   Status delaunay() {
-    AIRTREE_TRY(check_limit(exec_, uint64_t(decimated_.size()) * kDelaunayBytesPerPoint, "delaunay"));
+    AIRTREE_TRY(
+        check_limit(exec_, uint64_t(decimated_.size()) * kDelaunayBytesPerPoint, "delaunay"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(delaunay_input_points(decimated_, g_, &xyz_));
     // Blocks in parallel (issue 12): a margin of max_tet_radius_mm keeps every tetrahedron the
     // carving does not put in B as oversized, so the carved surface is the one of a single call.
     DelaunayParams dp;
     dp.block_margin_mm = p_.carve.max_tet_radius_mm;
-    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, dp, exec_, &tets_, nullptr));
+    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, dp, exec_, &tets_,
+                                        nullptr));
     r_->tet_count = tets_.tet_count();
     record(Stage::kDelaunay, t0, decimated_.size(), tets_.tet_count());
     if (keep(Stage::kDecimate)) r_->decimated_points = std::move(decimated_);
@@ -225,7 +235,8 @@ class Pipeline {
       r_->delaunay_points = std::move(xyz_);
       r_->tets = std::move(tets_);
     }
-    AIRTREE_FAIL_IF(r_->mesh.triangle_count() == 0, StatusCode::kNoAirway, "the carved surface is empty");
+    AIRTREE_FAIL_IF(r_->mesh.triangle_count() == 0, StatusCode::kNoAirway,
+                    "the carved surface is empty");
     return Status::Ok();
   }
 
@@ -243,7 +254,8 @@ class Pipeline {
     if (!exec_.progress.report(Stage::kTree, 0, 1))
       return Status::Error(StatusCode::kCancelled, "tree: cancelled");
     const auto t0 = Clock::now();
-    AIRTREE_TRY(analyze_tree(r_->mesh, g_, p_.tree, &r_->tree, p_.tree.measure_in_image ? &volume_ : nullptr));
+    AIRTREE_TRY(analyze_tree(r_->mesh, g_, p_.tree, &r_->tree,
+                             p_.tree.measure_in_image ? &volume_ : nullptr));
     record(Stage::kTree, t0, r_->mesh.triangle_count(), r_->tree.branches.size());
     if (!exec_.progress.report(Stage::kTree, 1, 1))
       return Status::Error(StatusCode::kCancelled, "tree: cancelled");
@@ -280,9 +292,10 @@ class Pipeline {
 
 }  // namespace
 
-Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
-                   const Execution& exec, ReconstructResult* result) {
-  if (result == nullptr) return Status::Error(StatusCode::kInvalidArgument, "reconstruct: result is null");
+Status reconstruct(const VolumeView& volume, const ReconstructParams& params, const Execution& exec,
+                   ReconstructResult* result) {
+  if (result == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, "reconstruct: result is null");
   *result = ReconstructResult{};
   try {
     Pipeline pipeline(params, exec, result);
@@ -297,7 +310,8 @@ Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
 uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructParams& p,
                                      const Execution& exec) {
   const uint64_t voxels = g.voxel_count();
-  const int64_t k = p.filter.selected_count > 0 ? p.filter.selected_count : default_selected_count(voxels);
+  const int64_t k =
+      p.filter.selected_count > 0 ? p.filter.selected_count : default_selected_count(voxels);
   // Core points are bounded by K (at most 2K per thread before each trim), unless all are kept.
   const uint64_t threads = uint64_t(exec.thread_count());
   const uint64_t core = p.keep_intermediates ? voxels / kCoreFractionOfVoxels * kCoreBytes
@@ -305,7 +319,8 @@ uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructP
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;
   // Decimation kept 15 % of K x rays on the phantoms (25-105 M voxels) and on LIDC-IDRI-0001;
   // a sixth errs high.
-  const uint64_t delaunay = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6 * kDelaunayBytesPerPoint;
+  const uint64_t delaunay =
+      uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6 * kDelaunayBytesPerPoint;
   const uint64_t check = p.check.enabled ? voxels / 4 : 0;  // self-check classes (2 bits per voxel)
   return p.core.memory_budget_bytes + core + std::max(wall, delaunay) + check;
 }

@@ -26,8 +26,10 @@ namespace detail {
 template <typename Fn>
 Status parallel_chunks(size_t count, int threads, Stage stage, const Progress& progress,
                        const char* what, Fn&& fn) {
-  if (count == 0) return progress.report(stage, 0, 0) ? Status::Ok()
-                                                      : Status::Error(StatusCode::kCancelled, std::string(what) + ": cancelled");
+  if (count == 0)
+    return progress.report(stage, 0, 0)
+               ? Status::Ok()
+               : Status::Error(StatusCode::kCancelled, std::string(what) + ": cancelled");
   // At most ~256 chunks keeps progress calls within "a few hundred"; at least 16 items per chunk.
   const size_t chunk = std::max<size_t>(16, (count + 255) / 256);
   const size_t chunk_count = (count + chunk - 1) / chunk;
@@ -53,7 +55,8 @@ Status parallel_chunks(size_t count, int threads, Stage stage, const Progress& p
       done.fetch_add(e - b, std::memory_order_release);
     }
   };
-  const int extra = std::max(0, std::min<int>(threads, int(std::min<size_t>(chunk_count, 256))) - 1);
+  const int extra =
+      std::max(0, std::min<int>(threads, int(std::min<size_t>(chunk_count, 256))) - 1);
   std::vector<std::thread> pool;
   bool spawn_failed = false;
   try {
@@ -83,8 +86,10 @@ Status parallel_chunks(size_t count, int threads, Stage stage, const Progress& p
     }
   }
   for (auto& t : pool) t.join();
-  if (spawn_failed) return Status::Error(StatusCode::kInternal, std::string(what) + ": cannot start a thread");
-  if (oom.load()) return Status::Error(StatusCode::kLimitExceeded, std::string(what) + ": out of memory");
+  if (spawn_failed)
+    return Status::Error(StatusCode::kInternal, std::string(what) + ": cannot start a thread");
+  if (oom.load())
+    return Status::Error(StatusCode::kLimitExceeded, std::string(what) + ": out of memory");
   if (cancelled) return Status::Error(StatusCode::kCancelled, std::string(what) + ": cancelled");
   if (!progress.report(stage, count, count))
     return Status::Error(StatusCode::kCancelled, std::string(what) + ": cancelled");

@@ -33,9 +33,9 @@ Status run(const TriMesh& mesh, const VolumeGeometry& g, std::vector<uint8_t>* m
                   "rasterize: " + std::to_string(voxels) + " voxels exceed the mask limit");
   const size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   for (size_t k = 0; k < 3 * nt; ++k)
-    AIRTREE_FAIL_IF(mesh.triangles[k] >= nv, StatusCode::kInvalidArgument,
-                    "rasterize: triangle index " + std::to_string(mesh.triangles[k]) +
-                        " out of range");
+    AIRTREE_FAIL_IF(
+        mesh.triangles[k] >= nv, StatusCode::kInvalidArgument,
+        "rasterize: triangle index " + std::to_string(mesh.triangles[k]) + " out of range");
   mask->assign(size_t(voxels), 0);
   const int64_t nx = g.dims[0], ny = g.dims[1], nz = g.dims[2];
 

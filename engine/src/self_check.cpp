@@ -31,16 +31,20 @@ std::string number(double v, const char* fmt = "%.1f") {
 std::string failed_rule(const SelfCheck& c, const SelfCheckParams& p) {
   if (p.max_bright_share > 0 && c.bright_share > p.max_bright_share)
     return "the reconstruction is " + percent(c.bright_share) + " tissue (brighter than " +
-           number(p.bright_hu, "%.0f") + " HU; at most " + percent(p.max_bright_share) + "): not an airway tree";
+           number(p.bright_hu, "%.0f") + " HU; at most " + percent(p.max_bright_share) +
+           "): not an airway tree";
   if (p.min_dark_share > 0 && c.dark_share < p.min_dark_share)
     return "only " + percent(c.dark_share) + " of the reconstruction is air (darker than " +
-           number(p.dark_hu, "%.0f") + " HU; at least " + percent(p.min_dark_share) + "): not an airway lumen";
+           number(p.dark_hu, "%.0f") + " HU; at least " + percent(p.min_dark_share) +
+           "): not an airway lumen";
   if (p.min_lumen_share > 0 && c.lumen_share < p.min_lumen_share)
-    return "only " + percent(c.lumen_share) + " of the reconstruction is darker than " + number(p.lumen_hu, "%.0f") +
-           " HU (at least " + percent(p.min_lumen_share) + "): it is lung parenchyma, not airway lumen";
+    return "only " + percent(c.lumen_share) + " of the reconstruction is darker than " +
+           number(p.lumen_hu, "%.0f") + " HU (at least " + percent(p.min_lumen_share) +
+           "): it is lung parenchyma, not airway lumen";
   if (p.max_edge_gap_mm > 0 && c.edge_gap_mm > p.max_edge_gap_mm)
-    return "the reconstruction stays " + number(c.edge_gap_mm) + " mm from every edge of the field of view (at most " +
-           number(p.max_edge_gap_mm) + " mm): a closed pocket, not a tree entering the scan";
+    return "the reconstruction stays " + number(c.edge_gap_mm) +
+           " mm from every edge of the field of view (at most " + number(p.max_edge_gap_mm) +
+           " mm): a closed pocket, not a tree entering the scan";
   if (p.min_volume_ml > 0 && c.volume_ml < p.min_volume_ml)
     return "the reconstruction encloses " + number(c.volume_ml, "%.2f") + " mL (at least " +
            number(p.min_volume_ml) + " mL for an airway tree)";
@@ -48,8 +52,9 @@ std::string failed_rule(const SelfCheck& c, const SelfCheckParams& p) {
     return "the reconstruction encloses " + number(c.volume_ml, "%.0f") + " mL (at most " +
            number(p.max_volume_ml, "%.0f") + " mL for an airway tree): it has leaked";
   if (p.min_surface_to_volume > 0 && c.surface_to_volume < p.min_surface_to_volume)
-    return "the reconstruction is a compact blob (surface/volume " + number(c.surface_to_volume, "%.3f") +
-           " per mm; at least " + number(p.min_surface_to_volume, "%.2f") + " for airways)";
+    return "the reconstruction is a compact blob (surface/volume " +
+           number(c.surface_to_volume, "%.3f") + " per mm; at least " +
+           number(p.min_surface_to_volume, "%.2f") + " for airways)";
   return std::string();
 }
 
@@ -94,9 +99,9 @@ Status classify_intensities(const VolumeView& volume, const std::vector<WallPoin
       for (int64_t i = 0; i < out->dims[0]; ++i, ++v) {
         const float hu = volume.hu(out->lo[0] + i, out->lo[1] + j, out->lo[2] + k);
         const int c = hu < params.lumen_hu && hu < params.dark_hu ? 3
-                      : hu < params.dark_hu                         ? 1
-                      : hu > params.bright_hu                       ? 2
-                                                                    : 0;
+                      : hu < params.dark_hu                       ? 1
+                      : hu > params.bright_hu                     ? 2
+                                                                  : 0;
         out->bits[size_t(v >> 2)] |= uint8_t(c << (2 * (v & 3)));
       }
     }
@@ -123,7 +128,8 @@ Status self_check(const TriMesh& mesh, const IntensityClasses& classes, const Vo
     }
   double gap = mesh.vertex_count() ? INFINITY : 0.0;
   for (int a = 0; a < 3 && mesh.vertex_count(); ++a)
-    gap = std::min(gap, std::max(0.0, std::min(lo[a], double(g.dims[a] - 1) - hi[a])) * g.spacing[a]);
+    gap =
+        std::min(gap, std::max(0.0, std::min(lo[a], double(g.dims[a] - 1) - hi[a])) * g.spacing[a]);
   out->edge_gap_mm = gap;
 
   // Image classes of the enclosed voxels: the mesh scan-converted on the classes' box.

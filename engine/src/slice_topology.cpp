@@ -31,9 +31,16 @@ constexpr RingTable make_ring_table() {
     for (int j = 0; j < 8; ++j) {
       if (j % 2 == 0) {
         const int d = (j + 7) % 8, e1 = (j + 6) % 8, e2 = j;
-        if ((m >> d) & 1) { cov[j] = true; rb[j] = d; }
-        else if ((m >> e1) & 1) { cov[j] = true; rb[j] = e1; }
-        else if ((m >> e2) & 1) { cov[j] = true; rb[j] = e2; }
+        if ((m >> d) & 1) {
+          cov[j] = true;
+          rb[j] = d;
+        } else if ((m >> e1) & 1) {
+          cov[j] = true;
+          rb[j] = e1;
+        } else if ((m >> e2) & 1) {
+          cov[j] = true;
+          rb[j] = e2;
+        }
       } else if ((m >> (j - 1)) & 1) {
         cov[j] = true;
         rb[j] = j - 1;
@@ -146,23 +153,62 @@ AIRTREE_ALWAYS_INLINE ContourSums contribution(double q0, double q1, double q2, 
                                                unsigned m) noexcept {
   ContourSums c;
   switch (m & 15u) {
-    case 0: break;
-    case 15: c.a0 = 1; break;
-    case 1: c = single_vertex(q0, q1, q3); break;
-    case 2: c = single_vertex(q1, q2, q0); break;
-    case 4: c = single_vertex(q2, q3, q1); break;
-    case 8: c = single_vertex(q3, q0, q2); break;
-    case 14: c.a0 = 1; cut_corner(q0, q1, q3, &c); break;
-    case 13: c.a0 = 1; cut_corner(q1, q2, q0, &c); break;
-    case 11: c.a0 = 1; cut_corner(q2, q3, q1, &c); break;
-    case 7: c.a0 = 1; cut_corner(q3, q0, q2, &c); break;
-    case 3: c = adjacent_pair(q0, q1, q2, q3); break;
-    case 6: c = adjacent_pair(q1, q2, q3, q0); break;
-    case 12: c = adjacent_pair(q2, q3, q0, q1); break;
-    case 9: c = adjacent_pair(q3, q0, q1, q2); break;
+    case 0:
+      break;
+    case 15:
+      c.a0 = 1;
+      break;
+    case 1:
+      c = single_vertex(q0, q1, q3);
+      break;
+    case 2:
+      c = single_vertex(q1, q2, q0);
+      break;
+    case 4:
+      c = single_vertex(q2, q3, q1);
+      break;
+    case 8:
+      c = single_vertex(q3, q0, q2);
+      break;
+    case 14:
+      c.a0 = 1;
+      cut_corner(q0, q1, q3, &c);
+      break;
+    case 13:
+      c.a0 = 1;
+      cut_corner(q1, q2, q0, &c);
+      break;
+    case 11:
+      c.a0 = 1;
+      cut_corner(q2, q3, q1, &c);
+      break;
+    case 7:
+      c.a0 = 1;
+      cut_corner(q3, q0, q2, &c);
+      break;
+    case 3:
+      c = adjacent_pair(q0, q1, q2, q3);
+      break;
+    case 6:
+      c = adjacent_pair(q1, q2, q3, q0);
+      break;
+    case 12:
+      c = adjacent_pair(q2, q3, q0, q1);
+      break;
+    case 9:
+      c = adjacent_pair(q3, q0, q1, q2);
+      break;
     // Saddles: F connected through the centre (8-connectivity), so both non-F corners are cut.
-    case 5: c.a0 = 1; cut_corner(q1, q0, q2, &c); cut_corner(q3, q2, q0, &c); break;
-    case 10: c.a0 = 1; cut_corner(q0, q1, q3, &c); cut_corner(q2, q1, q3, &c); break;
+    case 5:
+      c.a0 = 1;
+      cut_corner(q1, q0, q2, &c);
+      cut_corner(q3, q2, q0, &c);
+      break;
+    case 10:
+      c.a0 = 1;
+      cut_corner(q0, q1, q3, &c);
+      cut_corner(q2, q1, q3, &c);
+      break;
   }
   return c;
 }
@@ -549,7 +595,9 @@ void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out, fl
 
 uint32_t SliceTopology::root_of(uint32_t pixel) { return find(pad(pixel)); }
 int SliceTopology::holes(uint32_t pixel) { return comp_at_root(root_of(pixel)).holes; }
-bool SliceTopology::touches_border(uint32_t pixel) { return comp_at_root(root_of(pixel)).border != 0; }
+bool SliceTopology::touches_border(uint32_t pixel) {
+  return comp_at_root(root_of(pixel)).border != 0;
+}
 bool SliceTopology::tracked(uint32_t pixel) { return comp_at_root(root_of(pixel)).tracked != 0; }
 uint32_t SliceTopology::size(uint32_t pixel) { return comp_at_root(root_of(pixel)).size; }
 double SliceTopology::area(uint32_t pixel, double t) {

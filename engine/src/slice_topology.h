@@ -133,7 +133,7 @@ class SliceTopology {
   std::vector<int32_t> par_;    // padded; the frame stays kNotIn forever
   std::vector<uint32_t> next_;  // padded; next pixel of an untracked component's list
   uint64_t rebuilt_pixels_ = 0;
-  std::vector<uint32_t> order_; // padded indices in insertion order
+  std::vector<uint32_t> order_;  // padded indices in insertion order
   std::vector<uint32_t> keys_, keys_tmp_, order_tmp_, hist_;
   std::vector<Comp> comps_;
   std::vector<int32_t> free_comps_;

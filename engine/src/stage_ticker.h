@@ -54,11 +54,13 @@ class StageTicker {
 // bottom-up stable merges, so no single uninterruptible step handles more than one merge of two
 // runs. The result is std::stable_sort's (stable merges of stable runs). Progress reports `done`.
 template <typename T, typename Less>
-Status sort_with_ticks(std::vector<T>* v, Less less, StageTicker* ticker, uint64_t done, uint64_t total) {
+Status sort_with_ticks(std::vector<T>* v, Less less, StageTicker* ticker, uint64_t done,
+                       uint64_t total) {
   constexpr size_t kRun = size_t(1) << 16;
   const size_t n = v->size();
   for (size_t b = 0; b < n; b += kRun) {
-    std::stable_sort(v->begin() + std::ptrdiff_t(b), v->begin() + std::ptrdiff_t(std::min(n, b + kRun)), less);
+    std::stable_sort(v->begin() + std::ptrdiff_t(b),
+                     v->begin() + std::ptrdiff_t(std::min(n, b + kRun)), less);
     AIRTREE_TRY(ticker->report_if_due(done, total));
   }
   for (size_t width = kRun; width < n; width *= 2)

@@ -91,10 +91,10 @@ struct Slab {
 // A chain of slabs between two splits (or a split and a tip).
 struct Chain {
   std::vector<uint32_t> slabs;
-  uint32_t parent = kNone;       // chain index
+  uint32_t parent = kNone;  // chain index
   std::vector<uint32_t> children;
-  double radius_mm = 0;          // median equivalent radius of its slabs (slab volume / bin width)
-  bool merged = false;           // a short middle segment folded into its parent's branch point
+  double radius_mm = 0;  // median equivalent radius of its slabs (slab volume / bin width)
+  bool merged = false;   // a short middle segment folded into its parent's branch point
 };
 
 // Least-squares line through points: centroid and principal direction (power iteration).
@@ -125,7 +125,8 @@ bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
 }
 
 // Point nearest (least squares) to a set of lines; false when they are (nearly) parallel.
-bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us, const std::vector<double>& ws, V3* x) {
+bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us,
+                      const std::vector<double>& ws, V3* x) {
   double A[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, b[3] = {0, 0, 0};
   for (size_t l = 0; l < cs.size(); ++l) {
     const V3& u = us[l];
@@ -140,7 +141,8 @@ bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us, cons
   const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) -
                      A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
                      A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
-  if (!(std::fabs(det) > 1e-3)) return false;  // A's eigenvalues are in [0, n]: 1e-3 = near parallel
+  if (!(std::fabs(det) > 1e-3))
+    return false;  // A's eigenvalues are in [0, n]: 1e-3 = near parallel
   V3 r;
   for (int k = 0; k < 3; ++k) {
     double M[3][3];
@@ -148,7 +150,8 @@ bool nearest_to_lines(const std::vector<V3>& cs, const std::vector<V3>& us, cons
       for (int j = 0; j < 3; ++j) M[i][j] = j == k ? b[i] : A[i][j];
     r[k] = (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
             M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
-            M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) / det;
+            M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
+           det;
   }
   *x = r;
   return true;
@@ -261,7 +264,8 @@ class Sectioner {
 
 class Analyzer {
  public:
-  Analyzer(const TriMesh& mesh, const VolumeGeometry& g, const TreeParams& p, const VolumeView* image)
+  Analyzer(const TriMesh& mesh, const VolumeGeometry& g, const TreeParams& p,
+           const VolumeView* image)
       : mesh_(mesh), g_(g), p_(p), image_(image) {}
 
   Status run(AirwayTree* out) {
@@ -274,7 +278,8 @@ class Analyzer {
     merge_short(out);
     AIRTREE_FAIL_IF(chains_[0].children.empty(), StatusCode::kNoAirway,
                     "no branch point: the mesh is a blob or a single tube, not a tree (" +
-                        std::to_string(out->reached_voxels) + " lumen voxels reached from the top)");
+                        std::to_string(out->reached_voxels) +
+                        " lumen voxels reached from the top)");
     build_sectioner();
     recentre();
     centrelines();
@@ -294,10 +299,10 @@ class Analyzer {
   std::vector<V3> slab_pos_;  // slab centroids moved to the centre of the mesh section through them
   // Crop of the grid.
   int64_t lo_[3] = {0, 0, 0}, cd_[3] = {0, 0, 0};
-  double h_ = 1;  // bin width, mm
-  std::vector<int32_t> vox_;     // 3 per lumen voxel, crop ijk
-  std::vector<float> dist_;      // geodesic distance from the root, mm (inf: not reached)
-  std::vector<uint32_t> pred_;   // Dijkstra predecessor
+  double h_ = 1;                // bin width, mm
+  std::vector<int32_t> vox_;    // 3 per lumen voxel, crop ijk
+  std::vector<float> dist_;     // geodesic distance from the root, mm (inf: not reached)
+  std::vector<uint32_t> pred_;  // Dijkstra predecessor
   std::vector<uint32_t> slab_of_;
   std::vector<Slab> slabs_;
   uint32_t root_slab_ = kNone;
@@ -309,26 +314,29 @@ class Analyzer {
   std::vector<std::vector<double>> area_, radius_;
 
   Status validate() {
-    AIRTREE_FAIL_IF(mesh_.triangle_count() == 0, StatusCode::kInvalidArgument, "tree: the mesh has no triangles");
+    AIRTREE_FAIL_IF(mesh_.triangle_count() == 0, StatusCode::kInvalidArgument,
+                    "tree: the mesh has no triangles");
     const size_t nv = mesh_.vertex_count();
     for (uint32_t v : mesh_.triangles)
       AIRTREE_FAIL_IF(v >= nv, StatusCode::kInvalidArgument,
                       "tree: triangle index " + std::to_string(v) + " out of range");
     for (float x : mesh_.vertices)
-      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument, "tree: a vertex is not finite");
+      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument,
+                      "tree: a vertex is not finite");
     for (int a = 0; a < 3; ++a) {
       AIRTREE_FAIL_IF(g_.dims[a] <= 0, StatusCode::kInvalidArgument, "tree: empty grid");
-      AIRTREE_FAIL_IF(!(g_.spacing[a] > 0 && std::isfinite(g_.spacing[a])), StatusCode::kInvalidArgument,
-                      "tree: spacing is not positive");
+      AIRTREE_FAIL_IF(!(g_.spacing[a] > 0 && std::isfinite(g_.spacing[a])),
+                      StatusCode::kInvalidArgument, "tree: spacing is not positive");
     }
     AIRTREE_FAIL_IF(!(p_.spur_factor >= 0) || !(p_.merge_factor >= 0) || !(p_.root_slab_mm > 0) ||
                         !(p_.bin_mm >= 0) || !(p_.sample_mm >= 0) || p_.section_rays < 8 ||
                         p_.section_rays > 4096,
                     StatusCode::kInvalidArgument, "tree: parameters out of range");
     const MeshStats ms = mesh_stats(mesh_, g_);
-    AIRTREE_FAIL_IF(!ms.closed, StatusCode::kInvalidInput,
-                    "the mesh is not closed (some edge has no matching reverse edge): its inside is "
-                    "undefined; close it or pass the mesh airtree reconstruct writes");
+    AIRTREE_FAIL_IF(
+        !ms.closed, StatusCode::kInvalidInput,
+        "the mesh is not closed (some edge has no matching reverse edge): its inside is "
+        "undefined; close it or pass the mesh airtree reconstruct writes");
     return Status::Ok();
   }
 
@@ -342,14 +350,16 @@ class Analyzer {
       }
     uint64_t cells = 1;
     for (int a = 0; a < 3; ++a) {
-      const double l = std::max(0.0, std::floor(mn[a]) - 1), h = std::min(double(g_.dims[a] - 1), std::ceil(mx[a]) + 1);
+      const double l = std::max(0.0, std::floor(mn[a]) - 1),
+                   h = std::min(double(g_.dims[a] - 1), std::ceil(mx[a]) + 1);
       AIRTREE_FAIL_IF(!(h >= l), StatusCode::kNoAirway, "the mesh lies outside the analysis grid");
       lo_[a] = int64_t(l);
       cd_[a] = int64_t(h) - lo_[a] + 1;
       cells *= uint64_t(cd_[a]);
     }
-    AIRTREE_FAIL_IF(cells > p_.max_grid_voxels, StatusCode::kLimitExceeded,
-                    "tree: the analysis grid (" + std::to_string(cells) + " voxels) exceeds the limit");
+    AIRTREE_FAIL_IF(
+        cells > p_.max_grid_voxels, StatusCode::kLimitExceeded,
+        "tree: the analysis grid (" + std::to_string(cells) + " voxels) exceeds the limit");
     VolumeGeometry cg = g_;
     const double ijk0[3] = {double(lo_[0]), double(lo_[1]), double(lo_[2])};
     g_.index_to_world(ijk0, cg.origin);
@@ -362,7 +372,8 @@ class Analyzer {
     out->grid_voxels = mask.size();
     for (size_t v = 0; v < mask.size(); ++v) {
       if (!mask[v]) continue;
-      const int64_t i = int64_t(v) % cd_[0], j = (int64_t(v) / cd_[0]) % cd_[1], k = int64_t(v) / (cd_[0] * cd_[1]);
+      const int64_t i = int64_t(v) % cd_[0], j = (int64_t(v) / cd_[0]) % cd_[1],
+                    k = int64_t(v) / (cd_[0] * cd_[1]);
       vox_.push_back(int32_t(i));
       vox_.push_back(int32_t(j));
       vox_.push_back(int32_t(k));
@@ -371,11 +382,14 @@ class Analyzer {
     AIRTREE_FAIL_IF(vox_.size() / 3 < 27, StatusCode::kNoAirway,
                     "the mesh encloses " + std::to_string(vox_.size() / 3) +
                         " voxel centres of the analysis grid: a fragment, not an airway tree");
-    AIRTREE_FAIL_IF(vox_.size() / 3 >= size_t(kNone), StatusCode::kLimitExceeded, "tree: too many lumen voxels");
+    AIRTREE_FAIL_IF(vox_.size() / 3 >= size_t(kNone), StatusCode::kLimitExceeded,
+                    "tree: too many lumen voxels");
     return Status::Ok();
   }
 
-  uint64_t key(int64_t i, int64_t j, int64_t k) const { return uint64_t(i + cd_[0] * (j + cd_[1] * k)); }
+  uint64_t key(int64_t i, int64_t j, int64_t k) const {
+    return uint64_t(i + cd_[0] * (j + cd_[1] * k));
+  }
 
   template <typename F>
   void for_neighbours(const VoxelIndex& index, uint32_t v, F&& f) const {
@@ -394,16 +408,20 @@ class Analyzer {
   Status geodesic(AirwayTree* out) {
     const size_t n = vox_.size() / 3;
     VoxelIndex index(n);
-    for (size_t v = 0; v < n; ++v) index.insert(key(vox_[3 * v], vox_[3 * v + 1], vox_[3 * v + 2]), uint32_t(v));
+    for (size_t v = 0; v < n; ++v)
+      index.insert(key(vox_[3 * v], vox_[3 * v + 1], vox_[3 * v + 2]), uint32_t(v));
     // The superior index axis and its sense.
     int sup = 0;
     for (int a = 1; a < 3; ++a)
       if (std::fabs(g_.direction[6 + a]) > std::fabs(g_.direction[6 + sup])) sup = a;
     const bool up = g_.direction[6 + sup] > 0;
     int32_t top = up ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
-    for (size_t v = 0; v < n; ++v) top = up ? std::max(top, vox_[3 * v + sup]) : std::min(top, vox_[3 * v + sup]);
+    for (size_t v = 0; v < n; ++v)
+      top = up ? std::max(top, vox_[3 * v + sup]) : std::min(top, vox_[3 * v + sup]);
     const double slab_vox = p_.root_slab_mm / g_.spacing[sup];
-    auto in_slab = [&](uint32_t v) { return std::fabs(double(vox_[3 * size_t(v) + sup] - top)) <= slab_vox; };
+    auto in_slab = [&](uint32_t v) {
+      return std::fabs(double(vox_[3 * size_t(v) + sup] - top)) <= slab_vox;
+    };
     // Root: the largest connected piece of the top slab (the trachea is the widest airway that
     // reaches the top; a smaller piece there is an esophageal pocket or a cut branch).
     DisjointSet top_sets(n);
@@ -416,7 +434,8 @@ class Analyzer {
     uint32_t best = kNone;
     for (size_t v = 0; v < n; ++v) {
       if (!in_slab(uint32_t(v)) || top_sets.find(uint32_t(v)) != v) continue;
-      if (best == kNone || top_sets.size_of_root(uint32_t(v)) > top_sets.size_of_root(best)) best = uint32_t(v);
+      if (best == kNone || top_sets.size_of_root(uint32_t(v)) > top_sets.size_of_root(best))
+        best = uint32_t(v);
     }
     // Dijkstra over the 26-neighbourhood with physical step lengths.
     dist_.assign(n, std::numeric_limits<float>::infinity());
@@ -425,12 +444,15 @@ class Analyzer {
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
     // Sources: the root piece's voxels in the topmost index plane it reaches (planar fronts from
     // the start; every other voxel gets a predecessor, so the slabs form one tree).
-    int32_t root_top = up ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
+    int32_t root_top =
+        up ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
     for (size_t v = 0; v < n; ++v)
       if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best)
-        root_top = up ? std::max(root_top, vox_[3 * v + sup]) : std::min(root_top, vox_[3 * v + sup]);
+        root_top =
+            up ? std::max(root_top, vox_[3 * v + sup]) : std::min(root_top, vox_[3 * v + sup]);
     for (size_t v = 0; v < n; ++v)
-      if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best && vox_[3 * v + sup] == root_top) {
+      if (in_slab(uint32_t(v)) && top_sets.find(uint32_t(v)) == best &&
+          vox_[3 * v + sup] == root_top) {
         dist_[v] = 0;
         queue.push({0.0f, uint32_t(v)});
       }
@@ -438,9 +460,9 @@ class Analyzer {
     for (int dk = -1; dk <= 1; ++dk)
       for (int dj = -1; dj <= 1; ++dj)
         for (int di = -1; di <= 1; ++di)
-          step[(dk + 1) * 9 + (dj + 1) * 3 + di + 1] =
-              std::sqrt(di * di * g_.spacing[0] * g_.spacing[0] + dj * dj * g_.spacing[1] * g_.spacing[1] +
-                        dk * dk * g_.spacing[2] * g_.spacing[2]);
+          step[(dk + 1) * 9 + (dj + 1) * 3 + di + 1] = std::sqrt(
+              di * di * g_.spacing[0] * g_.spacing[0] + dj * dj * g_.spacing[1] * g_.spacing[1] +
+              dk * dk * g_.spacing[2] * g_.spacing[2]);
     size_t reached = 0;
     while (!queue.empty()) {
       const Item it = queue.top();
@@ -551,7 +573,8 @@ class Analyzer {
   // one live child.
   void build_chains() {
     chains_.clear();
-    std::vector<std::pair<uint32_t, uint32_t>> todo = {{root_slab_, kNone}};  // (first slab, parent chain)
+    std::vector<std::pair<uint32_t, uint32_t>> todo = {
+        {root_slab_, kNone}};  // (first slab, parent chain)
     while (!todo.empty()) {
       const auto [first, parent] = todo.back();
       todo.pop_back();
@@ -608,8 +631,10 @@ class Analyzer {
         size_t kept = 0;
         for (uint32_t k : ch.children) {
           const float len = subtree_dmax(k) - d_split;
-          if (chains_[k].children.empty() && len < limit) terminal.push_back({len, k});
-          else ++kept;
+          if (chains_[k].children.empty() && len < limit)
+            terminal.push_back({len, k});
+          else
+            ++kept;
         }
         if (terminal.empty()) continue;
         std::sort(terminal.begin(), terminal.end());
@@ -649,13 +674,16 @@ class Analyzer {
   }
   void eff_children(uint32_t c, std::vector<uint32_t>* out) const {
     for (uint32_t k : chains_[c].children) {
-      if (chains_[k].merged) eff_children(k, out);
-      else out->push_back(k);
+      if (chains_[k].merged)
+        eff_children(k, out);
+      else
+        out->push_back(k);
     }
   }
 
   V3 world(const double ijk_crop[3]) const {
-    const double ijk[3] = {ijk_crop[0] + double(lo_[0]), ijk_crop[1] + double(lo_[1]), ijk_crop[2] + double(lo_[2])};
+    const double ijk[3] = {ijk_crop[0] + double(lo_[0]), ijk_crop[1] + double(lo_[1]),
+                           ijk_crop[2] + double(lo_[2])};
     V3 w;
     g_.index_to_world(ijk, w.data());
     return w;
@@ -663,7 +691,8 @@ class Analyzer {
   void build_sectioner() {
     world_verts_.resize(mesh_.vertex_count());
     for (size_t v = 0; v < world_verts_.size(); ++v) {
-      const double ijk[3] = {mesh_.vertices[3 * v], mesh_.vertices[3 * v + 1], mesh_.vertices[3 * v + 2]};
+      const double ijk[3] = {mesh_.vertices[3 * v], mesh_.vertices[3 * v + 1],
+                             mesh_.vertices[3 * v + 2]};
       g_.index_to_world(ijk, world_verts_[v].data());
     }
     sec_.reset(new Sectioner(world_verts_, mesh_.triangles, p_.section_rays));
@@ -747,7 +776,8 @@ class Analyzer {
       // Parent: its slabs from one radius after its own start to two radii before the split
       // (the crotch, where the level sets still span both children, bends them).
       const double d_start = slabs_[chains_[c].slabs.front()].dmax;
-      std::vector<V3> pp = chain_points(uint32_t(c), d_start + (c == 0 ? 0.0 : rp), d_split - 2 * rp);
+      std::vector<V3> pp =
+          chain_points(uint32_t(c), d_start + (c == 0 ? 0.0 : rp), d_split - 2 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
       if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
@@ -756,7 +786,8 @@ class Analyzer {
         const double d0 = slabs_[chains_[k].slabs.front()].dmax;
         const double d1 = slabs_[chains_[k].slabs.back()].dmax;
         const double rk = chains_[k].radius_mm;
-        std::vector<V3> kp = chain_points(k, d0 + rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk));
+        std::vector<V3> kp =
+            chain_points(k, d0 + rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk));
         if (kp.size() < 3) kp = chain_points(k, d0 + 0.5 * rk, d1);
         if (kp.size() < 3) kp = chain_points(k, d0, d1);
         if (fit_line(kp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
@@ -764,7 +795,8 @@ class Analyzer {
       const V3 split = slab_centroid(chains_[c].slabs.back());
       V3 bp = split;
       V3 x;
-      if (cs.size() >= 2 && nearest_to_lines(cs, us, ws, &x) && norm(sub(x, split)) <= 2.5 * rp) bp = x;
+      if (cs.size() >= 2 && nearest_to_lines(cs, us, ws, &x) && norm(sub(x, split)) <= 2.5 * rp)
+        bp = x;
       end_bp_[c] = bp;
       has_end_bp_[c] = 1;
       for (uint32_t k : kids) {
@@ -793,7 +825,8 @@ class Analyzer {
       }
       for (int pass = 0; pass < 2; ++pass) {
         std::vector<V3> q = P;
-        for (size_t i = 1; i + 1 < P.size(); ++i) q[i] = mul(add(add(P[i - 1], P[i + 1]), mul(P[i], 2.0)), 0.25);
+        for (size_t i = 1; i + 1 < P.size(); ++i)
+          q[i] = mul(add(add(P[i - 1], P[i + 1]), mul(P[i], 2.0)), 0.25);
         P.swap(q);
       }
       // Resample every sample_mm.
@@ -807,7 +840,8 @@ class Analyzer {
       double at = 0;  // arc length at P[seg-1]
       for (size_t s = 1; s < m && P.size() > 1; ++s) {
         const double target = len * double(s) / double(m);
-        while (seg + 1 < P.size() && at + norm(sub(P[seg], P[seg - 1])) < target) at += norm(sub(P[seg], P[seg - 1])), ++seg;
+        while (seg + 1 < P.size() && at + norm(sub(P[seg], P[seg - 1])) < target)
+          at += norm(sub(P[seg], P[seg - 1])), ++seg;
         const double sl = norm(sub(P[seg], P[seg - 1]));
         const double w = sl > 0 ? std::clamp((target - at) / sl, 0.0, 1.0) : 0.0;
         R.push_back(add(P[seg - 1], mul(sub(P[seg], P[seg - 1]), w)));
@@ -827,7 +861,8 @@ class Analyzer {
     const double step = 0.25 * std::min({ig.spacing[0], ig.spacing[1], ig.spacing[2]});
     // world -> ijk is affine: map the point and the unit vectors once, then march linearly in ijk.
     double pijk[3], e1w[3], e2w[3], o0[3], zero[3] = {0, 0, 0};
-    if (!ig.world_to_index(p.data(), pijk) || !ig.world_to_index(zero, o0)) return std::numeric_limits<double>::quiet_NaN();
+    if (!ig.world_to_index(p.data(), pijk) || !ig.world_to_index(zero, o0))
+      return std::numeric_limits<double>::quiet_NaN();
     ig.world_to_index(e1.data(), e1w);
     ig.world_to_index(e2.data(), e2w);
     for (int k = 0; k < 3; ++k) e1w[k] -= o0[k], e2w[k] -= o0[k];
@@ -838,7 +873,8 @@ class Analyzer {
     for (int k = 0; k < rays; ++k) {
       const double th = 2 * kPi * (k + 0.5) / rays;
       const double ct = std::cos(th), sn = std::sin(th);
-      const double dijk[3] = {ct * e1w[0] + sn * e2w[0], ct * e1w[1] + sn * e2w[1], ct * e1w[2] + sn * e2w[2]};
+      const double dijk[3] = {ct * e1w[0] + sn * e2w[0], ct * e1w[1] + sn * e2w[1],
+                              ct * e1w[2] + sn * e2w[2]};
       auto at = [&](size_t s, double ijk[3]) {
         for (int k = 0; k < 3; ++k) ijk[k] = pijk[k] + double(s) * step * dijk[k];
         return image_->contains(ijk[0], ijk[1], ijk[2]);
@@ -864,7 +900,9 @@ class Analyzer {
             const float x = image_->sample(ijk2[0], ijk2[1], ijk2[2]);
             v.push_back(x);
             if (x > v[peak]) peak = q;
-            if (x < v[peak] - std::max(50.0f, 0.1f * (v[peak] - vmin)) || double(q - peak) * step > window) break;
+            if (x < v[peak] - std::max(50.0f, 0.1f * (v[peak] - vmin)) ||
+                double(q - peak) * step > window)
+              break;
           }
           found = true;
           break;
@@ -874,7 +912,8 @@ class Analyzer {
       const float half = 0.5f * (vmin + v[peak]);
       for (size_t q = imin + 1; q <= peak; ++q)
         if (v[q] >= half) {
-          const double f = v[q] > v[q - 1] ? double(half - v[q - 1]) / double(v[q] - v[q - 1]) : 0.0;
+          const double f =
+              v[q] > v[q - 1] ? double(half - v[q - 1]) / double(v[q] - v[q - 1]) : 0.0;
           const double t = (double(q - 1) + f) * step;
           sum2 += t * t;
           ++hits;
@@ -904,7 +943,8 @@ class Analyzer {
         while (a > 0 && arc[i] - arc[a] < r0) --a;
         while (b + 1 < P.size() && arc[b] - arc[i] < r0) ++b;
         const V3 t = normalized(sub(P[b], P[a]));
-        const double A = norm(t) > 0 ? sec.area(P[i], t, reach) : std::numeric_limits<double>::quiet_NaN();
+        const double A =
+            norm(t) > 0 ? sec.area(P[i], t, reach) : std::numeric_limits<double>::quiet_NaN();
         const double rm = std::isfinite(A) ? std::sqrt(A / kPi) : A;
         mesh_radius_[c].push_back(rm);
         double Ai = A;
@@ -1008,7 +1048,8 @@ class Analyzer {
         ++n;
         if (i == 0) {
           ch.side = ch.direction[0] > 0 ? TreeSide::kLeft : TreeSide::kRight;
-          ch.label = (left == 1 && right == 1) ? (ch.side == TreeSide::kLeft ? "L" : "R") : "T." + std::to_string(n);
+          ch.label = (left == 1 && right == 1) ? (ch.side == TreeSide::kLeft ? "L" : "R")
+                                               : "T." + std::to_string(n);
         } else {
           ch.side = br[i].side;
           ch.label = br[i].label + "." + std::to_string(n);
@@ -1019,7 +1060,8 @@ class Analyzer {
     out->generation_counts.clear();
     out->total_length_mm = 0;
     for (const TreeBranch& t : br) {
-      if (size_t(t.generation) >= out->generation_counts.size()) out->generation_counts.resize(size_t(t.generation) + 1, 0);
+      if (size_t(t.generation) >= out->generation_counts.size())
+        out->generation_counts.resize(size_t(t.generation) + 1, 0);
       ++out->generation_counts[size_t(t.generation)];
       out->total_length_mm += t.length_mm;
     }
@@ -1036,14 +1078,17 @@ Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const T
     // The analysis grid: isotropic, axis-aligned in world space (so that anisotropic CT slices do not
     // make level sets coarse along one axis and the top of the airway is the +z end).
     for (float x : mesh.vertices)
-      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument, "tree: a vertex is not finite");
-    AIRTREE_FAIL_IF(mesh.triangle_count() == 0, StatusCode::kInvalidArgument, "tree: the mesh has no triangles");
+      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument,
+                      "tree: a vertex is not finite");
+    AIRTREE_FAIL_IF(mesh.triangle_count() == 0, StatusCode::kInvalidArgument,
+                    "tree: the mesh has no triangles");
     for (int a = 0; a < 3; ++a)
-      AIRTREE_FAIL_IF(!(geometry.spacing[a] > 0 && std::isfinite(geometry.spacing[a])), StatusCode::kInvalidArgument,
-                      "tree: spacing is not positive");
+      AIRTREE_FAIL_IF(!(geometry.spacing[a] > 0 && std::isfinite(geometry.spacing[a])),
+                      StatusCode::kInvalidArgument, "tree: spacing is not positive");
     TriMesh world = mesh;
     for (size_t v = 0; v < world.vertex_count(); ++v) {
-      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1], mesh.vertices[3 * v + 2]};
+      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1],
+                             mesh.vertices[3 * v + 2]};
       double w[3];
       geometry.index_to_world(ijk, w);
       for (int a = 0; a < 3; ++a) world.vertices[3 * v + a] = float(w[a]);
@@ -1069,7 +1114,8 @@ Status analyze_tree(const TriMesh& mesh, const VolumeGeometry& geometry, const T
 
 Status tree_grid_for_mesh(const TriMesh& world_mesh, double spacing_mm, VolumeGeometry* geometry,
                           TriMesh* ijk_mesh) {
-  AIRTREE_FAIL_IF(geometry == nullptr || ijk_mesh == nullptr, StatusCode::kInvalidArgument, "tree: null output");
+  AIRTREE_FAIL_IF(geometry == nullptr || ijk_mesh == nullptr, StatusCode::kInvalidArgument,
+                  "tree: null output");
   AIRTREE_FAIL_IF(world_mesh.vertex_count() == 0 || world_mesh.triangle_count() == 0,
                   StatusCode::kInvalidArgument, "tree: the mesh has no triangles");
   double mn[3], mx[3];
@@ -1077,7 +1123,8 @@ Status tree_grid_for_mesh(const TriMesh& world_mesh, double spacing_mm, VolumeGe
   for (size_t v = 0; v < world_mesh.vertex_count(); ++v)
     for (int a = 0; a < 3; ++a) {
       const double x = world_mesh.vertices[3 * v + a];
-      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument, "tree: a vertex is not finite");
+      AIRTREE_FAIL_IF(!std::isfinite(x), StatusCode::kInvalidArgument,
+                      "tree: a vertex is not finite");
       mn[a] = std::min(mn[a], x);
       mx[a] = std::max(mx[a], x);
     }
@@ -1098,12 +1145,14 @@ Status tree_grid_for_mesh(const TriMesh& world_mesh, double spacing_mm, VolumeGe
     cells *= uint64_t(g.dims[a]);
   }
   AIRTREE_FAIL_IF(cells > (uint64_t(1) << 31), StatusCode::kLimitExceeded,
-                  "tree: the analysis grid (" + std::to_string(cells) + " voxels) is too large; pass a coarser spacing");
+                  "tree: the analysis grid (" + std::to_string(cells) +
+                      " voxels) is too large; pass a coarser spacing");
   *geometry = g;
   *ijk_mesh = world_mesh;
   for (size_t v = 0; v < ijk_mesh->vertex_count(); ++v)
     for (int a = 0; a < 3; ++a)
-      ijk_mesh->vertices[3 * v + a] = float((double(world_mesh.vertices[3 * v + a]) - g.origin[a]) / s);
+      ijk_mesh->vertices[3 * v + a] =
+          float((double(world_mesh.vertices[3 * v + a]) - g.origin[a]) / s);
   return Status::Ok();
 }
 

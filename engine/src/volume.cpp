@@ -11,24 +11,40 @@ namespace airtree {
 
 size_t voxel_type_size(VoxelType type) noexcept {
   switch (type) {
-    case VoxelType::kU8: case VoxelType::kI8: return 1;
-    case VoxelType::kU16: case VoxelType::kI16: return 2;
-    case VoxelType::kU32: case VoxelType::kI32: case VoxelType::kF32: return 4;
-    case VoxelType::kF64: return 8;
+    case VoxelType::kU8:
+    case VoxelType::kI8:
+      return 1;
+    case VoxelType::kU16:
+    case VoxelType::kI16:
+      return 2;
+    case VoxelType::kU32:
+    case VoxelType::kI32:
+    case VoxelType::kF32:
+      return 4;
+    case VoxelType::kF64:
+      return 8;
   }
   return 1;
 }
 
 const char* voxel_type_name(VoxelType type) noexcept {
   switch (type) {
-    case VoxelType::kU8: return "uint8";
-    case VoxelType::kI8: return "int8";
-    case VoxelType::kU16: return "uint16";
-    case VoxelType::kI16: return "int16";
-    case VoxelType::kU32: return "uint32";
-    case VoxelType::kI32: return "int32";
-    case VoxelType::kF32: return "float32";
-    case VoxelType::kF64: return "float64";
+    case VoxelType::kU8:
+      return "uint8";
+    case VoxelType::kI8:
+      return "int8";
+    case VoxelType::kU16:
+      return "uint16";
+    case VoxelType::kI16:
+      return "int16";
+    case VoxelType::kU32:
+      return "uint32";
+    case VoxelType::kI32:
+      return "int32";
+    case VoxelType::kF32:
+      return "float32";
+    case VoxelType::kF64:
+      return "float64";
   }
   return "unknown";
 }
@@ -55,7 +71,8 @@ bool VolumeGeometry::world_to_index(const double world[3], double ijk[3]) const 
                          (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det,
                          (m[0] * m[4] - m[1] * m[3]) / det};
   const double d[3] = {world[0] - origin[0], world[1] - origin[1], world[2] - origin[2]};
-  for (int r = 0; r < 3; ++r) ijk[r] = inv[3 * r] * d[0] + inv[3 * r + 1] * d[1] + inv[3 * r + 2] * d[2];
+  for (int r = 0; r < 3; ++r)
+    ijk[r] = inv[3 * r] * d[0] + inv[3 * r + 1] * d[1] + inv[3 * r + 2] * d[2];
   return true;
 }
 
@@ -70,21 +87,30 @@ inline T load(const unsigned char* p, bool swap) noexcept {
 
 inline double stored(const unsigned char* p, VoxelType t, bool swap) noexcept {
   switch (t) {
-    case VoxelType::kU8: return *p;
-    case VoxelType::kI8: return static_cast<int8_t>(*p);
-    case VoxelType::kU16: return load<uint16_t>(p, swap);
-    case VoxelType::kI16: return load<int16_t>(p, swap);
-    case VoxelType::kU32: return load<uint32_t>(p, swap);
-    case VoxelType::kI32: return load<int32_t>(p, swap);
-    case VoxelType::kF32: return load<float>(p, swap);
-    case VoxelType::kF64: return load<double>(p, swap);
+    case VoxelType::kU8:
+      return *p;
+    case VoxelType::kI8:
+      return static_cast<int8_t>(*p);
+    case VoxelType::kU16:
+      return load<uint16_t>(p, swap);
+    case VoxelType::kI16:
+      return load<int16_t>(p, swap);
+    case VoxelType::kU32:
+      return load<uint32_t>(p, swap);
+    case VoxelType::kI32:
+      return load<int32_t>(p, swap);
+    case VoxelType::kF32:
+      return load<float>(p, swap);
+    case VoxelType::kF64:
+      return load<double>(p, swap);
   }
   return 0;
 }
 
 // Row decoder specialised per type: the hot loop of every slice-reading stage.
 template <typename T>
-void decode_row(const unsigned char* p, int64_t n, bool swap, float a, float b, float* out) noexcept {
+void decode_row(const unsigned char* p, int64_t n, bool swap, float a, float b,
+                float* out) noexcept {
   if (!swap) {
     for (int64_t i = 0; i < n; ++i) {
       T v;
@@ -92,7 +118,8 @@ void decode_row(const unsigned char* p, int64_t n, bool swap, float a, float b, 
       out[i] = float(v) * a + b;
     }
   } else {
-    for (int64_t i = 0; i < n; ++i) out[i] = float(load<T>(p + size_t(i) * sizeof(T), true)) * a + b;
+    for (int64_t i = 0; i < n; ++i)
+      out[i] = float(load<T>(p + size_t(i) * sizeof(T), true)) * a + b;
   }
 }
 
@@ -100,8 +127,7 @@ void decode_row(const unsigned char* p, int64_t n, bool swap, float a, float b, 
 
 float VolumeView::hu(int64_t i, int64_t j, int64_t k) const noexcept {
   const size_t es = voxel_type_size(type);
-  const unsigned char* p =
-      slices[k] + (size_t(j) * size_t(geometry.dims[0]) + size_t(i)) * es;
+  const unsigned char* p = slices[k] + (size_t(j) * size_t(geometry.dims[0]) + size_t(i)) * es;
   return float(stored(p, type, big_endian != host_big_endian()) * slope + intercept);
 }
 
@@ -120,19 +146,36 @@ void VolumeView::read_row(int64_t j, int64_t k, float* out) const noexcept {
   const float a = float(slope * g);
   const float b = slice_gain ? float((intercept + 1024.0) * g - 1024.0) : float(intercept);
   switch (type) {
-    case VoxelType::kU8: decode_row<uint8_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kI8: decode_row<int8_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kU16: decode_row<uint16_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kI16: decode_row<int16_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kU32: decode_row<uint32_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kI32: decode_row<int32_t>(p, n, swap, a, b, out); break;
-    case VoxelType::kF32: decode_row<float>(p, n, swap, a, b, out); break;
-    case VoxelType::kF64: decode_row<double>(p, n, swap, a, b, out); break;
+    case VoxelType::kU8:
+      decode_row<uint8_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kI8:
+      decode_row<int8_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kU16:
+      decode_row<uint16_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kI16:
+      decode_row<int16_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kU32:
+      decode_row<uint32_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kI32:
+      decode_row<int32_t>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kF32:
+      decode_row<float>(p, n, swap, a, b, out);
+      break;
+    case VoxelType::kF64:
+      decode_row<double>(p, n, swap, a, b, out);
+      break;
   }
 }
 
 void VolumeView::read_slice(int64_t k, float* out) const noexcept {
-  for (int64_t j = 0; j < geometry.dims[1]; ++j) read_row(j, k, out + size_t(j) * size_t(geometry.dims[0]));
+  for (int64_t j = 0; j < geometry.dims[1]; ++j)
+    read_row(j, k, out + size_t(j) * size_t(geometry.dims[0]));
 }
 
 bool VolumeView::contains(double x, double y, double z) const noexcept {

@@ -14,8 +14,8 @@
 #include <new>
 #include <string>
 
-#include "random.h"
 #include "points_parallel.h"
+#include "random.h"
 #include "trilinear.h"
 
 namespace airtree {
@@ -24,28 +24,35 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Status validate(const VolumeView& v, const std::vector<CorePoint>& cores, const WallPointParams& p) {
+Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
+                const WallPointParams& p) {
   const VolumeGeometry& g = v.geometry;
   for (int a = 0; a < 3; ++a) {
     AIRTREE_FAIL_IF(g.dims[a] < 1, StatusCode::kInvalidArgument,
                     "wall points: dims[" + std::to_string(a) + "] = " + std::to_string(g.dims[a]));
-    AIRTREE_FAIL_IF(!(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
-                    "wall points: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
+    AIRTREE_FAIL_IF(
+        !(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
+        "wall points: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
   }
-  AIRTREE_FAIL_IF(v.slices == nullptr, StatusCode::kInvalidArgument, "wall points: volume has no slices");
+  AIRTREE_FAIL_IF(v.slices == nullptr, StatusCode::kInvalidArgument,
+                  "wall points: volume has no slices");
   AIRTREE_FAIL_IF(p.rays < 1 || p.rays > 100000, StatusCode::kInvalidArgument,
                   "wall points: rays = " + std::to_string(p.rays));
   // Bounds keep the work per ray finite: at most diagonal / step samples.
   AIRTREE_FAIL_IF(!(p.ray_step >= 1e-3 && p.ray_step <= 1e3), StatusCode::kInvalidArgument,
                   "wall points: ray_step = " + std::to_string(p.ray_step));
-  AIRTREE_FAIL_IF(!(p.ray_tolerance >= 1e-9 && p.ray_tolerance <= 1e3), StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(!(p.ray_tolerance >= 1e-9 && p.ray_tolerance <= 1e3),
+                  StatusCode::kInvalidArgument,
                   "wall points: ray_tolerance = " + std::to_string(p.ray_tolerance));
-  AIRTREE_FAIL_IF(!(p.ray_length_factor >= 0 && p.ray_length_factor < 1e6), StatusCode::kInvalidArgument,
+  AIRTREE_FAIL_IF(!(p.ray_length_factor >= 0 && p.ray_length_factor < 1e6),
+                  StatusCode::kInvalidArgument,
                   "wall points: ray_length_factor = " + std::to_string(p.ray_length_factor));
   AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
                   "wall points: edge_window = " + std::to_string(p.edge_window));
-  AIRTREE_FAIL_IF(!(p.min_ray_length_factor >= 0 && p.min_ray_length_factor <= 100), StatusCode::kInvalidArgument,
-                  "wall points: min_ray_length_factor = " + std::to_string(p.min_ray_length_factor));
+  AIRTREE_FAIL_IF(
+      !(p.min_ray_length_factor >= 0 && p.min_ray_length_factor <= 100),
+      StatusCode::kInvalidArgument,
+      "wall points: min_ray_length_factor = " + std::to_string(p.min_ray_length_factor));
   AIRTREE_FAIL_IF(!(p.ridge_shift >= 0 && p.ridge_shift <= 1), StatusCode::kInvalidArgument,
                   "wall points: ridge_shift = " + std::to_string(p.ridge_shift));
   AIRTREE_FAIL_IF(cores.size() > (size_t(1) << 40) / size_t(p.rays), StatusCode::kLimitExceeded,
@@ -65,8 +72,7 @@ class BlockGrid {
  public:
   static constexpr int kShift = 3, kSize = 1 << kShift;
 
-  BlockGrid(const Sampler& sampler, const int64_t dims[3])
-      : sampler_(sampler) {
+  BlockGrid(const Sampler& sampler, const int64_t dims[3]) : sampler_(sampler) {
     for (int a = 0; a < 3; ++a) {
       dims_[a] = dims[a];
       nb_[a] = std::max<int64_t>(dims[a] - 2, 0) / kSize + 1;
@@ -126,8 +132,10 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
               WallPoint* w) {
   double t_exit = INFINITY;
   for (int a = 0; a < 3; ++a) {
-    if (dir[a] > 0) t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
-    else if (dir[a] < 0) t_exit = std::min(t_exit, -q[a] / dir[a]);
+    if (dir[a] > 0)
+      t_exit = std::min(t_exit, (hi[a] - q[a]) / dir[a]);
+    else if (dir[a] < 0)
+      t_exit = std::min(t_exit, -q[a] / dir[a]);
   }
   t_exit = std::max(t_exit, 0.0);
   auto at = [&](double t, double p[3]) {
@@ -139,8 +147,10 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
     while (up - lo > tol) {
       const double mid = 0.5 * (lo + up);
       at(mid, m);
-      if (v.sample(m[0], m[1], m[2]) >= level) up = mid;
-      else lo = mid;
+      if (v.sample(m[0], m[1], m[2]) >= level)
+        up = mid;
+      else
+        lo = mid;
     }
     return 0.5 * (lo + up);
   };
@@ -174,8 +184,10 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
         double t_leave = INFINITY;
         for (int a = 0; a < 3; ++a) {
           const double lo = double(b[a] * 8), up = double((b[a] + 1) * 8);
-          if (dir[a] > 0) t_leave = std::min(t_leave, (up - q[a]) / dir[a]);
-          else if (dir[a] < 0) t_leave = std::min(t_leave, (lo - q[a]) / dir[a]);
+          if (dir[a] > 0)
+            t_leave = std::min(t_leave, (up - q[a]) / dir[a]);
+          else if (dir[a] < 0)
+            t_leave = std::min(t_leave, (lo - q[a]) / dir[a]);
         }
         const double mf = std::ceil(t_leave / step) - 1.0;
         uint64_t m = mf > double(n_exit) ? n_exit : uint64_t(std::max(mf, 0.0));
@@ -197,7 +209,7 @@ bool cast_ray(const Sampler& v, const double q[3], const double dir[3], float th
       break;
     }
     low = std::min(low, value);
-    if (last) break;  // p is the exit point on the box
+    if (last) break;              // p is the exit point on the box
     if (t > t_max) return false;  // too long for this core point's airway: dropped
     t_prev = t;
   }
@@ -274,39 +286,41 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   std::vector<WallPoint> slots(cores.size() * rays);
   std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
   const uint64_t seed = derive_stage_seed(exec.seed, 2);
-  AIRTREE_TRY(detail::parallel_chunks(cores.size(), exec.thread_count(), Stage::kWallPoints, exec.progress,
-                                      "wall points", [&](size_t b, size_t e) {
-    for (size_t i = b; i < e; ++i) {
-      const CorePoint& c = cores[i];
-      const double q[3] = {c.x, c.y, c.z};
-      // A core point outside the box, non-finite, or already at/above its own threshold (the
-      // march invariant fails at t = 0) emits nothing: every ray would stop at q itself.
-      if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
-      const float q_value = v.sample(q[0], q[1], q[2]);  // every ray's sample at t = 0
-      if (!(q_value < c.threshold)) continue;
-      // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
-      const int o = c.orientation < 3 ? c.orientation : 2;
-      const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
-      const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
-      const double t_max = p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
-      const double t_min = p.min_ray_length_factor * disk_radius;
-      Rng rng(seed, i);
-      uint32_t kept = 0;
-      for (size_t r = 0; r < rays; ++r) {
-        double d[3];
-        rng.unit_vector(d);
-        const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
-        WallPoint& w = slots[i * rays + kept];
-        if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_min, t_max, edge_window, ridge_shift,
-                     q_value, &w)) {
-          w.uncertainty = c.uncertainty;
-          w.feature_mm = float(disk_radius);
-          ++kept;
+  AIRTREE_TRY(detail::parallel_chunks(
+      cores.size(), exec.thread_count(), Stage::kWallPoints, exec.progress, "wall points",
+      [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i) {
+          const CorePoint& c = cores[i];
+          const double q[3] = {c.x, c.y, c.z};
+          // A core point outside the box, non-finite, or already at/above its own threshold (the
+          // march invariant fails at t = 0) emits nothing: every ray would stop at q itself.
+          if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
+          const float q_value = v.sample(q[0], q[1], q[2]);  // every ray's sample at t = 0
+          if (!(q_value < c.threshold)) continue;
+          // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
+          const int o = c.orientation < 3 ? c.orientation : 2;
+          const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
+          const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
+          const double t_max =
+              p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
+          const double t_min = p.min_ray_length_factor * disk_radius;
+          Rng rng(seed, i);
+          uint32_t kept = 0;
+          for (size_t r = 0; r < rays; ++r) {
+            double d[3];
+            rng.unit_vector(d);
+            const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
+            WallPoint& w = slots[i * rays + kept];
+            if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_min,
+                         t_max, edge_window, ridge_shift, q_value, &w)) {
+              w.uncertainty = c.uncertainty;
+              w.feature_mm = float(disk_radius);
+              ++kept;
+            }
+          }
+          emitted[i] = kept;
         }
-      }
-      emitted[i] = kept;
-    }
-  }));
+      }));
   size_t n = 0;
   for (uint32_t e : emitted) n += e;
   out->reserve(n);
@@ -321,14 +335,22 @@ Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const
   AIRTREE_TRY(validate(v, cores, p));
   out->clear();
   switch (v.type) {
-    case VoxelType::kU8: return run<uint8_t>(v, cores, p, exec, out);
-    case VoxelType::kI8: return run<int8_t>(v, cores, p, exec, out);
-    case VoxelType::kU16: return run<uint16_t>(v, cores, p, exec, out);
-    case VoxelType::kI16: return run<int16_t>(v, cores, p, exec, out);
-    case VoxelType::kU32: return run<uint32_t>(v, cores, p, exec, out);
-    case VoxelType::kI32: return run<int32_t>(v, cores, p, exec, out);
-    case VoxelType::kF32: return run<float>(v, cores, p, exec, out);
-    case VoxelType::kF64: return run<double>(v, cores, p, exec, out);
+    case VoxelType::kU8:
+      return run<uint8_t>(v, cores, p, exec, out);
+    case VoxelType::kI8:
+      return run<int8_t>(v, cores, p, exec, out);
+    case VoxelType::kU16:
+      return run<uint16_t>(v, cores, p, exec, out);
+    case VoxelType::kI16:
+      return run<int16_t>(v, cores, p, exec, out);
+    case VoxelType::kU32:
+      return run<uint32_t>(v, cores, p, exec, out);
+    case VoxelType::kI32:
+      return run<int32_t>(v, cores, p, exec, out);
+    case VoxelType::kF32:
+      return run<float>(v, cores, p, exec, out);
+    case VoxelType::kF64:
+      return run<double>(v, cores, p, exec, out);
   }
   return Status::Error(StatusCode::kInvalidArgument, "wall points: unknown voxel type");
 }
@@ -338,7 +360,8 @@ Status wall_impl(const VolumeView& v, const std::vector<CorePoint>& cores, const
 Status compute_wall_points(const VolumeView& volume, const std::vector<CorePoint>& cores,
                            const WallPointParams& params, const Execution& exec,
                            std::vector<WallPoint>* out) {
-  if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, "wall points: out is null");
+  if (out == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, "wall points: out is null");
   try {
     return wall_impl(volume, cores, params, exec, out);
   } catch (const std::bad_alloc&) {

@@ -78,7 +78,8 @@ std::string random_suffix() {
 AtomicFile::~AtomicFile() { discard(); }
 
 Status AtomicFile::error(const char* what, int err) const {
-  return Status::Error(StatusCode::kIoError, path_ + ": " + format_ + ": " + what + ": " + std::strerror(err));
+  return Status::Error(StatusCode::kIoError,
+                       path_ + ": " + format_ + ": " + what + ": " + std::strerror(err));
 }
 
 Status AtomicFile::open(const std::string& path, const std::string& format) {
@@ -94,7 +95,8 @@ Status AtomicFile::open(const std::string& path, const std::string& format) {
     // Registered before it exists, so that a signal between the create and the registration
     // cannot leave it behind (unlinking a name that does not exist yet is harmless).
     const int slot = temporaries().add(tmp);
-    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC | O_NOCTTY, 0666);
+    const int fd =
+        ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC | O_NOCTTY, 0666);
     if (fd >= 0) {
       fd_ = fd;
       slot_ = slot;
@@ -186,7 +188,8 @@ void AtomicFile::discard() noexcept {
   tmp_.clear();
 }
 
-Status write_file_atomic(const std::string& path, const std::string& format, const void* data, size_t n) {
+Status write_file_atomic(const std::string& path, const std::string& format, const void* data,
+                         size_t n) {
   AtomicFile f;
   AIRTREE_TRY(f.open(path, format));
   AIRTREE_TRY(f.write(data, n));

@@ -20,11 +20,13 @@ Status map_data_file(const std::string& header_path, const std::string& name, co
                      const std::string& ctx, const DecodeOptions& options, bool confine,
                      MappedFile* out, VolumeFile* out_volume) {
   const std::string what = ctx + ": " + label + " " + quote(name);
-  AIRTREE_FAIL_IF(!options.allow_external_files, StatusCode::kUnsupported, what + " is not allowed here");
+  AIRTREE_FAIL_IF(!options.allow_external_files, StatusCode::kUnsupported,
+                  what + " is not allowed here");
   AIRTREE_FAIL_IF(confine && !options.read.allow_external_data && !stays_inside_folder(name),
                   StatusCode::kInvalidInput,
-                  what + " is outside the header's folder (absolute or '..'; allow it with "
-                         "ReadOptions::allow_external_data, CLI --allow-external-data)");
+                  what +
+                      " is outside the header's folder (absolute or '..'; allow it with "
+                      "ReadOptions::allow_external_data, CLI --allow-external-data)");
   const std::string file = name[0] == '/' ? name : dir_of(header_path) + name;
   Status st = MappedFile::map_file(file, out);
   if (!st.ok()) {

@@ -55,9 +55,8 @@ Status scan_file(const std::string& path, bool strict, const ReadOptions& option
     return Status::Ok();
   }
   std::vector<unsigned char> inflated;
-  Status st = dicom_detail::parse_dicom_header(f.map.data(), f.map.size(), path,
-                                               dicom_detail::max_inflated_bytes(options),
-                                               &inflated, &f.h);
+  Status st = dicom_detail::parse_dicom_header(
+      f.map.data(), f.map.size(), path, dicom_detail::max_inflated_bytes(options), &inflated, &f.h);
   if (!st.ok()) {
     // Without the magic the guess that this is DICOM may be wrong: a folder ignores it.
     if (!strict && !dicom_detail::has_dicm_magic(f.map.data(), f.map.size()) &&
@@ -98,9 +97,8 @@ Status dicomdir_files(const std::string& prefix, const ReadOptions& options,
   AIRTREE_TRY(MappedFile::map_file(path, &map));
   DicomHeader h;
   std::vector<unsigned char> inflated;
-  AIRTREE_TRY(dicom_detail::parse_dicom_header(map.data(), map.size(), path,
-                                               dicom_detail::max_inflated_bytes(options),
-                                               &inflated, &h));
+  AIRTREE_TRY(dicom_detail::parse_dicom_header(
+      map.data(), map.size(), path, dicom_detail::max_inflated_bytes(options), &inflated, &h));
   if (h.referenced_files.empty()) return Status::Ok();
   for (const std::string& rel : h.referenced_files) {
     // File IDs are upper case (PS3.10 §8.5); a copy may have lowered them.
@@ -146,15 +144,14 @@ Status scan_folder(const std::string& folder, const ReadOptions& options, Scan* 
     AIRTREE_TRY(scan_file(path, false, options, scan, &skip));
   }
   if (scan->files.empty())
-    return Status::Error(StatusCode::kInvalidInput,
-                         folder + ": dicom: no DICOM image files in the folder (" +
-                             std::to_string(scan->regular) + " files, " +
-                             std::to_string(scan->not_dicom) + " without DICM magic, " +
-                             std::to_string(scan->no_pixels) + " DICOM without Pixel Data" +
-                             (scan->localizers ? ", " + std::to_string(scan->localizers) +
-                                                     " localizers"
-                                               : std::string()) +
-                             ")");
+    return Status::Error(
+        StatusCode::kInvalidInput,
+        folder + ": dicom: no DICOM image files in the folder (" + std::to_string(scan->regular) +
+            " files, " + std::to_string(scan->not_dicom) + " without DICM magic, " +
+            std::to_string(scan->no_pixels) + " DICOM without Pixel Data" +
+            (scan->localizers ? ", " + std::to_string(scan->localizers) + " localizers"
+                              : std::string()) +
+            ")");
   return Status::Ok();
 }
 
@@ -228,8 +225,10 @@ Status describe_dicom(const std::string& path, const ReadOptions& options, Dicom
     Scan scan;
     struct stat st;
     const bool folder = ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
-    if (folder) AIRTREE_TRY(scan_folder(path, options, &scan));
-    else AIRTREE_TRY(scan_list({path}, options, &scan));
+    if (folder)
+      AIRTREE_TRY(scan_folder(path, options, &scan));
+    else
+      AIRTREE_TRY(scan_list({path}, options, &scan));
     std::vector<size_t> chosen;
     Status sel = dicom_detail::select_series(scan.files, options, folder ? path : std::string(),
                                              &chosen, out);

@@ -53,7 +53,8 @@ constexpr TransferSyntax kTransferSyntaxes[] = {
     {"1.2.840.10008.1.2.4.81", "JPEG-LS Lossy (Near-Lossless) Image Compression"},
     {"1.2.840.10008.1.2.4.90", "JPEG 2000 Image Compression (Lossless Only)"},
     {"1.2.840.10008.1.2.4.91", "JPEG 2000 Image Compression"},
-    {"1.2.840.10008.1.2.4.92", "JPEG 2000 Part 2 Multi-component Image Compression (Lossless Only)"},
+    {"1.2.840.10008.1.2.4.92",
+     "JPEG 2000 Part 2 Multi-component Image Compression (Lossless Only)"},
     {"1.2.840.10008.1.2.4.93", "JPEG 2000 Part 2 Multi-component Image Compression"},
     {"1.2.840.10008.1.2.4.94", "JPIP Referenced"},
     {"1.2.840.10008.1.2.4.95", "JPIP Referenced Deflate"},
@@ -93,7 +94,6 @@ constexpr TransferSyntax kTransferSyntaxes[] = {
     {"1.2.840.10008.1.2.7.3", "SMPTE ST 2110-30 PCM Digital Audio"},
     {"1.2.840.10008.1.20", "Papyrus 3 Implicit VR Little Endian"},
 };
-
 
 constexpr const char* kImplicitLE = "1.2.840.10008.1.2";
 constexpr const char* kExplicitLE = "1.2.840.10008.1.2.1";
@@ -139,11 +139,11 @@ struct Element {
 // What a sequence's items hold, for the few sequences whose content we read.
 enum class Ctx {
   kNone,
-  kSharedGroups,    // (5200,9229): one item, a functional group
-  kPerFrameGroups,  // (5200,9230): one item per frame, each a functional group
-  kFunctionalGroup, // inside a functional group item: the macros below are read
-  kPlane,           // Plane Position / Orientation, Pixel Measures, Pixel Value Transformation
-  kDirectory,       // (0004,1220) Directory Record Sequence items
+  kSharedGroups,     // (5200,9229): one item, a functional group
+  kPerFrameGroups,   // (5200,9230): one item per frame, each a functional group
+  kFunctionalGroup,  // inside a functional group item: the macros below are read
+  kPlane,            // Plane Position / Orientation, Pixel Measures, Pixel Value Transformation
+  kDirectory,        // (0004,1220) Directory Record Sequence items
 };
 
 class Parser {
@@ -219,8 +219,8 @@ class Parser {
       return fail("undefined length for element " + tag_text(e.group, e.element) + " of VR " +
                   std::string(e.vr, 2) + " at offset " + std::to_string(e.offset));
     // PS3.5 §6.2.2: the items of a UN sequence of undefined length are Implicit VR Little Endian.
-    return walk_sequence(e, un ? Syntax{false, false} : sx, depth + 1, Ctx::kNone, nullptr,
-                         nullptr, next);
+    return walk_sequence(e, un ? Syntax{false, false} : sx, depth + 1, Ctx::kNone, nullptr, nullptr,
+                         next);
   }
 
   // Walks the items of sequence e until its end (defined length) or its Sequence Delimitation
@@ -237,9 +237,8 @@ class Parser {
                   std::to_string(owner.length) + " at offset " + std::to_string(owner.offset) +
                   " runs past the end of the file (" + std::to_string(n_) + " bytes)");
     const size_t end = defined ? pos + owner.length : n_;
-    const Ctx item_ctx = (ctx == Ctx::kSharedGroups || ctx == Ctx::kPerFrameGroups)
-                             ? Ctx::kFunctionalGroup
-                             : ctx;
+    const Ctx item_ctx =
+        (ctx == Ctx::kSharedGroups || ctx == Ctx::kPerFrameGroups) ? Ctx::kFunctionalGroup : ctx;
     for (;;) {
       // Invariant: pos <= end, and every iteration advances pos by at least 8.
       if (defined && pos == end) {
@@ -264,8 +263,10 @@ class Parser {
       if (ctx == Ctx::kPerFrameGroups) {
         // Number of Frames (0028,0008) precedes this sequence (tags ascend): it bounds the items.
         if (h->per_frame.size() >= uint64_t(std::max<int64_t>(1, h->frames)))
-          return fail("Per-frame Functional Groups Sequence (5200,9230) has more items than "
-                      "Number of Frames (" + std::to_string(h->frames) + ")");
+          return fail(
+              "Per-frame Functional Groups Sequence (5200,9230) has more items than "
+              "Number of Frames (" +
+              std::to_string(h->frames) + ")");
         h->per_frame.emplace_back();
         item_sink = &h->per_frame.back();
       }
@@ -277,8 +278,8 @@ class Parser {
         if (item_ctx == Ctx::kNone) {
           pos += 8 + size_t(len);
         } else {
-          AIRTREE_TRY(walk_item(pos + 8, pos + 8 + len, true, sx, depth, item_ctx, item_sink, h,
-                                &pos));
+          AIRTREE_TRY(
+              walk_item(pos + 8, pos + 8 + len, true, sx, depth, item_ctx, item_sink, h, &pos));
         }
       } else {
         AIRTREE_TRY(walk_item(pos + 8, end, false, sx, depth, item_ctx, item_sink, h, &pos));
@@ -339,7 +340,8 @@ class Parser {
       case 0x00289110u:  // Pixel Measures Sequence
       case 0x00289145u:  // Pixel Value Transformation Sequence
         return Ctx::kPlane;
-      default: return Ctx::kNone;
+      default:
+        return Ctx::kNone;
     }
   }
 
@@ -414,9 +416,8 @@ class Parser {
       start = end + 1;
     }
     if (got != count)
-      return fail(std::string(name) + " " + tag_text(e.group, e.element) + " = \"" +
-                  printable(s) + "\" has " + std::to_string(got) + " values, expected " +
-                  std::to_string(count));
+      return fail(std::string(name) + " " + tag_text(e.group, e.element) + " = \"" + printable(s) +
+                  "\" has " + std::to_string(got) + " values, expected " + std::to_string(count));
     return Status::Ok();
   }
 
@@ -452,7 +453,8 @@ class Parser {
       }
       if (e.element == 0x0002 && string_value(e) == kDicomdirClass) h->is_dicomdir = true;
     }
-    if (!have_ts) return fail("missing Transfer Syntax UID (0002,0010) in the file meta information");
+    if (!have_ts)
+      return fail("missing Transfer Syntax UID (0002,0010) in the file meta information");
     const std::string& ts = h->transfer_syntax;
     Syntax sx;
     if (ts == kImplicitLE) {
@@ -468,8 +470,8 @@ class Parser {
       h->pixel_encoding = PixelEncoding::kJpegLossless;
     } else if (ts == kRle) {
       h->pixel_encoding = PixelEncoding::kRle;
-    } else if (transfer_syntax_name(ts) != nullptr &&
-               (ts.rfind("1.2.840.10008.1.2.4.", 0) == 0 || ts.rfind("1.2.840.10008.1.2.5", 0) == 0)) {
+    } else if (transfer_syntax_name(ts) != nullptr && (ts.rfind("1.2.840.10008.1.2.4.", 0) == 0 ||
+                                                       ts.rfind("1.2.840.10008.1.2.5", 0) == 0)) {
       // Every other registered compressed syntax: Explicit VR Little Endian data set with
       // encapsulated pixels. The header is read (series, description); validate_image refuses.
       h->pixel_encoding = PixelEncoding::kUnsupported;
@@ -495,7 +497,8 @@ class Parser {
       if (inflateInit2(&zs, window) != Z_OK) return fail("zlib initialisation failed");
       zs.next_in = const_cast<unsigned char*>(d_ + pos);
       size_t in_left = n_ - pos;
-      size_t cap = std::min<uint64_t>(max_bytes, std::max<uint64_t>(1 << 16, 4 * uint64_t(in_left)));
+      size_t cap =
+          std::min<uint64_t>(max_bytes, std::max<uint64_t>(1 << 16, 4 * uint64_t(in_left)));
       int rc = Z_OK;
       for (;;) {
         if (out->size() == cap) {
@@ -577,8 +580,7 @@ class Parser {
       h->pixel_length = e.length;
       return Status::Ok();
     }
-    if (native)
-      return fail("Pixel Data (7FE0,0010) is encapsulated (undefined length) in " + ts);
+    if (native) return fail("Pixel Data (7FE0,0010) is encapsulated (undefined length) in " + ts);
     // PS3.5 A.4: items (Basic Offset Table first, possibly empty), then the fragments, then a
     // Sequence Delimitation Item. Item tags are little endian: encapsulation exists only in
     // Little Endian transfer syntaxes.
@@ -587,8 +589,7 @@ class Parser {
     for (;;) {
       if (n_ - pos < 8)
         return fail("encapsulated Pixel Data at offset " + std::to_string(e.offset) +
-                    " is not closed before the end of the file (" + std::to_string(n_) +
-                    " bytes)");
+                    " is not closed before the end of the file (" + std::to_string(n_) + " bytes)");
       const uint16_t g = u16(pos, sx.be), el = u16(pos + 2, sx.be);
       const uint32_t len = u32(pos + 4, sx.be);
       if (g == kItemGroup && el == kSequenceDelimitation) break;
@@ -596,9 +597,8 @@ class Parser {
         return fail("unexpected tag " + tag_text(g, el) + " at offset " + std::to_string(pos) +
                     " in encapsulated Pixel Data");
       if (len == kUndefinedLength || len > n_ - (pos + 8))
-        return fail("fragment length " + std::to_string(len) + " at offset " +
-                    std::to_string(pos) + " runs past the end of the file (" +
-                    std::to_string(n_) + " bytes)");
+        return fail("fragment length " + std::to_string(len) + " at offset " + std::to_string(pos) +
+                    " runs past the end of the file (" + std::to_string(n_) + " bytes)");
       if (first) {
         if (len % 4 != 0)
           return fail("Basic Offset Table length " + std::to_string(len) +
@@ -651,7 +651,8 @@ class Parser {
           p->has_thickness = true;
         }
         break;
-      default: break;
+      default:
+        break;
     }
     return Status::Ok();
   }
@@ -659,8 +660,12 @@ class Parser {
   Status extract(const Element& e, uint32_t tag, Syntax sx, DicomHeader* h) const {
     double v[6];
     switch (tag) {
-      case 0x00280010u: h->has_rows = true; return us_value(e, sx, "Rows", &h->rows);
-      case 0x00280011u: h->has_columns = true; return us_value(e, sx, "Columns", &h->columns);
+      case 0x00280010u:
+        h->has_rows = true;
+        return us_value(e, sx, "Rows", &h->rows);
+      case 0x00280011u:
+        h->has_columns = true;
+        return us_value(e, sx, "Columns", &h->columns);
       case 0x00280100u:
         h->has_bits_allocated = true;
         return us_value(e, sx, "Bits Allocated", &h->bits_allocated);
@@ -673,7 +678,10 @@ class Parser {
       case 0x00280002u:
         h->has_samples_per_pixel = true;
         return us_value(e, sx, "Samples per Pixel", &h->samples_per_pixel);
-      case 0x00280004u: h->has_photometric = true; h->photometric = string_value(e); break;
+      case 0x00280004u:
+        h->has_photometric = true;
+        h->photometric = string_value(e);
+        break;
       case 0x00280008u: {
         AIRTREE_TRY(numbers(e, "Number of Frames", 1, v));
         if (!(v[0] >= 0 && v[0] <= 1e9 && v[0] == std::floor(v[0])))
@@ -694,13 +702,26 @@ class Parser {
           h->has_tilt = true;
         }
         break;
-      case 0x0020000Eu: h->series_uid = string_value(e); break;
-      case 0x00080016u: h->sop_class_uid = string_value(e); break;
-      case 0x00080060u: h->modality = string_value(e); break;
-      case 0x00080008u: h->image_type = string_value(e); break;
-      case 0x0008103Eu: h->series_description = string_value(e); break;
-      case 0x00080070u: h->manufacturer = string_value(e); break;
-      default: return extract_plane(e, tag, sx, &h->plane);
+      case 0x0020000Eu:
+        h->series_uid = string_value(e);
+        break;
+      case 0x00080016u:
+        h->sop_class_uid = string_value(e);
+        break;
+      case 0x00080060u:
+        h->modality = string_value(e);
+        break;
+      case 0x00080008u:
+        h->image_type = string_value(e);
+        break;
+      case 0x0008103Eu:
+        h->series_description = string_value(e);
+        break;
+      case 0x00080070u:
+        h->manufacturer = string_value(e);
+        break;
+      default:
+        return extract_plane(e, tag, sx, &h->plane);
     }
     return Status::Ok();
   }
@@ -832,8 +853,8 @@ Status frame_fragments(const DicomHeader& h, const unsigned char* base,
     }
   }
   if (out->size() != size_t(frames))
-    return fail(std::to_string(out->size()) + " JPEG images in the fragments for Number of Frames " +
-                std::to_string(frames));
+    return fail(std::to_string(out->size()) +
+                " JPEG images in the fragments for Number of Frames " + std::to_string(frames));
   return Status::Ok();
 }
 
@@ -871,9 +892,9 @@ Status validate_image(const DicomHeader& h, const std::string& path) {
   if (h.pixel_representation > 1)
     return invalid("Pixel Representation (0028,0103) = " + std::to_string(h.pixel_representation));
   if (h.samples_per_pixel != 1)
-    return Status::Error(StatusCode::kUnsupported,
-                         p + "Samples per Pixel (0028,0002) = " +
-                             std::to_string(h.samples_per_pixel) + " (only 1 is supported)");
+    return Status::Error(StatusCode::kUnsupported, p + "Samples per Pixel (0028,0002) = " +
+                                                       std::to_string(h.samples_per_pixel) +
+                                                       " (only 1 is supported)");
   if (h.has_photometric && h.photometric != "MONOCHROME1" && h.photometric != "MONOCHROME2")
     return Status::Error(StatusCode::kUnsupported,
                          p + "Photometric Interpretation (0028,0004) = \"" +
@@ -920,8 +941,8 @@ Status validate_image(const DicomHeader& h, const std::string& path) {
   if (h.pixel_length < need) {
     if (h.frames == 1)
       return invalid("Pixel Data (7FE0,0010) has " + std::to_string(h.pixel_length) +
-                     " bytes, Rows x Columns x Bits Allocated/8 = " + std::to_string(h.rows) +
-                     "x" + std::to_string(h.columns) + "x" + std::to_string(h.bits_allocated / 8) +
+                     " bytes, Rows x Columns x Bits Allocated/8 = " + std::to_string(h.rows) + "x" +
+                     std::to_string(h.columns) + "x" + std::to_string(h.bits_allocated / 8) +
                      " needs " + std::to_string(need));
     return invalid("Pixel Data (7FE0,0010) has " + std::to_string(h.pixel_length) +
                    " bytes, Number of Frames x Rows x Columns x Bits Allocated/8 = " +

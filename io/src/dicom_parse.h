@@ -33,8 +33,8 @@ enum class PixelEncoding {
 // Image Plane and rescale attributes, found at the top level of the data set or inside the
 // functional groups of a multi-frame image. has_* tells whether the attribute was present there.
 struct PlaneAttributes {
-  bool has_pixel_spacing = false, has_position = false, has_orientation = false,
-       has_slope = false, has_intercept = false, has_thickness = false;
+  bool has_pixel_spacing = false, has_position = false, has_orientation = false, has_slope = false,
+       has_intercept = false, has_thickness = false;
   double pixel_spacing[2] = {0, 0};  // row spacing (between rows), column spacing (between columns)
   double position[3] = {0, 0, 0};    // Image Position (Patient), LPS mm
   double orientation[6] = {0, 0, 0, 0, 0, 0};
@@ -44,7 +44,7 @@ struct PlaneAttributes {
 
 // One item of encapsulated Pixel Data: where its value lies in the parsed buffer.
 struct Fragment {
-  uint64_t offset = 0;     // of the value (after the 8-byte item header)
+  uint64_t offset = 0;  // of the value (after the 8-byte item header)
   uint32_t length = 0;
   uint64_t item_offset = 0;  // of the item header, for the Basic Offset Table
 };
@@ -56,9 +56,9 @@ struct DicomHeader {
   std::string transfer_syntax;  // (0002,0010), trimmed; the implied one when there is no meta
   bool explicit_vr = true;
   bool big_endian = false;
-  bool deflated = false;        // offsets below are inside the inflated data set
-  bool has_meta = true;         // file meta information present
-  bool has_preamble = true;     // 128-byte preamble and "DICM" present
+  bool deflated = false;     // offsets below are inside the inflated data set
+  bool has_meta = true;      // file meta information present
+  bool has_preamble = true;  // 128-byte preamble and "DICM" present
   PixelEncoding pixel_encoding = PixelEncoding::kNative;
   bool has_rows = false, has_columns = false, has_bits_allocated = false, has_bits_stored = false,
        has_pixel_representation = false, has_samples_per_pixel = false, has_photometric = false,
@@ -68,18 +68,18 @@ struct DicomHeader {
   int64_t frames = 1;
   std::string photometric;
   std::string series_uid, sop_class_uid, modality, image_type, series_description, manufacturer;
-  PlaneAttributes plane;        // top level
-  PlaneAttributes shared;       // Shared Functional Groups Sequence (5200,9229)
+  PlaneAttributes plane;                   // top level
+  PlaneAttributes shared;                  // Shared Functional Groups Sequence (5200,9229)
   std::vector<PlaneAttributes> per_frame;  // Per-frame Functional Groups Sequence (5200,9230)
   double spacing_between = 0.0;
-  double tilt = 0.0;            // Gantry/Detector Tilt (0018,1120), degrees
-  char pixel_vr[2] = {0, 0};    // VR of Pixel Data in explicit VR ({0,0} implicit)
-  uint64_t pixel_offset = 0;    // byte offset of the Pixel Data value (native)
-  uint64_t pixel_length = 0;    // its declared value length (native)
-  bool encapsulated = false;    // Pixel Data of undefined length: offset table and fragments
+  double tilt = 0.0;                   // Gantry/Detector Tilt (0018,1120), degrees
+  char pixel_vr[2] = {0, 0};           // VR of Pixel Data in explicit VR ({0,0} implicit)
+  uint64_t pixel_offset = 0;           // byte offset of the Pixel Data value (native)
+  uint64_t pixel_length = 0;           // its declared value length (native)
+  bool encapsulated = false;           // Pixel Data of undefined length: offset table and fragments
   std::vector<uint32_t> offset_table;  // Basic Offset Table (may be empty)
   std::vector<Fragment> fragments;
-  bool is_dicomdir = false;     // Media Storage Directory (1.2.840.10008.1.3.10)
+  bool is_dicomdir = false;                   // Media Storage Directory (1.2.840.10008.1.3.10)
   std::vector<std::string> referenced_files;  // DICOMDIR: Referenced File IDs, '/'-joined
 };
 

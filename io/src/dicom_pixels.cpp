@@ -144,7 +144,8 @@ Status decode_frame(const DicomFile& file, size_t file_index, int64_t index, uns
       return rle_decode_frame(data, size, h->rows, h->columns, bytes, dst, slice_bytes,
                               name + ": dicom");
     }
-    case PixelEncoding::kUnsupported: break;
+    case PixelEncoding::kUnsupported:
+      break;
   }
   return Status::Error(StatusCode::kUnsupported, name + ": dicom: unsupported pixel encoding");
 }
@@ -175,8 +176,8 @@ Status decode_frames(std::vector<DicomFile>* files_in, const std::vector<DicomFr
       }
       const DicomFrame& f = frames[k];
       try {
-        Status st = decode_frame(files[f.file], f.file, f.index, dst + k * slice_bytes,
-                                 slice_bytes, options, &scratch);
+        Status st = decode_frame(files[f.file], f.file, f.index, dst + k * slice_bytes, slice_bytes,
+                                 options, &scratch);
         if (!st.ok()) record(k, std::move(st));
         // A single-frame file is done: unmap its compressed bytes now (only this thread has it),
         // so resident memory stays at the volume plus the files being decoded.

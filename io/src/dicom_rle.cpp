@@ -23,7 +23,8 @@ Status rle_decode_frame(const unsigned char* src, size_t size, uint32_t rows, ui
     return fail("bytes per sample " + std::to_string(bytes_per_sample));
   const uint64_t plane = uint64_t(rows) * columns;
   if (dst_size != plane * bytes_per_sample) return fail("output buffer size mismatch");
-  if (size < 64) return fail("fragment of " + std::to_string(size) + " bytes has no 64-byte header");
+  if (size < 64)
+    return fail("fragment of " + std::to_string(size) + " bytes has no 64-byte header");
   const uint32_t segments = le32(src);
   if (segments != bytes_per_sample) {
     if (segments == 3 * bytes_per_sample)
@@ -37,7 +38,8 @@ Status rle_decode_frame(const unsigned char* src, size_t size, uint32_t rows, ui
   uint32_t offset[16];
   for (uint32_t s = 0; s < segments; ++s) offset[s] = le32(src + 4 + 4 * size_t(s));
   offset[segments] = uint32_t(std::min<size_t>(size, 0xFFFFFFFFu));
-  if (offset[0] != 64) return fail("segment 1 offset " + std::to_string(offset[0]) + " (must be 64)");
+  if (offset[0] != 64)
+    return fail("segment 1 offset " + std::to_string(offset[0]) + " (must be 64)");
   for (uint32_t s = 0; s < segments; ++s)
     if (offset[s + 1] < offset[s] || offset[s + 1] > size)
       return fail("segment " + std::to_string(s + 1) + " offsets " + std::to_string(offset[s]) +

@@ -30,7 +30,9 @@ std::string base_name(const std::string& p) {
 bool close_rel(double a, double b, double rel) {
   return std::fabs(a - b) <= rel * std::max({1.0, std::fabs(a), std::fabs(b)});
 }
-uint32_t stored_bits(const DicomHeader& h) { return h.has_bits_stored ? h.bits_stored : h.bits_allocated; }
+uint32_t stored_bits(const DicomHeader& h) {
+  return h.has_bits_stored ? h.bits_stored : h.bits_allocated;
+}
 
 struct Context {
   const std::vector<DicomFile>& files;
@@ -62,16 +64,14 @@ Status check_series(const Context& cx, const std::vector<DicomFrame>& frames) {
                            at + "slice size " + std::to_string(h.columns) + "x" +
                                std::to_string(h.rows) + " differs from the series" + vs +
                                std::to_string(h0.columns) + "x" + std::to_string(h0.rows) + ")");
-    if (h.bits_allocated != h0.bits_allocated || h.pixel_representation != h0.pixel_representation ||
-        stored_bits(h) != stored_bits(h0))
-      return Status::Error(StatusCode::kInvalidInput,
-                           at + "Bits Allocated/Stored/Pixel Representation " +
-                               std::to_string(h.bits_allocated) + "/" +
-                               std::to_string(h.bits_stored) + "/" +
-                               std::to_string(h.pixel_representation) + " differ from the series" +
-                               vs + std::to_string(h0.bits_allocated) + "/" +
-                               std::to_string(h0.bits_stored) + "/" +
-                               std::to_string(h0.pixel_representation) + ")");
+    if (h.bits_allocated != h0.bits_allocated ||
+        h.pixel_representation != h0.pixel_representation || stored_bits(h) != stored_bits(h0))
+      return Status::Error(
+          StatusCode::kInvalidInput,
+          at + "Bits Allocated/Stored/Pixel Representation " + std::to_string(h.bits_allocated) +
+              "/" + std::to_string(h.bits_stored) + "/" + std::to_string(h.pixel_representation) +
+              " differ from the series" + vs + std::to_string(h0.bits_allocated) + "/" +
+              std::to_string(h0.bits_stored) + "/" + std::to_string(h0.pixel_representation) + ")");
     for (int c = 0; c < 6; ++c)
       if (std::fabs(p.orientation[c] - p0.orientation[c]) > 1e-3)
         return Status::Error(StatusCode::kInvalidInput,
@@ -87,10 +87,9 @@ Status check_series(const Context& cx, const std::vector<DicomFrame>& frames) {
     // The view has one rescale for the whole volume (VolumeView::slope/intercept).
     if (!close_rel(p.slope, p0.slope, 1e-9) || !close_rel(p.intercept, p0.intercept, 1e-9))
       return Status::Error(StatusCode::kUnsupported,
-                           at + "Rescale Slope/Intercept " + num(p.slope) + "/" +
-                               num(p.intercept) + " differs from the series" + vs +
-                               num(p0.slope) + "/" + num(p0.intercept) +
-                               "); per-slice rescale is not supported");
+                           at + "Rescale Slope/Intercept " + num(p.slope) + "/" + num(p.intercept) +
+                               " differs from the series" + vs + num(p0.slope) + "/" +
+                               num(p0.intercept) + "); per-slice rescale is not supported");
   }
   return Status::Ok();
 }
@@ -116,15 +115,18 @@ Status slice_geometry(const Context& cx, std::vector<DicomFrame>* frames_in, Vol
   }
   for (DicomFrame& f : s)
     f.z = f.plane.position[0] * n[0] + f.plane.position[1] * n[1] + f.plane.position[2] * n[2];
-  std::stable_sort(s.begin(), s.end(), [](const DicomFrame& a, const DicomFrame& b) { return a.z < b.z; });
+  std::stable_sort(s.begin(), s.end(),
+                   [](const DicomFrame& a, const DicomFrame& b) { return a.z < b.z; });
 
   double k_axis[3] = {n[0], n[1], n[2]};
   double k_spacing = 1.0;
   const size_t count = s.size();
   if (count == 1) {
     // No second position: the slab thickness is the only hint of the slice spacing.
-    if (h0.has_spacing_between && h0.spacing_between > 0) k_spacing = h0.spacing_between;
-    else if (s[0].plane.has_thickness && s[0].plane.thickness > 0) k_spacing = s[0].plane.thickness;
+    if (h0.has_spacing_between && h0.spacing_between > 0)
+      k_spacing = h0.spacing_between;
+    else if (s[0].plane.has_thickness && s[0].plane.thickness > 0)
+      k_spacing = s[0].plane.thickness;
   } else {
     constexpr double kDuplicateTolerance = 0.01;  // mm
     std::vector<double> steps(count - 1);
@@ -214,8 +216,7 @@ bool is_localizer(const DicomHeader& h) {
 }
 
 Status select_series(const std::vector<DicomFile>& files, const ReadOptions& options,
-                     const std::string& where, std::vector<size_t>* chosen,
-                     DicomSummary* summary) {
+                     const std::string& where, std::vector<size_t>* chosen, DicomSummary* summary) {
   struct Group {
     DicomSeriesInfo info;
     std::vector<size_t> files;
@@ -297,10 +298,10 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
   // one-pixel frames from costing gigabytes before the voxel limit would bite.
   constexpr uint64_t kMaxSlices = uint64_t(1) << 20;
   if (frame_total > kMaxSlices)
-    return Status::Error(StatusCode::kLimitExceeded,
-                         (where.empty() ? files[0].path : where) + ": dicom: " +
-                             std::to_string(frame_total) + " slices exceeds the limit of " +
-                             std::to_string(kMaxSlices));
+    return Status::Error(StatusCode::kLimitExceeded, (where.empty() ? files[0].path : where) +
+                                                         ": dicom: " + std::to_string(frame_total) +
+                                                         " slices exceeds the limit of " +
+                                                         std::to_string(kMaxSlices));
   frames.reserve(size_t(frame_total));
   for (size_t i = 0; i < files.size(); ++i)
     for (int64_t k = 0; k < std::max<int64_t>(1, files[i].h.frames); ++k) {
@@ -317,9 +318,15 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
   VoxelType type = VoxelType::kU16;
   const bool sign = h0.pixel_representation == 1;
   switch (h0.bits_allocated) {
-    case 8: type = sign ? VoxelType::kI8 : VoxelType::kU8; break;
-    case 16: type = sign ? VoxelType::kI16 : VoxelType::kU16; break;
-    default: type = sign ? VoxelType::kI32 : VoxelType::kU32; break;
+    case 8:
+      type = sign ? VoxelType::kI8 : VoxelType::kU8;
+      break;
+    case 16:
+      type = sign ? VoxelType::kI16 : VoxelType::kU16;
+      break;
+    default:
+      type = sign ? VoxelType::kI32 : VoxelType::kU32;
+      break;
   }
   const double slope = frames[0].plane.slope, intercept = frames[0].plane.intercept;
   const size_t count = frames.size();

@@ -43,8 +43,7 @@ bool is_localizer(const DicomHeader& h);
 // series (in file order). summary (optional) receives the list of series. where names the folder
 // (or is empty for a list of files) in messages. Returns kOk or kInvalidInput (no such series).
 Status select_series(const std::vector<DicomFile>& files, const ReadOptions& options,
-                     const std::string& where, std::vector<size_t>* chosen,
-                     DicomSummary* summary);
+                     const std::string& where, std::vector<size_t>* chosen, DicomSummary* summary);
 
 // Builds the volume from the files of one series, each already validated (validate_image) and
 // with its fragment ranges computed. Takes the mappings it views over. where as above.

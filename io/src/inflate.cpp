@@ -45,7 +45,8 @@ Status Inflater::pull(unsigned char* dst, size_t n, size_t* got) {
       const size_t left = zs_.avail_in + remaining_;
       const unsigned char* next = zs_.next_in;
       if (left >= 2 && next[0] == 0x1f && next[1] == 0x8b) {
-        AIRTREE_FAIL_IF(inflateReset(&zs_) != Z_OK, StatusCode::kInternal, context_ + ": zlib reset failed");
+        AIRTREE_FAIL_IF(inflateReset(&zs_) != Z_OK, StatusCode::kInternal,
+                        context_ + ": zlib reset failed");
         continue;
       }
       ended_ = true;
@@ -54,7 +55,8 @@ Status Inflater::pull(unsigned char* dst, size_t n, size_t* got) {
     if (rc == Z_BUF_ERROR && zs_.avail_in == 0 && remaining_ == 0) break;  // input exhausted
     if (rc != Z_OK && rc != Z_BUF_ERROR) {
       return Status::Error(StatusCode::kInvalidInput,
-                           context_ + ": corrupt compressed data: " + (zs_.msg ? zs_.msg : "zlib error " + std::to_string(rc)));
+                           context_ + ": corrupt compressed data: " +
+                               (zs_.msg ? zs_.msg : "zlib error " + std::to_string(rc)));
     }
     if (made == 0 && zs_.avail_in == 0 && remaining_ == 0) break;
   }
@@ -65,8 +67,9 @@ Status Inflater::read(unsigned char* dst, size_t n) {
   size_t got = 0;
   AIRTREE_TRY(pull(dst, n, &got));
   AIRTREE_FAIL_IF(got < n, StatusCode::kInvalidInput,
-                  context_ + ": compressed data truncated: stream ends after " + std::to_string(produced_) +
-                      " bytes, " + std::to_string(produced_ - got + n) + " expected");
+                  context_ + ": compressed data truncated: stream ends after " +
+                      std::to_string(produced_) + " bytes, " + std::to_string(produced_ - got + n) +
+                      " expected");
   return Status::Ok();
 }
 
@@ -86,44 +89,51 @@ Status Inflater::expect_end() {
   const uint64_t declared = produced_;
   AIRTREE_TRY(pull(&one, 1, &got));
   AIRTREE_FAIL_IF(got != 0, StatusCode::kInvalidInput,
-                  context_ + ": compressed data inflates past its declared size of " + std::to_string(declared) +
-                      " bytes");
+                  context_ + ": compressed data inflates past its declared size of " +
+                      std::to_string(declared) + " bytes");
   return Status::Ok();
 }
 
 std::string megabytes(uint64_t bytes) {
   char buf[40];
   const double mb = double(bytes) / 1048576.0;
-  if (mb < 10) std::snprintf(buf, sizeof buf, "%.1f MB", std::ceil(mb * 10) / 10);
-  else std::snprintf(buf, sizeof buf, "%.0f MB", std::ceil(mb));
+  if (mb < 10)
+    std::snprintf(buf, sizeof buf, "%.1f MB", std::ceil(mb * 10) / 10);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f MB", std::ceil(mb));
   return buf;
 }
 
 Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, uint64_t total_stream,
-                   bool check_end, const std::string& context, const ReadOptions& options, VolumeFile* out,
-                   const unsigned char** base) {
+                   bool check_end, const std::string& context, const ReadOptions& options,
+                   VolumeFile* out, const unsigned char** base) {
   uint64_t end = 0;
   AIRTREE_FAIL_IF(add_overflows(offset, bytes, &end), StatusCode::kInvalidInput,
                   context + ": data offset " + std::to_string(offset) + " + size overflows");
   if (!source.compressed) {
     AIRTREE_FAIL_IF(end > source.size, StatusCode::kInvalidInput,
-                    context + ": data truncated: " + std::to_string(bytes) + " bytes needed at offset " +
-                        std::to_string(offset) + ", file has " + std::to_string(source.size));
+                    context + ": data truncated: " + std::to_string(bytes) +
+                        " bytes needed at offset " + std::to_string(offset) + ", file has " +
+                        std::to_string(source.size));
     *base = source.src + offset;
     return Status::Ok();
   }
-  AIRTREE_FAIL_IF(bytes > uint64_t(SIZE_MAX), StatusCode::kLimitExceeded, context + ": data too large");
-  AIRTREE_FAIL_IF(options.max_inflated_bytes != 0 && bytes > options.max_inflated_bytes, StatusCode::kLimitExceeded,
-                  context + ": the compressed voxels inflate to " + megabytes(bytes) + ", over the limit of " +
-                      megabytes(options.max_inflated_bytes) +
+  AIRTREE_FAIL_IF(bytes > uint64_t(SIZE_MAX), StatusCode::kLimitExceeded,
+                  context + ": data too large");
+  AIRTREE_FAIL_IF(options.max_inflated_bytes != 0 && bytes > options.max_inflated_bytes,
+                  StatusCode::kLimitExceeded,
+                  context + ": the compressed voxels inflate to " + megabytes(bytes) +
+                      ", over the limit of " + megabytes(options.max_inflated_bytes) +
                       " for an inflated copy (ReadOptions::max_inflated_bytes, CLI --memory-mb)");
   {
     // The largest output the compressed bytes could give; more declared means truncated for sure.
     uint64_t most = 0;
-    if (!mul_overflows(uint64_t(source.size), kMaxDeflateRatio, &most) && !add_overflows(most, 4096, &most))
+    if (!mul_overflows(uint64_t(source.size), kMaxDeflateRatio, &most) &&
+        !add_overflows(most, 4096, &most))
       AIRTREE_FAIL_IF(end > most, StatusCode::kInvalidInput,
                       context + ": compressed data truncated: " + std::to_string(source.size) +
-                          " compressed bytes cannot inflate to the " + std::to_string(end) + " bytes declared");
+                          " compressed bytes cannot inflate to the " + std::to_string(end) +
+                          " bytes declared");
   }
   MappedFile m;
   Status st = MappedFile::map_anonymous(size_t(bytes), &m);

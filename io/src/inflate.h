@@ -19,7 +19,9 @@
 namespace airtree::io::detail {
 
 // True when the bytes start with the gzip magic 1f 8b.
-inline bool is_gzip(const unsigned char* p, size_t n) { return n >= 2 && p[0] == 0x1f && p[1] == 0x8b; }
+inline bool is_gzip(const unsigned char* p, size_t n) {
+  return n >= 2 && p[0] == 0x1f && p[1] == 0x8b;
+}
 
 // Pulls inflated bytes from a zlib or gzip stream (auto-detected; concatenated gzip members are
 // followed). Errors name `context` ("PATH: nifti") and are kInvalidInput.
@@ -70,8 +72,8 @@ struct DataSource {
 // to produce offset + bytes at all (deflate inflates at most kMaxDeflateRatio : 1; otherwise the
 // stream is necessarily truncated: kInvalidInput).
 Status load_voxels(const DataSource& source, uint64_t offset, uint64_t bytes, uint64_t total_stream,
-                   bool check_end, const std::string& context, const ReadOptions& options, VolumeFile* out,
-                   const unsigned char** base);
+                   bool check_end, const std::string& context, const ReadOptions& options,
+                   VolumeFile* out, const unsigned char** base);
 
 // Deflate's largest expansion (a 258-byte match per ~2 bits, plus block overhead: 1032:1).
 constexpr uint64_t kMaxDeflateRatio = 1032;

@@ -14,8 +14,8 @@ struct Huffman {
   bool defined = false;
   // lookup[peek of kLookupBits bits] = (code length << 8) | category, 0 when the code is longer.
   uint16_t lookup[1 << kLookupBits];
-  int32_t maxcode[18];   // largest code of each length, -1 when none (maxcode[17] sentinel)
-  int32_t valoffset[17]; // index in values of the first code of a length, minus that code
+  int32_t maxcode[18];    // largest code of each length, -1 when none (maxcode[17] sentinel)
+  int32_t valoffset[17];  // index in values of the first code of a length, minus that code
   uint8_t values[256];
 };
 
@@ -63,7 +63,9 @@ class Decoder {
           AIRTREE_TRY(read_sof(seg, seg_len));
           if (frame_only) return Status::Ok();
           break;
-        case 0xC4: AIRTREE_TRY(read_dht(seg, seg_len)); break;
+        case 0xC4:
+          AIRTREE_TRY(read_dht(seg, seg_len));
+          break;
         case 0xDD:
           if (seg_len != 2) return fail("DRI segment length " + std::to_string(len));
           restart_interval_ = uint32_t(seg[0]) << 8 | seg[1];
@@ -73,7 +75,8 @@ class Decoder {
           AIRTREE_TRY(read_sos(seg, seg_len));
           scan_start_ = pos;
           return Status::Ok();
-        case 0xDC: return unsupported("DNL marker (number of lines defined after the scan)");
+        case 0xDC:
+          return unsupported("DNL marker (number of lines defined after the scan)");
         default:
           if (code >= 0xC0 && code <= 0xCF && code != 0xC4 && code != 0xC8 && code != 0xCC)
             return unsupported("frame type SOF" + std::to_string(code - 0xC0) + " (FF" +
@@ -96,8 +99,8 @@ class Decoder {
     if (frame_.width == 0) return fail("X = 0 samples per line");
     if (frame_.components == 0) return fail("Nf = 0 components");
     if (n != 6 + 3 * size_t(frame_.components))
-      return fail("SOF3 length " + std::to_string(n + 2) + " does not match Nf = " +
-                  std::to_string(frame_.components));
+      return fail("SOF3 length " + std::to_string(n + 2) +
+                  " does not match Nf = " + std::to_string(frame_.components));
     if (frame_.components != 1)
       return unsupported(std::to_string(frame_.components) + " components (only 1 is read)");
     component_.id = p[6];
@@ -179,15 +182,15 @@ class Decoder {
     table_ = p[2] >> 4;
     if (table_ > 3 || !tables_[table_].defined)
       return fail("scan uses Huffman table " + std::to_string(table_) + ", not defined");
-    predictor_ = p[3];   // Ss
+    predictor_ = p[3];  // Ss
     const unsigned ah = p[5] >> 4;
     point_transform_ = p[5] & 15;  // Al
     if (predictor_ < 1 || predictor_ > 7)
       return fail("predictor selection value Ss = " + std::to_string(predictor_) + " (1..7)");
     if (ah != 0) return fail("Ah = " + std::to_string(ah) + " (must be 0)");
     if (point_transform_ >= frame_.precision)
-      return fail("point transform Pt = " + std::to_string(point_transform_) +
-                  " with precision " + std::to_string(frame_.precision));
+      return fail("point transform Pt = " + std::to_string(point_transform_) + " with precision " +
+                  std::to_string(frame_.precision));
     return Status::Ok();
   }
 
@@ -284,13 +287,27 @@ class Decoder {
       } else {
         const int32_t ra = cur[x - 1], rb = prev[x], rc = prev[x - 1];
         switch (kPredictor) {
-          case 1: px = ra; break;
-          case 2: px = rb; break;
-          case 3: px = rc; break;
-          case 4: px = ra + rb - rc; break;
-          case 5: px = ra + ((rb - rc) >> 1); break;
-          case 6: px = rb + ((ra - rc) >> 1); break;
-          default: px = (ra + rb) >> 1; break;
+          case 1:
+            px = ra;
+            break;
+          case 2:
+            px = rb;
+            break;
+          case 3:
+            px = rc;
+            break;
+          case 4:
+            px = ra + rb - rc;
+            break;
+          case 5:
+            px = ra + ((rb - rc) >> 1);
+            break;
+          case 6:
+            px = rb + ((ra - rc) >> 1);
+            break;
+          default:
+            px = (ra + rb) >> 1;
+            break;
         }
       }
       int32_t d;
@@ -304,9 +321,8 @@ class Decoder {
                 uint16_t* scratch) {
     AIRTREE_TRY(read_headers(false));
     if (frame_.width != width || frame_.height != height)
-      return fail("frame is " + std::to_string(frame_.width) + "x" +
-                  std::to_string(frame_.height) + ", the image is " + std::to_string(width) + "x" +
-                  std::to_string(height));
+      return fail("frame is " + std::to_string(frame_.width) + "x" + std::to_string(frame_.height) +
+                  ", the image is " + std::to_string(width) + "x" + std::to_string(height));
     if (frame_.precision > 8 * bps)
       return fail("sample precision " + std::to_string(frame_.precision) + " exceeds " +
                   std::to_string(8 * bps) + " bits allocated");
@@ -320,7 +336,7 @@ class Decoder {
     uint64_t done = 0;  // samples decoded
     uint64_t next_restart = restart_interval_ ? restart_interval_ : total;
     unsigned rst = 0;
-    bool fresh = true;         // the next sample starts the scan or a restart interval
+    bool fresh = true;           // the next sample starts the scan or a restart interval
     uint32_t interval_line = 0;  // line holding the first sample of the current interval
     for (uint32_t y = 0; y < height; ++y) {
       uint32_t x = 0;
@@ -349,13 +365,27 @@ class Decoder {
             ok = decode_run<1>(cur, prev, from, seg_end, true, h);
           } else {
             switch (predictor_) {
-              case 1: ok = decode_run<1>(cur, prev, from, seg_end, false, h); break;
-              case 2: ok = decode_run<2>(cur, prev, from, seg_end, false, h); break;
-              case 3: ok = decode_run<3>(cur, prev, from, seg_end, false, h); break;
-              case 4: ok = decode_run<4>(cur, prev, from, seg_end, false, h); break;
-              case 5: ok = decode_run<5>(cur, prev, from, seg_end, false, h); break;
-              case 6: ok = decode_run<6>(cur, prev, from, seg_end, false, h); break;
-              default: ok = decode_run<7>(cur, prev, from, seg_end, false, h); break;
+              case 1:
+                ok = decode_run<1>(cur, prev, from, seg_end, false, h);
+                break;
+              case 2:
+                ok = decode_run<2>(cur, prev, from, seg_end, false, h);
+                break;
+              case 3:
+                ok = decode_run<3>(cur, prev, from, seg_end, false, h);
+                break;
+              case 4:
+                ok = decode_run<4>(cur, prev, from, seg_end, false, h);
+                break;
+              case 5:
+                ok = decode_run<5>(cur, prev, from, seg_end, false, h);
+                break;
+              case 6:
+                ok = decode_run<6>(cur, prev, from, seg_end, false, h);
+                break;
+              default:
+                ok = decode_run<7>(cur, prev, from, seg_end, false, h);
+                break;
             }
           }
         }

@@ -50,7 +50,8 @@ Status open_regular_file(const std::string& path, int* fd_out, uint64_t* size_ou
   // O_NONBLOCK: opening a FIFO (or a device) must not wait for a writer before the check below.
   // It has no effect on the reads and maps of a regular file.
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) return Status::Error(StatusCode::kIoError, path + ": cannot open: " + std::strerror(errno));
+  if (fd < 0)
+    return Status::Error(StatusCode::kIoError, path + ": cannot open: " + std::strerror(errno));
   struct stat st;
   if (::fstat(fd, &st) != 0) {
     const int e = errno;
@@ -60,8 +61,10 @@ Status open_regular_file(const std::string& path, int* fd_out, uint64_t* size_ou
   if (!S_ISREG(st.st_mode)) {
     ::close(fd);
     const char* kind = file_kind(st.st_mode);
-    return Status::Error(StatusCode::kIoError,
-                         path + ": not a regular file" + (std::strcmp(kind, "not a regular file") ? std::string(" (") + kind + ")" : ""));
+    return Status::Error(
+        StatusCode::kIoError,
+        path + ": not a regular file" +
+            (std::strcmp(kind, "not a regular file") ? std::string(" (") + kind + ")" : ""));
   }
   *fd_out = fd;
   *size_out = uint64_t(st.st_size);
@@ -84,7 +87,8 @@ Status MappedFile::map_file(const std::string& path, MappedFile* out) {
   void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE, fd, 0);
   int e = errno;
   ::close(fd);  // the mapping stays valid
-  if (p == MAP_FAILED) return Status::Error(StatusCode::kIoError, path + ": cannot map: " + std::strerror(e));
+  if (p == MAP_FAILED)
+    return Status::Error(StatusCode::kIoError, path + ": cannot map: " + std::strerror(e));
   out->data_ = static_cast<unsigned char*>(p);
   out->size_ = out->map_size_ = size_t(size);
   return Status::Ok();
@@ -93,7 +97,8 @@ Status MappedFile::map_file(const std::string& path, MappedFile* out) {
 Status MappedFile::map_anonymous(size_t size, MappedFile* out) {
   out->reset();
   if (size == 0) return Status::Ok();
-  void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+  void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE,
+                   MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
   if (p == MAP_FAILED)
     return Status::Error(StatusCode::kLimitExceeded,
                          "cannot map " + std::to_string(size) + " bytes: " + std::strerror(errno));

@@ -56,7 +56,8 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
                   path + ": unknown mesh extension '" + ext + "' (use .ply, .stl or .obj)");
   const size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   AIRTREE_FAIL_IF(mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0,
-                  StatusCode::kInvalidArgument, path + ": " + fmt + ": mesh arrays not multiples of 3");
+                  StatusCode::kInvalidArgument,
+                  path + ": " + fmt + ": mesh arrays not multiples of 3");
   AIRTREE_FAIL_IF(nv > 0x7fffffffu || nt > 0x7fffffffu, StatusCode::kInvalidArgument,
                   path + ": " + fmt + ": too many vertices or triangles");
   for (size_t k = 0; k < 3 * nt; ++k)
@@ -70,7 +71,8 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
     if (space == MeshSpace::kIjk) {
       for (int a = 0; a < 3; ++a) out[3 * v + a] = mesh.vertices[3 * v + a];
     } else {
-      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1], mesh.vertices[3 * v + 2]};
+      const double ijk[3] = {mesh.vertices[3 * v], mesh.vertices[3 * v + 1],
+                             mesh.vertices[3 * v + 2]};
       double w[3];
       g.index_to_world(ijk, w);
       for (int a = 0; a < 3; ++a) out[3 * v + a] = float(w[a]);
@@ -86,7 +88,9 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
   };
   // 3D Slicer reads a model's coordinate system only from the token "SPACE=LPS" (or RAS) in the
   // header; an ijk mesh carries no SPACE token, so nothing claims a patient space for it.
-  const char* space_tag = space == MeshSpace::kWorld ? "SPACE=LPS" : "coordinates: ijk voxel indices (no patient space)";
+  const char* space_tag = space == MeshSpace::kWorld
+                              ? "SPACE=LPS"
+                              : "coordinates: ijk voxel indices (no patient space)";
 
   std::string b;
   if (ext == ".ply") {
@@ -119,15 +123,19 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
     std::string header = std::string("airtree airway mesh ") + space_tag;
     header.resize(80, ' ');
     b += header;
-    AIRTREE_FAIL_IF(nt > 0xffffffffu, StatusCode::kInvalidArgument, path + ": stl: too many triangles");
+    AIRTREE_FAIL_IF(nt > 0xffffffffu, StatusCode::kInvalidArgument,
+                    path + ": stl: too many triangles");
     put_u32(&b, uint32_t(nt));
     b.reserve(84 + 50 * nt);
     for (size_t t = 0; t < nt; ++t) {
       const float* p[3] = {&out[3 * size_t(tri(t, 0))], &out[3 * size_t(tri(t, 1))],
                            &out[3 * size_t(tri(t, 2))]};
-      const double u[3] = {double(p[1][0]) - p[0][0], double(p[1][1]) - p[0][1], double(p[1][2]) - p[0][2]};
-      const double v[3] = {double(p[2][0]) - p[0][0], double(p[2][1]) - p[0][1], double(p[2][2]) - p[0][2]};
-      double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+      const double u[3] = {double(p[1][0]) - p[0][0], double(p[1][1]) - p[0][1],
+                           double(p[1][2]) - p[0][2]};
+      const double v[3] = {double(p[2][0]) - p[0][0], double(p[2][1]) - p[0][1],
+                           double(p[2][2]) - p[0][2]};
+      double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                     u[0] * v[1] - u[1] * v[0]};
       const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
       for (double& x : n) x = len > 0 ? x / len : 0;
       for (double x : n) put_f32(&b, float(x));
@@ -189,7 +197,8 @@ Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mes
   const std::string pre = path + ": ply: ";
   using detail::quote;
   ply::Header h;
-  AIRTREE_TRY(ply::parse_header(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), path, &h));
+  AIRTREE_TRY(ply::parse_header(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(),
+                                path, &h));
   // The mesh reader takes what write_mesh writes: float x y z, then a uchar/int face list.
   AIRTREE_FAIL_IF(h.elements.empty() || h.elements[0].name != "vertex", StatusCode::kInvalidInput,
                   pre + "vertex x y z missing");
@@ -198,10 +207,12 @@ Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mes
   const ply::Element& ve = h.elements[0];
   const char* want[3] = {"x", "y", "z"};
   AIRTREE_FAIL_IF(ve.properties.size() != 3, StatusCode::kUnsupported,
-                  pre + "vertex properties: " + std::to_string(ve.properties.size()) + " (float x y z expected)");
+                  pre + "vertex properties: " + std::to_string(ve.properties.size()) +
+                      " (float x y z expected)");
   for (int k = 0; k < 3; ++k) {
     const ply::Property& p = ve.properties[size_t(k)];
-    AIRTREE_FAIL_IF(p.is_list || p.type != ply::Type::kF32 || p.name != want[k], StatusCode::kUnsupported,
+    AIRTREE_FAIL_IF(p.is_list || p.type != ply::Type::kF32 || p.name != want[k],
+                    StatusCode::kUnsupported,
                     pre + "vertex property " + ply::type_name(p.type) + " " + quote(p.name));
   }
   const bool seen_face = h.elements.size() == 2;
@@ -209,7 +220,8 @@ Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mes
     const ply::Element& fe = h.elements[1];
     AIRTREE_FAIL_IF(fe.properties.size() != 1, StatusCode::kUnsupported, pre + "face list missing");
     const ply::Property& p = fe.properties[0];
-    AIRTREE_FAIL_IF(!p.is_list || p.count_type != ply::Type::kU8 || p.type != ply::Type::kI32, StatusCode::kUnsupported,
+    AIRTREE_FAIL_IF(!p.is_list || p.count_type != ply::Type::kU8 || p.type != ply::Type::kI32,
+                    StatusCode::kUnsupported,
                     pre + "face property " + quote(p.name) + " (list uchar int expected)");
   }
   for (const ply::Element& el : h.elements)
@@ -227,8 +239,9 @@ Status parse_ply(const std::string& path, const std::string& bytes, TriMesh* mes
   p += 12 * nv;
   mesh->triangles.resize(3 * nt);
   for (uint64_t t = 0; t < nt; ++t, p += 13) {
-    AIRTREE_FAIL_IF(p[0] != 3, StatusCode::kUnsupported,
-                    pre + "face " + std::to_string(t) + " has " + std::to_string(p[0]) + " vertices");
+    AIRTREE_FAIL_IF(
+        p[0] != 3, StatusCode::kUnsupported,
+        pre + "face " + std::to_string(t) + " has " + std::to_string(p[0]) + " vertices");
     for (int c = 0; c < 3; ++c) {
       const uint32_t idx = get_u32(p + 1 + 4 * c);
       AIRTREE_FAIL_IF(idx >= nv, StatusCode::kInvalidInput,
@@ -248,7 +261,9 @@ Status parse_stl(const std::string& path, const std::string& bytes, TriMesh* mes
                   pre + "truncated: " + std::to_string(nt) + " triangles declared");
   struct Key {
     uint32_t b[3];
-    bool operator==(const Key& o) const { return b[0] == o.b[0] && b[1] == o.b[1] && b[2] == o.b[2]; }
+    bool operator==(const Key& o) const {
+      return b[0] == o.b[0] && b[1] == o.b[1] && b[2] == o.b[2];
+    }
   };
   struct Hash {
     size_t operator()(const Key& k) const {
@@ -291,7 +306,8 @@ Status parse_obj(const std::string& path, const std::string& bytes, TriMesh* mes
     if (line.size() >= 2 && line[0] == 'v' && (line[1] == ' ' || line[1] == '\t')) {
       double x, y, z;
       AIRTREE_FAIL_IF(std::sscanf(line.c_str() + 2, "%lf %lf %lf", &x, &y, &z) != 3,
-                      StatusCode::kInvalidInput, pre + "line " + std::to_string(line_no) + ": bad vertex");
+                      StatusCode::kInvalidInput,
+                      pre + "line " + std::to_string(line_no) + ": bad vertex");
       mesh->vertices.push_back(float(x));
       mesh->vertices.push_back(float(y));
       mesh->vertices.push_back(float(z));
@@ -303,15 +319,18 @@ Status parse_obj(const std::string& path, const std::string& bytes, TriMesh* mes
         char* endp = nullptr;
         errno = 0;
         const long long r = std::strtoll(tok.c_str(), &endp, 10);
-        AIRTREE_FAIL_IF(endp == tok.c_str() || errno != 0 || r == 0, StatusCode::kInvalidInput,
-                        pre + "line " + std::to_string(line_no) + ": bad face index " + detail::quote(tok));
-        AIRTREE_FAIL_IF(++n > 3, StatusCode::kUnsupported,
-                        pre + "line " + std::to_string(line_no) + ": polygon with more than 3 vertices");
+        AIRTREE_FAIL_IF(
+            endp == tok.c_str() || errno != 0 || r == 0, StatusCode::kInvalidInput,
+            pre + "line " + std::to_string(line_no) + ": bad face index " + detail::quote(tok));
+        AIRTREE_FAIL_IF(
+            ++n > 3, StatusCode::kUnsupported,
+            pre + "line " + std::to_string(line_no) + ": polygon with more than 3 vertices");
         face_refs.push_back(r);
         face_vcount.push_back(mesh->vertices.size() / 3);
       }
       AIRTREE_FAIL_IF(n != 3, StatusCode::kInvalidInput,
-                      pre + "line " + std::to_string(line_no) + ": face with " + std::to_string(n) + " vertices");
+                      pre + "line " + std::to_string(line_no) + ": face with " + std::to_string(n) +
+                          " vertices");
     }
   }
   const long long nv = (long long)(mesh->vertices.size() / 3);
@@ -337,8 +356,10 @@ Status read_with(const std::string& path, const char* fmt, TriMesh* mesh, Parse 
       path + ": " + fmt,
       [&] {
         std::string bytes;
-        if (data == nullptr) AIRTREE_TRY(read_all(path, fmt, &bytes));
-        else bytes.assign(reinterpret_cast<const char*>(data), size);
+        if (data == nullptr)
+          AIRTREE_TRY(read_all(path, fmt, &bytes));
+        else
+          bytes.assign(reinterpret_cast<const char*>(data), size);
         return parse(path, bytes, mesh);
       },
       [&] {
@@ -364,16 +385,19 @@ Status read_mesh_obj(const std::string& path, TriMesh* mesh) {
   return read_with(path, "obj", mesh, parse_obj);
 }
 
-Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format, const std::string& name,
-                  TriMesh* mesh) {
+Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format,
+                  const std::string& name, TriMesh* mesh) {
   static const unsigned char kEmpty = 0;
   if (data == nullptr) data = &kEmpty, size = 0;
   if (uint64_t(size) > kMaxMeshFileBytes)
     return Status::Error(StatusCode::kLimitExceeded, name + ": mesh: too large");
   switch (format) {
-    case MeshFormat::kPly: return read_with(name, "ply", mesh, parse_ply, data, size);
-    case MeshFormat::kStl: return read_with(name, "stl", mesh, parse_stl, data, size);
-    case MeshFormat::kObj: return read_with(name, "obj", mesh, parse_obj, data, size);
+    case MeshFormat::kPly:
+      return read_with(name, "ply", mesh, parse_ply, data, size);
+    case MeshFormat::kStl:
+      return read_with(name, "stl", mesh, parse_stl, data, size);
+    case MeshFormat::kObj:
+      return read_with(name, "obj", mesh, parse_obj, data, size);
   }
   return Status::Error(StatusCode::kInvalidArgument, name + ": unknown mesh format");
 }

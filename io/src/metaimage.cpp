@@ -38,8 +38,9 @@ bool meta_type(const std::string& s, VoxelType* t) {
   static const struct {
     const char* name;
     VoxelType type;
-  } kTypes[] = {{"MET_UCHAR", VoxelType::kU8},   {"MET_CHAR", VoxelType::kI8},   {"MET_USHORT", VoxelType::kU16},
-                {"MET_SHORT", VoxelType::kI16},  {"MET_UINT", VoxelType::kU32},  {"MET_INT", VoxelType::kI32},
+  } kTypes[] = {{"MET_UCHAR", VoxelType::kU8},   {"MET_CHAR", VoxelType::kI8},
+                {"MET_USHORT", VoxelType::kU16}, {"MET_SHORT", VoxelType::kI16},
+                {"MET_UINT", VoxelType::kU32},   {"MET_INT", VoxelType::kI32},
                 {"MET_FLOAT", VoxelType::kF32},  {"MET_DOUBLE", VoxelType::kF64}};
   for (const auto& e : kTypes)
     if (iequals(s, e.name)) {
@@ -58,13 +59,14 @@ bool parse_bool(const std::string& s, bool* out) {
 
 }  // namespace
 
-Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, const std::string& path,
-                        const DecodeOptions& options, VolumeFile* out) {
+Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep,
+                        const std::string& path, const DecodeOptions& options, VolumeFile* out) {
   out->reset();
   const std::string ctx = path + ": metaimage";
   AIRTREE_FAIL_IF(n == 0, StatusCode::kInvalidInput, ctx + ": empty file");
 
-  bool have_ndims = false, have_dims = false, have_type = false, have_spacing = false, have_file = false;
+  bool have_ndims = false, have_dims = false, have_type = false, have_spacing = false,
+       have_file = false;
   int64_t ndims = 0, dims[3] = {0, 0, 0}, header_size = 0, compressed_size = -1;
   VoxelType type = VoxelType::kU8;
   double spacing[3] = {1, 1, 1}, element_size[3] = {0, 0, 0}, origin[3] = {0, 0, 0};
@@ -75,9 +77,11 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
   int line_no = 0;
   // Header lines "Key = Value"; ElementDataFile is the last one.
   while (!have_file) {
-    AIRTREE_FAIL_IF(pos >= n, StatusCode::kInvalidInput, ctx + ": header truncated: no ElementDataFile line");
+    AIRTREE_FAIL_IF(pos >= n, StatusCode::kInvalidInput,
+                    ctx + ": header truncated: no ElementDataFile line");
     AIRTREE_FAIL_IF(pos >= kMaxHeaderBytes, StatusCode::kInvalidInput,
-                    ctx + ": no ElementDataFile within the first " + std::to_string(kMaxHeaderBytes) + " bytes");
+                    ctx + ": no ElementDataFile within the first " +
+                        std::to_string(kMaxHeaderBytes) + " bytes");
     ++line_no;
     size_t end = 0;
     AIRTREE_TRY(next_header_line(data, n, pos, ctx, line_no, &end));
@@ -87,11 +91,13 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     if (t.empty()) continue;
     const size_t eq = t.find('=');
     AIRTREE_FAIL_IF(eq == std::string::npos, StatusCode::kInvalidInput,
-                    ctx + ": header line " + std::to_string(line_no) + " " + quote(t) + " is not 'Key = Value'");
+                    ctx + ": header line " + std::to_string(line_no) + " " + quote(t) +
+                        " is not 'Key = Value'");
     const std::string key = trim(t.substr(0, eq)), value = trim(t.substr(eq + 1));
     const std::string bad = ctx + ": " + key + " = " + quote(value);
     if (iequals(key, "ObjectType")) {
-      AIRTREE_FAIL_IF(!iequals(value, "Image"), StatusCode::kUnsupported, bad + " (only Image is supported)");
+      AIRTREE_FAIL_IF(!iequals(value, "Image"), StatusCode::kUnsupported,
+                      bad + " (only Image is supported)");
     } else if (iequals(key, "NDims")) {
       AIRTREE_FAIL_IF(!parse_int64(value, &ndims), StatusCode::kInvalidInput, bad);
       AIRTREE_FAIL_IF(ndims != 3, StatusCode::kUnsupported, bad + " (only 3 is supported)");
@@ -106,7 +112,8 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
       }
       have_dims = true;
     } else if (iequals(key, "ElementType")) {
-      AIRTREE_FAIL_IF(!meta_type(value, &type), StatusCode::kUnsupported, bad + " is not supported");
+      AIRTREE_FAIL_IF(!meta_type(value, &type), StatusCode::kUnsupported,
+                      bad + " is not supported");
       have_type = true;
     } else if (iequals(key, "ElementSpacing")) {
       AIRTREE_FAIL_IF(!parse_doubles(value, 3, spacing), StatusCode::kInvalidInput, bad);
@@ -116,7 +123,8 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
       have_element_size = true;
     } else if (iequals(key, "Offset") || iequals(key, "Origin") || iequals(key, "Position")) {
       AIRTREE_FAIL_IF(!parse_doubles(value, 3, origin), StatusCode::kInvalidInput, bad);
-    } else if (iequals(key, "TransformMatrix") || iequals(key, "Rotation") || iequals(key, "Orientation")) {
+    } else if (iequals(key, "TransformMatrix") || iequals(key, "Rotation") ||
+               iequals(key, "Orientation")) {
       AIRTREE_FAIL_IF(!parse_doubles(value, 9, tm), StatusCode::kInvalidInput, bad);
     } else if (iequals(key, "BinaryDataByteOrderMSB") || iequals(key, "ElementByteOrderMSB")) {
       AIRTREE_FAIL_IF(!parse_bool(value, &msb), StatusCode::kInvalidInput, bad);
@@ -127,17 +135,22 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     } else if (iequals(key, "CompressedData")) {
       AIRTREE_FAIL_IF(!parse_bool(value, &compressed), StatusCode::kInvalidInput, bad);
     } else if (iequals(key, "CompressedDataSize")) {
-      AIRTREE_FAIL_IF(!parse_int64(value, &compressed_size) || compressed_size < 0, StatusCode::kInvalidInput, bad);
+      AIRTREE_FAIL_IF(!parse_int64(value, &compressed_size) || compressed_size < 0,
+                      StatusCode::kInvalidInput, bad);
     } else if (iequals(key, "HeaderSize")) {
-      AIRTREE_FAIL_IF(!parse_int64(value, &header_size) || header_size < -1, StatusCode::kInvalidInput, bad);
+      AIRTREE_FAIL_IF(!parse_int64(value, &header_size) || header_size < -1,
+                      StatusCode::kInvalidInput, bad);
     } else if (iequals(key, "ElementNumberOfChannels")) {
       int64_t channels = 0;
       AIRTREE_FAIL_IF(!parse_int64(value, &channels), StatusCode::kInvalidInput, bad);
-      AIRTREE_FAIL_IF(channels != 1, StatusCode::kUnsupported, bad + " (only 1 channel is supported)");
+      AIRTREE_FAIL_IF(channels != 1, StatusCode::kUnsupported,
+                      bad + " (only 1 channel is supported)");
     } else if (iequals(key, "ElementDataFile")) {
       AIRTREE_FAIL_IF(value.empty(), StatusCode::kInvalidInput, bad);
-      AIRTREE_FAIL_IF(iequals(value, "LIST") || value.find('%') != std::string::npos || split_blanks(value).size() > 1,
-                      StatusCode::kUnsupported, bad + " (slice lists and patterns are not supported)");
+      AIRTREE_FAIL_IF(iequals(value, "LIST") || value.find('%') != std::string::npos ||
+                          split_blanks(value).size() > 1,
+                      StatusCode::kUnsupported,
+                      bad + " (slice lists and patterns are not supported)");
       data_file = value;
       have_file = true;
     }
@@ -149,8 +162,9 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     for (int a = 0; a < 3; ++a) spacing[a] = element_size[a];
   const char* spacing_name = have_spacing || !have_element_size ? "ElementSpacing" : "ElementSize";
   for (int a = 0; a < 3; ++a)
-    AIRTREE_FAIL_IF(!(spacing[a] > 0), StatusCode::kInvalidInput,
-                    ctx + ": " + spacing_name + "[" + std::to_string(a) + "] = " + fmt_g(spacing[a]));
+    AIRTREE_FAIL_IF(
+        !(spacing[a] > 0), StatusCode::kInvalidInput,
+        ctx + ": " + spacing_name + "[" + std::to_string(a) + "] = " + fmt_g(spacing[a]));
 
   uint64_t bytes = 0;
   AIRTREE_TRY(check_volume_size(dims, voxel_type_size(type), options.read, ctx, &bytes));
@@ -170,14 +184,15 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
   size_t src_size = n - pos;
   std::string data_ctx = ctx;
   if (!local) {
-    AIRTREE_TRY(map_data_file(path, data_file, "ElementDataFile", ctx, options, true, &external, out));
+    AIRTREE_TRY(
+        map_data_file(path, data_file, "ElementDataFile", ctx, options, true, &external, out));
     src = external.data();
     src_size = external.size();
     data_ctx = ctx + ": ElementDataFile " + quote(data_file);
     if (header_size > 0) {
       AIRTREE_FAIL_IF(uint64_t(header_size) > src_size, StatusCode::kInvalidInput,
-                      data_ctx + ": HeaderSize = " + std::to_string(header_size) + " is past the end of the file (" +
-                          std::to_string(src_size) + " bytes)");
+                      data_ctx + ": HeaderSize = " + std::to_string(header_size) +
+                          " is past the end of the file (" + std::to_string(src_size) + " bytes)");
       src += header_size;
       src_size -= size_t(header_size);
     }
@@ -185,8 +200,9 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
   if (compressed) {
     if (compressed_size >= 0) {
       AIRTREE_FAIL_IF(uint64_t(compressed_size) > src_size, StatusCode::kInvalidInput,
-                      data_ctx + ": CompressedDataSize = " + std::to_string(compressed_size) + " but only " +
-                          std::to_string(src_size) + " bytes follow the header (truncated)");
+                      data_ctx + ": CompressedDataSize = " + std::to_string(compressed_size) +
+                          " but only " + std::to_string(src_size) +
+                          " bytes follow the header (truncated)");
       if (header_size == -1) src += src_size - size_t(compressed_size);
       src_size = size_t(compressed_size);
     } else {
@@ -195,13 +211,14 @@ Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, c
     }
   } else if (header_size == -1) {
     AIRTREE_FAIL_IF(bytes > src_size, StatusCode::kInvalidInput,
-                    data_ctx + ": data truncated: " + std::to_string(bytes) + " bytes needed, file has " +
-                        std::to_string(src_size));
+                    data_ctx + ": data truncated: " + std::to_string(bytes) +
+                        " bytes needed, file has " + std::to_string(src_size));
     src += src_size - size_t(bytes);
     src_size = size_t(bytes);
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(DataSource{src, src_size, compressed}, 0, bytes, bytes, true, data_ctx, options.read, out, &base);
+  Status st = load_voxels(DataSource{src, src_size, compressed}, 0, bytes, bytes, true, data_ctx,
+                          options.read, out, &base);
   if (!st.ok()) {
     out->reset();
     return st;

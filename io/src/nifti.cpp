@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <cstring>
 #include <new>
-#include <utility>
 #include <string>
+#include <utility>
 
 #include "airtree/io/volume_file.h"
 #include "data_file.h"
@@ -57,15 +57,32 @@ struct RawHeader {
 
 bool nifti_type(int code, VoxelType* t) {
   switch (code) {
-    case 2: *t = VoxelType::kU8; return true;
-    case 4: *t = VoxelType::kI16; return true;
-    case 8: *t = VoxelType::kI32; return true;
-    case 16: *t = VoxelType::kF32; return true;
-    case 64: *t = VoxelType::kF64; return true;
-    case 256: *t = VoxelType::kI8; return true;
-    case 512: *t = VoxelType::kU16; return true;
-    case 768: *t = VoxelType::kU32; return true;
-    default: return false;
+    case 2:
+      *t = VoxelType::kU8;
+      return true;
+    case 4:
+      *t = VoxelType::kI16;
+      return true;
+    case 8:
+      *t = VoxelType::kI32;
+      return true;
+    case 16:
+      *t = VoxelType::kF32;
+      return true;
+    case 64:
+      *t = VoxelType::kF64;
+      return true;
+    case 256:
+      *t = VoxelType::kI8;
+      return true;
+    case 512:
+      *t = VoxelType::kU16;
+      return true;
+    case 768:
+      *t = VoxelType::kU32;
+      return true;
+    default:
+      return false;
   }
 }
 
@@ -93,13 +110,14 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
     if (!st.ok() && st.detail.find("corrupt") != std::string::npos) return st;
     if (!st.ok())
       return Status::Error(StatusCode::kInvalidInput,
-                           ctx + ": header truncated: compressed stream holds " + std::to_string(inf.produced()) +
-                               " of " + std::to_string(kHeaderSize) + " bytes");
+                           ctx + ": header truncated: compressed stream holds " +
+                               std::to_string(inf.produced()) + " of " +
+                               std::to_string(kHeaderSize) + " bytes");
     hp = inflated_header;
   } else {
     AIRTREE_FAIL_IF(n < kHeaderSize, StatusCode::kInvalidInput,
-                    ctx + ": header truncated: file has " + std::to_string(n) + " of " + std::to_string(kHeaderSize) +
-                        " bytes");
+                    ctx + ": header truncated: file has " + std::to_string(n) + " of " +
+                        std::to_string(kHeaderSize) + " bytes");
   }
 
   RawHeader h{hp, false};
@@ -114,9 +132,11 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
     const bool v2 = le == 540 || RawHeader{hp, true}.i32(0) == 540;
     AIRTREE_FAIL_IF(v2, StatusCode::kUnsupported,
                     ctx + ": NIfTI-2 (sizeof_hdr = 540) is not supported");
-    return Status::Error(StatusCode::kInvalidInput, ctx + ": sizeof_hdr = " + std::to_string(le) + " (expected 348)");
+    return Status::Error(StatusCode::kInvalidInput,
+                         ctx + ": sizeof_hdr = " + std::to_string(le) + " (expected 348)");
   }
-  const bool big_endian = h.swap ? !(__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__) : (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__);
+  const bool big_endian =
+      h.swap ? !(__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__) : (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__);
 
   const unsigned char* magic = hp + 344;
   const bool single = std::memcmp(magic, "n+1\0", 4) == 0;
@@ -127,14 +147,19 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
 
   // dim[0] is the rank; axes beyond it are 1. Axes 4..7 select the volume: only the first is read.
   const int dim0 = h.i16(40);
-  AIRTREE_FAIL_IF(dim0 < 1 || dim0 > 7, StatusCode::kInvalidInput, ctx + ": dim[0] = " + std::to_string(dim0));
+  AIRTREE_FAIL_IF(dim0 < 1 || dim0 > 7, StatusCode::kInvalidInput,
+                  ctx + ": dim[0] = " + std::to_string(dim0));
   int64_t dims[3] = {1, 1, 1};
   uint64_t volume_count = 1;
   for (int d = 1; d <= dim0; ++d) {
     const int v = h.i16(40 + 2 * d);
-    if (v < 1) return Status::Error(StatusCode::kInvalidInput, ctx + ": dim[" + std::to_string(d) + "] = " + std::to_string(v));
-    if (d <= 3) dims[d - 1] = v;
-    else volume_count *= uint64_t(v);  // at most 4 factors below 2^15: no overflow
+    if (v < 1)
+      return Status::Error(StatusCode::kInvalidInput,
+                           ctx + ": dim[" + std::to_string(d) + "] = " + std::to_string(v));
+    if (d <= 3)
+      dims[d - 1] = v;
+    else
+      volume_count *= uint64_t(v);  // at most 4 factors below 2^15: no overflow
   }
 
   const int datatype = h.i16(70);
@@ -144,7 +169,8 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
   uint64_t volume_bytes = 0;
   AIRTREE_TRY(check_volume_size(dims, voxel_type_size(type), options.read, ctx, &volume_bytes));
   uint64_t total_bytes = 0;
-  AIRTREE_FAIL_IF(mul_overflows(volume_bytes, volume_count, &total_bytes), StatusCode::kInvalidInput,
+  AIRTREE_FAIL_IF(mul_overflows(volume_bytes, volume_count, &total_bytes),
+                  StatusCode::kInvalidInput,
                   ctx + ": data size of " + std::to_string(volume_count) + " volumes overflows");
 
   const double vox_offset_f = h.f32(108);
@@ -187,9 +213,10 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
       method = "qform";
       double b = h.f32(256), c = h.f32(260), d = h.f32(264);
       for (int i = 0; i < 3; ++i) origin[i] = h.f32(268 + 4 * i);
-      AIRTREE_FAIL_IF(!std::isfinite(b) || !std::isfinite(c) || !std::isfinite(d) || std::fabs(b) > 1.01 ||
-                          std::fabs(c) > 1.01 || std::fabs(d) > 1.01,
-                      StatusCode::kInvalidInput, ctx + ": quatern_b/c/d = " + num(b) + " " + num(c) + " " + num(d));
+      AIRTREE_FAIL_IF(!std::isfinite(b) || !std::isfinite(c) || !std::isfinite(d) ||
+                          std::fabs(b) > 1.01 || std::fabs(c) > 1.01 || std::fabs(d) > 1.01,
+                      StatusCode::kInvalidInput,
+                      ctx + ": quatern_b/c/d = " + num(b) + " " + num(c) + " " + num(d));
       // nifti1_io.c quatern_to_mat44: a is implied; a ~ 0 means a 180 degree rotation.
       double a = 1.0 - (b * b + c * c + d * d);
       if (a < 1e-7) {
@@ -200,9 +227,10 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
         a = std::sqrt(a);
       }
       const double qfac = h.f32(76) < 0 ? -1.0 : 1.0;
-      const double R[3][3] = {{a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)},
-                              {2 * (b * c + a * d), a * a + c * c - b * b - d * d, 2 * (c * d - a * b)},
-                              {2 * (b * d - a * c), 2 * (c * d + a * b), a * a + d * d - c * c - b * b}};
+      const double R[3][3] = {
+          {a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)},
+          {2 * (b * c + a * d), a * a + c * c - b * b - d * d, 2 * (c * d - a * b)},
+          {2 * (b * d - a * c), 2 * (c * d + a * b), a * a + d * d - c * c - b * b}};
       const double scale[3] = {pix[0], pix[1], pix[2] * qfac};
       for (int col = 0; col < 3; ++col)
         for (int r = 0; r < 3; ++r) cols[col][r] = R[r][col] * scale[col];
@@ -228,9 +256,10 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
   } else {
     const std::string img = image_path_for(path);
     const size_t slash = img.rfind('/');
-    AIRTREE_TRY(map_data_file(path, slash == std::string::npos ? img : img.substr(slash + 1), "image file", ctx,
-                              options, false, &image_file, out));
-    src = DataSource{image_file.data(), image_file.size(), is_gzip(image_file.data(), image_file.size())};
+    AIRTREE_TRY(map_data_file(path, slash == std::string::npos ? img : img.substr(slash + 1),
+                              "image file", ctx, options, false, &image_file, out));
+    src = DataSource{image_file.data(), image_file.size(),
+                     is_gzip(image_file.data(), image_file.size())};
     data_ctx = img + ": nifti";
   }
   uint64_t stream_end = 0;
@@ -238,14 +267,16 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
                   ctx + ": vox_offset + data size overflows");
   if (!src.compressed) {
     AIRTREE_FAIL_IF(vox_offset > src.size, StatusCode::kInvalidInput,
-                    data_ctx + ": vox_offset = " + std::to_string(vox_offset) + " is past the end of the file (" +
-                        std::to_string(src.size) + " bytes)");
+                    data_ctx + ": vox_offset = " + std::to_string(vox_offset) +
+                        " is past the end of the file (" + std::to_string(src.size) + " bytes)");
     AIRTREE_FAIL_IF(stream_end > src.size, StatusCode::kInvalidInput,
-                    data_ctx + ": data truncated: " + std::to_string(total_bytes) + " bytes needed at offset " +
-                        std::to_string(vox_offset) + ", file has " + std::to_string(src.size));
+                    data_ctx + ": data truncated: " + std::to_string(total_bytes) +
+                        " bytes needed at offset " + std::to_string(vox_offset) + ", file has " +
+                        std::to_string(src.size));
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(src, vox_offset, volume_bytes, stream_end, true, data_ctx, options.read, out, &base);
+  Status st = load_voxels(src, vox_offset, volume_bytes, stream_end, true, data_ctx, options.read,
+                          out, &base);
   if (!st.ok()) {
     out->reset();
     return st;
@@ -263,7 +294,8 @@ Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const
 Status read_nifti(const std::string& path, const ReadOptions& options, VolumeFile* out) {
   // An .img of a pair is opened through its header.
   std::string header = path;
-  if (detail::ends_with_ci(path, ".img")) header = path.substr(0, path.size() - 4) + (path.back() == 'G' ? ".HDR" : ".hdr");
+  if (detail::ends_with_ci(path, ".img"))
+    header = path.substr(0, path.size() - 4) + (path.back() == 'G' ? ".HDR" : ".hdr");
   return detail::read_mapped(header, path, "nifti", options, detail::decode_nifti, out);
 }
 

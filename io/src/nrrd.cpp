@@ -32,20 +32,34 @@ bool nrrd_type(const std::string& s0, VoxelType* t) {
     const char* name;
     VoxelType type;
   } kTypes[] = {
-      {"signed char", VoxelType::kI8},       {"int8", VoxelType::kI8},
-      {"int8_t", VoxelType::kI8},            {"uchar", VoxelType::kU8},
-      {"unsigned char", VoxelType::kU8},     {"uint8", VoxelType::kU8},
-      {"uint8_t", VoxelType::kU8},           {"short", VoxelType::kI16},
-      {"short int", VoxelType::kI16},        {"signed short", VoxelType::kI16},
-      {"signed short int", VoxelType::kI16}, {"int16", VoxelType::kI16},
-      {"int16_t", VoxelType::kI16},          {"ushort", VoxelType::kU16},
-      {"unsigned short", VoxelType::kU16},   {"unsigned short int", VoxelType::kU16},
-      {"uint16", VoxelType::kU16},           {"uint16_t", VoxelType::kU16},
-      {"int", VoxelType::kI32},              {"signed int", VoxelType::kI32},
-      {"int32", VoxelType::kI32},            {"int32_t", VoxelType::kI32},
-      {"uint", VoxelType::kU32},             {"unsigned int", VoxelType::kU32},
-      {"uint32", VoxelType::kU32},           {"uint32_t", VoxelType::kU32},
-      {"float", VoxelType::kF32},            {"double", VoxelType::kF64},
+      {"signed char", VoxelType::kI8},
+      {"int8", VoxelType::kI8},
+      {"int8_t", VoxelType::kI8},
+      {"uchar", VoxelType::kU8},
+      {"unsigned char", VoxelType::kU8},
+      {"uint8", VoxelType::kU8},
+      {"uint8_t", VoxelType::kU8},
+      {"short", VoxelType::kI16},
+      {"short int", VoxelType::kI16},
+      {"signed short", VoxelType::kI16},
+      {"signed short int", VoxelType::kI16},
+      {"int16", VoxelType::kI16},
+      {"int16_t", VoxelType::kI16},
+      {"ushort", VoxelType::kU16},
+      {"unsigned short", VoxelType::kU16},
+      {"unsigned short int", VoxelType::kU16},
+      {"uint16", VoxelType::kU16},
+      {"uint16_t", VoxelType::kU16},
+      {"int", VoxelType::kI32},
+      {"signed int", VoxelType::kI32},
+      {"int32", VoxelType::kI32},
+      {"int32_t", VoxelType::kI32},
+      {"uint", VoxelType::kU32},
+      {"unsigned int", VoxelType::kU32},
+      {"uint32", VoxelType::kU32},
+      {"uint32_t", VoxelType::kU32},
+      {"float", VoxelType::kF32},
+      {"double", VoxelType::kF64},
   };
   for (const auto& e : kTypes)
     if (s == e.name) {
@@ -91,14 +105,17 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
   const std::string ctx = path + ": nrrd";
   AIRTREE_FAIL_IF(n < 8 || std::memcmp(data, "NRRD000", 7) != 0 || data[7] < '1' || data[7] > '5',
                   StatusCode::kInvalidInput,
-                  ctx + ": bad magic " + quote(std::string(reinterpret_cast<const char*>(data), n < 8 ? n : 8)) +
+                  ctx + ": bad magic " +
+                      quote(std::string(reinterpret_cast<const char*>(data), n < 8 ? n : 8)) +
                       " (expected NRRD0001..NRRD0005)");
 
-  bool have_type = false, have_dimension = false, have_sizes = false, have_endian = false, big = false;
+  bool have_type = false, have_dimension = false, have_sizes = false, have_endian = false,
+       big = false;
   bool have_dirs = false, have_origin = false, have_spacings = false, gzip = false;
   VoxelType type = VoxelType::kU8;
   int64_t sizes[3] = {0, 0, 0}, byte_skip = 0, line_skip = 0;
-  double dirs[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, origin[3] = {0, 0, 0}, spacings[3] = {1, 1, 1};
+  double dirs[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, origin[3] = {0, 0, 0},
+         spacings[3] = {1, 1, 1};
   double sign[3] = {1, 1, 1};
   bool have_space = false;
   std::string data_file, encoding = "raw";
@@ -125,14 +142,16 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
     if (line[0] == '#') continue;
     const size_t kv = line.find(":=");
     const size_t colon = line.find(": ");
-    if (kv != std::string::npos && (colon == std::string::npos || kv < colon)) continue;  // key/value pair
+    if (kv != std::string::npos && (colon == std::string::npos || kv < colon))
+      continue;  // key/value pair
     AIRTREE_FAIL_IF(colon == std::string::npos, StatusCode::kInvalidInput,
                     ctx + ": header line " + quote(line) + " is not 'field: value'");
     const std::string field = to_lower(trim(line.substr(0, colon)));
     const std::string value = trim(line.substr(colon + 2));
     const std::string bad = ctx + ": " + field + ": " + quote(value);
     if (field == "type") {
-      AIRTREE_FAIL_IF(!nrrd_type(value, &type), StatusCode::kUnsupported, bad + " is not a supported type");
+      AIRTREE_FAIL_IF(!nrrd_type(value, &type), StatusCode::kUnsupported,
+                      bad + " is not a supported type");
       have_type = true;
     } else if (field == "dimension") {
       int64_t d = 0;
@@ -168,7 +187,8 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
       } else if (s == "left-anterior-superior" || s == "las") {
         sign[0] = 1, sign[1] = -1;
       } else {
-        return Status::Error(StatusCode::kUnsupported, bad + " is not supported (LPS, RAS and LAS are)");
+        return Status::Error(StatusCode::kUnsupported,
+                             bad + " is not supported (LPS, RAS and LAS are)");
       }
       have_space = true;
     } else if (field == "space dimension") {
@@ -177,8 +197,9 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
       const auto tok = split_vectors(value);
       AIRTREE_FAIL_IF(tok.size() != 3, StatusCode::kInvalidInput, bad + " (3 vectors expected)");
       for (int a = 0; a < 3; ++a)
-        AIRTREE_FAIL_IF(!parse_vector(tok[size_t(a)], dirs[a]), StatusCode::kInvalidInput,
-                        ctx + ": space directions[" + std::to_string(a) + "] = " + quote(tok[size_t(a)]));
+        AIRTREE_FAIL_IF(
+            !parse_vector(tok[size_t(a)], dirs[a]), StatusCode::kInvalidInput,
+            ctx + ": space directions[" + std::to_string(a) + "] = " + quote(tok[size_t(a)]));
       have_dirs = true;
     } else if (field == "space origin") {
       AIRTREE_FAIL_IF(!parse_vector(value, origin), StatusCode::kInvalidInput, bad);
@@ -187,30 +208,36 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
       const auto tok = split_blanks(value);
       AIRTREE_FAIL_IF(tok.size() != 3, StatusCode::kInvalidInput, bad + " (3 spacings expected)");
       for (int a = 0; a < 3; ++a)
-        AIRTREE_FAIL_IF(!parse_double(tok[size_t(a)], &spacings[a]) || !(spacings[a] > 0), StatusCode::kInvalidInput,
+        AIRTREE_FAIL_IF(!parse_double(tok[size_t(a)], &spacings[a]) || !(spacings[a] > 0),
+                        StatusCode::kInvalidInput,
                         ctx + ": spacings[" + std::to_string(a) + "] = " + quote(tok[size_t(a)]));
       have_spacings = true;
     } else if (field == "byte skip") {
-      AIRTREE_FAIL_IF(!parse_int64(value, &byte_skip) || byte_skip < -1, StatusCode::kInvalidInput, bad);
+      AIRTREE_FAIL_IF(!parse_int64(value, &byte_skip) || byte_skip < -1, StatusCode::kInvalidInput,
+                      bad);
     } else if (field == "line skip") {
-      AIRTREE_FAIL_IF(!parse_int64(value, &line_skip) || line_skip < 0, StatusCode::kInvalidInput, bad);
+      AIRTREE_FAIL_IF(!parse_int64(value, &line_skip) || line_skip < 0, StatusCode::kInvalidInput,
+                      bad);
     } else if (field == "data file" || field == "datafile") {
       AIRTREE_FAIL_IF(value.empty(), StatusCode::kInvalidInput, bad);
-      AIRTREE_FAIL_IF(value.find('%') != std::string::npos || to_lower(value).compare(0, 4, "list") == 0 ||
-                          split_blanks(value).size() > 1,
-                      StatusCode::kUnsupported, bad + " (file lists and patterns are not supported)");
+      AIRTREE_FAIL_IF(
+          value.find('%') != std::string::npos || to_lower(value).compare(0, 4, "list") == 0 ||
+              split_blanks(value).size() > 1,
+          StatusCode::kUnsupported, bad + " (file lists and patterns are not supported)");
       data_file = value;
     }
   }
   AIRTREE_FAIL_IF(!have_type, StatusCode::kInvalidInput, ctx + ": type is missing");
   AIRTREE_FAIL_IF(!have_dimension, StatusCode::kInvalidInput, ctx + ": dimension is missing");
   AIRTREE_FAIL_IF(!have_sizes, StatusCode::kInvalidInput, ctx + ": sizes is missing");
-  AIRTREE_FAIL_IF(!have_endian && voxel_type_size(type) > 1, StatusCode::kInvalidInput, ctx + ": endian is missing");
+  AIRTREE_FAIL_IF(!have_endian && voxel_type_size(type) > 1, StatusCode::kInvalidInput,
+                  ctx + ": endian is missing");
   AIRTREE_FAIL_IF((have_dirs || have_origin) && !have_space, StatusCode::kInvalidInput,
                   ctx + ": space directions/origin without space");
   AIRTREE_FAIL_IF(data_file.empty() && !blank_seen, StatusCode::kInvalidInput,
                   ctx + ": header truncated: no blank line before the data and no data file");
-  AIRTREE_FAIL_IF(gzip && byte_skip == -1, StatusCode::kInvalidInput, ctx + ": byte skip: -1 is not allowed with gzip");
+  AIRTREE_FAIL_IF(gzip && byte_skip == -1, StatusCode::kInvalidInput,
+                  ctx + ": byte skip: -1 is not allowed with gzip");
 
   uint64_t bytes = 0;
   AIRTREE_TRY(check_volume_size(sizes, voxel_type_size(type), options.read, ctx, &bytes));
@@ -218,7 +245,8 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
   double cols[3][3];
   for (int c = 0; c < 3; ++c) {
     g.dims[c] = sizes[c];
-    for (int r = 0; r < 3; ++r) cols[c][r] = (have_dirs ? dirs[c][r] : (r == c ? spacings[c] : 0.0)) * sign[r];
+    for (int r = 0; r < 3; ++r)
+      cols[c][r] = (have_dirs ? dirs[c][r] : (r == c ? spacings[c] : 0.0)) * sign[r];
     origin[c] *= sign[c];
   }
   (void)have_spacings;
@@ -238,8 +266,9 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
   }
   for (int64_t l = 0; l < line_skip; ++l) {
     const void* nl = src_size ? std::memchr(src, '\n', src_size) : nullptr;
-    AIRTREE_FAIL_IF(!nl, StatusCode::kInvalidInput,
-                    data_ctx + ": line skip: " + std::to_string(line_skip) + " is past the end of the data");
+    AIRTREE_FAIL_IF(
+        !nl, StatusCode::kInvalidInput,
+        data_ctx + ": line skip: " + std::to_string(line_skip) + " is past the end of the data");
     const size_t step = size_t(static_cast<const unsigned char*>(nl) - src) + 1;
     src += step;
     src_size -= step;
@@ -252,15 +281,17 @@ Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const 
                           std::to_string(src_size) + " available");
       offset = src_size - bytes;
     } else {
-      AIRTREE_FAIL_IF(uint64_t(byte_skip) > src_size, StatusCode::kInvalidInput,
-                      data_ctx + ": byte skip: " + std::to_string(byte_skip) + " is past the end of the data");
+      AIRTREE_FAIL_IF(
+          uint64_t(byte_skip) > src_size, StatusCode::kInvalidInput,
+          data_ctx + ": byte skip: " + std::to_string(byte_skip) + " is past the end of the data");
       offset = uint64_t(byte_skip);
     }
   } else {
     offset = uint64_t(byte_skip);
   }
   const unsigned char* base = nullptr;
-  Status st = load_voxels(DataSource{src, src_size, gzip}, offset, bytes, offset + bytes, true, data_ctx, options.read, out, &base);
+  Status st = load_voxels(DataSource{src, src_size, gzip}, offset, bytes, offset + bytes, true,
+                          data_ctx, options.read, out, &base);
   if (!st.ok()) {
     out->reset();
     return st;

@@ -20,7 +20,8 @@ enum class Kind { kUnknown, kNifti, kMetaImage, kNrrd, kDicom };
 
 Kind kind_by_extension(const std::string& p) {
   using detail::ends_with_ci;
-  if (ends_with_ci(p, ".nii") || ends_with_ci(p, ".nii.gz") || ends_with_ci(p, ".hdr") || ends_with_ci(p, ".img"))
+  if (ends_with_ci(p, ".nii") || ends_with_ci(p, ".nii.gz") || ends_with_ci(p, ".hdr") ||
+      ends_with_ci(p, ".img"))
     return Kind::kNifti;
   if (ends_with_ci(p, ".mha") || ends_with_ci(p, ".mhd")) return Kind::kMetaImage;
   if (ends_with_ci(p, ".nrrd") || ends_with_ci(p, ".nhdr")) return Kind::kNrrd;
@@ -32,7 +33,8 @@ bool looks_like_nifti_header(const unsigned char* h, size_t n) {
   if (n < 348) return false;
   const bool le = h[0] == 0x5c && h[1] == 0x01 && h[2] == 0 && h[3] == 0;  // 348
   const bool be = h[0] == 0 && h[1] == 0 && h[2] == 0x01 && h[3] == 0x5c;
-  return (le || be) && (std::memcmp(h + 344, "n+1\0", 4) == 0 || std::memcmp(h + 344, "ni1\0", 4) == 0);
+  return (le || be) &&
+         (std::memcmp(h + 344, "n+1\0", 4) == 0 || std::memcmp(h + 344, "ni1\0", 4) == 0);
 }
 
 Kind sniff(const unsigned char* p, size_t n) {
@@ -46,7 +48,8 @@ Kind sniff(const unsigned char* p, size_t n) {
     return Kind::kUnknown;
   }
   // MetaImage: a text header starting with one of its keys.
-  static const char* const kMetaKeys[] = {"ObjectType", "NDims", "Comment", "ObjectSubType", "DimSize"};
+  static const char* const kMetaKeys[] = {"ObjectType", "NDims", "Comment", "ObjectSubType",
+                                          "DimSize"};
   for (const char* k : kMetaKeys) {
     const size_t len = std::strlen(k);
     if (n >= len && std::memcmp(p, k, len) == 0) return Kind::kMetaImage;
@@ -74,13 +77,23 @@ Status open_volume(const std::string& path, const ReadOptions& options, VolumeFi
             kind = sniff(file.data(), file.size());
           }
           switch (kind) {
-            case Kind::kNifti: s = read_nifti(path, options, out); break;
-            case Kind::kMetaImage: s = read_metaimage(path, options, out); break;
-            case Kind::kNrrd: s = read_nrrd(path, options, out); break;
-            case Kind::kDicom: s = read_dicom_files({path}, options, out); break;
+            case Kind::kNifti:
+              s = read_nifti(path, options, out);
+              break;
+            case Kind::kMetaImage:
+              s = read_metaimage(path, options, out);
+              break;
+            case Kind::kNrrd:
+              s = read_nrrd(path, options, out);
+              break;
+            case Kind::kDicom:
+              s = read_dicom_files({path}, options, out);
+              break;
             case Kind::kUnknown:
               return Status::Error(StatusCode::kUnsupported,
-                                   path + ": unknown format (not NIfTI, MetaImage, NRRD or DICOM by extension or content)");
+                                   path +
+                                       ": unknown format (not NIfTI, MetaImage, NRRD or DICOM by "
+                                       "extension or content)");
           }
         }
         AIRTREE_TRY(s);

@@ -18,26 +18,44 @@ Type parse_type(const std::string& s) {
 
 size_t type_size(Type t) {
   switch (t) {
-    case Type::kI8: case Type::kU8: return 1;
-    case Type::kI16: case Type::kU16: return 2;
-    case Type::kI32: case Type::kU32: case Type::kF32: return 4;
-    case Type::kF64: return 8;
-    case Type::kBad: return 0;
+    case Type::kI8:
+    case Type::kU8:
+      return 1;
+    case Type::kI16:
+    case Type::kU16:
+      return 2;
+    case Type::kI32:
+    case Type::kU32:
+    case Type::kF32:
+      return 4;
+    case Type::kF64:
+      return 8;
+    case Type::kBad:
+      return 0;
   }
   return 0;
 }
 
 const char* type_name(Type t) {
   switch (t) {
-    case Type::kI8: return "char";
-    case Type::kU8: return "uchar";
-    case Type::kI16: return "short";
-    case Type::kU16: return "ushort";
-    case Type::kI32: return "int";
-    case Type::kU32: return "uint";
-    case Type::kF32: return "float";
-    case Type::kF64: return "double";
-    case Type::kBad: return "?";
+    case Type::kI8:
+      return "char";
+    case Type::kU8:
+      return "uchar";
+    case Type::kI16:
+      return "short";
+    case Type::kU16:
+      return "ushort";
+    case Type::kI32:
+      return "int";
+    case Type::kU32:
+      return "uint";
+    case Type::kF32:
+      return "float";
+    case Type::kF64:
+      return "double";
+    case Type::kBad:
+      return "?";
   }
   return "?";
 }
@@ -47,15 +65,31 @@ double load(const unsigned char* p, Type t) {
   const size_t n = type_size(t);
   for (size_t i = 0; i < n; ++i) v |= uint64_t(p[i]) << (8 * i);
   switch (t) {
-    case Type::kI8: return double(int8_t(uint8_t(v)));
-    case Type::kU8: return double(uint8_t(v));
-    case Type::kI16: return double(int16_t(uint16_t(v)));
-    case Type::kU16: return double(uint16_t(v));
-    case Type::kI32: return double(int32_t(uint32_t(v)));
-    case Type::kU32: return double(uint32_t(v));
-    case Type::kF32: { const uint32_t u = uint32_t(v); float f; std::memcpy(&f, &u, 4); return f; }
-    case Type::kF64: { double d; std::memcpy(&d, &v, 8); return d; }
-    case Type::kBad: return 0;
+    case Type::kI8:
+      return double(int8_t(uint8_t(v)));
+    case Type::kU8:
+      return double(uint8_t(v));
+    case Type::kI16:
+      return double(int16_t(uint16_t(v)));
+    case Type::kU16:
+      return double(uint16_t(v));
+    case Type::kI32:
+      return double(int32_t(uint32_t(v)));
+    case Type::kU32:
+      return double(uint32_t(v));
+    case Type::kF32: {
+      const uint32_t u = uint32_t(v);
+      float f;
+      std::memcpy(&f, &u, 4);
+      return f;
+    }
+    case Type::kF64: {
+      double d;
+      std::memcpy(&d, &v, 8);
+      return d;
+    }
+    case Type::kBad:
+      return 0;
   }
   return 0;
 }
@@ -97,9 +131,12 @@ std::vector<std::string> split_words(const std::string& line) {
 Status parse_header(const unsigned char* data, size_t size, const std::string& name, Header* out) {
   *out = Header{};
   const std::string pre = name + ": ply: ";
-  auto bad = [&](const std::string& what) { return Status::Error(StatusCode::kInvalidInput, pre + what); };
+  auto bad = [&](const std::string& what) {
+    return Status::Error(StatusCode::kInvalidInput, pre + what);
+  };
   auto q = [](const std::string& s) { return quote(s); };
-  if (size < 4 || std::memcmp(data, "ply", 3) != 0 || (data[3] != '\n' && data[3] != '\r')) return bad("bad magic");
+  if (size < 4 || std::memcmp(data, "ply", 3) != 0 || (data[3] != '\n' && data[3] != '\r'))
+    return bad("bad magic");
   const size_t limit = size < kMaxHeaderBytes ? size : kMaxHeaderBytes;
   size_t pos = 0;
   bool ended = false;
@@ -128,7 +165,8 @@ Status parse_header(const unsigned char* data, size_t size, const std::string& n
       if (w.size() != 3) return bad("element: malformed line");
       Element el;
       el.name = w[1];
-      if (!parse_count(w[2], &el.count)) return bad("element " + q(w[1]) + ": bad count " + q(w[2]));
+      if (!parse_count(w[2], &el.count))
+        return bad("element " + q(w[1]) + ": bad count " + q(w[2]));
       out->elements.push_back(el);
     } else if (w[0] == "property") {
       if (out->elements.empty()) return bad("property before any element");
@@ -141,7 +179,8 @@ Status parse_header(const unsigned char* data, size_t size, const std::string& n
         p.type = parse_type(w[3]);
         p.name = w[4];
         if (p.count_type == Type::kBad || p.type == Type::kBad)
-          return bad("property list " + q(w[4]) + ": unknown type " + q(p.count_type == Type::kBad ? w[2] : w[3]));
+          return bad("property list " + q(w[4]) + ": unknown type " +
+                     q(p.count_type == Type::kBad ? w[2] : w[3]));
         el.has_list = true;
       } else {
         if (w.size() != 3) return bad("property: malformed line");
@@ -163,14 +202,16 @@ Status parse_header(const unsigned char* data, size_t size, const std::string& n
   return Status::Ok();
 }
 
-std::string write_header(const std::vector<std::string>& comments, const std::vector<Element>& elements) {
+std::string write_header(const std::vector<std::string>& comments,
+                         const std::vector<Element>& elements) {
   std::string h = "ply\nformat binary_little_endian 1.0\n";
   for (const std::string& c : comments) h += "comment " + c + "\n";
   for (const Element& el : elements) {
     h += "element " + el.name + " " + std::to_string(el.count) + "\n";
     for (const Property& p : el.properties) {
       if (p.is_list)
-        h += std::string("property list ") + type_name(p.count_type) + " " + type_name(p.type) + " " + p.name + "\n";
+        h += std::string("property list ") + type_name(p.count_type) + " " + type_name(p.type) +
+             " " + p.name + "\n";
       else
         h += std::string("property ") + type_name(p.type) + " " + p.name + "\n";
     }

@@ -54,7 +54,8 @@ Status parse_header(const unsigned char* data, size_t size, const std::string& n
 
 // Header text: "ply", the binary little-endian format line, one "comment" line per entry of
 // comments, then the elements with their properties, and "end_header".
-std::string write_header(const std::vector<std::string>& comments, const std::vector<Element>& elements);
+std::string write_header(const std::vector<std::string>& comments,
+                         const std::vector<Element>& elements);
 
 inline void put_u32(unsigned char* p, uint32_t v) noexcept {
   p[0] = uint8_t(v), p[1] = uint8_t(v >> 8), p[2] = uint8_t(v >> 16), p[3] = uint8_t(v >> 24);

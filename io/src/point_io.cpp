@@ -21,8 +21,8 @@ namespace ply = detail::ply;
 // Writes the header + count records of record_size bytes produced by encode(i, dst) through one
 // AtomicFile, in batches (the temporary is removed on every failure).
 template <typename Encode>
-Status write_records(const std::string& path, const std::string& header, size_t count, size_t record_size,
-                     Encode&& encode) {
+Status write_records(const std::string& path, const std::string& header, size_t count,
+                     size_t record_size, Encode&& encode) {
   AtomicFile f;
   AIRTREE_TRY(f.open(path, "ply"));
   AIRTREE_TRY(f.write(header.data(), header.size()));
@@ -53,9 +53,13 @@ std::string header_for(size_t count, const std::vector<std::pair<ply::Type, cons
 
 Status write_core_points_ply(const std::string& path, const std::vector<CorePoint>& points) {
   return guarded(path + ": ply", [&] {
-    const std::string h = header_for(points.size(), {{ply::Type::kF32, "x"}, {ply::Type::kF32, "y"}, {ply::Type::kF32, "z"},
-                                                     {ply::Type::kF32, "uncertainty"}, {ply::Type::kF32, "threshold"},
-                                                     {ply::Type::kU8, "orientation"}, {ply::Type::kU32, "size"}});
+    const std::string h = header_for(points.size(), {{ply::Type::kF32, "x"},
+                                                     {ply::Type::kF32, "y"},
+                                                     {ply::Type::kF32, "z"},
+                                                     {ply::Type::kF32, "uncertainty"},
+                                                     {ply::Type::kF32, "threshold"},
+                                                     {ply::Type::kU8, "orientation"},
+                                                     {ply::Type::kU32, "size"}});
     return write_records(path, h, points.size(), 25, [&](size_t i, unsigned char* d) {
       const CorePoint& p = points[i];
       ply::put_f32(d, p.x), ply::put_f32(d + 4, p.y), ply::put_f32(d + 8, p.z);
@@ -68,11 +72,14 @@ Status write_core_points_ply(const std::string& path, const std::vector<CorePoin
 
 Status write_wall_points_ply(const std::string& path, const std::vector<WallPoint>& points) {
   return guarded(path + ": ply", [&] {
-    const std::string h = header_for(points.size(), {{ply::Type::kF32, "x"}, {ply::Type::kF32, "y"}, {ply::Type::kF32, "z"},
+    const std::string h = header_for(points.size(), {{ply::Type::kF32, "x"},
+                                                     {ply::Type::kF32, "y"},
+                                                     {ply::Type::kF32, "z"},
                                                      {ply::Type::kF32, "uncertainty"}});
     return write_records(path, h, points.size(), 16, [&](size_t i, unsigned char* d) {
       const WallPoint& p = points[i];
-      ply::put_f32(d, p.x), ply::put_f32(d + 4, p.y), ply::put_f32(d + 8, p.z), ply::put_f32(d + 12, p.uncertainty);
+      ply::put_f32(d, p.x), ply::put_f32(d + 4, p.y), ply::put_f32(d + 8, p.z),
+          ply::put_f32(d + 12, p.uncertainty);
     });
   });
 }
@@ -87,7 +94,9 @@ const char* const kFields[7] = {"x", "y", "z", "uncertainty", "threshold", "orie
 Status parse_impl(const unsigned char* data, size_t size, const std::string& name,
                   std::vector<CorePoint>* out, size_t max_points) {
   out->clear();
-  auto bad = [&](const std::string& what) { return Status::Error(StatusCode::kInvalidInput, name + ": ply: " + what); };
+  auto bad = [&](const std::string& what) {
+    return Status::Error(StatusCode::kInvalidInput, name + ": ply: " + what);
+  };
   ply::Header header;
   AIRTREE_TRY(ply::parse_header(data, size, name, &header));
   const size_t pos = header.body;
@@ -99,24 +108,32 @@ Status parse_impl(const unsigned char* data, size_t size, const std::string& nam
   size_t off[7];
   ply::Type type[7];
   for (const Element& el : elems) {
-    if (el.name == "vertex") { vertex = &el; break; }
+    if (el.name == "vertex") {
+      vertex = &el;
+      break;
+    }
     AIRTREE_FAIL_IF(el.has_list, StatusCode::kUnsupported,
                     name + ": ply: element " + el.name + ": list before vertex is not supported");
     const uint64_t bytes = el.count * uint64_t(el.stride);
-    if (el.stride != 0 && el.count > (size - offset) / el.stride) return bad("element " + detail::quote(el.name) + ": truncated");
+    if (el.stride != 0 && el.count > (size - offset) / el.stride)
+      return bad("element " + detail::quote(el.name) + ": truncated");
     offset += size_t(bytes);
   }
   if (vertex == nullptr) return bad("element vertex: missing");
-  if (vertex->has_list) return Status::Error(StatusCode::kUnsupported, name + ": ply: element vertex: list properties are not supported");
+  if (vertex->has_list)
+    return Status::Error(StatusCode::kUnsupported,
+                         name + ": ply: element vertex: list properties are not supported");
   for (int f = 0; f < 7; ++f) {
     const ply::Property* p = vertex->find(kFields[f]);
     off[f] = p ? p->offset : SIZE_MAX;
     type[f] = p ? p->type : ply::Type::kBad;
     if (f < 3 && p == nullptr) return bad(std::string("property ") + kFields[f] + ": missing");
   }
-  AIRTREE_FAIL_IF(vertex->stride == 0, StatusCode::kInvalidInput, name + ": ply: element vertex: no properties");
+  AIRTREE_FAIL_IF(vertex->stride == 0, StatusCode::kInvalidInput,
+                  name + ": ply: element vertex: no properties");
   AIRTREE_FAIL_IF(vertex->count > max_points, StatusCode::kLimitExceeded,
-                  name + ": ply: element vertex: count " + std::to_string(vertex->count) + " exceeds the limit");
+                  name + ": ply: element vertex: count " + std::to_string(vertex->count) +
+                      " exceeds the limit");
   if (vertex->count > (size - offset) / vertex->stride) return bad("element vertex: truncated");
   out->resize(size_t(vertex->count));
   for (size_t i = 0; i < out->size(); ++i) {
@@ -141,18 +158,24 @@ Status parse_impl(const unsigned char* data, size_t size, const std::string& nam
 
 Status parse_core_points_ply(const unsigned char* data, size_t size, const std::string& name,
                              std::vector<CorePoint>* out, size_t max_points) {
-  if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, name + ": ply: out is null");
-  return guarded(name + ": ply", [&] { return parse_impl(data, size, name, out, max_points); }, [&] { out->clear(); });
+  if (out == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, name + ": ply: out is null");
+  return guarded(
+      name + ": ply", [&] { return parse_impl(data, size, name, out, max_points); },
+      [&] { out->clear(); });
 }
 
-Status read_core_points_ply(const std::string& path, std::vector<CorePoint>* out, size_t max_points) {
+Status read_core_points_ply(const std::string& path, std::vector<CorePoint>* out,
+                            size_t max_points) {
   MappedFile f;
   AIRTREE_TRY(MappedFile::map_file(path, &f));
   return parse_core_points_ply(f.data(), f.size(), path, out, max_points);
 }
 
-Status read_wall_points_ply(const std::string& path, std::vector<WallPoint>* out, size_t max_points) {
-  if (out == nullptr) return Status::Error(StatusCode::kInvalidArgument, path + ": ply: out is null");
+Status read_wall_points_ply(const std::string& path, std::vector<WallPoint>* out,
+                            size_t max_points) {
+  if (out == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, path + ": ply: out is null");
   std::vector<CorePoint> tmp;
   Status s = read_core_points_ply(path, &tmp, max_points);
   out->clear();
@@ -161,7 +184,8 @@ Status read_wall_points_ply(const std::string& path, std::vector<WallPoint>* out
       path + ": ply",
       [&] {
         out->resize(tmp.size());
-        for (size_t i = 0; i < tmp.size(); ++i) (*out)[i] = WallPoint{tmp[i].x, tmp[i].y, tmp[i].z, tmp[i].uncertainty};
+        for (size_t i = 0; i < tmp.size(); ++i)
+          (*out)[i] = WallPoint{tmp[i].x, tmp[i].y, tmp[i].z, tmp[i].uncertainty};
         return Status::Ok();
       },
       [&] { out->clear(); });

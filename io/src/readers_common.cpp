@@ -1,13 +1,13 @@
 // Checks shared by the volume readers (STYLE.md "Reading hostile files": checked arithmetic,
 // limits before mapping, finite geometry).
-#include <new>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <new>
 #include <string>
 
-#include "airtree/volume.h"
 #include "airtree/io/boundary.h"
+#include "airtree/volume.h"
 #include "readers_internal.h"
 #include "text_header.h"
 
@@ -25,29 +25,34 @@ Status check_volume_size(const int64_t dims[3], size_t voxel_size, const ReadOpt
                          const std::string& context, uint64_t* bytes) {
   uint64_t count = 1;
   for (int a = 0; a < 3; ++a) {
-    AIRTREE_FAIL_IF(dims[a] < 1, StatusCode::kInvalidInput,
-                    context + ": size of axis " + std::to_string(a) + " = " + std::to_string(dims[a]));
+    AIRTREE_FAIL_IF(
+        dims[a] < 1, StatusCode::kInvalidInput,
+        context + ": size of axis " + std::to_string(a) + " = " + std::to_string(dims[a]));
     AIRTREE_FAIL_IF(mul_overflows(count, uint64_t(dims[a]), &count), StatusCode::kInvalidInput,
-                    context + ": dimensions " + std::to_string(dims[0]) + " x " + std::to_string(dims[1]) + " x " +
-                        std::to_string(dims[2]) + " overflow");
+                    context + ": dimensions " + std::to_string(dims[0]) + " x " +
+                        std::to_string(dims[1]) + " x " + std::to_string(dims[2]) + " overflow");
   }
   AIRTREE_FAIL_IF(count > options.max_voxels, StatusCode::kLimitExceeded,
                   context + ": " + std::to_string(count) + " voxels exceed the limit of " +
                       std::to_string(options.max_voxels));
-  AIRTREE_FAIL_IF(mul_overflows(count, uint64_t(voxel_size), bytes) || *bytes > uint64_t(PTRDIFF_MAX),
-                  StatusCode::kInvalidInput, context + ": data size overflows");
+  AIRTREE_FAIL_IF(
+      mul_overflows(count, uint64_t(voxel_size), bytes) || *bytes > uint64_t(PTRDIFF_MAX),
+      StatusCode::kInvalidInput, context + ": data size overflows");
   return Status::Ok();
 }
 
 Status check_geometry(const VolumeGeometry& g, const std::string& context) {
   for (int a = 0; a < 3; ++a) {
-    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] >= kMinSpacingMm) || !(g.spacing[a] <= kMaxSpacingMm),
+    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] >= kMinSpacingMm) ||
+                        !(g.spacing[a] <= kMaxSpacingMm),
                     StatusCode::kInvalidInput,
                     context + ": spacing of axis " + std::to_string(a) + " = " + num(g.spacing[a]) +
-                        " mm (accepted: " + num(kMinSpacingMm) + " to " + num(kMaxSpacingMm) + " mm)");
-    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]) || !(std::fabs(g.origin[a]) <= kMaxAbsOriginMm), StatusCode::kInvalidInput,
-                    context + ": origin[" + std::to_string(a) + "] = " + num(g.origin[a]) + " mm (accepted: |origin| <= " +
-                        num(kMaxAbsOriginMm) + " mm)");
+                        " mm (accepted: " + num(kMinSpacingMm) + " to " + num(kMaxSpacingMm) +
+                        " mm)");
+    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]) || !(std::fabs(g.origin[a]) <= kMaxAbsOriginMm),
+                    StatusCode::kInvalidInput,
+                    context + ": origin[" + std::to_string(a) + "] = " + num(g.origin[a]) +
+                        " mm (accepted: |origin| <= " + num(kMaxAbsOriginMm) + " mm)");
   }
   for (int i = 0; i < 9; ++i)
     AIRTREE_FAIL_IF(!std::isfinite(g.direction[i]), StatusCode::kInvalidInput,
@@ -61,14 +66,14 @@ Status check_geometry(const VolumeGeometry& g, const std::string& context) {
   for (int c = 0; c < 3; ++c) {
     const double len = std::sqrt(m[c] * m[c] + m[3 + c] * m[3 + c] + m[6 + c] * m[6 + c]);
     AIRTREE_FAIL_IF(!(std::fabs(len - 1.0) <= kDirectionTolerance), StatusCode::kInvalidInput,
-                    context + ": direction of axis " + std::to_string(c) + " has length " + num(len) +
-                        " (accepted: 1 within " + num(kDirectionTolerance) + ")");
+                    context + ": direction of axis " + std::to_string(c) + " has length " +
+                        num(len) + " (accepted: 1 within " + num(kDirectionTolerance) + ")");
     for (int d = c + 1; d < 3; ++d) {
       const double dot = m[c] * m[d] + m[3 + c] * m[3 + d] + m[6 + c] * m[6 + d];
       AIRTREE_FAIL_IF(!(std::fabs(dot) <= kDirectionTolerance), StatusCode::kInvalidInput,
-                      context + ": directions of axes " + std::to_string(c) + " and " + std::to_string(d) +
-                          " are not orthogonal (cosine " + num(dot) + ", accepted: within " +
-                          num(kDirectionTolerance) + ")");
+                      context + ": directions of axes " + std::to_string(c) + " and " +
+                          std::to_string(d) + " are not orthogonal (cosine " + num(dot) +
+                          ", accepted: within " + num(kDirectionTolerance) + ")");
     }
   }
   return Status::Ok();

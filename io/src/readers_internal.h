@@ -25,8 +25,8 @@ struct DecodeOptions {
 // outlives out. On failure out is reset.
 Status decode_nifti(const unsigned char* data, size_t n, MappedFile* keep, const std::string& path,
                     const DecodeOptions& options, VolumeFile* out);
-Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep, const std::string& path,
-                        const DecodeOptions& options, VolumeFile* out);
+Status decode_metaimage(const unsigned char* data, size_t n, MappedFile* keep,
+                        const std::string& path, const DecodeOptions& options, VolumeFile* out);
 Status decode_nrrd(const unsigned char* data, size_t n, MappedFile* keep, const std::string& path,
                    const DecodeOptions& options, VolumeFile* out);
 
@@ -36,9 +36,9 @@ Status check_volume_size(const int64_t dims[3], size_t voxel_size, const ReadOpt
 // Physically plausible geometry (ISSUE 16 item 8; every reader, and open_volume for DICOM):
 // spacing in [kMinSpacingMm, kMaxSpacingMm], |origin| <= kMaxAbsOriginMm, all finite; direction
 // finite, not singular, columns of unit length and pairwise orthogonal within kDirectionTolerance.
-constexpr double kMinSpacingMm = 1e-3;      // a micrometre: finer than any CT (micro-CT ~5 um)
-constexpr double kMaxSpacingMm = 100.0;     // 10 cm per voxel: coarser than any scan of a chest
-constexpr double kMaxAbsOriginMm = 1e6;     // a kilometre from the scanner's origin
+constexpr double kMinSpacingMm = 1e-3;   // a micrometre: finer than any CT (micro-CT ~5 um)
+constexpr double kMaxSpacingMm = 100.0;  // 10 cm per voxel: coarser than any scan of a chest
+constexpr double kMaxAbsOriginMm = 1e6;  // a kilometre from the scanner's origin
 constexpr double kDirectionTolerance = 1e-2;
 Status check_geometry(const struct airtree::VolumeGeometry& g, const std::string& context);
 

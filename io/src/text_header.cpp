@@ -10,7 +10,8 @@ namespace airtree::io::detail {
 std::string trim(const std::string& s) {
   size_t b = 0, e = s.size();
   while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r' || s[b] == '\n')) ++b;
-  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r' || s[e - 1] == '\n')) --e;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r' || s[e - 1] == '\n'))
+    --e;
   return s.substr(b, e - b);
 }
 
@@ -101,8 +102,8 @@ std::string escape_bytes(const std::string& s) {
   return out;
 }
 
-Status next_header_line(const unsigned char* data, size_t n, size_t pos, const std::string& ctx, int64_t line_no,
-                        size_t* end) {
+Status next_header_line(const unsigned char* data, size_t n, size_t pos, const std::string& ctx,
+                        int64_t line_no, size_t* end) {
   const size_t window = n - pos < kMaxHeaderLineBytes + 1 ? n - pos : kMaxHeaderLineBytes + 1;
   const void* nl = std::memchr(data + pos, '\n', window);
   AIRTREE_FAIL_IF(nl == nullptr && window > kMaxHeaderLineBytes, StatusCode::kInvalidInput,

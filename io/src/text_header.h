@@ -35,8 +35,8 @@ constexpr size_t kMaxHeaderLineBytes = size_t(1) << 16;
 // The header line that starts at pos: *end = the index of its '\n', or n when the bytes end
 // first. Looks at no more than kMaxHeaderLineBytes + 1 bytes. Returns kOk or kInvalidInput
 // "CTX: header line N is longer than 65536 bytes".
-Status next_header_line(const unsigned char* data, size_t n, size_t pos, const std::string& ctx, int64_t line_no,
-                        size_t* end);
+Status next_header_line(const unsigned char* data, size_t n, size_t pos, const std::string& ctx,
+                        int64_t line_no, size_t* end);
 
 // Overflow-checked size arithmetic (STYLE.md "Reading hostile files" rule 4).
 inline bool mul_overflows(uint64_t a, uint64_t b, uint64_t* out) {

@@ -30,9 +30,14 @@ std::string csv_num(double v) { return std::isfinite(v) ? num(v) : std::string()
 std::string json_string(const std::string& s) {
   std::string o = "\"";
   for (unsigned char c : s) {
-    if (c == '"' || c == '\\') o += '\\', o += char(c);
-    else if (c < 0x20) { char b[8]; std::snprintf(b, sizeof b, "\\u%04x", c); o += b; }
-    else o += char(c);
+    if (c == '"' || c == '\\')
+      o += '\\', o += char(c);
+    else if (c < 0x20) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\u%04x", c);
+      o += b;
+    } else
+      o += char(c);
   }
   return o + "\"";
 }
@@ -42,8 +47,10 @@ std::string json_string(const std::string& s) {
 Status write_tree_json(const std::string& path, const AirwayTree& t) {
   std::string o;
   o += "{\n  \"airtree_version\": \"0.1.0\",\n  \"space\": \"LPS mm\",\n  \"summary\": {\n";
-  o += "    \"branch_count\": " + std::to_string(t.branches.size()) + ",\n    \"generation_counts\": [";
-  for (size_t g = 0; g < t.generation_counts.size(); ++g) o += (g ? ", " : "") + std::to_string(t.generation_counts[g]);
+  o += "    \"branch_count\": " + std::to_string(t.branches.size()) +
+       ",\n    \"generation_counts\": [";
+  for (size_t g = 0; g < t.generation_counts.size(); ++g)
+    o += (g ? ", " : "") + std::to_string(t.generation_counts[g]);
   o += "],\n    \"total_length_mm\": " + num(t.total_length_mm) + ",\n";
   o += "    \"spurs_pruned\": " + std::to_string(t.spurs_pruned) + ",\n";
   o += "    \"segments_merged\": " + std::to_string(t.segments_merged) + ",\n";
@@ -51,22 +58,31 @@ Status write_tree_json(const std::string& path, const AirwayTree& t) {
   for (size_t i = 0; i < t.branches.size(); ++i) {
     const TreeBranch& b = t.branches[i];
     o += i ? ",\n    {" : "\n    {";
-    o += "\"id\": " + std::to_string(b.id) + ", \"label\": " + json_string(b.label) + ", \"parent\": " + std::to_string(b.parent);
+    o += "\"id\": " + std::to_string(b.id) + ", \"label\": " + json_string(b.label) +
+         ", \"parent\": " + std::to_string(b.parent);
     o += ", \"children\": [";
-    for (size_t c = 0; c < b.children.size(); ++c) o += (c ? ", " : "") + std::to_string(b.children[c]);
-    o += "], \"generation\": " + std::to_string(b.generation) + ", \"side\": " + json_string(tree_side_name(b.side));
+    for (size_t c = 0; c < b.children.size(); ++c)
+      o += (c ? ", " : "") + std::to_string(b.children[c]);
+    o += "], \"generation\": " + std::to_string(b.generation) +
+         ", \"side\": " + json_string(tree_side_name(b.side));
     o += std::string(", \"terminal\": ") + (b.terminal ? "true" : "false");
-    o += ",\n     \"length_mm\": " + num(b.length_mm) + ", \"chord_mm\": " + num(b.chord_mm) + ", \"tortuosity\": " + num(b.tortuosity);
-    o += ", \"direction\": [" + num(b.direction[0]) + ", " + num(b.direction[1]) + ", " + num(b.direction[2]) + "]";
-    o += ",\n     \"mean_diameter_mm\": " + num(b.mean_diameter_mm) + ", \"min_diameter_mm\": " + num(b.min_diameter_mm) +
+    o += ",\n     \"length_mm\": " + num(b.length_mm) + ", \"chord_mm\": " + num(b.chord_mm) +
+         ", \"tortuosity\": " + num(b.tortuosity);
+    o += ", \"direction\": [" + num(b.direction[0]) + ", " + num(b.direction[1]) + ", " +
+         num(b.direction[2]) + "]";
+    o += ",\n     \"mean_diameter_mm\": " + num(b.mean_diameter_mm) +
+         ", \"min_diameter_mm\": " + num(b.min_diameter_mm) +
          ", \"mean_area_mm2\": " + num(b.mean_area_mm2);
     o += ",\n     \"centreline_mm\": [";
     for (size_t p = 0; p < b.points_mm.size(); ++p)
-      o += (p ? ", [" : "[") + num(b.points_mm[p][0], "%.3f") + ", " + num(b.points_mm[p][1], "%.3f") + ", " + num(b.points_mm[p][2], "%.3f") + "]";
+      o += (p ? ", [" : "[") + num(b.points_mm[p][0], "%.3f") + ", " +
+           num(b.points_mm[p][1], "%.3f") + ", " + num(b.points_mm[p][2], "%.3f") + "]";
     o += "],\n     \"radius_mm\": [";
-    for (size_t p = 0; p < b.radius_mm.size(); ++p) o += (p ? ", " : "") + num(b.radius_mm[p], "%.3f");
+    for (size_t p = 0; p < b.radius_mm.size(); ++p)
+      o += (p ? ", " : "") + num(b.radius_mm[p], "%.3f");
     o += "],\n     \"area_mm2\": [";
-    for (size_t p = 0; p < b.area_mm2.size(); ++p) o += (p ? ", " : "") + num(b.area_mm2[p], "%.2f");
+    for (size_t p = 0; p < b.area_mm2.size(); ++p)
+      o += (p ? ", " : "") + num(b.area_mm2[p], "%.2f");
     o += "]}";
   }
   o += "\n  ]\n}\n";
@@ -75,19 +91,25 @@ Status write_tree_json(const std::string& path, const AirwayTree& t) {
 
 Status write_tree_csv(const std::string& path, const AirwayTree& t) {
   std::string o =
-      "id,label,parent,generation,side,children,terminal,length_mm,chord_mm,tortuosity,mean_diameter_mm,"
-      "min_diameter_mm,mean_area_mm2,direction_x,direction_y,direction_z,start_x,start_y,start_z,end_x,end_y,"
+      "id,label,parent,generation,side,children,terminal,length_mm,chord_mm,tortuosity,mean_"
+      "diameter_mm,"
+      "min_diameter_mm,mean_area_mm2,direction_x,direction_y,direction_z,start_x,start_y,start_z,"
+      "end_x,end_y,"
       "end_z,points\n";
   for (const TreeBranch& b : t.branches) {
     std::string kids;
-    for (size_t c = 0; c < b.children.size(); ++c) kids += (c ? ";" : "") + std::to_string(b.children[c]);
-    o += std::to_string(b.id) + "," + b.label + "," + std::to_string(b.parent) + "," + std::to_string(b.generation) + "," +
-         tree_side_name(b.side) + "," + kids + "," + (b.terminal ? "1" : "0") + "," + csv_num(b.length_mm) + "," +
-         csv_num(b.chord_mm) + "," + csv_num(b.tortuosity) + "," + csv_num(b.mean_diameter_mm) + "," +
+    for (size_t c = 0; c < b.children.size(); ++c)
+      kids += (c ? ";" : "") + std::to_string(b.children[c]);
+    o += std::to_string(b.id) + "," + b.label + "," + std::to_string(b.parent) + "," +
+         std::to_string(b.generation) + "," + tree_side_name(b.side) + "," + kids + "," +
+         (b.terminal ? "1" : "0") + "," + csv_num(b.length_mm) + "," + csv_num(b.chord_mm) + "," +
+         csv_num(b.tortuosity) + "," + csv_num(b.mean_diameter_mm) + "," +
          csv_num(b.min_diameter_mm) + "," + csv_num(b.mean_area_mm2);
     for (int a = 0; a < 3; ++a) o += "," + csv_num(b.direction[size_t(a)]);
-    const std::array<double, 3> s = b.points_mm.empty() ? std::array<double, 3>{NAN, NAN, NAN} : b.points_mm.front();
-    const std::array<double, 3> e = b.points_mm.empty() ? std::array<double, 3>{NAN, NAN, NAN} : b.points_mm.back();
+    const std::array<double, 3> s =
+        b.points_mm.empty() ? std::array<double, 3>{NAN, NAN, NAN} : b.points_mm.front();
+    const std::array<double, 3> e =
+        b.points_mm.empty() ? std::array<double, 3>{NAN, NAN, NAN} : b.points_mm.back();
     for (int a = 0; a < 3; ++a) o += "," + csv_num(s[size_t(a)]);
     for (int a = 0; a < 3; ++a) o += "," + csv_num(e[size_t(a)]);
     o += "," + std::to_string(b.points_mm.size()) + "\n";
@@ -98,11 +120,14 @@ Status write_tree_csv(const std::string& path, const AirwayTree& t) {
 Status write_tree_vtk(const std::string& path, const AirwayTree& t) {
   size_t n = 0;
   for (const TreeBranch& b : t.branches) n += b.points_mm.size();
-  std::string o = "# vtk DataFile Version 3.0\nairtree centrelines SPACE=LPS\nASCII\nDATASET POLYDATA\n";
+  std::string o =
+      "# vtk DataFile Version 3.0\nairtree centrelines SPACE=LPS\nASCII\nDATASET POLYDATA\n";
   o += "POINTS " + std::to_string(n) + " float\n";
   for (const TreeBranch& b : t.branches)
-    for (const auto& p : b.points_mm) o += num(p[0], "%.4f") + " " + num(p[1], "%.4f") + " " + num(p[2], "%.4f") + "\n";
-  o += "LINES " + std::to_string(t.branches.size()) + " " + std::to_string(n + t.branches.size()) + "\n";
+    for (const auto& p : b.points_mm)
+      o += num(p[0], "%.4f") + " " + num(p[1], "%.4f") + " " + num(p[2], "%.4f") + "\n";
+  o += "LINES " + std::to_string(t.branches.size()) + " " + std::to_string(n + t.branches.size()) +
+       "\n";
   size_t at = 0;
   for (const TreeBranch& b : t.branches) {
     o += std::to_string(b.points_mm.size());
@@ -117,8 +142,10 @@ Status write_tree_vtk(const std::string& path, const AirwayTree& t) {
     for (size_t p = 0; p < b.points_mm.size(); ++p) {
       double r = p < m ? b.radius_mm[p] : NAN;
       for (size_t d = 1; !std::isfinite(r) && d < m; ++d) {
-        if (p >= d && std::isfinite(b.radius_mm[p - d])) r = b.radius_mm[p - d];
-        else if (p + d < m && std::isfinite(b.radius_mm[p + d])) r = b.radius_mm[p + d];
+        if (p >= d && std::isfinite(b.radius_mm[p - d]))
+          r = b.radius_mm[p - d];
+        else if (p + d < m && std::isfinite(b.radius_mm[p + d]))
+          r = b.radius_mm[p + d];
       }
       o += (std::isfinite(r) ? num(r, "%.4f") : std::string("-1")) + "\n";
     }

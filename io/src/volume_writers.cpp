@@ -27,7 +27,6 @@ namespace {
 
 using detail::ends_with_ci;
 
-
 // Streams bytes to an AtomicFile, optionally through deflate (gzip or zlib framing).
 class Sink {
  public:
@@ -66,7 +65,8 @@ class Sink {
       zs_.next_out = buf;
       zs_.avail_out = sizeof buf;
       const int rc = deflate(&zs_, flush);
-      if (rc == Z_STREAM_ERROR) return Status::Error(StatusCode::kInternal, path_ + ": deflate failed");
+      if (rc == Z_STREAM_ERROR)
+        return Status::Error(StatusCode::kInternal, path_ + ": deflate failed");
       AIRTREE_TRY(f_->write(buf, sizeof buf - zs_.avail_out));
       if (flush == Z_FINISH ? rc == Z_STREAM_END : (zs_.avail_in == 0 && zs_.avail_out != 0)) break;
     }
@@ -79,20 +79,24 @@ class Sink {
   bool init_ = false;
 };
 
-Status check_input(const std::string& path, const VolumeGeometry& g, const void* voxels, uint64_t* bytes,
-                   VoxelType type) {
+Status check_input(const std::string& path, const VolumeGeometry& g, const void* voxels,
+                   uint64_t* bytes, VoxelType type) {
   AIRTREE_FAIL_IF(voxels == nullptr, StatusCode::kInvalidArgument, path + ": voxels is null");
   uint64_t count = 1;
   for (int a = 0; a < 3; ++a) {
-    AIRTREE_FAIL_IF(g.dims[a] < 1, StatusCode::kInvalidArgument, path + ": dims[" + std::to_string(a) + "] < 1");
-    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] > 0), StatusCode::kInvalidArgument,
+    AIRTREE_FAIL_IF(g.dims[a] < 1, StatusCode::kInvalidArgument,
+                    path + ": dims[" + std::to_string(a) + "] < 1");
+    AIRTREE_FAIL_IF(!std::isfinite(g.spacing[a]) || !(g.spacing[a] > 0),
+                    StatusCode::kInvalidArgument,
                     path + ": spacing[" + std::to_string(a) + "] is not finite and positive");
-    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]), StatusCode::kInvalidArgument, path + ": origin is not finite");
-    AIRTREE_FAIL_IF(detail::mul_overflows(count, uint64_t(g.dims[a]), &count), StatusCode::kInvalidArgument,
-                    path + ": dims overflow");
+    AIRTREE_FAIL_IF(!std::isfinite(g.origin[a]), StatusCode::kInvalidArgument,
+                    path + ": origin is not finite");
+    AIRTREE_FAIL_IF(detail::mul_overflows(count, uint64_t(g.dims[a]), &count),
+                    StatusCode::kInvalidArgument, path + ": dims overflow");
   }
   for (double d : g.direction)
-    AIRTREE_FAIL_IF(!std::isfinite(d), StatusCode::kInvalidArgument, path + ": direction is not finite");
+    AIRTREE_FAIL_IF(!std::isfinite(d), StatusCode::kInvalidArgument,
+                    path + ": direction is not finite");
   AIRTREE_FAIL_IF(detail::mul_overflows(count, uint64_t(voxel_type_size(type)), bytes) ||
                       *bytes > uint64_t(PTRDIFF_MAX),
                   StatusCode::kInvalidArgument, path + ": data size overflows");
@@ -110,28 +114,44 @@ std::string fmt(double v) {
 
 int nifti_code(VoxelType t) {
   switch (t) {
-    case VoxelType::kU8: return 2;
-    case VoxelType::kI16: return 4;
-    case VoxelType::kI32: return 8;
-    case VoxelType::kF32: return 16;
-    case VoxelType::kF64: return 64;
-    case VoxelType::kI8: return 256;
-    case VoxelType::kU16: return 512;
-    case VoxelType::kU32: return 768;
+    case VoxelType::kU8:
+      return 2;
+    case VoxelType::kI16:
+      return 4;
+    case VoxelType::kI32:
+      return 8;
+    case VoxelType::kF32:
+      return 16;
+    case VoxelType::kF64:
+      return 64;
+    case VoxelType::kI8:
+      return 256;
+    case VoxelType::kU16:
+      return 512;
+    case VoxelType::kU32:
+      return 768;
   }
   return 0;
 }
 
 const char* meta_type(VoxelType t) {
   switch (t) {
-    case VoxelType::kU8: return "MET_UCHAR";
-    case VoxelType::kI8: return "MET_CHAR";
-    case VoxelType::kU16: return "MET_USHORT";
-    case VoxelType::kI16: return "MET_SHORT";
-    case VoxelType::kU32: return "MET_UINT";
-    case VoxelType::kI32: return "MET_INT";
-    case VoxelType::kF32: return "MET_FLOAT";
-    case VoxelType::kF64: return "MET_DOUBLE";
+    case VoxelType::kU8:
+      return "MET_UCHAR";
+    case VoxelType::kI8:
+      return "MET_CHAR";
+    case VoxelType::kU16:
+      return "MET_USHORT";
+    case VoxelType::kI16:
+      return "MET_SHORT";
+    case VoxelType::kU32:
+      return "MET_UINT";
+    case VoxelType::kI32:
+      return "MET_INT";
+    case VoxelType::kF32:
+      return "MET_FLOAT";
+    case VoxelType::kF64:
+      return "MET_DOUBLE";
   }
   return "MET_UCHAR";
 }
@@ -143,8 +163,8 @@ void put(unsigned char* h, size_t off, T v) {
 
 // nifti1_io.c mat44_to_quatern, for a rotation R (row-major) given with qfac already removed.
 void rotation_to_quaternion(const double R[3][3], double* qb, double* qc, double* qd) {
-  const double r11 = R[0][0], r12 = R[0][1], r13 = R[0][2], r21 = R[1][0], r22 = R[1][1], r23 = R[1][2],
-               r31 = R[2][0], r32 = R[2][1], r33 = R[2][2];
+  const double r11 = R[0][0], r12 = R[0][1], r13 = R[0][2], r21 = R[1][0], r22 = R[1][1],
+               r23 = R[1][2], r31 = R[2][0], r32 = R[2][1], r33 = R[2][2];
   double a = r11 + r22 + r33 + 1.0, b, c, d;
   if (a > 0.5) {
     a = 0.5 * std::sqrt(a);
@@ -180,8 +200,8 @@ Status write_voxels(Sink* sink, const void* voxels, uint64_t bytes) {
 
 }  // namespace
 
-Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType type, const void* voxels,
-                   double slope, double intercept) {
+Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType type,
+                   const void* voxels, double slope, double intercept) {
   return guarded(path + ": nifti", [&]() -> Status {
     const bool gz = ends_with_ci(path, ".nii.gz");
     AIRTREE_FAIL_IF(!gz && !ends_with_ci(path, ".nii"), StatusCode::kInvalidArgument,
@@ -189,13 +209,16 @@ Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType t
     uint64_t bytes = 0;
     AIRTREE_TRY(check_input(path, g, voxels, &bytes, type));
     for (int a = 0; a < 3; ++a)
-      AIRTREE_FAIL_IF(g.dims[a] > 32767, StatusCode::kInvalidArgument, path + ": NIfTI-1 dims are at most 32767");
-    AIRTREE_FAIL_IF(!std::isfinite(slope) || slope == 0 || !std::isfinite(intercept), StatusCode::kInvalidArgument,
+      AIRTREE_FAIL_IF(g.dims[a] > 32767, StatusCode::kInvalidArgument,
+                      path + ": NIfTI-1 dims are at most 32767");
+    AIRTREE_FAIL_IF(!std::isfinite(slope) || slope == 0 || !std::isfinite(intercept),
+                    StatusCode::kInvalidArgument,
                     path + ": slope must be finite and non-zero, intercept finite");
 
     unsigned char h[352] = {};
     put<int32_t>(h, 0, 348);
-    const int16_t dim[8] = {3, int16_t(g.dims[0]), int16_t(g.dims[1]), int16_t(g.dims[2]), 1, 1, 1, 1};
+    const int16_t dim[8] = {3, int16_t(g.dims[0]), int16_t(g.dims[1]), int16_t(g.dims[2]), 1, 1, 1,
+                            1};
     for (int i = 0; i < 8; ++i) put<int16_t>(h, 40 + 2 * size_t(i), dim[i]);
     put<int16_t>(h, 70, int16_t(nifti_code(type)));
     put<int16_t>(h, 72, int16_t(8 * voxel_type_size(type)));
@@ -207,7 +230,8 @@ Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType t
                        ras[0][1] * (ras[1][0] * ras[2][2] - ras[1][2] * ras[2][0]) +
                        ras[0][2] * (ras[1][0] * ras[2][1] - ras[1][1] * ras[2][0]);
     const double qfac = det < 0 ? -1.0 : 1.0;
-    float pixdim[8] = {float(qfac), float(g.spacing[0]), float(g.spacing[1]), float(g.spacing[2]), 1, 1, 1, 1};
+    float pixdim[8] = {
+        float(qfac), float(g.spacing[0]), float(g.spacing[1]), float(g.spacing[2]), 1, 1, 1, 1};
     for (int i = 0; i < 8; ++i) put<float>(h, 76 + 4 * size_t(i), pixdim[i]);
     put<float>(h, 108, 352.0f);
     put<float>(h, 112, float(slope));
@@ -226,7 +250,8 @@ Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType t
     const double ras_origin[3] = {-g.origin[0], -g.origin[1], g.origin[2]};
     for (int r = 0; r < 3; ++r) {
       put<float>(h, 268 + 4 * size_t(r), float(ras_origin[r]));
-      for (int c = 0; c < 3; ++c) put<float>(h, 280 + 16 * size_t(r) + 4 * size_t(c), float(ras[r][c] * g.spacing[c]));
+      for (int c = 0; c < 3; ++c)
+        put<float>(h, 280 + 16 * size_t(r) + 4 * size_t(c), float(ras[r][c] * g.spacing[c]));
       put<float>(h, 280 + 16 * size_t(r) + 12, float(ras_origin[r]));
     }
     std::memcpy(h + 148, "airtree", 7);
@@ -243,8 +268,8 @@ Status write_nifti(const std::string& path, const VolumeGeometry& g, VoxelType t
   });
 }
 
-Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelType type, const void* voxels,
-                       bool compress) {
+Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelType type,
+                       const void* voxels, bool compress) {
   return guarded(path + ": metaimage", [&]() -> Status {
     const bool mha = ends_with_ci(path, ".mha");
     AIRTREE_FAIL_IF(!mha && !ends_with_ci(path, ".mhd"), StatusCode::kInvalidArgument,
@@ -272,7 +297,8 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
       AIRTREE_TRY(data_file.finish());
     }
 
-    std::string hdr = "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n";
+    std::string hdr =
+        "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n";
     hdr += std::string("CompressedData = ") + (compress ? "True" : "False") + "\n";
     size_t size_field_at = 0;
     const size_t kSizeWidth = 20;
@@ -288,10 +314,12 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
     for (int a = 0; a < 3; ++a)
       for (int r = 0; r < 3; ++r) hdr += " " + fmt(g.direction[3 * r + a]);
     hdr += "\nOffset = " + fmt(g.origin[0]) + " " + fmt(g.origin[1]) + " " + fmt(g.origin[2]);
-    hdr += "\nCenterOfRotation = 0 0 0\nElementSpacing = " + fmt(g.spacing[0]) + " " + fmt(g.spacing[1]) + " " +
-           fmt(g.spacing[2]);
-    hdr += "\nDimSize = " + std::to_string(g.dims[0]) + " " + std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]);
-    hdr += std::string("\nElementType = ") + meta_type(type) + "\nElementDataFile = " + data_name + "\n";
+    hdr += "\nCenterOfRotation = 0 0 0\nElementSpacing = " + fmt(g.spacing[0]) + " " +
+           fmt(g.spacing[1]) + " " + fmt(g.spacing[2]);
+    hdr += "\nDimSize = " + std::to_string(g.dims[0]) + " " + std::to_string(g.dims[1]) + " " +
+           std::to_string(g.dims[2]);
+    hdr += std::string("\nElementType = ") + meta_type(type) + "\nElementDataFile = " + data_name +
+           "\n";
 
     AtomicFile f;
     AIRTREE_TRY(f.open(path, "metaimage"));
@@ -320,28 +348,34 @@ Status write_metaimage(const std::string& path, const VolumeGeometry& g, VoxelTy
 // fmt without negative zeros (NRRD readers accept "-0", people reading headers stumble on it).
 std::string fmt0(double v) { return fmt(v == 0 ? 0.0 : v); }
 
-Status write_nrrd(const std::string& path, const VolumeGeometry& g, VoxelType type, const void* voxels,
+Status write_nrrd(const std::string& path, const VolumeGeometry& g, VoxelType type,
+                  const void* voxels,
                   const std::vector<std::pair<std::string, std::string>>& key_values) {
   return guarded(path + ": nrrd", [&]() -> Status {
-    AIRTREE_FAIL_IF(!ends_with_ci(path, ".nrrd"), StatusCode::kInvalidArgument, path + ": write_nrrd needs a .nrrd path");
+    AIRTREE_FAIL_IF(!ends_with_ci(path, ".nrrd"), StatusCode::kInvalidArgument,
+                    path + ": write_nrrd needs a .nrrd path");
     uint64_t bytes = 0;
     AIRTREE_TRY(check_input(path, g, voxels, &bytes, type));
-    static const char* const kTypes[] = {"uint8", "int8", "uint16", "int16", "uint32", "int32", "float", "double"};
+    static const char* const kTypes[] = {"uint8",  "int8",  "uint16", "int16",
+                                         "uint32", "int32", "float",  "double"};
     std::string hdr = "NRRD0004\n# written by airtree\ntype: ";
     hdr += kTypes[int(type)];
-    hdr += "\ndimension: 3\nspace: left-posterior-superior\nsizes: " + std::to_string(g.dims[0]) + " " +
-           std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]) + "\nspace directions:";
+    hdr += "\ndimension: 3\nspace: left-posterior-superior\nsizes: " + std::to_string(g.dims[0]) +
+           " " + std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]) +
+           "\nspace directions:";
     // Column c of direction * spacing[c]: the world step of index axis c.
     for (int c = 0; c < 3; ++c)
-      hdr += " (" + fmt0(g.direction[c] * g.spacing[c]) + "," + fmt0(g.direction[3 + c] * g.spacing[c]) + "," +
+      hdr += " (" + fmt0(g.direction[c] * g.spacing[c]) + "," +
+             fmt0(g.direction[3 + c] * g.spacing[c]) + "," +
              fmt0(g.direction[6 + c] * g.spacing[c]) + ")";
-    hdr += "\nkinds: domain domain domain\nendian: little\nencoding: gzip\nspace origin: (" + fmt0(g.origin[0]) +
-           "," + fmt0(g.origin[1]) + "," + fmt0(g.origin[2]) + ")\n";
+    hdr += "\nkinds: domain domain domain\nendian: little\nencoding: gzip\nspace origin: (" +
+           fmt0(g.origin[0]) + "," + fmt0(g.origin[1]) + "," + fmt0(g.origin[2]) + ")\n";
     for (const auto& kv : key_values) {
       // A key may not hold ":=", a value no newline (NRRD key/value lines).
-      AIRTREE_FAIL_IF(kv.first.empty() || kv.first.find(":=") != std::string::npos ||
-                          kv.first.find('\n') != std::string::npos || kv.second.find('\n') != std::string::npos,
-                      StatusCode::kInvalidArgument, path + ": nrrd: bad key/value '" + kv.first + "'");
+      AIRTREE_FAIL_IF(
+          kv.first.empty() || kv.first.find(":=") != std::string::npos ||
+              kv.first.find('\n') != std::string::npos || kv.second.find('\n') != std::string::npos,
+          StatusCode::kInvalidArgument, path + ": nrrd: bad key/value '" + kv.first + "'");
       hdr += kv.first + ":=" + kv.second + "\n";
     }
     hdr += "\n";
@@ -356,9 +390,11 @@ Status write_nrrd(const std::string& path, const VolumeGeometry& g, VoxelType ty
   });
 }
 
-Status write_segmentation_nrrd(const std::string& path, const VolumeGeometry& g, const uint8_t* mask,
-                               const std::string& segment_name, const double color[3]) {
-  if (mask == nullptr) return Status::Error(StatusCode::kInvalidArgument, path + ": nrrd: null mask");
+Status write_segmentation_nrrd(const std::string& path, const VolumeGeometry& g,
+                               const uint8_t* mask, const std::string& segment_name,
+                               const double color[3]) {
+  if (mask == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, path + ": nrrd: null mask");
   // The segment's extent (Slicer warns without it): the bounding box of the non-zero voxels.
   int64_t lo[3] = {g.dims[0], g.dims[1], g.dims[2]}, hi[3] = {-1, -1, -1};
   size_t v = 0;
@@ -386,7 +422,10 @@ Status write_segmentation_nrrd(const std::string& path, const VolumeGeometry& g,
       {"Segment0_LabelValue", "1"},
       {"Segment0_Layer", "0"},
       {"Segment0_Extent", extent},
-      {"Segment0_Tags", "TerminologyEntry:Segmentation category and type - 3D Slicer General Anatomy list~SCT^123037004^Anatomical Structure~SCT^44567001^Tracheobronchial tree~^^~Anatomic codes - DICOM master list~^^~^^|"},
+      {"Segment0_Tags",
+       "TerminologyEntry:Segmentation category and type - 3D Slicer General Anatomy "
+       "list~SCT^123037004^Anatomical Structure~SCT^44567001^Tracheobronchial tree~^^~Anatomic "
+       "codes - DICOM master list~^^~^^|"},
   };
   return write_nrrd(path, g, VoxelType::kU8, mask, kv);
 }

@@ -10,7 +10,8 @@ namespace airtree::io {
 
 Status compute_voxel_stats(const VolumeView& v, VoxelStats* out) {
   *out = VoxelStats{};
-  AIRTREE_FAIL_IF(v.slices == nullptr, StatusCode::kInvalidArgument, "voxel statistics: the view has no voxels");
+  AIRTREE_FAIL_IF(v.slices == nullptr, StatusCode::kInvalidArgument,
+                  "voxel statistics: the view has no voxels");
   return guarded("voxel statistics", [&] {
     const VolumeGeometry& g = v.geometry;
     double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;

@@ -14,7 +14,8 @@ int main(int argc, char** argv) {
   airtree::Status s = airtree::io::write_nifti(path, g, airtree::VoxelType::kI16, v.data());
   if (!s.ok()) return std::fprintf(stderr, "%s\n", s.detail.c_str()), 1;
   airtree::io::VolumeFile f;
-  if (!(s = airtree::io::open_volume(path, {}, &f)).ok()) return std::fprintf(stderr, "%s\n", s.detail.c_str()), 1;
+  if (!(s = airtree::io::open_volume(path, {}, &f)).ok())
+    return std::fprintf(stderr, "%s\n", s.detail.c_str()), 1;
   std::vector<float> row(8);
   f.view().read_row(5, 3, row.data());
   std::printf("host: %s, voxel %g\n", f.format().c_str(), double(row[7]));

@@ -56,19 +56,22 @@ int main(int argc, char** argv) {
     nz = std::atoll(argv[3]);
   }
   if (argc >= 5) runs = std::max(1, std::atoi(argv[4]));
-  std::printf("building %lldx%lldx%lld int16 volume...\n", (long long)nx, (long long)ny, (long long)nz);
+  std::printf("building %lldx%lldx%lld int16 volume...\n", (long long)nx, (long long)ny,
+              (long long)nz);
   std::vector<int16_t> vox(static_cast<size_t>(nx * ny * nz));
   std::vector<Tube> tubes;
   const double cx = nx / 2.0, cy = ny / 2.0, cz = nz / 2.0;
   // Tubes: one along each axis, and oblique ones, inside the lungs.
-  const double dirs[6][3] = {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0.6, 0.3, 0.74}, {-0.5, 0.7, 0.5}, {0.7, -0.7, 0.14}};
+  const double dirs[6][3] = {{0, 0, 1},        {1, 0, 0},        {0, 1, 0},
+                             {0.6, 0.3, 0.74}, {-0.5, 0.7, 0.5}, {0.7, -0.7, 0.14}};
   for (int t = 0; t < 6; ++t) {
     Tube tb;
     const double side = (t % 2 == 0) ? -1 : 1;
     tb.p[0] = cx + side * nx * 0.2;
     tb.p[1] = cy + (t - 2.5) * ny * 0.03;
     tb.p[2] = cz;
-    const double n = std::sqrt(dirs[t][0] * dirs[t][0] + dirs[t][1] * dirs[t][1] + dirs[t][2] * dirs[t][2]);
+    const double n =
+        std::sqrt(dirs[t][0] * dirs[t][0] + dirs[t][1] * dirs[t][1] + dirs[t][2] * dirs[t][2]);
     for (int a = 0; a < 3; ++a) tb.d[a] = dirs[t][a] / n;
     tb.r = 3 + t;
     tubes.push_back(tb);
@@ -94,13 +97,15 @@ int main(int argc, char** argv) {
     for (int64_t j = 0; j < ny; ++j)
       for (int64_t i = 0; i < nx; ++i) {
         float a = 0;
-        for (int t = -2; t <= 2; ++t) a += kb[t + 2] * white[size_t(j * nx + std::min(nx - 1, std::max<int64_t>(0, i + t)))];
+        for (int t = -2; t <= 2; ++t)
+          a += kb[t + 2] * white[size_t(j * nx + std::min(nx - 1, std::max<int64_t>(0, i + t)))];
         tmp[size_t(j * nx + i)] = a;
       }
     for (int64_t j = 0; j < ny; ++j)
       for (int64_t i = 0; i < nx; ++i) {
         float a = 0;
-        for (int t = -2; t <= 2; ++t) a += kb[t + 2] * tmp[size_t(std::min(ny - 1, std::max<int64_t>(0, j + t)) * nx + i)];
+        for (int t = -2; t <= 2; ++t)
+          a += kb[t + 2] * tmp[size_t(std::min(ny - 1, std::max<int64_t>(0, j + t)) * nx + i)];
         (*dst)[size_t(j * nx + i)] = a;
       }
   };
@@ -133,10 +138,13 @@ int main(int argc, char** argv) {
           for (const Tube& tb : tubes) {
             const double q3[3] = {i - tb.p[0], j - tb.p[1], k - tb.p[2]};
             const double along = q3[0] * tb.d[0] + q3[1] * tb.d[1] + q3[2] * tb.d[2];
-            const double e[3] = {q3[0] - along * tb.d[0], q3[1] - along * tb.d[1], q3[2] - along * tb.d[2]};
+            const double e[3] = {q3[0] - along * tb.d[0], q3[1] - along * tb.d[1],
+                                 q3[2] - along * tb.d[2]};
             const double dist = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
-            if (dist < tb.r) v = -1000 + 10 * noise;
-            else if (dist < tb.r + 1.5) v = 100 + 20 * noise;
+            if (dist < tb.r)
+              v = -1000 + 10 * noise;
+            else if (dist < tb.r + 1.5)
+              v = 100 + 20 * noise;
           }
         }
         row[i] = int16_t(std::lround(std::min(3000.0, std::max(-1024.0, v))));
@@ -187,17 +195,19 @@ int main(int argc, char** argv) {
       }
       std::sort(times.begin(), times.end());
       const double med = times[times.size() / 2];
-      std::printf("max_points %llu, threads %d: median %.3f s over %d runs (min %.3f), %.2f M "
-                  "voxels/s/core (each voxel is visited in 3 orientations), %zu core points\n",
-                  (unsigned long long)max_points, threads, med, runs, times.front(),
-                  double(voxels) / med / threads / 1e6, count);
+      std::printf(
+          "max_points %llu, threads %d: median %.3f s over %d runs (min %.3f), %.2f M "
+          "voxels/s/core (each voxel is visited in 3 orientations), %zu core points\n",
+          (unsigned long long)max_points, threads, med, runs, times.front(),
+          double(voxels) / med / threads / 1e6, count);
       std::fflush(stdout);
     }
     const long rss = peak_rss_kb();
-    std::printf("after max_points %llu: peak RSS %.1f MB (%.1f MB after building the volume), "
-                "peak RSS - volume = %.1f MB (volume %.1f MB)\n",
-                (unsigned long long)max_points, rss / 1024.0, rss_volume_kb / 1024.0,
-                rss / 1024.0 - vol_mb, vol_mb);
+    std::printf(
+        "after max_points %llu: peak RSS %.1f MB (%.1f MB after building the volume), "
+        "peak RSS - volume = %.1f MB (volume %.1f MB)\n",
+        (unsigned long long)max_points, rss / 1024.0, rss_volume_kb / 1024.0, rss / 1024.0 - vol_mb,
+        vol_mb);
     std::fflush(stdout);
   }
   return 0;

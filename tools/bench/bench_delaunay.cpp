@@ -35,7 +35,9 @@ std::vector<float> tube_points(size_t n, std::vector<float>* seeds) {
   std::vector<float> xyz;
   const double pi = 3.14159265358979323846;
   const size_t outliers = n * 3 / 100, wall = n - outliers - 8;
-  struct Tube { double x0, y0, z0, dx, dy, dz, len, r; };
+  struct Tube {
+    double x0, y0, z0, dx, dy, dz, len, r;
+  };
   const Tube tubes[3] = {{128, 128, 40, 0, 0, 1, 120, 9},
                          {128, 128, 160, 0.5, 0, 0.866, 90, 6},
                          {128, 128, 160, -0.5, 0, 0.866, 90, 6}};
@@ -86,9 +88,12 @@ bool read_ply(const char* path, std::vector<float>* xyz) {
   size_t n = 0, props = 0;
   bool in_vertex = false;
   while (std::fgets(line, sizeof line, f)) {
-    if (std::sscanf(line, "element vertex %zu", &n) == 1) in_vertex = true;
-    else if (!std::strncmp(line, "element", 7)) in_vertex = false;
-    else if (in_vertex && !std::strncmp(line, "property float", 14)) ++props;
+    if (std::sscanf(line, "element vertex %zu", &n) == 1)
+      in_vertex = true;
+    else if (!std::strncmp(line, "element", 7))
+      in_vertex = false;
+    else if (in_vertex && !std::strncmp(line, "property float", 14))
+      ++props;
     if (!std::strncmp(line, "end_header", 10)) break;
   }
   std::vector<float> raw(props * n);
@@ -123,8 +128,8 @@ std::pair<double, double> time_qdelaunay(const std::vector<float>& xyz, const do
   std::remove(path);
   if (rc != 0) return {-1, -1};
   auto sec = [](const timeval& t) { return double(t.tv_sec) + 1e-6 * double(t.tv_usec); };
-  return {t1 - t0, sec(after.ru_utime) - sec(before.ru_utime) + sec(after.ru_stime) -
-                       sec(before.ru_stime)};
+  return {t1 - t0,
+          sec(after.ru_utime) - sec(before.ru_utime) + sec(after.ru_stime) - sec(before.ru_stime)};
 }
 
 }  // namespace
@@ -147,8 +152,7 @@ int main(int argc, char** argv) {
   if (sizes.empty() && !ply) sizes = {50000, 100000, 200000};
   if (ply) sizes.insert(sizes.begin(), 0);  // 0 stands for the PLY input
   std::printf("%9s %9s %8s %8s %9s %8s %8s %10s %9s %9s %8s\n", "points", "tets", "del_wall",
-              "del_cpu", "pts/s_cpu", "carve_s", "kept", "rss_MB", "qd_wall", "qd_cpu",
-              "qd/ours");
+              "del_cpu", "pts/s_cpu", "carve_s", "kept", "rss_MB", "qd_wall", "qd_cpu", "qd/ours");
   for (size_t n : sizes) {
     airtree::VolumeGeometry g;
     std::vector<float> seeds, xyz;
@@ -170,7 +174,8 @@ int main(int argc, char** argv) {
     airtree::CarveStats st;
     for (int run = 0; run < 3; ++run) {
       const double t0 = now(), c0 = cpu_now();
-      airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, airtree::Execution{}, &tets);
+      airtree::Status s = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing,
+                                                           airtree::Execution{}, &tets);
       const double t1 = now(), c1 = cpu_now();
       if (!s.ok()) {
         std::fprintf(stderr, "delaunay: %s\n", s.detail.c_str());
@@ -192,13 +197,12 @@ int main(int argc, char** argv) {
     getrusage(RUSAGE_SELF, &ru);
     std::pair<double, double> qd = {-1, -1};
     if (run_qdelaunay) qd = time_qdelaunay(xyz, g.spacing, kQdelaunayOptions);
-    std::printf("%9zu %9zu %8.2f %8.2f %9.0f %8.2f %8zu %10.1f %9.2f %9.2f %8.2f\n",
-                xyz.size() / 3, tets.tet_count(), tw[1], tcpu[1], double(xyz.size() / 3) / tcpu[1],
+    std::printf("%9zu %9zu %8.2f %8.2f %9.0f %8.2f %8zu %10.1f %9.2f %9.2f %8.2f\n", xyz.size() / 3,
+                tets.tet_count(), tw[1], tcpu[1], double(xyz.size() / 3) / tcpu[1],
                 tc.empty() ? 0.0 : tc[1], st.kept_triangles, double(ru.ru_maxrss) / 1024.0,
                 qd.first, qd.second, qd.second > 0 ? qd.second / tcpu[1] : 0.0);
     std::fflush(stdout);
   }
-  if (run_qdelaunay)
-    std::printf("qdelaunay options: %s (output discarded)\n", kQdelaunayOptions);
+  if (run_qdelaunay) std::printf("qdelaunay options: %s (output discarded)\n", kQdelaunayOptions);
   return 0;
 }

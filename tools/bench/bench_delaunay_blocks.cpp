@@ -94,7 +94,8 @@ std::set<Tri> triangle_set(const TriMesh& m) {
   for (size_t t = 0; t < m.triangle_count(); ++t) {
     std::array<std::array<float, 3>, 3> v;
     for (int c = 0; c < 3; ++c)
-      for (int a = 0; a < 3; ++a) v[size_t(c)][size_t(a)] = m.vertices[3 * m.triangles[3 * t + c] + a];
+      for (int a = 0; a < 3; ++a)
+        v[size_t(c)][size_t(a)] = m.vertices[3 * m.triangles[3 * t + c] + a];
     std::sort(v.begin(), v.end());
     Tri k;
     for (int c = 0; c < 3; ++c)
@@ -110,7 +111,8 @@ double directed_hausdorff(const TriMesh& a, const TriMesh& b, const double sp[3]
   std::map<std::array<long, 3>, std::vector<size_t>> grid;
   for (size_t v = 0; v < b.vertex_count(); ++v) {
     std::array<long, 3> k;
-    for (int x = 0; x < 3; ++x) k[size_t(x)] = long(std::floor(b.vertices[3 * v + x] * sp[x] / cell));
+    for (int x = 0; x < 3; ++x)
+      k[size_t(x)] = long(std::floor(b.vertices[3 * v + x] * sp[x] / cell));
     grid[k].push_back(v);
   }
   double worst = 0;
@@ -145,7 +147,9 @@ double directed_hausdorff(const TriMesh& a, const TriMesh& b, const double sp[3]
 }
 
 int random_scaling(const std::vector<int>& sizes, const std::vector<int>& threads, int runs) {
-  std::printf("| points | threads | blocks | block points (max / total) | wall s | CPU s | kpoints/CPU s | peak RSS MB |\n");
+  std::printf(
+      "| points | threads | blocks | block points (max / total) | wall s | CPU s | kpoints/CPU s | "
+      "peak RSS MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (int n : sizes) {
     std::mt19937 rng(1);
@@ -159,9 +163,9 @@ int random_scaling(const std::vector<int>& sizes, const std::vector<int>& thread
         std::printf("error: %s\n", r.status.detail.c_str());
         return 1;
       }
-      std::printf("| %d | %d | %zu | %zu / %zu | %.2f | %.2f | %.0f | %ld |\n", n, t, r.stats.blocks,
-                  r.stats.max_block_points, r.stats.total_block_points, r.wall, r.cpu,
-                  n / r.cpu / 1000, peak_rss_mb());
+      std::printf("| %d | %d | %zu | %zu / %zu | %.2f | %.2f | %.0f | %ld |\n", n, t,
+                  r.stats.blocks, r.stats.max_block_points, r.stats.total_block_points, r.wall,
+                  r.cpu, n / r.cpu / 1000, peak_rss_mb());
       std::fflush(stdout);
     }
   }
@@ -186,15 +190,22 @@ int main(int argc, char** argv) {
       only_blocks = true;
       continue;
     }
-    if (!std::strcmp(argv[a], "--threads") && a + 1 < argc) threads = parse_list(argv[++a]);
-    else if (!std::strcmp(argv[a], "--blocks") && a + 1 < argc) blocks = parse_list(argv[++a]);
-    else if (!std::strcmp(argv[a], "--runs") && a + 1 < argc) runs = std::max(1, std::atoi(argv[++a]));
-    else if (!std::strcmp(argv[a], "--random") && a + 1 < argc) random_sizes = parse_list(argv[++a]);
-    else volume = argv[a];
+    if (!std::strcmp(argv[a], "--threads") && a + 1 < argc)
+      threads = parse_list(argv[++a]);
+    else if (!std::strcmp(argv[a], "--blocks") && a + 1 < argc)
+      blocks = parse_list(argv[++a]);
+    else if (!std::strcmp(argv[a], "--runs") && a + 1 < argc)
+      runs = std::max(1, std::atoi(argv[++a]));
+    else if (!std::strcmp(argv[a], "--random") && a + 1 < argc)
+      random_sizes = parse_list(argv[++a]);
+    else
+      volume = argv[a];
   }
   if (!random_sizes.empty()) return random_scaling(random_sizes, threads, runs);
   if (!volume) {
-    std::fprintf(stderr, "usage: bench_delaunay_blocks VOLUME [--threads L] [--blocks L] [--runs N] | --random N,...\n");
+    std::fprintf(stderr,
+                 "usage: bench_delaunay_blocks VOLUME [--threads L] [--blocks L] [--runs N] | "
+                 "--random N,...\n");
     return 2;
   }
   io::VolumeFile file;
@@ -219,7 +230,8 @@ int main(int argc, char** argv) {
   std::printf("%s: %zu Delaunay points, margin %.1f mm\n\n", volume, xyz.size() / 3, margin);
   auto carve_it = [&](const Tetrahedralization& t, TriMesh* m) {
     CarveStats st;
-    Status cs = carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
+    Status cs =
+        carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
     if (!cs.ok()) std::printf("carve: %s\n", cs.detail.c_str());
   };
   if (cancel_latency) {
@@ -248,11 +260,14 @@ int main(int argc, char** argv) {
       p.block_margin_mm = blocks_on ? margin : 0;
       Tetrahedralization t;
       probe.start = wall_now();
-      Status st = delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, p, exec, &t, nullptr);
+      Status st =
+          delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing, p, exec, &t, nullptr);
       const double end = wall_now();
-      std::printf("%s: %s after %.3f s; cancel to return %.3f s; %d progress calls, largest gap %.3f s\n",
-                  blocks_on ? "blocks, 2 threads" : "one call", st.ok() ? "ok" : st.detail.c_str(), end - probe.start,
-                  probe.cancel_at > 0 ? end - probe.cancel_at : -1.0, probe.calls, probe.max_gap);
+      std::printf(
+          "%s: %s after %.3f s; cancel to return %.3f s; %d progress calls, largest gap %.3f s\n",
+          blocks_on ? "blocks, 2 threads" : "one call", st.ok() ? "ok" : st.detail.c_str(),
+          end - probe.start, probe.cancel_at > 0 ? end - probe.cancel_at : -1.0, probe.calls,
+          probe.max_gap);
     }
     return 0;
   }
@@ -260,10 +275,11 @@ int main(int argc, char** argv) {
     const long before = peak_rss_mb();
     for (int t : threads) {
       Timed b = run(xyz, g.spacing, margin, 0, t, runs);
-      std::printf("blocks, %d threads: %s, %zu blocks (max %zu points), %zu tets, wall %.2f s, CPU %.2f s, "
-                  "peak RSS %ld MB (%ld MB before the Delaunay)\n",
-                  t, b.status.ok() ? "ok" : b.status.detail.c_str(), b.stats.blocks, b.stats.max_block_points,
-                  b.tets.tet_count(), b.wall, b.cpu, peak_rss_mb(), before);
+      std::printf(
+          "blocks, %d threads: %s, %zu blocks (max %zu points), %zu tets, wall %.2f s, CPU %.2f s, "
+          "peak RSS %ld MB (%ld MB before the Delaunay)\n",
+          t, b.status.ok() ? "ok" : b.status.detail.c_str(), b.stats.blocks,
+          b.stats.max_block_points, b.tets.tet_count(), b.wall, b.cpu, peak_rss_mb(), before);
     }
     return 0;
   }
@@ -276,10 +292,13 @@ int main(int argc, char** argv) {
   carve_it(one.tets, &ref);
   const std::set<Tri> ref_set = triangle_set(ref);
   const MeshStats ref_stats = mesh_stats(ref, g);
-  std::printf("| Delaunay | threads | blocks | block points (max / total) | tets | wall s | CPU s | triangles | not in one-call mesh / missing | volume mL | Hausdorff mm |\n");
+  std::printf(
+      "| Delaunay | threads | blocks | block points (max / total) | tets | wall s | CPU s | "
+      "triangles | not in one-call mesh / missing | volume mL | Hausdorff mm |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
-  std::printf("| one call | 1 | 1 | %zu / %zu | %zu | %.2f | %.2f | %zu | - | %.2f | - |\n", xyz.size() / 3,
-              xyz.size() / 3, one.tets.tet_count(), one.wall, one.cpu, ref.triangle_count(), ref_stats.volume_ml);
+  std::printf("| one call | 1 | 1 | %zu / %zu | %zu | %.2f | %.2f | %zu | - | %.2f | - |\n",
+              xyz.size() / 3, xyz.size() / 3, one.tets.tet_count(), one.wall, one.cpu,
+              ref.triangle_count(), ref_stats.volume_ml);
   std::fflush(stdout);
   std::vector<std::pair<int, int>> plan;  // (blocks, threads)
   for (int t : threads) plan.push_back({0, t});
@@ -296,11 +315,13 @@ int main(int argc, char** argv) {
     size_t extra = 0, missing = 0;
     for (const Tri& t : got) extra += ref_set.count(t) == 0;
     for (const Tri& t : ref_set) missing += got.count(t) == 0;
-    const double hd = std::max(directed_hausdorff(m, ref, g.spacing), directed_hausdorff(ref, m, g.spacing));
-    std::printf("| blocks%s | %d | %zu | %zu / %zu | %zu | %.2f | %.2f | %zu | %zu / %zu | %.2f | %.2f |\n",
-                b.stats.fell_back ? " (fell back)" : "", bt.second, b.stats.blocks, b.stats.max_block_points,
-                b.stats.total_block_points, b.tets.tet_count(), b.wall, b.cpu, m.triangle_count(), extra, missing,
-                mesh_stats(m, g).volume_ml, hd);
+    const double hd =
+        std::max(directed_hausdorff(m, ref, g.spacing), directed_hausdorff(ref, m, g.spacing));
+    std::printf(
+        "| blocks%s | %d | %zu | %zu / %zu | %zu | %.2f | %.2f | %zu | %zu / %zu | %.2f | %.2f |\n",
+        b.stats.fell_back ? " (fell back)" : "", bt.second, b.stats.blocks,
+        b.stats.max_block_points, b.stats.total_block_points, b.tets.tet_count(), b.wall, b.cpu,
+        m.triangle_count(), extra, missing, mesh_stats(m, g).volume_ml, hd);
     std::fflush(stdout);
   }
   std::printf("\npeak RSS %ld MB\n", peak_rss_mb());

@@ -103,10 +103,11 @@ int main(int argc, char** argv) {
         checksum = sum_hu;
         for (int a = 0; a < 3; ++a) dims[a] = g.dims[a];
       }
-      std::printf("%-12s %lldx%lldx%lld  threads %d  open %.3f s (cpu %.3f s)  open+read %.3f s  "
-                  "peak RSS %.0f MB  sum %.0f  (%s)\n",
-                  f.c_str(), dims[0], dims[1], dims[2], t, best_open, best_cpu, best_total,
-                  peak_rss_mb(), checksum, ts.c_str());
+      std::printf(
+          "%-12s %lldx%lldx%lld  threads %d  open %.3f s (cpu %.3f s)  open+read %.3f s  "
+          "peak RSS %.0f MB  sum %.0f  (%s)\n",
+          f.c_str(), dims[0], dims[1], dims[2], t, best_open, best_cpu, best_total, peak_rss_mb(),
+          checksum, ts.c_str());
     }
   }
   return 0;

@@ -32,14 +32,16 @@
 #include "airtree/io/point_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
-#include "phantom/phantom.h"
 #include "airtree/pipeline.h"
+#include "phantom/phantom.h"
 
 using namespace airtree;
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 uint64_t vm_hwm_bytes() {
   std::ifstream f("/proc/self/status");
@@ -147,7 +149,8 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
     rec.in[int(Stage::kOutput)] = r.mesh.triangle_count();
     rec.out[int(Stage::kOutput)] = r.mesh.triangle_count();
     watch.enter(-2);
-    if (s.ok() && !dump_points.empty()) s = io::write_wall_points_ply(dump_points, r.decimated_points);
+    if (s.ok() && !dump_points.empty())
+      s = io::write_wall_points_ply(dump_points, r.decimated_points);
   }
   rec.ok = s.ok();
   if (!s.ok()) std::snprintf(rec.error, sizeof rec.error, "%s", s.detail.c_str());
@@ -160,7 +163,8 @@ void child_run(const std::string& input, int threads, const std::string& dump_po
   (void)!::write(fd, &rec, sizeof rec);
 }
 
-bool run_once(const std::string& input, int threads, const std::string& dump_points, RunRecord* rec) {
+bool run_once(const std::string& input, int threads, const std::string& dump_points,
+              RunRecord* rec) {
   int fds[2];
   if (::pipe(fds) != 0) return false;
   pid_t pid = ::fork();
@@ -238,27 +242,32 @@ Summary summarise(const std::string& name, int threads, const std::vector<RunRec
 }
 
 void print_stage_table(const Summary& s) {
-  std::printf("\n### %s, %d thread%s (median of the runs)\n\n", s.name.c_str(), s.threads, s.threads > 1 ? "s" : "");
+  std::printf("\n### %s, %d thread%s (median of the runs)\n\n", s.name.c_str(), s.threads,
+              s.threads > 1 ? "s" : "");
   if (!s.ok) {
     std::printf("failed: %s\n", s.error.c_str());
     return;
   }
-  std::printf("| stage | wall s | share | in | out | peak RSS MB |\n|---|---:|---:|---:|---:|---:|\n");
+  std::printf(
+      "| stage | wall s | share | in | out | peak RSS MB |\n|---|---:|---:|---:|---:|---:|\n");
   for (int i = 0; i < kStages; ++i) {
     // A stage that reports no progress (decimation) is measured together with the one before it.
     char peak[32] = "with the previous";
-    if (s.stage_peak[i] > 0) std::snprintf(peak, sizeof peak, "%.0f", double(s.stage_peak[i]) / 1048576.0);
+    if (s.stage_peak[i] > 0)
+      std::snprintf(peak, sizeof peak, "%.0f", double(s.stage_peak[i]) / 1048576.0);
     std::printf("| %s | %.3f | %.1f %% | %llu | %llu | %s |\n", stage_name(Stage(i)), s.seconds[i],
                 100.0 * s.seconds[i] / std::max(1e-9, s.total), (unsigned long long)s.in[i],
                 (unsigned long long)s.out[i], peak);
   }
-  std::printf("| **total** | **%.3f** | | | | **%.0f** (mapped volume %.0f MB; peak − volume %.0f MB) |\n", s.total,
-              double(s.peak) / 1048576.0, double(s.volume_bytes) / 1048576.0,
-              (double(s.peak) - double(s.volume_bytes)) / 1048576.0);
+  std::printf(
+      "| **total** | **%.3f** | | | | **%.0f** (mapped volume %.0f MB; peak − volume %.0f MB) |\n",
+      s.total, double(s.peak) / 1048576.0, double(s.volume_bytes) / 1048576.0,
+      (double(s.peak) - double(s.volume_bytes)) / 1048576.0);
 }
 
 // Runs `cmd` (argv) with stdin from `in_path`, stdout discarded; wall seconds and peak RSS.
-bool time_command(const std::vector<std::string>& argv, const std::string& in_path, double* seconds, uint64_t* peak) {
+bool time_command(const std::vector<std::string>& argv, const std::string& in_path, double* seconds,
+                  uint64_t* peak) {
   double t0 = now();
   pid_t pid = ::fork();
   if (pid == 0) {
@@ -283,7 +292,8 @@ bool time_command(const std::vector<std::string>& argv, const std::string& in_pa
 }
 
 // Our Delaunay call vs qdelaunay on the same points (physical coordinates), in a child each.
-void delaunay_side_by_side(const std::string& name, const std::string& ply, const double spacing[3], int runs) {
+void delaunay_side_by_side(const std::string& name, const std::string& ply, const double spacing[3],
+                           int runs) {
   std::vector<WallPoint> pts;
   Status s = io::read_wall_points_ply(ply, &pts);
   if (!s.ok() || pts.size() < 4) {
@@ -314,8 +324,10 @@ void delaunay_side_by_side(const std::string& name, const std::string& ply, cons
       reset_hwm();
       double t0 = now();
       Tetrahedralization t;
-      Status st = delaunay_tetrahedralize(xyz.data(), pts.size(), spacing, airtree::Execution{}, &t);
-      double rec[3] = {now() - t0, double(vm_hwm_bytes() - std::min(before, vm_hwm_bytes())), st.ok() ? double(t.tet_count()) : -1};
+      Status st =
+          delaunay_tetrahedralize(xyz.data(), pts.size(), spacing, airtree::Execution{}, &t);
+      double rec[3] = {now() - t0, double(vm_hwm_bytes() - std::min(before, vm_hwm_bytes())),
+                       st.ok() ? double(t.tet_count()) : -1};
       (void)!::write(fds[1], rec, sizeof rec);
       ::_exit(0);
     }
@@ -337,13 +349,17 @@ void delaunay_side_by_side(const std::string& name, const std::string& ply, cons
     }
   }
   ::unlink(txt.c_str());
-  std::printf("\n### Delaunay side by side: %s, %zu decimated wall points (median of %d)\n\n", name.c_str(), pts.size(), runs);
+  std::printf("\n### Delaunay side by side: %s, %zu decimated wall points (median of %d)\n\n",
+              name.c_str(), pts.size(), runs);
   std::printf("| | wall s | points/s | memory MB | tetrahedra |\n|---|---:|---:|---:|---:|\n");
-  std::printf("| airtree (libqhull_r call, incl. adjacency) | %.3f | %.0f | %.0f (added) | %zu |\n", median(ours),
-              double(pts.size()) / std::max(1e-9, median(ours)), double(ours_peak) / 1048576.0, tets);
+  std::printf("| airtree (libqhull_r call, incl. adjacency) | %.3f | %.0f | %.0f (added) | %zu |\n",
+              median(ours), double(pts.size()) / std::max(1e-9, median(ours)),
+              double(ours_peak) / 1048576.0, tets);
   if (have_qdelaunay)
-    std::printf("| qdelaunay Qt i (incl. text parse and print) | %.3f | %.0f | %.0f (process) | |\n", median(theirs),
-                double(pts.size()) / std::max(1e-9, median(theirs)), double(theirs_peak) / 1048576.0);
+    std::printf(
+        "| qdelaunay Qt i (incl. text parse and print) | %.3f | %.0f | %.0f (process) | |\n",
+        median(theirs), double(pts.size()) / std::max(1e-9, median(theirs)),
+        double(theirs_peak) / 1048576.0);
   else
     std::printf("| qdelaunay | not installed (apt-get install qhull-bin) | | | |\n");
 }
@@ -366,14 +382,22 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     auto next = [&]() { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
-    if (a == "--runs") runs = std::max(1, std::atoi(next().c_str()));
-    else if (a == "--sizes") sizes = parse_list(next());
-    else if (a == "--threads") threads = parse_list(next());
-    else if (a == "--lidc") lidc = next();
-    else if (a == "--work") work = next();
-    else if (a == "--no-qdelaunay") qd = false;
+    if (a == "--runs")
+      runs = std::max(1, std::atoi(next().c_str()));
+    else if (a == "--sizes")
+      sizes = parse_list(next());
+    else if (a == "--threads")
+      threads = parse_list(next());
+    else if (a == "--lidc")
+      lidc = next();
+    else if (a == "--work")
+      work = next();
+    else if (a == "--no-qdelaunay")
+      qd = false;
     else {
-      std::fprintf(stderr, "usage: bench_pipeline [--runs N] [--sizes 25,50,105] [--threads 1,2] [--lidc DIR|none] [--work DIR] [--no-qdelaunay]\n");
+      std::fprintf(stderr,
+                   "usage: bench_pipeline [--runs N] [--sizes 25,50,105] [--threads 1,2] [--lidc "
+                   "DIR|none] [--work DIR] [--no-qdelaunay]\n");
       return 2;
     }
   }
@@ -390,10 +414,14 @@ int main(int argc, char** argv) {
         break;
       }
   }
-  std::printf("# airtree pipeline benchmark\n\nmachine: %s, %u hardware threads, host %s; %d runs per configuration\n",
-              cpu.c_str(), std::thread::hardware_concurrency(), host, runs);
+  std::printf(
+      "# airtree pipeline benchmark\n\nmachine: %s, %u hardware threads, host %s; %d runs per "
+      "configuration\n",
+      cpu.c_str(), std::thread::hardware_concurrency(), host, runs);
 
-  struct Input { std::string name, path; };
+  struct Input {
+    std::string name, path;
+  };
   std::vector<Input> inputs;
   for (int mv : sizes) {
     // Phantom grids with the default field of view and about mv million voxels (aspect 1:1:0.78).
@@ -406,15 +434,19 @@ int main(int argc, char** argv) {
       std::vector<int16_t> hu;
       VolumeGeometry g;
       PhantomTruth truth;
-      if (!make_phantom(pp, &hu, &g, &truth).ok() || !io::write_nifti(path, g, VoxelType::kI16, hu.data()).ok()) {
+      if (!make_phantom(pp, &hu, &g, &truth).ok() ||
+          !io::write_nifti(path, g, VoxelType::kI16, hu.data()).ok()) {
         std::fprintf(stderr, "cannot write phantom %s\n", path.c_str());
         return 1;
       }
     }
-    inputs.push_back({"phantom " + std::to_string(nx) + "x" + std::to_string(nx) + "x" + std::to_string(nz), path});
+    inputs.push_back(
+        {"phantom " + std::to_string(nx) + "x" + std::to_string(nx) + "x" + std::to_string(nz),
+         path});
   }
   struct stat st;
-  if (lidc != "none" && ::stat(lidc.c_str(), &st) == 0) inputs.push_back({"LIDC-IDRI-0001 DICOM 512x512x133", lidc});
+  if (lidc != "none" && ::stat(lidc.c_str(), &st) == 0)
+    inputs.push_back({"LIDC-IDRI-0001 DICOM 512x512x133", lidc});
 
   std::vector<Summary> all;
   std::map<std::string, std::string> dumped;
@@ -424,7 +456,8 @@ int main(int argc, char** argv) {
       for (int r = 0; r < runs; ++r) {
         RunRecord rec;
         if (run_once(in.path, t, "", &rec)) recs.push_back(rec);
-        std::fprintf(stderr, "%s, %d threads, run %d: %s\n", in.name.c_str(), t, r + 1, rec.ok ? "ok" : rec.error);
+        std::fprintf(stderr, "%s, %d threads, run %d: %s\n", in.name.c_str(), t, r + 1,
+                     rec.ok ? "ok" : rec.error);
       }
       if (t == threads.back()) {
         // One more, unmeasured run keeps the intermediates to dump the decimated points for the
@@ -438,16 +471,21 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
 
-  std::printf("\n### Scaling\n\n| input | threads | voxels (M) | total s | ns per voxel | core points s | core voxels/s/core (M) | peak RSS − volume MB |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::printf(
+      "\n### Scaling\n\n| input | threads | voxels (M) | total s | ns per voxel | core points s | "
+      "core voxels/s/core (M) | peak RSS − volume MB "
+      "|\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const Summary& s : all) {
     if (!s.ok) continue;
     const double core = s.seconds[int(Stage::kCorePoints)];
-    std::printf("| %s | %d | %.1f | %.2f | %.1f | %.2f | %.2f | %.0f |\n", s.name.c_str(), s.threads, double(s.voxels) / 1e6,
-                s.total, 1e9 * s.total / double(std::max<uint64_t>(1, s.voxels)), core,
+    std::printf("| %s | %d | %.1f | %.2f | %.1f | %.2f | %.2f | %.0f |\n", s.name.c_str(),
+                s.threads, double(s.voxels) / 1e6, s.total,
+                1e9 * s.total / double(std::max<uint64_t>(1, s.voxels)), core,
                 double(s.voxels) * 3.0 / std::max(1e-9, core) / double(s.threads) / 1e6,
                 (double(s.peak) - double(s.volume_bytes)) / 1048576.0);
   }
-  std::printf("\n(core voxels/s/core counts every voxel three times: once per slice orientation.)\n");
+  std::printf(
+      "\n(core voxels/s/core counts every voxel three times: once per slice orientation.)\n");
   if (qd)
     for (const Input& in : inputs) {
       if (!dumped.count(in.name)) continue;

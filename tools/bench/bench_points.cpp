@@ -9,17 +9,17 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <string>
 #include <ctime>
+#include <string>
 #include <vector>
 
+#include "../../engine/src/random.h"
 #include "airtree/core_filter.h"
 #include "airtree/core_points.h"
 #include "airtree/decimate.h"
 #include "airtree/equalize.h"
-#include "phantom/phantom.h"
-#include "../../engine/src/random.h"
 #include "airtree/wall_points.h"
+#include "phantom/phantom.h"
 
 using namespace airtree;
 
@@ -73,19 +73,31 @@ void time_stages(const VolumeView& view, const std::vector<CorePoint>& cores, in
       std::vector<CorePoint> filtered;
       std::vector<WallPoint> wall, kept;
       const double t0 = now(), u0 = cpu();
-      if (!filter_core_points(cores, view.geometry, fp, exec, &filtered).ok()) { std::printf("stage failed\n"); return; }
+      if (!filter_core_points(cores, view.geometry, fp, exec, &filtered).ok()) {
+        std::printf("stage failed\n");
+        return;
+      }
       const double t1 = now(), u1 = cpu();
-      if (!compute_wall_points(view, filtered, wp, exec, &wall).ok()) { std::printf("stage failed\n"); return; }
+      if (!compute_wall_points(view, filtered, wp, exec, &wall).ok()) {
+        std::printf("stage failed\n");
+        return;
+      }
       const double t2 = now(), u2 = cpu();
-      if (!decimate_points(wall, view.geometry, DecimateParams{}, exec, &kept).ok()) { std::printf("stage failed\n"); return; }
+      if (!decimate_points(wall, view.geometry, DecimateParams{}, exec, &kept).ok()) {
+        std::printf("stage failed\n");
+        return;
+      }
       const double t3 = now(), u3 = cpu();
       cf.push_back(u1 - u0), cw.push_back(u2 - u1), cd.push_back(u3 - u2);
       tf.push_back(t1 - t0), tw.push_back(t2 - t1), td.push_back(t3 - t2), tt.push_back(t3 - t0);
       n_f = filtered.size(), n_w = wall.size(), n_d = kept.size();
     }
-    std::printf("threads %d%s: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu kept), "
-                "total %.3f s (median of %d)\n",
-                threads, skipping ? " (space skipping)" : "", median(tf), n_f, median(tw), n_w, median(td), n_d, median(tt), runs);
+    std::printf(
+        "threads %d%s: filter %.3f s (%zu kept), wall %.3f s (%zu points), decimate %.3f s (%zu "
+        "kept), "
+        "total %.3f s (median of %d)\n",
+        threads, skipping ? " (space skipping)" : "", median(tf), n_f, median(tw), n_w, median(td),
+        n_d, median(tt), runs);
     std::printf("           process CPU: filter %.3f s, wall %.3f s, decimate %.3f s\n", median(cf),
                 median(cw), median(cd));
   }
@@ -104,7 +116,8 @@ int run_phantom() {
   std::printf("phantom %.1f s\n", now() - t);
   std::vector<const unsigned char*> slices(static_cast<size_t>(g.dims[2]));
   for (int64_t k = 0; k < g.dims[2]; ++k)
-    slices[size_t(k)] = reinterpret_cast<const unsigned char*>(&hu[size_t(k * g.dims[0] * g.dims[1])]);
+    slices[size_t(k)] =
+        reinterpret_cast<const unsigned char*>(&hu[size_t(k * g.dims[0] * g.dims[1])]);
   VolumeView view;
   view.geometry = g;
   view.type = VoxelType::kI16;
@@ -129,7 +142,8 @@ int run_phantom() {
       const int64_t i = std::llround(c.x), j = std::llround(c.y), k = std::llround(c.z);
       inside += mask[size_t((k * g.dims[1] + j) * g.dims[0] + i)] != 0;
     }
-    std::printf("filtered core points inside the true lumen: %zu of %zu\n", inside, filtered.size());
+    std::printf("filtered core points inside the true lumen: %zu of %zu\n", inside,
+                filtered.size());
   }
   time_stages(view, cores, 3);
   return 0;
@@ -152,7 +166,8 @@ int main(int argc, char** argv) {
     const double dims[3] = {double(n0), double(n1), double(n2)};
     for (int k = 0; k < 3; ++k) {
       lo[k] = std::max<int64_t>(0, int64_t(std::floor(std::min(s.a[k], s.b[k]) - s.r - 3)));
-      hi[k] = std::min<int64_t>(int64_t(dims[k]) - 1, int64_t(std::ceil(std::max(s.a[k], s.b[k]) + s.r + 3)));
+      hi[k] = std::min<int64_t>(int64_t(dims[k]) - 1,
+                                int64_t(std::ceil(std::max(s.a[k], s.b[k]) + s.r + 3)));
     }
     double ab[3], l2 = 0;
     for (int k = 0; k < 3; ++k) ab[k] = s.b[k] - s.a[k], l2 += ab[k] * ab[k];
@@ -164,15 +179,19 @@ int main(int argc, char** argv) {
           for (int k = 0; k < 3; ++k) t += (p[k] - s.a[k]) * ab[k];
           t = std::min(1.0, std::max(0.0, t / l2));
           double d2 = 0;
-          for (int k = 0; k < 3; ++k) d2 += (p[k] - s.a[k] - t * ab[k]) * (p[k] - s.a[k] - t * ab[k]);
+          for (int k = 0; k < 3; ++k)
+            d2 += (p[k] - s.a[k] - t * ab[k]) * (p[k] - s.a[k] - t * ab[k]);
           const double d = std::sqrt(d2);
           int16_t& v = vox[size_t((z * n1 + y) * n0 + x)];
-          if (d < s.r) v = -1000;
-          else if (d < s.r + 2 && v != -1000) v = 0;
+          if (d < s.r)
+            v = -1000;
+          else if (d < s.r + 2 && v != -1000)
+            v = 0;
         }
   }
   std::vector<const unsigned char*> slices(static_cast<size_t>(n2));
-  for (int64_t k = 0; k < n2; ++k) slices[size_t(k)] = reinterpret_cast<const unsigned char*>(&vox[size_t(k * n1 * n0)]);
+  for (int64_t k = 0; k < n2; ++k)
+    slices[size_t(k)] = reinterpret_cast<const unsigned char*>(&vox[size_t(k * n1 * n0)]);
   VolumeView view;
   view.geometry.dims[0] = n0, view.geometry.dims[1] = n1, view.geometry.dims[2] = n2;
   view.geometry.spacing[0] = view.geometry.spacing[1] = 0.7, view.geometry.spacing[2] = 0.8;
@@ -203,14 +222,15 @@ int main(int argc, char** argv) {
   }
   while (cores.size() < 150000) {
     CorePoint c;
-    c.x = float((n0 - 1) * rng.uniform()), c.y = float((n1 - 1) * rng.uniform()), c.z = float((n2 - 1) * rng.uniform());
+    c.x = float((n0 - 1) * rng.uniform()), c.y = float((n1 - 1) * rng.uniform()),
+    c.z = float((n2 - 1) * rng.uniform());
     c.uncertainty = float(10 * rng.uniform());
     c.threshold = -500;
     c.orientation = 2;
     cores.push_back(c);
   }
-  std::printf("setup %.1f s: %zu segments, %zu core points (%zu on axes), K = %lld\n", now() - t_build,
-              segs.size(), cores.size(), axis_count,
+  std::printf("setup %.1f s: %zu segments, %zu core points (%zu on axes), K = %lld\n",
+              now() - t_build, segs.size(), cores.size(), axis_count,
               (long long)default_selected_count(view.geometry.voxel_count()));
 
   time_stages(view, cores, 5);

@@ -22,13 +22,13 @@ struct airtree_ctx {
   Execution exec;
   airtree_progress_fn progress_fn = nullptr;
   void* progress_user = nullptr;
-  io::VolumeFile file;                    // an opened input
+  io::VolumeFile file;                                // an opened input
   std::vector<const unsigned char*> borrowed_slices;  // a borrowed int16 input
   VolumeView view;
   bool has_input = false;
   ReconstructResult result;
   bool has_result = false;
-  std::vector<float> world_vertices;      // the mesh in world space, made on request
+  std::vector<float> world_vertices;  // the mesh in world space, made on request
   std::string detail;
 };
 
@@ -161,14 +161,17 @@ int airtree_set_volume_i16(airtree_ctx* ctx, const int16_t* voxels, const int64_
       return invalid(ctx, "set_volume_i16: null argument");
     VolumeGeometry g;
     for (int a = 0; a < 3; ++a) {
-      if (dims[a] < 1 || dims[a] > (int64_t(1) << 20)) return invalid(ctx, "set_volume_i16: dims out of range");
-      if (!(spacing[a] > 0 && spacing[a] < 1e6)) return invalid(ctx, "set_volume_i16: spacing must be positive");
+      if (dims[a] < 1 || dims[a] > (int64_t(1) << 20))
+        return invalid(ctx, "set_volume_i16: dims out of range");
+      if (!(spacing[a] > 0 && spacing[a] < 1e6))
+        return invalid(ctx, "set_volume_i16: spacing must be positive");
       g.dims[a] = dims[a];
       g.spacing[a] = spacing[a];
       g.origin[a] = origin[a];
     }
     if (direction) std::memcpy(g.direction, direction, sizeof g.direction);
-    if (g.voxel_count() > (uint64_t(1) << 34)) return invalid(ctx, "set_volume_i16: too many voxels");
+    if (g.voxel_count() > (uint64_t(1) << 34))
+      return invalid(ctx, "set_volume_i16: too many voxels");
     const size_t slice = size_t(g.dims[0]) * size_t(g.dims[1]);
     ctx->borrowed_slices.resize(size_t(g.dims[2]));
     for (size_t k = 0; k < ctx->borrowed_slices.size(); ++k)
@@ -257,9 +260,11 @@ int airtree_write_mesh(airtree_ctx* ctx, const char* path, int space) {
   return guarded(ctx, [&] {
     if (!ctx->has_result) return invalid(ctx, "write_mesh: no result (airtree_reconstruct first)");
     if (path == nullptr) return invalid(ctx, "write_mesh: path is null");
-    if (space != AIRTREE_SPACE_WORLD && space != AIRTREE_SPACE_IJK) return invalid(ctx, "write_mesh: unknown space");
+    if (space != AIRTREE_SPACE_WORLD && space != AIRTREE_SPACE_IJK)
+      return invalid(ctx, "write_mesh: unknown space");
     return done(ctx, io::write_mesh(path, ctx->result.mesh, ctx->view.geometry,
-                                    space == AIRTREE_SPACE_WORLD ? io::MeshSpace::kWorld : io::MeshSpace::kIjk));
+                                    space == AIRTREE_SPACE_WORLD ? io::MeshSpace::kWorld
+                                                                 : io::MeshSpace::kIjk));
   });
 }
 
@@ -276,8 +281,10 @@ int airtree_write_mask(airtree_ctx* ctx, const char* path) {
       const size_t n = std::strlen(e);
       return p.size() >= n && p.compare(p.size() - n, n, e) == 0;
     };
-    if (ends(".mha") || ends(".mhd")) s = io::write_metaimage(p, g, VoxelType::kU8, mask.data());
-    else s = io::write_nifti(p, g, VoxelType::kU8, mask.data(), 1.0, 0.0);
+    if (ends(".mha") || ends(".mhd"))
+      s = io::write_metaimage(p, g, VoxelType::kU8, mask.data());
+    else
+      s = io::write_nifti(p, g, VoxelType::kU8, mask.data(), 1.0, 0.0);
     return done(ctx, s);
   });
 }

@@ -16,11 +16,11 @@ namespace airtree::cli {
 // Exit codes (documented in the README).
 enum ExitCode : int {
   kExitOk = 0,
-  kExitFailure = 1,     // an output could not be written, cancelled, or an internal error
+  kExitFailure = 1,  // an output could not be written, cancelled, or an internal error
   kExitUsage = 2,
-  kExitBadInput = 3,    // unreadable or invalid input
+  kExitBadInput = 3,  // unreadable or invalid input
   kExitNoAirway = 4,
-  kExitLimit = 5,       // a memory or size limit was reached
+  kExitLimit = 5,  // a memory or size limit was reached
 };
 
 int exit_code_for(const Status& s);
@@ -46,7 +46,8 @@ void install_signal_cleanup();
 // input (a DICOM series) stands for every regular file in it. Returns "" when all are distinct,
 // else the one-line reason.
 using NamedPath = std::pair<std::string, std::string>;
-std::string output_collision(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs);
+std::string output_collision(const std::vector<NamedPath>& inputs,
+                             const std::vector<NamedPath>& outputs);
 
 // Files written by a command, removed together when a later output fails or on a signal, so
 // that no partial result is left.
@@ -125,7 +126,8 @@ int cmd_render(Args& args);
 int cmd_params(Args& args);
 int cmd_analyze(Args& args);
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
-Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params, AirwayTree* tree);
+Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params,
+                         AirwayTree* tree);
 // Runs reconstruct() with the tree stage on the volume named by the remaining arguments (the
 // engine options of `reconstruct` apply); -1 on success, else the exit code (error printed).
 int reconstruct_for_tree(Args& args, bool quiet, const TreeParams& tree, ReconstructResult* result,

@@ -18,21 +18,28 @@ namespace airtree::cli {
 
 int exit_code_for(const Status& s) {
   switch (s.code) {
-    case StatusCode::kOk: return kExitOk;
-    case StatusCode::kInvalidArgument: return kExitUsage;
+    case StatusCode::kOk:
+      return kExitOk;
+    case StatusCode::kInvalidArgument:
+      return kExitUsage;
     case StatusCode::kIoError:
     case StatusCode::kInvalidInput:
-    case StatusCode::kUnsupported: return kExitBadInput;
-    case StatusCode::kNoAirway: return kExitNoAirway;
-    case StatusCode::kLimitExceeded: return kExitLimit;
+    case StatusCode::kUnsupported:
+      return kExitBadInput;
+    case StatusCode::kNoAirway:
+      return kExitNoAirway;
+    case StatusCode::kLimitExceeded:
+      return kExitLimit;
     case StatusCode::kCancelled:
-    case StatusCode::kInternal: return kExitFailure;
+    case StatusCode::kInternal:
+      return kExitFailure;
   }
   return kExitFailure;
 }
 
 int fail(const Status& s) {
-  const std::string d = s.detail.empty() ? std::string(status_code_name(s.code)) : printable(s.detail);
+  const std::string d =
+      s.detail.empty() ? std::string(status_code_name(s.code)) : printable(s.detail);
   std::fprintf(stderr, "airtree: %s\n", d.c_str());
   return exit_code_for(s);
 }
@@ -67,14 +74,17 @@ std::string printable(const std::string& s) {
     }
     // A well-formed UTF-8 sequence of 2-4 bytes (no overlong forms, no surrogates, no C1
     // controls U+0080..U+009F, which some terminals obey) passes; everything else is escaped.
-    size_t len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+    size_t len = c >= 0xc2 && c <= 0xdf   ? 2
+                 : c >= 0xe0 && c <= 0xef ? 3
+                 : c >= 0xf0 && c <= 0xf4 ? 4
+                                          : 0;
     bool ok = len > 0 && i + len <= n;
     for (size_t k = 1; ok && k < len; ++k) ok = (p[i + k] & 0xc0) == 0x80;
-    if (ok && len == 2 && c == 0xc2 && p[i + 1] < 0xa0) ok = false;              // C1 controls
-    if (ok && len == 3 && c == 0xe0 && p[i + 1] < 0xa0) ok = false;              // overlong
-    if (ok && len == 3 && c == 0xed && p[i + 1] >= 0xa0) ok = false;             // surrogates
-    if (ok && len == 4 && c == 0xf0 && p[i + 1] < 0x90) ok = false;              // overlong
-    if (ok && len == 4 && c == 0xf4 && p[i + 1] >= 0x90) ok = false;             // > U+10FFFF
+    if (ok && len == 2 && c == 0xc2 && p[i + 1] < 0xa0) ok = false;   // C1 controls
+    if (ok && len == 3 && c == 0xe0 && p[i + 1] < 0xa0) ok = false;   // overlong
+    if (ok && len == 3 && c == 0xed && p[i + 1] >= 0xa0) ok = false;  // surrogates
+    if (ok && len == 4 && c == 0xf0 && p[i + 1] < 0x90) ok = false;   // overlong
+    if (ok && len == 4 && c == 0xf4 && p[i + 1] >= 0x90) ok = false;  // > U+10FFFF
     if (ok) {
       out.append(s, i, len);
       i += len;
@@ -128,7 +138,9 @@ Identity identify(const std::string& path) {
     return id;
   }
   const size_t slash = path.rfind('/');
-  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  const std::string dir = slash == std::string::npos ? "."
+                          : slash == 0               ? "/"
+                                                     : path.substr(0, slash);
   const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
   char buf[PATH_MAX];
   id.resolved = ::realpath(dir.c_str(), buf) ? std::string(buf) + "/" + base : path;
@@ -142,7 +154,8 @@ bool same(const Identity& a, const Identity& b) {
 
 }  // namespace
 
-std::string output_collision(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs) {
+std::string output_collision(const std::vector<NamedPath>& inputs,
+                             const std::vector<NamedPath>& outputs) {
   std::vector<std::pair<const NamedPath*, Identity>> in;
   std::vector<NamedPath> listed;  // the files of a directory input
   for (const NamedPath& p : inputs) {
@@ -166,12 +179,12 @@ std::string output_collision(const std::vector<NamedPath>& inputs, const std::ve
     const Identity id = identify(outputs[i].second);
     for (const auto& [name, other] : in)
       if (same(id, other))
-        return outputs[i].first + " '" + outputs[i].second + "' is the " + name->first + " file '" + name->second +
-               "': refusing to overwrite it";
+        return outputs[i].first + " '" + outputs[i].second + "' is the " + name->first + " file '" +
+               name->second + "': refusing to overwrite it";
     for (size_t j = 0; j < out.size(); ++j)
       if (same(id, out[j]))
-        return outputs[j].first + " '" + outputs[j].second + "' and " + outputs[i].first + " '" + outputs[i].second +
-               "' are the same file";
+        return outputs[j].first + " '" + outputs[j].second + "' and " + outputs[i].first + " '" +
+               outputs[i].second + "' are the same file";
     out.push_back(id);
   }
   return std::string();
@@ -291,8 +304,10 @@ bool parse_double(const std::string& s, double* out) {
 
 bool parse_triple(const std::string& s, double out[3]) {
   size_t a = s.find(','), b = a == std::string::npos ? a : s.find(',', a + 1);
-  if (a == std::string::npos || b == std::string::npos || s.find(',', b + 1) != std::string::npos) return false;
-  return parse_double(s.substr(0, a), &out[0]) && parse_double(s.substr(a + 1, b - a - 1), &out[1]) &&
+  if (a == std::string::npos || b == std::string::npos || s.find(',', b + 1) != std::string::npos)
+    return false;
+  return parse_double(s.substr(0, a), &out[0]) &&
+         parse_double(s.substr(a + 1, b - a - 1), &out[1]) &&
          parse_double(s.substr(b + 1), &out[2]);
 }
 

@@ -33,22 +33,26 @@ int cmd_params(Args& a) {
   if (!rest.empty()) return usage_error("params takes no INPUT");
   const ReconstructParams defaults;
   if (markdown)
-    std::printf("| name (report key) | CLI | field | default | range | unit | paper | what |\n"
-                "|---|---|---|---:|---|---|---|---|\n");
+    std::printf(
+        "| name (report key) | CLI | field | default | range | unit | paper | what |\n"
+        "|---|---|---|---:|---|---|---|---|\n");
   for (size_t i = 0; i < parameter_count(); ++i) {
     const ParamInfo& p = *parameter_info(i);
     double v = 0;
     get_parameter(defaults, p.name, &v);
-    const std::string range = p.kind == ParamKind::kBoolean
-                                  ? "0, 1"
-                                  : number(p.min) + " .. " + number(p.max) + (p.allows_infinity ? ", inf" : "");
+    const std::string range =
+        p.kind == ParamKind::kBoolean
+            ? "0, 1"
+            : number(p.min) + " .. " + number(p.max) + (p.allows_infinity ? ", inf" : "");
     if (markdown) {  // a boolean's flag takes 0 or 1 (or --no-NAME): the range column says so
-      std::printf("| `%s` | `%s` | `%s` | %s | %s | %s | %s | %s |\n", p.name, flag_of(p).c_str(), p.field,
-                  number(v).c_str(), range.c_str(), p.unit, p.paper_value ? p.paper_value : "", p.help);
+      std::printf("| `%s` | `%s` | `%s` | %s | %s | %s | %s | %s |\n", p.name, flag_of(p).c_str(),
+                  p.field, number(v).c_str(), range.c_str(), p.unit,
+                  p.paper_value ? p.paper_value : "", p.help);
     } else {
       const std::string flag = flag_of(p) + (p.kind == ParamKind::kBoolean ? " 0|1" : "");
-      std::printf("%-28s %-10s default %-8s [%s]%s%s\n    %s\n", flag.c_str(), p.unit, number(v).c_str(),
-                  range.c_str(), p.paper_value ? "  paper: " : "", p.paper_value ? p.paper_value : "", p.help);
+      std::printf("%-28s %-10s default %-8s [%s]%s%s\n    %s\n", flag.c_str(), p.unit,
+                  number(v).c_str(), range.c_str(), p.paper_value ? "  paper: " : "",
+                  p.paper_value ? p.paper_value : "", p.help);
     }
   }
   return kExitOk;

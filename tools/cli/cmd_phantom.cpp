@@ -6,8 +6,8 @@
 #include <vector>
 
 #include "airtree/io/volume_writers.h"
-#include "phantom/phantom.h"
 #include "cli.h"
+#include "phantom/phantom.h"
 
 namespace airtree::cli {
 
@@ -17,13 +17,15 @@ int cmd_phantom(Args& a) {
   PhantomParams p;
   if (a.take("--dims", &v)) {
     double d[3];
-    if (!parse_triple(v, d) || d[0] < 8 || d[1] < 8 || d[2] < 8 || d[0] > 4096 || d[1] > 4096 || d[2] > 4096)
+    if (!parse_triple(v, d) || d[0] < 8 || d[1] < 8 || d[2] < 8 || d[0] > 4096 || d[1] > 4096 ||
+        d[2] > 4096)
       return usage_error("--dims needs I,J,K between 8 and 4096, got '" + v + "'");
     p = phantom_params_for_dims(int64_t(d[0]), int64_t(d[1]), int64_t(d[2]));
   }
   if (a.take("--spacing", &v)) {
     double s = 0;
-    if (!parse_double(v, &s) || s <= 0.05 || s > 20) return usage_error("--spacing needs a size in mm, got '" + v + "'");
+    if (!parse_double(v, &s) || s <= 0.05 || s > 20)
+      return usage_error("--spacing needs a size in mm, got '" + v + "'");
     p.spacing[0] = p.spacing[1] = p.spacing[2] = s;
   }
   int64_t n = 0;
@@ -37,7 +39,8 @@ int cmd_phantom(Args& a) {
   }
   if (a.take("--noise", &v)) {
     double s = 0;
-    if (!parse_double(v, &s) || s < 0 || s > 1000) return usage_error("invalid --noise '" + v + "'");
+    if (!parse_double(v, &s) || s < 0 || s > 1000)
+      return usage_error("invalid --noise '" + v + "'");
     p.noise_hu = s;
   }
   if (a.flag("--no-vessels")) p.vessels = false;
@@ -47,7 +50,8 @@ int cmd_phantom(Args& a) {
   if (!a.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("phantom takes exactly one OUT.nii[.gz]");
   if (!truth_path.empty())
-    if (std::string why = output_collision({}, {{"OUT", pos[0]}, {"--truth", truth_path}}); !why.empty())
+    if (std::string why = output_collision({}, {{"OUT", pos[0]}, {"--truth", truth_path}});
+        !why.empty())
       return usage_error(why);
 
   std::vector<int16_t> hu;

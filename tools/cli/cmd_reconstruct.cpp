@@ -41,10 +41,14 @@ struct EngineOptions {
 // script is told the new one.
 const char* renamed_flag(const std::string& flag) {
   static const char* const kRenamed[][2] = {
-      {"--selected", "--selected-count"},         {"--ray-length", "--ray-length-factor"},
-      {"--stop-hu", "--stop-above-hu"},           {"--decimate", "--decimate-radius"},
-      {"--decimate-feature", "--feature-fraction"}, {"--max-tet-radius", "--max-tet-radius-mm"},
-      {"--max-area", "--max-component-area-mm2"}, {"--seeds", "--seed-count"},
+      {"--selected", "--selected-count"},
+      {"--ray-length", "--ray-length-factor"},
+      {"--stop-hu", "--stop-above-hu"},
+      {"--decimate", "--decimate-radius"},
+      {"--decimate-feature", "--feature-fraction"},
+      {"--max-tet-radius", "--max-tet-radius-mm"},
+      {"--max-area", "--max-component-area-mm2"},
+      {"--seeds", "--seed-count"},
   };
   for (const auto& r : kRenamed)
     if (flag == r[0] || flag.rfind(std::string(r[0]) + "=", 0) == 0) return r[1];
@@ -77,8 +81,10 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
       d = 0, given = true;
     } else if (a.take(flag, &v)) {
       given = true;
-      if (info.allows_infinity && (v == "inf" || v == "off")) d = std::numeric_limits<double>::infinity();
-      else if (!parse_double(v, &d)) return bad(flag);
+      if (info.allows_infinity && (v == "inf" || v == "off"))
+        d = std::numeric_limits<double>::infinity();
+      else if (!parse_double(v, &d))
+        return bad(flag);
     }
     if (!given) continue;
     const Status s = set_parameter(&o->params, info.name, d);
@@ -113,7 +119,8 @@ int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std:
   }
   if (rest->size() != 1) return usage_error("expected exactly one INPUT");
   o->input = (*rest)[0];
-  if (std::string why = output_collision({{"input", o->input}}, outputs); !why.empty()) return usage_error(why);
+  if (std::string why = output_collision({{"input", o->input}}, outputs); !why.empty())
+    return usage_error(why);
   io::ReadOptions ro;
   ro.dicom_series = series;
   ro.allow_external_data = o->input_options.allow_external_data;
@@ -130,10 +137,11 @@ int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std:
     io::VoxelStats vs;
     if (!(s = io::compute_voxel_stats(v, &vs)).ok()) return fail(s);
     if (vs.nan_count + vs.infinite_count > 0)
-      return fail(Status::Error(StatusCode::kInvalidInput,
-                                o->input + ": " + file->format() + ": " + std::to_string(vs.nan_count) + " NaN and " +
-                                    std::to_string(vs.infinite_count) +
-                                    " infinite voxels (the reconstruction needs finite intensities)"));
+      return fail(
+          Status::Error(StatusCode::kInvalidInput,
+                        o->input + ": " + file->format() + ": " + std::to_string(vs.nan_count) +
+                            " NaN and " + std::to_string(vs.infinite_count) +
+                            " infinite voxels (the reconstruction needs finite intensities)"));
   }
   if (limit != 0) {
     // The inflated copy of a compressed input is this process's memory: it counts against the
@@ -149,8 +157,9 @@ int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std:
     };
     if (inflated > 0 && inflated + need > limit)
       return fail(Status::Error(StatusCode::kLimitExceeded,
-                                o->input + ": needs about " + mb(inflated + need) + " MB (" + mb(inflated) +
-                                    " MB inflated input + " + mb(need) + " MB engine), over --memory-mb " +
+                                o->input + ": needs about " + mb(inflated + need) + " MB (" +
+                                    mb(inflated) + " MB inflated input + " + mb(need) +
+                                    " MB engine), over --memory-mb " +
                                     std::to_string(limit >> 20)));
   }
   return -1;
@@ -188,7 +197,13 @@ void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string&
   w.key("origin").array(g.origin, 3);
   w.key("direction").array(g.direction, 9);
   w.key("type").value(voxel_type_name(v.type));
-  w.key("rescale").begin_object().key("slope").value(v.slope).key("intercept").value(v.intercept).end_object();
+  w.key("rescale")
+      .begin_object()
+      .key("slope")
+      .value(v.slope)
+      .key("intercept")
+      .value(v.intercept)
+      .end_object();
   w.end_object();
 }
 
@@ -203,10 +218,14 @@ void params_json(JsonWriter& w, const ReconstructParams& p, const Execution& exe
     double v = 0;
     get_parameter(p, info.name, &v);
     w.key(info.name);
-    if (info.kind == ParamKind::kBoolean) w.value(v != 0);
-    else if (info.kind == ParamKind::kInteger) w.value(int64_t(v));
-    else if (std::isinf(v)) w.value("inf");
-    else w.value(v);
+    if (info.kind == ParamKind::kBoolean)
+      w.value(v != 0);
+    else if (info.kind == ParamKind::kInteger)
+      w.value(int64_t(v));
+    else if (std::isinf(v))
+      w.value("inf");
+    else
+      w.value(v);
   }
   w.key("seed_points").value(uint64_t(p.seed_points_ijk.size() / 3));
   w.end_object();
@@ -247,16 +266,20 @@ MaskFormat mask_format(const std::string& path) {
 
 // The mask (uint8 0/1 on the input grid) in the format of its extension; a .seg.nrrd is a 3D
 // Slicer segmentation with one segment, "airway".
-Status write_mask(const std::string& path, const VolumeGeometry& g, const std::vector<uint8_t>& mask) {
+Status write_mask(const std::string& path, const VolumeGeometry& g,
+                  const std::vector<uint8_t>& mask) {
   switch (mask_format(path)) {
     case MaskFormat::kSegmentation: {
       const double airway_color[3] = {0.89, 0.68, 0.55};  // Slicer's "airway" tan
       return io::write_segmentation_nrrd(path, g, mask.data(), "airway", airway_color);
     }
-    case MaskFormat::kNrrd: return io::write_nrrd(path, g, VoxelType::kU8, mask.data());
-    case MaskFormat::kMetaImage: return io::write_metaimage(path, g, VoxelType::kU8, mask.data(), true);
+    case MaskFormat::kNrrd:
+      return io::write_nrrd(path, g, VoxelType::kU8, mask.data());
+    case MaskFormat::kMetaImage:
+      return io::write_metaimage(path, g, VoxelType::kU8, mask.data(), true);
     case MaskFormat::kNifti:
-    case MaskFormat::kNone: break;
+    case MaskFormat::kNone:
+      break;
   }
   return io::write_nifti(path, g, VoxelType::kU8, mask.data(), 1.0, 0.0);
 }
@@ -264,9 +287,11 @@ Status write_mask(const std::string& path, const VolumeGeometry& g, const std::v
 // One stderr line with the self-check's measurements.
 std::string check_line(const SelfCheck& c) {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "self-check: %s (air %.0f %%, lumen %.0f %%, tissue %.0f %%, %.1f mL, surface/volume %.2f /mm, %.1f mm from the field's edge)",
-                c.passed ? "passed" : "FAILED", 100 * c.dark_share, 100 * c.lumen_share, 100 * c.bright_share, c.volume_ml,
-                c.surface_to_volume, c.edge_gap_mm);
+  std::snprintf(buf, sizeof buf,
+                "self-check: %s (air %.0f %%, lumen %.0f %%, tissue %.0f %%, %.1f mL, "
+                "surface/volume %.2f /mm, %.1f mm from the field's edge)",
+                c.passed ? "passed" : "FAILED", 100 * c.dark_share, 100 * c.lumen_share,
+                100 * c.bright_share, c.volume_ml, c.surface_to_volume, c.edge_gap_mm);
   return buf;
 }
 
@@ -274,7 +299,8 @@ std::string check_line(const SelfCheck& c) {
 
 int cmd_core_points(Args& a) {
   std::string out;
-  if (!a.take("-o", &out) && !a.take("--output", &out)) return usage_error("core-points needs -o CORE.ply");
+  if (!a.take("-o", &out) && !a.take("--output", &out))
+    return usage_error("core-points needs -o CORE.ply");
   const bool quiet = a.flag("--quiet");
   EngineOptions o;
   io::VolumeFile file;
@@ -294,7 +320,8 @@ int cmd_core_points(Args& a) {
 
 int cmd_wall_points(Args& a) {
   std::string out, filtered_out;
-  if (!a.take("-o", &out) && !a.take("--output", &out)) return usage_error("wall-points needs -o WALL.ply");
+  if (!a.take("-o", &out) && !a.take("--output", &out))
+    return usage_error("wall-points needs -o WALL.ply");
   a.take("--filtered", &filtered_out);
   const bool quiet = a.flag("--quiet");
   EngineOptions o;
@@ -315,7 +342,8 @@ int cmd_wall_points(Args& a) {
   OutputSet outputs;
   if (!(s = io::write_wall_points_ply(out, r.decimated_points)).ok()) return fail_output(s);
   outputs.add(out);
-  if (!filtered_out.empty() && !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
+  if (!filtered_out.empty() &&
+      !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
     outputs.discard();
     return fail_output(s);
   }
@@ -324,7 +352,8 @@ int cmd_wall_points(Args& a) {
 
 int cmd_reconstruct(Args& a) {
   std::string out, space = "world", mask_path, report_path, dump_dir, seed_space = "world";
-  if (!a.take("-o", &out) && !a.take("--output", &out)) return usage_error("reconstruct needs -o MESH.{ply,stl,obj}");
+  if (!a.take("-o", &out) && !a.take("--output", &out))
+    return usage_error("reconstruct needs -o MESH.{ply,stl,obj}");
   a.take("--space", &space);
   a.take("--mask", &mask_path);
   a.take("--report", &report_path);
@@ -338,12 +367,14 @@ int cmd_reconstruct(Args& a) {
   const bool quiet = a.flag("--quiet");
   const bool force = a.flag("--force");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
-  if (seed_space != "world" && seed_space != "ijk") return usage_error("--seed-space must be world or ijk");
+  if (seed_space != "world" && seed_space != "ijk")
+    return usage_error("--seed-space must be world or ijk");
   io::MeshSpace mesh_space = space == "world" ? io::MeshSpace::kWorld : io::MeshSpace::kIjk;
   {
     // Refuse an unsupported mesh extension before any work is done.
     const std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
-    if (ext != ".ply" && ext != ".stl" && ext != ".obj") return usage_error("-o must end in .ply, .stl or .obj");
+    if (ext != ".ply" && ext != ".stl" && ext != ".obj")
+      return usage_error("-o must end in .ply, .stl or .obj");
   }
   if (!mask_path.empty() && mask_format(mask_path) == MaskFormat::kNone)
     return usage_error("--mask must end in .nii, .nii.gz, .nrrd, .seg.nrrd, .mha or .mhd");
@@ -366,7 +397,9 @@ int cmd_reconstruct(Args& a) {
     double p[3], ijk[3];
     if (!parse_triple(sp, p)) return usage_error("--seed-point needs X,Y,Z, got '" + sp + "'");
     if (seed_space == "world") {
-      if (!g.world_to_index(p, ijk)) return fail(Status::Error(StatusCode::kInvalidInput, o.input + ": singular direction matrix"));
+      if (!g.world_to_index(p, ijk))
+        return fail(
+            Status::Error(StatusCode::kInvalidInput, o.input + ": singular direction matrix"));
     } else {
       ijk[0] = p[0], ijk[1] = p[1], ijk[2] = p[2];
     }
@@ -391,7 +424,8 @@ int cmd_reconstruct(Args& a) {
   if (r.check.ran) display.message(check_line(r.check));
   if (!s.ok()) return fail(s);
   if (r.check.ran && !r.check.passed)
-    std::fprintf(stderr, "airtree: warning: self-check: %s (written anyway: --force)\n", r.check.reason.c_str());
+    std::fprintf(stderr, "airtree: warning: self-check: %s (written anyway: --force)\n",
+                 r.check.reason.c_str());
 
   OutputSet outputs;
   const double t_out = now_seconds();
@@ -407,8 +441,9 @@ int cmd_reconstruct(Args& a) {
     outputs.add(mask_path);
   }
   if (o.params.analyze_tree) {
-    for (const auto& [path, write] : {std::pair{tree_path, &io::write_tree_json}, std::pair{tree_csv, &io::write_tree_csv},
-                                      std::pair{tree_vtk, &io::write_tree_vtk}}) {
+    for (const auto& [path, write] :
+         {std::pair{tree_path, &io::write_tree_json}, std::pair{tree_csv, &io::write_tree_csv},
+          std::pair{tree_vtk, &io::write_tree_vtk}}) {
       if (path.empty()) continue;
       if (!(s = write(path, r.tree)).ok()) {
         outputs.discard();
@@ -424,7 +459,8 @@ int cmd_reconstruct(Args& a) {
       return fail_output(Status::Error(StatusCode::kIoError, err));
     }
     std::vector<WallPoint> seeds;
-    for (size_t i = 0; i + 2 < r.seeds_ijk.size(); i += 3) seeds.push_back({r.seeds_ijk[i], r.seeds_ijk[i + 1], r.seeds_ijk[i + 2], 0.0f});
+    for (size_t i = 0; i + 2 < r.seeds_ijk.size(); i += 3)
+      seeds.push_back({r.seeds_ijk[i], r.seeds_ijk[i + 1], r.seeds_ijk[i + 2], 0.0f});
     const std::string d = dump_dir + "/";
     Status ws;
     if (!(ws = io::write_core_points_ply(d + "core.ply", r.core_points)).ok() ||
@@ -435,7 +471,8 @@ int cmd_reconstruct(Args& a) {
       outputs.discard();
       return fail_output(ws);
     }
-    for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"}) outputs.add(d + n);
+    for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"})
+      outputs.add(d + n);
   }
   const double output_seconds = now_seconds() - t_out;
   display.stage_done(Stage::kOutput, output_seconds, out);
@@ -457,8 +494,16 @@ int cmd_reconstruct(Args& a) {
     params_json(w, o.params, o.exec);
     w.key("stages").begin_array();
     auto stage = [&](Stage sg, double sec, uint64_t in, uint64_t outn) {
-      w.begin_object().key("name").value(stage_name(sg)).key("seconds").value(sec)
-          .key("items_in").value(in).key("items_out").value(outn).end_object();
+      w.begin_object()
+          .key("name")
+          .value(stage_name(sg))
+          .key("seconds")
+          .value(sec)
+          .key("items_in")
+          .value(in)
+          .key("items_out")
+          .value(outn)
+          .end_object();
     };
     stage(Stage::kRead, read_seconds, 0, g.voxel_count());
     for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i)
@@ -468,62 +513,108 @@ int cmd_reconstruct(Args& a) {
     w.key("total_seconds").value(total);
     w.key("peak_rss_bytes").value(peak_rss_bytes());
     w.key("volume_bytes").value(g.voxel_count() * voxel_type_size(view.type));
-    w.key("counts").begin_object()
-        .key("core_points").value(st[int(Stage::kCorePoints)].items_out)
-        .key("filtered_points").value(st[int(Stage::kFilter)].items_out)
-        .key("wall_points").value(st[int(Stage::kWallPoints)].items_out)
-        .key("decimated_points").value(st[int(Stage::kDecimate)].items_out)
-        .key("tetrahedra").value(uint64_t(r.tet_count))
-        .key("seeds").value(uint64_t(r.seeds_ijk.size() / 3))
+    w.key("counts")
+        .begin_object()
+        .key("core_points")
+        .value(st[int(Stage::kCorePoints)].items_out)
+        .key("filtered_points")
+        .value(st[int(Stage::kFilter)].items_out)
+        .key("wall_points")
+        .value(st[int(Stage::kWallPoints)].items_out)
+        .key("decimated_points")
+        .value(st[int(Stage::kDecimate)].items_out)
+        .key("tetrahedra")
+        .value(uint64_t(r.tet_count))
+        .key("seeds")
+        .value(uint64_t(r.seeds_ijk.size() / 3))
         .end_object();
-    w.key("carve").begin_object()
-        .key("seed_tets").value(uint64_t(r.carve_stats.seed_tets))
-        .key("boundary_tets").value(uint64_t(r.carve_stats.boundary_tets))
-        .key("initial_triangles").value(uint64_t(r.carve_stats.initial_triangles))
-        .key("components").value(uint64_t(r.carve_stats.components))
-        .key("components_kept").value(uint64_t(r.carve_stats.components > 0 ? 1 : 0))
-        .key("components_dropped").value(uint64_t(r.carve_stats.components > 0 ? r.carve_stats.components - 1 : 0))
-        .key("kept_triangles").value(uint64_t(r.carve_stats.kept_triangles))
-        .key("oversized_tets").value(uint64_t(r.carve_stats.oversized_tets))
-        .key("cavities").value(uint64_t(r.carve_stats.cavities))
-        .key("cavity_tets").value(uint64_t(r.carve_stats.cavity_tets))
+    w.key("carve")
+        .begin_object()
+        .key("seed_tets")
+        .value(uint64_t(r.carve_stats.seed_tets))
+        .key("boundary_tets")
+        .value(uint64_t(r.carve_stats.boundary_tets))
+        .key("initial_triangles")
+        .value(uint64_t(r.carve_stats.initial_triangles))
+        .key("components")
+        .value(uint64_t(r.carve_stats.components))
+        .key("components_kept")
+        .value(uint64_t(r.carve_stats.components > 0 ? 1 : 0))
+        .key("components_dropped")
+        .value(uint64_t(r.carve_stats.components > 0 ? r.carve_stats.components - 1 : 0))
+        .key("kept_triangles")
+        .value(uint64_t(r.carve_stats.kept_triangles))
+        .key("oversized_tets")
+        .value(uint64_t(r.carve_stats.oversized_tets))
+        .key("cavities")
+        .value(uint64_t(r.carve_stats.cavities))
+        .key("cavity_tets")
+        .value(uint64_t(r.carve_stats.cavity_tets))
         .end_object();
     if (r.check.ran) {
       const SelfCheck& c = r.check;
-      w.key("self_check").begin_object()
-          .key("passed").value(c.passed)
-          .key("reason").value(c.reason)
-          .key("enforced").value(o.params.check.enforce)
-          .key("voxels").value(c.voxels)
-          .key("dark_share").value(c.dark_share)
-          .key("lumen_share").value(c.lumen_share)
-          .key("bright_share").value(c.bright_share)
-          .key("volume_ml").value(c.volume_ml)
-          .key("surface_to_volume_per_mm").value(c.surface_to_volume)
-          .key("edge_gap_mm").value(c.edge_gap_mm)
-          .key("slice_spacing_mm").value(c.slice_spacing_mm)
+      w.key("self_check")
+          .begin_object()
+          .key("passed")
+          .value(c.passed)
+          .key("reason")
+          .value(c.reason)
+          .key("enforced")
+          .value(o.params.check.enforce)
+          .key("voxels")
+          .value(c.voxels)
+          .key("dark_share")
+          .value(c.dark_share)
+          .key("lumen_share")
+          .value(c.lumen_share)
+          .key("bright_share")
+          .value(c.bright_share)
+          .key("volume_ml")
+          .value(c.volume_ml)
+          .key("surface_to_volume_per_mm")
+          .value(c.surface_to_volume)
+          .key("edge_gap_mm")
+          .value(c.edge_gap_mm)
+          .key("slice_spacing_mm")
+          .value(c.slice_spacing_mm)
           .end_object();
     }
-    w.key("mesh").begin_object()
-        .key("path").value(out)
-        .key("space").value(space == "world" ? "LPS mm" : "ijk")
-        .key("triangles").value(uint64_t(ms.triangle_count))
-        .key("vertices").value(uint64_t(ms.vertex_count))
-        .key("volume_ml").value(ms.volume_ml)
-        .key("area_mm2").value(ms.area_mm2)
-        .key("closed").value(ms.closed)
-        .key("manifold").value(ms.manifold)
-        .key("nonmanifold_edges_split").value(uint64_t(r.manifold_stats.nonmanifold_edges))
-        .key("vertices_split").value(uint64_t(r.manifold_stats.split_vertices))
+    w.key("mesh")
+        .begin_object()
+        .key("path")
+        .value(out)
+        .key("space")
+        .value(space == "world" ? "LPS mm" : "ijk")
+        .key("triangles")
+        .value(uint64_t(ms.triangle_count))
+        .key("vertices")
+        .value(uint64_t(ms.vertex_count))
+        .key("volume_ml")
+        .value(ms.volume_ml)
+        .key("area_mm2")
+        .value(ms.area_mm2)
+        .key("closed")
+        .value(ms.closed)
+        .key("manifold")
+        .value(ms.manifold)
+        .key("nonmanifold_edges_split")
+        .value(uint64_t(r.manifold_stats.nonmanifold_edges))
+        .key("vertices_split")
+        .value(uint64_t(r.manifold_stats.split_vertices))
         .end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
     if (o.params.analyze_tree) {
       std::vector<int64_t> counts(r.tree.generation_counts.begin(), r.tree.generation_counts.end());
-      w.key("tree").begin_object()
-          .key("branch_count").value(uint64_t(r.tree.branches.size()))
-          .key("generation_counts").array(counts.data(), counts.size())
-          .key("total_length_mm").value(r.tree.total_length_mm)
-          .key("spurs_pruned").value(uint64_t(r.tree.spurs_pruned))
+      w.key("tree")
+          .begin_object()
+          .key("branch_count")
+          .value(uint64_t(r.tree.branches.size()))
+          .key("generation_counts")
+          .array(counts.data(), counts.size())
+          .key("total_length_mm")
+          .value(r.tree.total_length_mm)
+          .key("spurs_pruned")
+          .value(uint64_t(r.tree.spurs_pruned))
           .end_object();
     }
     w.end_object();
@@ -535,7 +626,8 @@ int cmd_reconstruct(Args& a) {
   return kExitOk;
 }
 
-int reconstruct_for_tree(Args& a, bool quiet, const TreeParams& tree, ReconstructResult* r, VolumeGeometry* g) {
+int reconstruct_for_tree(Args& a, bool quiet, const TreeParams& tree, ReconstructResult* r,
+                         VolumeGeometry* g) {
   EngineOptions o;
   io::VolumeFile file;
   std::vector<std::string> rest;

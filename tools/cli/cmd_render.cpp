@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "airtree/io/mesh_io.h"
 #include "airtree/io/atomic_file.h"
+#include "airtree/io/mesh_io.h"
 #include "airtree/tree.h"
 #include "cli.h"
 
@@ -45,7 +45,8 @@ Status write_png(const std::string& path, const Image& im) {
   raw.reserve(size_t(im.h) * (size_t(im.w) * 3 + 1));
   for (int y = 0; y < im.h; ++y) {
     raw.push_back(0);  // filter: none
-    raw.append(reinterpret_cast<const char*>(&im.rgb[size_t(y) * size_t(im.w) * 3]), size_t(im.w) * 3);
+    raw.append(reinterpret_cast<const char*>(&im.rgb[size_t(y) * size_t(im.w) * 3]),
+               size_t(im.w) * 3);
   }
   uLongf zlen = compressBound(uLong(raw.size()));
   std::string z(zlen, '\0');
@@ -109,7 +110,8 @@ void render_view(const TriMesh& m, const double ax[3], const double ay[3], const
         uint8_t* px8 = &im->rgb[(size_t(y) * size_t(im->w) + size_t(x0 + x)) * 3];
         // Under centrelines the mesh is washed out towards white so that the lines read through it.
         const double f = faded ? 0.35 : 1.0;
-        px8[0] = uint8_t(255 - f * (255 - r * shade)), px8[1] = uint8_t(255 - f * (255 - g * shade)),
+        px8[0] = uint8_t(255 - f * (255 - r * shade)),
+        px8[1] = uint8_t(255 - f * (255 - g * shade)),
         px8[2] = uint8_t(255 - f * (255 - b * shade));
       }
   }
@@ -117,8 +119,9 @@ void render_view(const TriMesh& m, const double ax[3], const double ay[3], const
 
 // Colour of a generation (0 = trachea): a fixed qualitative palette, cycling after 10.
 void generation_colour(int g, uint8_t rgb[3]) {
-  static const uint8_t kPalette[10][3] = {{0, 0, 0},     {200, 0, 0},   {0, 110, 220}, {0, 160, 0},   {150, 0, 190},
-                                          {230, 120, 0}, {0, 170, 170}, {200, 0, 120}, {120, 90, 0},  {90, 90, 90}};
+  static const uint8_t kPalette[10][3] = {
+      {0, 0, 0},     {200, 0, 0},   {0, 110, 220}, {0, 160, 0},  {150, 0, 190},
+      {230, 120, 0}, {0, 170, 170}, {200, 0, 120}, {120, 90, 0}, {90, 90, 90}};
   const uint8_t* c = kPalette[g % 10];
   rgb[0] = c[0], rgb[1] = c[1], rgb[2] = c[2];
 }
@@ -132,13 +135,20 @@ void draw_tree(const AirwayTree& tree, const double ax[3], const double ay[3], c
     int gen;
   };
   std::vector<Seg> segs;
-  auto sx = [&](const std::array<double, 3>& p) { return (p[0] * ax[0] + p[1] * ax[1] + p[2] * ax[2] - lo[0]) * scale; };
-  auto sy = [&](const std::array<double, 3>& p) { return size - 1 - (p[0] * ay[0] + p[1] * ay[1] + p[2] * ay[2] - lo[1]) * scale; };
-  auto sz = [&](const std::array<double, 3>& p) { return p[0] * az[0] + p[1] * az[1] + p[2] * az[2]; };
+  auto sx = [&](const std::array<double, 3>& p) {
+    return (p[0] * ax[0] + p[1] * ax[1] + p[2] * ax[2] - lo[0]) * scale;
+  };
+  auto sy = [&](const std::array<double, 3>& p) {
+    return size - 1 - (p[0] * ay[0] + p[1] * ay[1] + p[2] * ay[2] - lo[1]) * scale;
+  };
+  auto sz = [&](const std::array<double, 3>& p) {
+    return p[0] * az[0] + p[1] * az[1] + p[2] * az[2];
+  };
   for (const TreeBranch& b : tree.branches)
     for (size_t i = 1; i < b.points_mm.size(); ++i)
-      segs.push_back({0.5 * (sz(b.points_mm[i - 1]) + sz(b.points_mm[i])), sx(b.points_mm[i - 1]), sy(b.points_mm[i - 1]),
-                      sx(b.points_mm[i]), sy(b.points_mm[i]), b.generation});
+      segs.push_back({0.5 * (sz(b.points_mm[i - 1]) + sz(b.points_mm[i])), sx(b.points_mm[i - 1]),
+                      sy(b.points_mm[i - 1]), sx(b.points_mm[i]), sy(b.points_mm[i]),
+                      b.generation});
   std::sort(segs.begin(), segs.end(), [](const Seg& a, const Seg& b) { return a.depth > b.depth; });
   auto dot = [&](double x, double y, int r, const uint8_t c[3]) {
     for (int dy = -r; dy <= r; ++dy)
@@ -170,28 +180,37 @@ int cmd_render(Args& a) {
   std::string out, v;
   if (!a.take("-o", &out)) return usage_error("render needs -o OUT.png");
   int64_t size = 600;
-  if (a.take("--size", &v) && !parse_int(v, 64, 4096, &size)) return usage_error("invalid --size '" + v + "'");
+  if (a.take("--size", &v) && !parse_int(v, 64, 4096, &size))
+    return usage_error("invalid --size '" + v + "'");
   const bool with_tree = a.flag("--tree");
   std::vector<std::string> pos;
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
   if (pos.size() != 1) return usage_error("render takes exactly one MESH");
-  if (std::string why = output_collision({{"input", pos[0]}}, {{"-o", out}}); !why.empty()) return usage_error(why);
+  if (std::string why = output_collision({{"input", pos[0]}}, {{"-o", out}}); !why.empty())
+    return usage_error(why);
   TriMesh m;
   const std::string& in = pos[0];
   const std::string ext = in.size() >= 4 ? in.substr(in.size() - 4) : "";
-  Status s = ext == ".stl" ? io::read_mesh_stl(in, &m) : ext == ".obj" ? io::read_mesh_obj(in, &m) : io::read_mesh_ply(in, &m);
+  Status s = ext == ".stl"   ? io::read_mesh_stl(in, &m)
+             : ext == ".obj" ? io::read_mesh_obj(in, &m)
+                             : io::read_mesh_ply(in, &m);
   if (!s.ok()) return fail(s);
-  if (m.triangle_count() == 0) return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));
+  if (m.triangle_count() == 0)
+    return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));
   AirwayTree tree;
   if (with_tree && !(s = tree_of_mesh_file(in, 0, TreeParams{}, &tree)).ok()) return fail(s);
   // LPS: anterior view looks along +y (patient's right on the image's left), up = +z (superior).
-  const double X[3] = {1, 0, 0}, Y[3] = {0, 1, 0}, Z[3] = {0, 0, 1}, mX[3] = {-1, 0, 0}, mY[3] = {0, -1, 0};
-  const double* views[3][3] = {{X, Z, Y}, {mY, Z, mX}, {X, mY, Z}};  // anterior, left lateral, superior
+  const double X[3] = {1, 0, 0}, Y[3] = {0, 1, 0}, Z[3] = {0, 0, 1}, mX[3] = {-1, 0, 0},
+               mY[3] = {0, -1, 0};
+  const double* views[3][3] = {
+      {X, Z, Y}, {mY, Z, mX}, {X, mY, Z}};  // anterior, left lateral, superior
   double lo[3], hi[3];
   for (int d = 0; d < 3; ++d) lo[d] = std::numeric_limits<double>::infinity(), hi[d] = -lo[d];
   for (size_t i = 0; i < m.vertex_count(); ++i)
-    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], double(m.vertices[3 * i + d])), hi[d] = std::max(hi[d], double(m.vertices[3 * i + d]));
+    for (int d = 0; d < 3; ++d)
+      lo[d] = std::min(lo[d], double(m.vertices[3 * i + d])),
+      hi[d] = std::max(hi[d], double(m.vertices[3 * i + d]));
   const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-9});
   const int sz = int(size);
   const double scale = (sz - 20) / extent;
@@ -211,7 +230,8 @@ int cmd_render(Args& a) {
       for (int d = 0; d < 3; ++d) l += std::fabs(axis[d]) * (hi[d] - lo[d]);
       return l;
     };
-    const double l2[2] = {proj_lo(ax) - ((sz / scale) - proj_len(ax)) / 2, proj_lo(ay) - ((sz / scale) - proj_len(ay)) / 2};
+    const double l2[2] = {proj_lo(ax) - ((sz / scale) - proj_len(ax)) / 2,
+                          proj_lo(ay) - ((sz / scale) - proj_len(ay)) / 2};
     render_view(m, ax, ay, az, l2, scale, vi * sz, sz, with_tree, &im);
     if (with_tree) draw_tree(tree, ax, ay, az, l2, scale, vi * sz, sz, &im);
   }

@@ -14,10 +14,26 @@ class JsonWriter {
  public:
   std::string str() const { return out_; }
 
-  JsonWriter& begin_object() { value_prefix(); out_ += '{'; stack_.push_back(true); return *this; }
-  JsonWriter& end_object() { close('}'); return *this; }
-  JsonWriter& begin_array() { value_prefix(); out_ += '['; stack_.push_back(true); return *this; }
-  JsonWriter& end_array() { close(']'); return *this; }
+  JsonWriter& begin_object() {
+    value_prefix();
+    out_ += '{';
+    stack_.push_back(true);
+    return *this;
+  }
+  JsonWriter& end_object() {
+    close('}');
+    return *this;
+  }
+  JsonWriter& begin_array() {
+    value_prefix();
+    out_ += '[';
+    stack_.push_back(true);
+    return *this;
+  }
+  JsonWriter& end_array() {
+    close(']');
+    return *this;
+  }
   JsonWriter& key(const std::string& k) {
     comma();
     newline();
@@ -26,9 +42,17 @@ class JsonWriter {
     after_key_ = true;
     return *this;
   }
-  JsonWriter& value(const std::string& s) { value_prefix(); string_literal(s); return *this; }
+  JsonWriter& value(const std::string& s) {
+    value_prefix();
+    string_literal(s);
+    return *this;
+  }
   JsonWriter& value(const char* s) { return value(std::string(s)); }
-  JsonWriter& value(bool b) { value_prefix(); out_ += b ? "true" : "false"; return *this; }
+  JsonWriter& value(bool b) {
+    value_prefix();
+    out_ += b ? "true" : "false";
+    return *this;
+  }
   JsonWriter& value(double d) {
     value_prefix();
     if (!std::isfinite(d)) {
@@ -42,7 +66,11 @@ class JsonWriter {
   }
   JsonWriter& value(int v) { return integer(int64_t(v)); }
   JsonWriter& value(int64_t v) { return integer(v); }
-  JsonWriter& value(uint64_t v) { value_prefix(); out_ += std::to_string(v); return *this; }
+  JsonWriter& value(uint64_t v) {
+    value_prefix();
+    out_ += std::to_string(v);
+    return *this;
+  }
   JsonWriter& value(unsigned long long v) { return value(uint64_t(v)); }
   template <typename T>
   JsonWriter& array(const T* v, size_t n) {
@@ -52,7 +80,11 @@ class JsonWriter {
     inline_ = false;
     return end_array_inline();
   }
-  JsonWriter& null() { value_prefix(); out_ += "null"; return *this; }
+  JsonWriter& null() {
+    value_prefix();
+    out_ += "null";
+    return *this;
+  }
 
  private:
   std::string out_;
@@ -60,7 +92,11 @@ class JsonWriter {
   bool after_key_ = false;
   bool inline_ = false;
 
-  JsonWriter& integer(int64_t v) { value_prefix(); out_ += std::to_string(v); return *this; }
+  JsonWriter& integer(int64_t v) {
+    value_prefix();
+    out_ += std::to_string(v);
+    return *this;
+  }
   void comma() {
     if (!stack_.empty()) {
       if (!stack_.back()) out_ += ',';
@@ -102,11 +138,21 @@ class JsonWriter {
     out_ += '"';
     for (unsigned char c : s) {
       switch (c) {
-        case '"': out_ += "\\\""; break;
-        case '\\': out_ += "\\\\"; break;
-        case '\n': out_ += "\\n"; break;
-        case '\r': out_ += "\\r"; break;
-        case '\t': out_ += "\\t"; break;
+        case '"':
+          out_ += "\\\"";
+          break;
+        case '\\':
+          out_ += "\\\\";
+          break;
+        case '\n':
+          out_ += "\\n";
+          break;
+        case '\r':
+          out_ += "\\r";
+          break;
+        case '\t':
+          out_ += "\\t";
+          break;
         default:
           if (c < 0x20) {
             char buf[8];

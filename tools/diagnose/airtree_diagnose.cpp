@@ -37,8 +37,10 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
 }
 
 int usage() {
-  std::fputs("usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
-             "                        [--threads N] [--set NAME=VALUE]...\n", stderr);
+  std::fputs(
+      "usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
+      "                        [--threads N] [--set NAME=VALUE]...\n",
+      stderr);
   return 2;
 }
 
@@ -55,18 +57,23 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage();
     const char* v = argv[++i];
-    if (a == "--seed") pp.seed = std::strtoull(v, nullptr, 10);
+    if (a == "--seed")
+      pp.seed = std::strtoull(v, nullptr, 10);
     else if (a == "--spacing") {
       if (std::sscanf(v, "%lf,%lf,%lf", &spacing[0], &spacing[1], &spacing[2]) != 3) return usage();
-    } else if (a == "--generations") pp.generations = std::atoi(v);
-    else if (a == "--noise") pp.noise_hu = std::atof(v);
-    else if (a == "--threads") exec.threads = std::atoi(v);
+    } else if (a == "--generations")
+      pp.generations = std::atoi(v);
+    else if (a == "--noise")
+      pp.noise_hu = std::atof(v);
+    else if (a == "--threads")
+      exec.threads = std::atoi(v);
     else if (a == "--set") {
       if (!set_param(&rp, v)) {
         std::fprintf(stderr, "airtree-diagnose: unknown or malformed --set '%s'\n", v);
         return 2;
       }
-    } else return usage();
+    } else
+      return usage();
   }
   for (int d = 0; d < 3; ++d) {
     pp.spacing[d] = spacing[d];
@@ -82,7 +89,8 @@ int main(int argc, char** argv) {
   }
   std::vector<const unsigned char*> slices(size_t(g.dims[2]));
   for (size_t k = 0; k < slices.size(); ++k)
-    slices[k] = reinterpret_cast<const unsigned char*>(hu.data() + k * size_t(g.dims[0] * g.dims[1]));
+    slices[k] =
+        reinterpret_cast<const unsigned char*>(hu.data() + k * size_t(g.dims[0] * g.dims[1]));
   VolumeView view;
   view.geometry = g;
   view.type = VoxelType::kI16;
@@ -97,12 +105,13 @@ int main(int argc, char** argv) {
     return 1;
   }
   // The filter's input: the K lowest-uncertainty core points (its own order, uncertainty first).
-  const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count : default_selected_count(g.voxel_count());
+  const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count
+                                                 : default_selected_count(g.voxel_count());
   std::vector<CorePoint> selected;
-  for (const CorePoint& c : r.core_points)
-    selected.push_back(c);
-  std::stable_sort(selected.begin(), selected.end(),
-                   [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
+  for (const CorePoint& c : r.core_points) selected.push_back(c);
+  std::stable_sort(selected.begin(), selected.end(), [](const CorePoint& a, const CorePoint& b) {
+    return a.uncertainty < b.uncertainty;
+  });
   if (int64_t(selected.size()) > k) selected.resize(size_t(k));
   std::vector<uint8_t> mask;
   s = rasterize_mesh(r.mesh, g, &mask);
@@ -122,22 +131,31 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
     return 1;
   }
-  std::printf("phantom seed %llu, %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, noise %.0f HU, %zu branches; "
-              "reconstruct %.1f s (%d thread%s, with intermediates)\n",
-              (unsigned long long)pp.seed, (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2],
-              g.spacing[0], g.spacing[1], g.spacing[2], pp.noise_hu, truth.branches.size(), secs, exec.thread_count(),
-              exec.thread_count() == 1 ? "" : "s");
-  std::printf("core points %zu, selected %zu (%.1f %% off the airways), filtered %zu, wall %zu, decimated %zu\n",
-              r.core_points.size(), selected.size(), 100 * d.selected_outside_share, r.filtered_points.size(),
-              r.wall_points.size(), r.decimated_points.size());
-  std::printf("\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | detected | radius bias mm | wall offset mm | wall inside |\n");
+  std::printf(
+      "phantom seed %llu, %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, noise %.0f HU, %zu branches; "
+      "reconstruct %.1f s (%d thread%s, with intermediates)\n",
+      (unsigned long long)pp.seed, (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2],
+      g.spacing[0], g.spacing[1], g.spacing[2], pp.noise_hu, truth.branches.size(), secs,
+      exec.thread_count(), exec.thread_count() == 1 ? "" : "s");
+  std::printf(
+      "core points %zu, selected %zu (%.1f %% off the airways), filtered %zu, wall %zu, decimated "
+      "%zu\n",
+      r.core_points.size(), selected.size(), 100 * d.selected_outside_share,
+      r.filtered_points.size(), r.wall_points.size(), r.decimated_points.size());
+  std::printf(
+      "\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | "
+      "detected | radius bias mm | wall offset mm | wall inside |\n");
   std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const GenerationDiagnosis& x : d.per_generation)
-    std::printf("| %d | %lld | %.2f | %.2f | %.2f | %.2f | %.2f | %lld (%.2f) | %+.2f | %+.2f | %.2f |\n", x.generation,
-                (long long)x.branch_count, x.core, x.selected, x.filtered, x.walled, x.carved,
-                (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm, x.wall_offset_mm, x.wall_inside);
-  std::printf("\ntree length %.3f, branches %.3f, leakage %.4f, Dice %.3f, mask %.1f mL of %.1f mL true lumen\n",
-              d.score.tree_length_detected, d.score.branches_detected, d.score.leakage, d.dice, d.mask_volume_ml,
-              d.lumen_volume_ml);
+    std::printf(
+        "| %d | %lld | %.2f | %.2f | %.2f | %.2f | %.2f | %lld (%.2f) | %+.2f | %+.2f | %.2f |\n",
+        x.generation, (long long)x.branch_count, x.core, x.selected, x.filtered, x.walled, x.carved,
+        (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm,
+        x.wall_offset_mm, x.wall_inside);
+  std::printf(
+      "\ntree length %.3f, branches %.3f, leakage %.4f, Dice %.3f, mask %.1f mL of %.1f mL true "
+      "lumen\n",
+      d.score.tree_length_detected, d.score.branches_detected, d.score.leakage, d.dice,
+      d.mask_volume_ml, d.lumen_volume_ml);
   return 0;
 }

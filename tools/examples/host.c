@@ -46,13 +46,17 @@ int main(int argc, char** argv) {
   float* copy;
   double value = 0;
   if (argc < 3) {
-    fprintf(stderr, "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]\n", argv[0]);
+    fprintf(stderr, "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]\n",
+            argv[0]);
     return 1;
   }
   for (i = 3; i + 1 < argc; i += 2) {
-    if (strcmp(argv[i], "--cancel-at") == 0) st.cancel_stage = stage_by_name(argv[i + 1]);
-    else if (strcmp(argv[i], "--memory-mb") == 0) memory_mb = strtoull(argv[i + 1], NULL, 10);
-    else if (strcmp(argv[i], "--threads") == 0) threads = atoi(argv[i + 1]);
+    if (strcmp(argv[i], "--cancel-at") == 0)
+      st.cancel_stage = stage_by_name(argv[i + 1]);
+    else if (strcmp(argv[i], "--memory-mb") == 0)
+      memory_mb = strtoull(argv[i + 1], NULL, 10);
+    else if (strcmp(argv[i], "--threads") == 0)
+      threads = atoi(argv[i + 1]);
     else {
       fprintf(stderr, "unknown option %s\n", argv[i]);
       return 1;
@@ -69,7 +73,8 @@ int main(int argc, char** argv) {
   /* Parameters by name, as `airtree params` lists them; a bad one is refused with a detail. */
   if (airtree_set_param(ctx, "rays", 0) != AIRTREE_INVALID_ARGUMENT) return 4;
   printf("refused: %s\n", airtree_ctx_detail(ctx));
-  if (airtree_set_param(ctx, "seed_count", 100) != AIRTREE_OK || airtree_get_param(ctx, "rays", &value) != AIRTREE_OK)
+  if (airtree_set_param(ctx, "seed_count", 100) != AIRTREE_OK ||
+      airtree_get_param(ctx, "rays", &value) != AIRTREE_OK)
     return 4;
   printf("rays = %g\n", value);
   airtree_set_threads(ctx, threads);
@@ -90,9 +95,10 @@ int main(int argc, char** argv) {
   copy = (float*)malloc(3 * nv * sizeof(float));
   if (copy == NULL) return 4;
   memcpy(copy, airtree_mesh_vertices(ctx, AIRTREE_SPACE_WORLD), 3 * nv * sizeof(float));
-  printf("mesh: %zu vertices, %zu triangles, %.2f mL, first vertex (%.1f, %.1f, %.1f) mm LPS\n", nv, nt,
-         airtree_mesh_volume_ml(ctx), copy[0], copy[1], copy[2]);
-  printf("delaunay %.2f s, carving %.2f s, progress calls %d\n", airtree_stage_seconds(ctx, AIRTREE_STAGE_DELAUNAY),
+  printf("mesh: %zu vertices, %zu triangles, %.2f mL, first vertex (%.1f, %.1f, %.1f) mm LPS\n", nv,
+         nt, airtree_mesh_volume_ml(ctx), copy[0], copy[1], copy[2]);
+  printf("delaunay %.2f s, carving %.2f s, progress calls %d\n",
+         airtree_stage_seconds(ctx, AIRTREE_STAGE_DELAUNAY),
          airtree_stage_seconds(ctx, AIRTREE_STAGE_CARVE), st.calls);
   free(copy);
   rc = airtree_write_mesh(ctx, argv[2], AIRTREE_SPACE_WORLD);

@@ -67,7 +67,8 @@ class PointGrid {
  private:
   static int64_t cell(double v) { return int64_t(std::floor(v / kCellMm)); }
   static uint64_t key(int64_t x, int64_t y, int64_t z) {
-    return (uint64_t(x + (1 << 20)) << 42) ^ (uint64_t(y + (1 << 20)) << 21) ^ uint64_t(z + (1 << 20));
+    return (uint64_t(x + (1 << 20)) << 42) ^ (uint64_t(y + (1 << 20)) << 21) ^
+           uint64_t(z + (1 << 20));
   }
   std::vector<V3> pos_;
   std::unordered_map<uint64_t, std::vector<uint32_t>> cells_;
@@ -113,7 +114,8 @@ class SegGrid {
   static constexpr double kSegCellMm = 4.0;
   static int64_t cell(double v) { return int64_t(std::floor(v / kSegCellMm)); }
   static uint64_t key(int64_t x, int64_t y, int64_t z) {
-    return (uint64_t(x + (1 << 20)) << 42) ^ (uint64_t(y + (1 << 20)) << 21) ^ uint64_t(z + (1 << 20));
+    return (uint64_t(x + (1 << 20)) << 42) ^ (uint64_t(y + (1 << 20)) << 21) ^
+           uint64_t(z + (1 << 20));
   }
   const std::vector<Seg>& segs_;
   std::unordered_map<uint64_t, std::vector<uint32_t>> cells_;
@@ -148,7 +150,8 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
   AIRTREE_TRY(score_airway_mask(inputs.mask, geometry, truth, params, &out.score));
   try {
     const double ms = geometry.mean_spacing();
-    const double min_sp = std::min(geometry.spacing[0], std::min(geometry.spacing[1], geometry.spacing[2]));
+    const double min_sp =
+        std::min(geometry.spacing[0], std::min(geometry.spacing[1], geometry.spacing[2]));
     PointGrid core, selected, filtered, wall;
     core.build(geometry, inputs.core);
     selected.build(geometry, inputs.selected);
@@ -224,7 +227,8 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
       const bool m = inputs.mask[v] != 0, l = lumen[v] != 0;
       nm += m, nl += l, both += (m && l);
     }
-    const double voxel_ml = geometry.spacing[0] * geometry.spacing[1] * geometry.spacing[2] / 1000.0;
+    const double voxel_ml =
+        geometry.spacing[0] * geometry.spacing[1] * geometry.spacing[2] / 1000.0;
     out.dice = (nm + nl) > 0 ? 2.0 * double(both) / double(nm + nl) : 0.0;
     out.mask_volume_ml = double(nm) * voxel_ml;
     out.lumen_volume_ml = double(nl) * voxel_ml;
@@ -256,14 +260,17 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
         geometry.world_to_index(wa, a_ijk);
         geometry.world_to_index(wb, b_ijk);
         i0[d] = std::max<int64_t>(0, int64_t(std::floor(std::min(a_ijk[d], b_ijk[d]))));
-        i1[d] = std::min<int64_t>(geometry.dims[d] - 1, int64_t(std::ceil(std::max(a_ijk[d], b_ijk[d]))));
+        i1[d] = std::min<int64_t>(geometry.dims[d] - 1,
+                                  int64_t(std::ceil(std::max(a_ijk[d], b_ijk[d]))));
         empty |= i0[d] > i1[d];
       }
       if (empty) continue;
       for (int64_t k = i0[2]; k <= i1[2]; ++k)
         for (int64_t j = i0[1]; j <= i1[1]; ++j)
           for (int64_t i = i0[0]; i <= i1[0]; ++i) {
-            const uint64_t v = (uint64_t(k) * uint64_t(geometry.dims[1]) + uint64_t(j)) * uint64_t(geometry.dims[0]) + uint64_t(i);
+            const uint64_t v = (uint64_t(k) * uint64_t(geometry.dims[1]) + uint64_t(j)) *
+                                   uint64_t(geometry.dims[0]) +
+                               uint64_t(i);
             if (!inputs.mask[v]) continue;
             const double ijk[3] = {double(i), double(j), double(k)};
             double w[3];
@@ -279,7 +286,9 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
     }
     for (const PhantomBranch& b : truth.branches) {
       const size_t id = size_t(b.id);
-      if (id >= out.score.branch_inside_share.size() || out.score.branch_inside_share[id] < params.detect_share) continue;
+      if (id >= out.score.branch_inside_share.size() ||
+          out.score.branch_inside_share[id] < params.detect_share)
+        continue;
       if (!(mid_len[id] > 0)) continue;
       const double r = std::sqrt(volume_mm3[id] / (kPi * mid_len[id]));
       bias[size_t(b.generation)].push_back(r - b.radius_mm);
@@ -306,7 +315,8 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
       }
       for (size_t g = 0; g < gens; ++g) {
         out.per_generation[g].wall_offset_mm = median(off[g]);
-        out.per_generation[g].wall_inside = off[g].empty() ? 0.0 : inside[g] / double(off[g].size());
+        out.per_generation[g].wall_inside =
+            off[g].empty() ? 0.0 : inside[g] / double(off[g].size());
       }
     }
     if (inputs.selected && !inputs.selected->empty()) {

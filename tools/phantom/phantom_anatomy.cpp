@@ -28,7 +28,8 @@ double wall_for(const PhantomParams& p, double r) {
 double node_distance(const Node& n, const V3& p) {
   const auto& c = n.branch.centreline_mm;
   double best = 1e300;
-  for (size_t s = 0; s + 1 < c.size(); ++s) best = std::min(best, point_segment_distance(p, c[s], c[s + 1]));
+  for (size_t s = 0; s + 1 < c.size(); ++s)
+    best = std::min(best, point_segment_distance(p, c[s], c[s + 1]));
   return best;
 }
 
@@ -54,7 +55,6 @@ bool candidate_ok(const std::vector<Node>& nodes, int32_t parent, int32_t siblin
   return true;
 }
 
-
 // Builds the tree breadth-first so that ids are in generation order (parents before children).
 // Only the seed and the anatomical parameters are used: the tree is independent of the grid.
 Anatomy build_anatomy(const PhantomParams& params, double top_z) {
@@ -69,7 +69,8 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
   trachea.branch.radius_mm = r0;
   trachea.branch.wall_mm = wall_for(params, r0);
   // The trachea runs slightly posterior as it descends (as in a real thorax).
-  trachea.branch.centreline_mm = {V3{0, -2, top_z}, V3{0, 0, 0.5 * (top_z + kCarinaZ)}, V3{0, 4, kCarinaZ}};
+  trachea.branch.centreline_mm = {V3{0, -2, top_z}, V3{0, 0, 0.5 * (top_z + kCarinaZ)},
+                                  V3{0, 4, kCarinaZ}};
   trachea.dir = normalized(sub(trachea.branch.centreline_mm[2], trachea.branch.centreline_mm[1]));
   trachea.normal = {0, 1, 0};  // the main bronchi branch in the coronal plane
   trachea.wall_hu = rng.range(kHuWallMin, kHuWallMax);
@@ -78,7 +79,8 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
   // Main bronchi: right steeper and shorter, left more horizontal and longer (as in adults).
   {
     const V3 carina = trachea.branch.centreline_mm.back();
-    const double angle_r = (28 + rng.range(-3, 3)) * kPi / 180, angle_l = (45 + rng.range(-3, 3)) * kPi / 180;
+    const double angle_r = (28 + rng.range(-3, 3)) * kPi / 180,
+                 angle_l = (45 + rng.range(-3, 3)) * kPi / 180;
     // Horsfield-style asymmetry from the carina on: the right main bronchus is the major child.
     const double rr = r0 * (params.major_ratio + rng.range(-0.02, 0.02));
     const double rl = r0 * (params.minor_ratio + rng.range(-0.02, 0.02));
@@ -112,7 +114,8 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
     // Major child: larger, smaller angle; minor child: smaller, larger angle (flow-split rule).
     // Ratios about major_ratio and minor_ratio (Horsfield), length length_diameters lumen
     // diameters (Weibel: about three), the minor child at the wider angle.
-    const double ratio[2] = {params.major_ratio + rng.range(-0.03, 0.03), params.minor_ratio + rng.range(-0.03, 0.03)};
+    const double ratio[2] = {params.major_ratio + rng.range(-0.03, 0.03),
+                             params.minor_ratio + rng.range(-0.03, 0.03)};
     const double angle[2] = {rng.range(20, 35) * kPi / 180, rng.range(35, 60) * kPi / 180};
     const double len_factor[2] = {2 * params.length_diameters * rng.range(0.8, 1.2),
                                   2 * params.length_diameters * rng.range(0.8, 1.2)};
@@ -128,7 +131,8 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
       const double w = wall_for(params, r);
       const double len = len_factor[c] * r;
       const double sign = (c == first) ? 1.0 : -1.0;
-      const V3 nominal = normalized(add(mul(parent.dir, std::cos(angle[c])), mul(u, sign * std::sin(angle[c]))));
+      const V3 nominal =
+          normalized(add(mul(parent.dir, std::cos(angle[c])), mul(u, sign * std::sin(angle[c]))));
       // Try the nominal direction, then rolls about the parent axis, then a shorter branch.
       static const double kRolls[] = {0, 30, -30, 60, -60, 90, -90, 120, -120, 150, -150, 180};
       bool placed = false;
@@ -137,8 +141,9 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
         for (double roll : kRolls) {
           const V3 d = normalized(rotate(nominal, parent.dir, roll * kPi / 180));
           const V3 end = add(start, mul(d, l));
-          if (!candidate_ok(an.nodes, parent.branch.id, sibling, parent.side, parent.branch.generation + 1, start,
-                            end, r + w)) continue;
+          if (!candidate_ok(an.nodes, parent.branch.id, sibling, parent.side,
+                            parent.branch.generation + 1, start, end, r + w))
+            continue;
           Node n;
           n.branch.id = int32_t(an.nodes.size());
           n.branch.parent = parent.branch.id;
@@ -174,20 +179,21 @@ Anatomy build_anatomy(const PhantomParams& params, double top_z) {
       const int32_t pa = artery_of[size_t(n.branch.parent)];
       v.parent = pa;
       v.generation = pa >= 0 ? an.vessels[size_t(pa)].generation + 1 : 0;
-      v.a_mm = pa >= 0 ? an.vessels[size_t(pa)].b_mm : add(n.branch.centreline_mm.front(), mul(o, off));
+      v.a_mm =
+          pa >= 0 ? an.vessels[size_t(pa)].b_mm : add(n.branch.centreline_mm.front(), mul(o, off));
       v.b_mm = add(n.branch.centreline_mm.back(), mul(o, off));
       artery_of[size_t(n.branch.id)] = int32_t(an.vessels.size());
       an.vessels.push_back(v);
     }
     if (params.vessel_density > 0)
-      for (int side = -1; side <= 1; side += 2) build_vascular_tree(params, an.nodes, side, &an.vessels);
+      for (int side = -1; side <= 1; side += 2)
+        build_vascular_tree(params, an.nodes, side, &an.vessels);
   }
   return an;
 }
 
-
-
-void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& an, PhantomTruth* truth) {
+void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& an,
+                PhantomTruth* truth) {
   truth->branches.clear();
   for (const Node& n : an.nodes) truth->branches.push_back(n.branch);
   truth->vessels = an.vessels;
@@ -198,7 +204,8 @@ void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anat
   for (int64_t k = 0; k < g.dims[2]; ++k) {
     const double z = g.origin[2] + g.spacing[2] * double(k);
     const double wave = std::sin(2 * kPi * 1.3 * z / kPhantomFieldOfViewMm[2] + phase);
-    truth->slice_gain[size_t(k)] = float(1.0 + params.gain_drift * (0.7 * wave + 0.3 * rng.range(-1, 1)));
+    truth->slice_gain[size_t(k)] =
+        float(1.0 + params.gain_drift * (0.7 * wave + 0.3 * rng.range(-1, 1)));
   }
   truth->has_esophagus_air = params.esophagus;
   truth->esophagus_air_mm[0] = {kEsoX, kEsoY, kCarinaZ + 20};
@@ -214,22 +221,28 @@ namespace {
 
 Status check_params(const PhantomParams& p) {
   for (int d = 0; d < 3; ++d) {
-    AIRTREE_FAIL_IF(p.dims[d] < 8 || p.dims[d] > 4096, StatusCode::kInvalidArgument,
-                    "phantom: dims[" + std::to_string(d) + "] = " + std::to_string(p.dims[d]) + " (8..4096)");
+    AIRTREE_FAIL_IF(
+        p.dims[d] < 8 || p.dims[d] > 4096, StatusCode::kInvalidArgument,
+        "phantom: dims[" + std::to_string(d) + "] = " + std::to_string(p.dims[d]) + " (8..4096)");
     AIRTREE_FAIL_IF(!(std::isfinite(p.spacing[d]) && p.spacing[d] > 0 && p.spacing[d] < 100),
-                    StatusCode::kInvalidArgument, "phantom: spacing[" + std::to_string(d) + "] out of range");
+                    StatusCode::kInvalidArgument,
+                    "phantom: spacing[" + std::to_string(d) + "] out of range");
   }
   AIRTREE_FAIL_IF(p.generations < 0 || p.generations > 12, StatusCode::kInvalidArgument,
                   "phantom: generations = " + std::to_string(p.generations) + " (0..12)");
-  AIRTREE_FAIL_IF(!(p.trachea_radius_mm >= 2 && p.trachea_radius_mm <= 15), StatusCode::kInvalidArgument,
-                  "phantom: trachea_radius_mm out of range (2..15)");
-  AIRTREE_FAIL_IF(!(p.min_radius_mm > 0), StatusCode::kInvalidArgument, "phantom: min_radius_mm must be > 0");
-  AIRTREE_FAIL_IF(!(p.vessel_density >= 0 && p.vessel_density <= 20 && p.vessel_min_radius_mm >= 0.2 &&
-                    p.vessel_min_radius_mm <= 5 && p.vessel_roots >= 1 && p.vessel_roots <= 12),
-                  StatusCode::kInvalidArgument, "phantom: a vessel parameter is out of range");
-  AIRTREE_FAIL_IF(!(p.noise_hu >= 0 && p.noise_hu <= 1000 && p.blur_sigma_vox >= 0 && p.blur_sigma_vox <= 10 &&
-                    p.gain_drift >= 0 && p.gain_drift <= 0.5 && p.lung_texture_hu >= 0 && p.lung_texture_hu <= 500),
-                  StatusCode::kInvalidArgument, "phantom: an image-effect parameter is out of range");
+  AIRTREE_FAIL_IF(!(p.trachea_radius_mm >= 2 && p.trachea_radius_mm <= 15),
+                  StatusCode::kInvalidArgument, "phantom: trachea_radius_mm out of range (2..15)");
+  AIRTREE_FAIL_IF(!(p.min_radius_mm > 0), StatusCode::kInvalidArgument,
+                  "phantom: min_radius_mm must be > 0");
+  AIRTREE_FAIL_IF(
+      !(p.vessel_density >= 0 && p.vessel_density <= 20 && p.vessel_min_radius_mm >= 0.2 &&
+        p.vessel_min_radius_mm <= 5 && p.vessel_roots >= 1 && p.vessel_roots <= 12),
+      StatusCode::kInvalidArgument, "phantom: a vessel parameter is out of range");
+  AIRTREE_FAIL_IF(!(p.noise_hu >= 0 && p.noise_hu <= 1000 && p.blur_sigma_vox >= 0 &&
+                    p.blur_sigma_vox <= 10 && p.gain_drift >= 0 && p.gain_drift <= 0.5 &&
+                    p.lung_texture_hu >= 0 && p.lung_texture_hu <= 500),
+                  StatusCode::kInvalidArgument,
+                  "phantom: an image-effect parameter is out of range");
   return Status::Ok();
 }
 
@@ -245,7 +258,8 @@ PhantomParams phantom_params_for_dims(int64_t nx, int64_t ny, int64_t nz) {
   return p;
 }
 
-std::array<double, 3> phantom_to_ijk(const VolumeGeometry& geometry, const std::array<double, 3>& mm) {
+std::array<double, 3> phantom_to_ijk(const VolumeGeometry& geometry,
+                                     const std::array<double, 3>& mm) {
   std::array<double, 3> ijk{0, 0, 0};
   geometry.world_to_index(mm.data(), ijk.data());
   return ijk;
@@ -263,7 +277,8 @@ Status phantom_geometry(const PhantomParams& params, VolumeGeometry* geometry) {
   return Status::Ok();
 }
 
-Status make_phantom_truth(const PhantomParams& params, PhantomTruth* truth, VolumeGeometry* geometry) {
+Status make_phantom_truth(const PhantomParams& params, PhantomTruth* truth,
+                          VolumeGeometry* geometry) {
   VolumeGeometry g;
   AIRTREE_TRY(phantom_geometry(params, &g));
   try {

@@ -51,7 +51,8 @@ inline uint64_t mix64(uint64_t z) {
 }
 struct Rng {
   uint64_t state;
-  explicit Rng(uint64_t seed, uint64_t stream) : state(mix64(seed * 0x9E3779B97F4A7C15ull + stream)) {}
+  explicit Rng(uint64_t seed, uint64_t stream)
+      : state(mix64(seed * 0x9E3779B97F4A7C15ull + stream)) {}
   uint64_t next() { return mix64(state += 0x9E3779B97F4A7C15ull); }
   double uniform() { return double(next() >> 11) * (1.0 / 9007199254740992.0); }
   double range(double lo, double hi) { return lo + (hi - lo) * uniform(); }
@@ -60,12 +61,12 @@ struct Rng {
 // ---- Anatomy (mm, world centred on the field of view) ------------------------------------------
 
 constexpr double kBodyAx = 92, kBodyAy = 76, kBodyCy = 4;  // elliptic body (all z)
-constexpr double kLungCx = 46, kLungCy = 4, kLungCz = -2;   // lungs at x = -46 (right), +46 (left)
+constexpr double kLungCx = 46, kLungCy = 4, kLungCz = -2;  // lungs at x = -46 (right), +46 (left)
 constexpr double kLungAx = 33, kLungAy = 60, kLungAz = 90;
-constexpr double kFatAx = 27, kFatAy = 30, kFatCy = 12;     // mediastinal fat, above kFatBottomZ
+constexpr double kFatAx = 27, kFatAy = 30, kFatCy = 12;  // mediastinal fat, above kFatBottomZ
 constexpr double kCarinaZ = 25;
 constexpr double kFatBottomZ = kCarinaZ - 15;
-constexpr double kEsoX = 6, kEsoY = 20, kEsoR = 7;           // esophagus: vertical tube
+constexpr double kEsoX = 6, kEsoY = 20, kEsoR = 7;  // esophagus: vertical tube
 // Densities (DESIGN.md, "Small airways"): inflated parenchyma about -850 HU, airway wall and
 // vessels -100..+50 HU before blur.
 constexpr double kHuAir = -1000, kHuTissue = 40, kHuFat = -90, kHuLung = -850, kHuEso = 45;
@@ -99,14 +100,16 @@ void build_vascular_tree(const PhantomParams& params, const std::vector<Node>& a
 Anatomy build_anatomy(const PhantomParams& params, double top_z);
 
 // The truth derived from the anatomy (branches, vessels, slice gains, esophageal air).
-void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& an, PhantomTruth* truth);
+void fill_truth(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& an,
+                PhantomTruth* truth);
 
 // ---- Rasterization ------------------------------------------------------------------------------
 
 // Calls fn(voxel_index) for every voxel whose centre is within radius of segment ab (world mm),
 // visiting only the capsule's bounding box in index space.
 template <typename Fn>
-void for_each_in_capsule(const VolumeGeometry& g, const V3& a, const V3& b, double radius, Fn&& fn) {
+void for_each_in_capsule(const VolumeGeometry& g, const V3& a, const V3& b, double radius,
+                         Fn&& fn) {
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
   for (int c = 0; c < 8; ++c) {
     const double w[3] = {((c & 1) ? std::max(a[0], b[0]) + radius : std::min(a[0], b[0]) - radius),
@@ -125,7 +128,8 @@ void for_each_in_capsule(const VolumeGeometry& g, const V3& a, const V3& b, doub
   const V3 ab = sub(b, a);
   const double l2 = dot(ab, ab);
   const double r2 = radius * radius;
-  const V3 step{g.direction[0] * g.spacing[0], g.direction[3] * g.spacing[0], g.direction[6] * g.spacing[0]};
+  const V3 step{g.direction[0] * g.spacing[0], g.direction[3] * g.spacing[0],
+                g.direction[6] * g.spacing[0]};
   const uint64_t nx = uint64_t(g.dims[0]), nxy = nx * uint64_t(g.dims[1]);
   for (int64_t k = i0[2]; k <= i1[2]; ++k) {
     for (int64_t j = i0[1]; j <= i1[1]; ++j) {
@@ -145,8 +149,10 @@ void for_each_in_capsule(const VolumeGeometry& g, const V3& a, const V3& b, doub
 }
 
 template <typename Fn>
-void for_each_in_polyline(const VolumeGeometry& g, const std::vector<V3>& line, double radius, Fn&& fn) {
-  for (size_t s = 0; s + 1 < line.size(); ++s) for_each_in_capsule(g, line[s], line[s + 1], radius, fn);
+void for_each_in_polyline(const VolumeGeometry& g, const std::vector<V3>& line, double radius,
+                          Fn&& fn) {
+  for (size_t s = 0; s + 1 < line.size(); ++s)
+    for_each_in_capsule(g, line[s], line[s + 1], radius, fn);
 }
 
 inline int16_t to_i16(double v) {

@@ -49,7 +49,8 @@ std::vector<float> gaussian_kernel(double sigma) {
   const int radius = std::max(1, int(std::ceil(3.0 * sigma)));
   std::vector<float> k(size_t(2 * radius + 1));
   double sum = 0;
-  for (int t = -radius; t <= radius; ++t) sum += (k[size_t(t + radius)] = float(std::exp(-0.5 * t * t / (sigma * sigma))));
+  for (int t = -radius; t <= radius; ++t)
+    sum += (k[size_t(t + radius)] = float(std::exp(-0.5 * t * t / (sigma * sigma))));
   for (float& v : k) v = float(v / sum);
   return k;
 }
@@ -85,7 +86,8 @@ void blur_volume(const VolumeGeometry& g, const double sigma_vox, int16_t* vol) 
     // x: per row through a padded line (replicated edges).
     for (int64_t j = 0; j < ny; ++j) {
       const float* in = a.data() + j * nx;
-      for (int64_t i = 0; i < nx + 2 * radius; ++i) line[size_t(i)] = in[std::min(nx - 1, std::max<int64_t>(0, i - radius))];
+      for (int64_t i = 0; i < nx + 2 * radius; ++i)
+        line[size_t(i)] = in[std::min(nx - 1, std::max<int64_t>(0, i - radius))];
       float* out = b.data() + j * nx;
       for (int64_t i = 0; i < nx; ++i) {
         float acc = 0;
@@ -115,7 +117,8 @@ void paint(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& 
   const int64_t nx = g.dims[0], ny = g.dims[1], nz = g.dims[2];
   const uint64_t nxy = uint64_t(nx) * uint64_t(ny);
   std::fill(vol, vol + nxy * uint64_t(nz), int16_t(kHuAir));
-  const ValueNoise tex[2] = {{mix64(params.seed * 31 + 2), 11.0}, {mix64(params.seed * 31 + 3), 3.8}};
+  const ValueNoise tex[2] = {{mix64(params.seed * 31 + 2), 11.0},
+                             {mix64(params.seed * 31 + 3), 3.8}};
   const double amp[2] = {0.65 * params.lung_texture_hu, 0.35 * params.lung_texture_hu};
   std::vector<double> col[2];
   for (int64_t k = 0; k < nz; ++k) {
@@ -142,7 +145,8 @@ void paint(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& 
         // Texture: per octave, interpolate the lattice in (y, z) once per lattice column.
         int64_t ix0[2];
         for (int o = 0; o < 2; ++o) {
-          const double x_lo = g.origin[0] + g.spacing[0] * double(lo), x_hi = g.origin[0] + g.spacing[0] * double(hi);
+          const double x_lo = g.origin[0] + g.spacing[0] * double(lo),
+                       x_hi = g.origin[0] + g.spacing[0] * double(hi);
           ix0[o] = int64_t(std::floor(x_lo / tex[o].pitch));
           tex[o].row(y, z, ix0[o], int64_t(std::floor(x_hi / tex[o].pitch)) - ix0[o] + 2, &col[o]);
         }
@@ -163,7 +167,8 @@ void paint(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& 
   }
   const double zmax = 0.5 * double(nz) * g.spacing[2] + 20;
   for (const PhantomVessel& s : an.vessels)
-    for_each_in_capsule(g, s.a_mm, s.b_mm, s.radius_mm, [&](uint64_t v) { vol[v] = int16_t(kHuVessel); });
+    for_each_in_capsule(g, s.a_mm, s.b_mm, s.radius_mm,
+                        [&](uint64_t v) { vol[v] = int16_t(kHuVessel); });
   if (params.esophagus)
     for_each_in_capsule(g, V3{kEsoX, kEsoY, -zmax}, V3{kEsoX, kEsoY, zmax}, kEsoR,
                         [&](uint64_t v) { vol[v] = int16_t(kHuEso); });
@@ -171,19 +176,20 @@ void paint(const PhantomParams& params, const VolumeGeometry& g, const Anatomy& 
   // junction: the painted lumen is exactly phantom_lumen_mask().
   for (const Node& n : an.nodes) {
     const int16_t w = to_i16(n.wall_hu);
-    for_each_in_polyline(g, n.branch.centreline_mm, n.branch.radius_mm + n.branch.wall_mm, [&](uint64_t v) { vol[v] = w; });
+    for_each_in_polyline(g, n.branch.centreline_mm, n.branch.radius_mm + n.branch.wall_mm,
+                         [&](uint64_t v) { vol[v] = w; });
   }
   for (const Node& n : an.nodes)
-    for_each_in_polyline(g, n.branch.centreline_mm, n.branch.radius_mm, [&](uint64_t v) { vol[v] = int16_t(kHuAir); });
+    for_each_in_polyline(g, n.branch.centreline_mm, n.branch.radius_mm,
+                         [&](uint64_t v) { vol[v] = int16_t(kHuAir); });
   if (truth.has_esophagus_air)
-    for_each_in_capsule(g, truth.esophagus_air_mm[0], truth.esophagus_air_mm[1], truth.esophagus_air_radius_mm,
+    for_each_in_capsule(g, truth.esophagus_air_mm[0], truth.esophagus_air_mm[1],
+                        truth.esophagus_air_radius_mm,
                         [&](uint64_t v) { vol[v] = int16_t(kHuAir); });
 }
 
-
 }  // namespace
 }  // namespace phantom_detail
-
 
 using namespace phantom_detail;
 
@@ -211,8 +217,8 @@ Status make_phantom(const PhantomParams& params, std::vector<int16_t>* hu, Volum
         double x = (double(s[v]) + 1024.0) * gain - 1024.0;
         if (params.noise_hu > 0) {
           const uint64_t h = mix64(noise_seed ^ ((base + v) * 0x9E3779B97F4A7C15ull));
-          const double sum = double(h & 0xFFFF) + double((h >> 16) & 0xFFFF) + double((h >> 32) & 0xFFFF) +
-                             double(h >> 48) - 2.0 * 65535.0;
+          const double sum = double(h & 0xFFFF) + double((h >> 16) & 0xFFFF) +
+                             double((h >> 32) & 0xFFFF) + double(h >> 48) - 2.0 * 65535.0;
           x += noise_scale * sum;
         }
         s[v] = to_i16(x);
@@ -221,14 +227,16 @@ Status make_phantom(const PhantomParams& params, std::vector<int16_t>* hu, Volum
   } catch (const std::bad_alloc&) {
     hu->clear();
     hu->shrink_to_fit();
-    return Status::Error(StatusCode::kLimitExceeded, "phantom: cannot allocate " +
-                                                         std::to_string(g.voxel_count() * 2) + " bytes");
+    return Status::Error(
+        StatusCode::kLimitExceeded,
+        "phantom: cannot allocate " + std::to_string(g.voxel_count() * 2) + " bytes");
   }
   *geometry = g;
   return Status::Ok();
 }
 
-Status phantom_lumen_mask(const PhantomTruth& truth, const VolumeGeometry& geometry, std::vector<uint8_t>* mask) {
+Status phantom_lumen_mask(const PhantomTruth& truth, const VolumeGeometry& geometry,
+                          std::vector<uint8_t>* mask) {
   for (int d = 0; d < 3; ++d)
     AIRTREE_FAIL_IF(geometry.dims[d] <= 0, StatusCode::kInvalidArgument, "phantom: empty geometry");
   double probe[3];

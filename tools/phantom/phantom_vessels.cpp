@@ -20,9 +20,9 @@ namespace phantom_detail {
 // ratio cbrt(q), ~0.79 for q = 1/2), it grows toward its territory's centroid, and the territory is
 // split at a random quantile along its principal axis for the two children.
 
-constexpr int kPointsPerTerminal = 6;          // k: territory sample points per terminal vessel
+constexpr int kPointsPerTerminal = 6;             // k: territory sample points per terminal vessel
 constexpr double kVesselAirwayClearanceMm = 1.0;  // beyond the airway wall (tested)
-constexpr double kVesselLungMarginMm = 1.0;    // vessel surface to the lung boundary
+constexpr double kVesselLungMarginMm = 1.0;       // vessel surface to the lung boundary
 constexpr double kLungVolumeMl = 4.0 / 3.0 * kPi * kLungAx * kLungAy * kLungAz / 1000.0;
 
 // Ericson, Real-Time Collision Detection 5.1.9: distance between segments p1q1 and p2q2.
@@ -65,7 +65,9 @@ class VascularBuilder {
  public:
   VascularBuilder(const PhantomParams& params, const std::vector<Node>& airways, int side,
                   std::vector<PhantomVessel>* out)
-      : side_(side), r_min_(params.vessel_min_radius_mm), out_(out),
+      : side_(side),
+        r_min_(params.vessel_min_radius_mm),
+        out_(out),
         rng_(params.seed, uint64_t(20 + side)) {
     for (const Node& n : airways) {
       const auto& c = n.branch.centreline_mm;
@@ -78,7 +80,8 @@ class VascularBuilder {
       }
     }
     main_bronchus_end_ = airways[side < 0 ? 1 : 2].branch.centreline_mm.back();
-    const int64_t terminals = std::max<int64_t>(1, int64_t(std::llround(params.vessel_density * kLungVolumeMl)));
+    const int64_t terminals =
+        std::max<int64_t>(1, int64_t(std::llround(params.vessel_density * kLungVolumeMl)));
     sample_points(terminals * kPointsPerTerminal);
   }
 
@@ -91,7 +94,8 @@ class VascularBuilder {
       // Retry around the nominal spot until a trunk of 5 mm fits beside the bronchi.
       V3 h{0, 0, 0};
       for (int attempt = 0; attempt < 32; ++attempt) {
-        const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) + rng_.range(-0.3, 0.3) * (1 + 0.1 * attempt);
+        const double ang = 2 * kPi * (double(r) + 0.5) / double(roots) +
+                           rng_.range(-0.3, 0.3) * (1 + 0.1 * attempt);
         const double dist = rng_.range(14, 20) + 0.7 * attempt;
         const double y = main_bronchus_end_[1] + dist * std::cos(ang);
         const double z = main_bronchus_end_[2] + 1.3 * dist * std::sin(ang);
@@ -99,7 +103,8 @@ class VascularBuilder {
         const double medial = kLungCx - kLungAx * std::sqrt(std::max(0.0, 1 - ly * ly - lz * lz));
         h = V3{side_ * (medial - 2.0), y, z};
         // Probe: a 5 mm trunk heading laterally into the lung, toward this root's sector.
-        const V3 probe = add(h, mul(normalized(V3{double(side_), 0.5 * std::cos(ang), 0.8 * std::sin(ang)}), 20.0));
+        const V3 probe = add(
+            h, mul(normalized(V3{double(side_), 0.5 * std::cos(ang), 0.8 * std::sin(ang)}), 20.0));
         if (clear_of_airways(h, probe, 5.0)) break;
       }
       hilum.push_back(h);
@@ -116,7 +121,8 @@ class VascularBuilder {
     }
     std::vector<uint32_t> order(pts_.size());
     for (size_t p = 0; p < order.size(); ++p) order[p] = uint32_t(p);
-    std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return owner[x] < owner[y]; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](uint32_t x, uint32_t y) { return owner[x] < owner[y]; });
     idx_ = order;
     size_t begin = 0;
     for (int r = 0; r < roots; ++r) {
@@ -124,7 +130,8 @@ class VascularBuilder {
       while (end < idx_.size() && owner[idx_[end]] == r) ++end;
       if (end - begin >= size_t(kPointsPerTerminal)) {
         const V3 c = centroid(begin, end);
-        grow(hilum[size_t(r)], normalized(sub(c, hilum[size_t(r)])), V3{0, 0, 0}, begin, end, -1, 0);
+        grow(hilum[size_t(r)], normalized(sub(c, hilum[size_t(r)])), V3{0, 0, 0}, begin, end, -1,
+             0);
       }
       begin = end;
     }
@@ -142,7 +149,8 @@ class VascularBuilder {
     int64_t tries = 0;
     while (int64_t(pts_.size()) < count && tries < 40 * count) {
       ++tries;
-      const V3 p{side_ * kLungCx + rng_.range(-1, 1) * (kLungAx - m), kLungCy + rng_.range(-1, 1) * (kLungAy - m),
+      const V3 p{side_ * kLungCx + rng_.range(-1, 1) * (kLungAx - m),
+                 kLungCy + rng_.range(-1, 1) * (kLungAy - m),
                  kLungCz + rng_.range(-1, 1) * (kLungAz - m)};
       if (lung_value(side_, p, m) > 1.0) continue;
       bool near = false;
@@ -189,11 +197,14 @@ class VascularBuilder {
     const size_t n = end - begin;
     const V3 axis = principal_axis(begin, end, c);
     std::vector<std::pair<double, uint32_t>> key(n);
-    for (size_t q = 0; q < n; ++q) key[q] = {dot(sub(pts_[idx_[begin + q]], c), axis), idx_[begin + q]};
+    for (size_t q = 0; q < n; ++q)
+      key[q] = {dot(sub(pts_[idx_[begin + q]], c), axis), idx_[begin + q]};
     std::sort(key.begin(), key.end());
     for (size_t q = 0; q < n; ++q) idx_[begin + q] = key[q].second;
     if (axis_out) *axis_out = axis;
-    return begin + std::max<size_t>(1, std::min(n - 1, size_t(std::llround(rng_.range(0.35, 0.65) * double(n)))));
+    return begin +
+           std::max<size_t>(
+               1, std::min(n - 1, size_t(std::llround(rng_.range(0.35, 0.65) * double(n)))));
   }
 
   bool clear_of_airways(const V3& a, const V3& b, double r) const {
@@ -230,7 +241,8 @@ class VascularBuilder {
       perp = normalized(dot(perp, perp) < 1e-12 ? V3{1, 0, 0} : perp);
       for (double tilt : {20.0, 40.0}) {
         const V3 tilted = rotate(nominal, perp, tilt * kPi / 180);
-        for (int roll = 0; roll < 8; ++roll) cands.push_back(normalized(rotate(tilted, nominal, roll * kPi / 4)));
+        for (int roll = 0; roll < 8; ++roll)
+          cands.push_back(normalized(rotate(tilted, nominal, roll * kPi / 4)));
       }
     }
     V3 end_pt{0, 0, 0}, dir{0, 0, 0};
@@ -271,7 +283,8 @@ class VascularBuilder {
       const V3 u = normalized(sub(centroid(range[ch][0], range[ch][1]), end_pt));
       const double cosang = std::max(-1.0, std::min(1.0, dot(u, dir)));
       // Bifurcation angle toward the child's territory, limited to 20..50 degrees.
-      const double ang = std::min(50.0, std::max(20.0, std::acos(cosang) * 180 / kPi + rng_.range(-5, 5)));
+      const double ang =
+          std::min(50.0, std::max(20.0, std::acos(cosang) * 180 / kPi + rng_.range(-5, 5)));
       V3 ax = cross(dir, u);
       if (dot(ax, ax) < 1e-12) ax = cross(dir, ch == 0 ? axis : mul(axis, -1));
       if (dot(ax, ax) < 1e-12) ax = cross(dir, std::fabs(dir[0]) < 0.9 ? V3{1, 0, 0} : V3{0, 1, 0});

@@ -33,9 +33,11 @@ bool nearest_voxel(const VolumeGeometry& g, const double w[3], uint64_t* index) 
   int64_t v[3];
   for (int d = 0; d < 3; ++d) {
     if (!(ijk[d] >= -0.5 && ijk[d] <= double(g.dims[d]) - 0.5)) return false;
-    v[d] = std::min<int64_t>(g.dims[d] - 1, std::max<int64_t>(0, int64_t(std::floor(ijk[d] + 0.5))));
+    v[d] =
+        std::min<int64_t>(g.dims[d] - 1, std::max<int64_t>(0, int64_t(std::floor(ijk[d] + 0.5))));
   }
-  *index = (uint64_t(v[2]) * uint64_t(g.dims[1]) + uint64_t(v[1])) * uint64_t(g.dims[0]) + uint64_t(v[0]);
+  *index = (uint64_t(v[2]) * uint64_t(g.dims[1]) + uint64_t(v[1])) * uint64_t(g.dims[0]) +
+           uint64_t(v[0]);
   return true;
 }
 
@@ -43,23 +45,24 @@ inline double share(double num, double den) { return den > 0 ? num / den : 0.0; 
 
 }  // namespace
 
-Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry, const PhantomTruth& truth,
-                         const ScoreParams& params, AirwayScore* score) {
+Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry,
+                         const PhantomTruth& truth, const ScoreParams& params, AirwayScore* score) {
   AIRTREE_FAIL_IF(mask == nullptr, StatusCode::kInvalidArgument, "score: null mask");
   for (int d = 0; d < 3; ++d)
-    AIRTREE_FAIL_IF(geometry.dims[d] <= 0 || !(geometry.spacing[d] > 0), StatusCode::kInvalidArgument,
-                    "score: empty geometry");
+    AIRTREE_FAIL_IF(geometry.dims[d] <= 0 || !(geometry.spacing[d] > 0),
+                    StatusCode::kInvalidArgument, "score: empty geometry");
   double probe[3];
   const double zero[3] = {0, 0, 0};
   AIRTREE_FAIL_IF(!geometry.world_to_index(zero, probe), StatusCode::kInvalidArgument,
                   "score: singular direction matrix");
-  AIRTREE_FAIL_IF(!(params.sample_step_vox > 0 && params.sample_step_vox <= 1), StatusCode::kInvalidArgument,
-                  "score: sample_step_vox must be in (0, 1]");
-  AIRTREE_FAIL_IF(!(params.detect_share >= 0 && params.detect_share <= 1), StatusCode::kInvalidArgument,
-                  "score: detect_share must be in [0, 1]");
+  AIRTREE_FAIL_IF(!(params.sample_step_vox > 0 && params.sample_step_vox <= 1),
+                  StatusCode::kInvalidArgument, "score: sample_step_vox must be in (0, 1]");
+  AIRTREE_FAIL_IF(!(params.detect_share >= 0 && params.detect_share <= 1),
+                  StatusCode::kInvalidArgument, "score: detect_share must be in [0, 1]");
   AIRTREE_FAIL_IF(!(params.leak_distance_vox >= 0), StatusCode::kInvalidArgument,
                   "score: leak_distance_vox must be >= 0");
-  AIRTREE_FAIL_IF(truth.branches.empty(), StatusCode::kInvalidArgument, "score: truth has no branches");
+  AIRTREE_FAIL_IF(truth.branches.empty(), StatusCode::kInvalidArgument,
+                  "score: truth has no branches");
 
   try {
     AirwayScore out;
@@ -67,18 +70,21 @@ Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry, co
     std::vector<Segment> segments;
     for (const PhantomBranch& b : truth.branches) {
       AIRTREE_FAIL_IF(b.generation < 0 || b.generation > 1000 || !std::isfinite(b.radius_mm),
-                      StatusCode::kInvalidArgument, "score: branch " + std::to_string(b.id) + " is malformed");
+                      StatusCode::kInvalidArgument,
+                      "score: branch " + std::to_string(b.id) + " is malformed");
       max_gen = std::max(max_gen, b.generation);
       for (size_t s = 0; s + 1 < b.centreline_mm.size(); ++s)
         segments.push_back({b.centreline_mm[s], b.centreline_mm[s + 1], b.radius_mm, b.generation});
     }
-    AIRTREE_FAIL_IF(segments.empty(), StatusCode::kInvalidArgument, "score: truth has no centreline segment");
+    AIRTREE_FAIL_IF(segments.empty(), StatusCode::kInvalidArgument,
+                    "score: truth has no centreline segment");
     out.per_generation.resize(size_t(max_gen) + 1);
     for (int32_t g = 0; g <= max_gen; ++g) out.per_generation[size_t(g)].generation = g;
 
     // Tree length and branches: midpoint samples of equal sub-intervals, so the sampled lengths
     // add up exactly to the polyline length.
-    const double min_spacing = std::min({geometry.spacing[0], geometry.spacing[1], geometry.spacing[2]});
+    const double min_spacing =
+        std::min({geometry.spacing[0], geometry.spacing[1], geometry.spacing[2]});
     const double step = params.sample_step_vox * min_spacing;
     out.branch_inside_share.assign(truth.branches.size(), 0.0);
     for (size_t bi = 0; bi < truth.branches.size(); ++bi) {
@@ -113,14 +119,18 @@ Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry, co
     // bounds d(centre) - r -/+ half-diagonal (distance to a segment is 1-Lipschitz).
     const int64_t nx = geometry.dims[0], ny = geometry.dims[1], nz = geometry.dims[2];
     int64_t cell = 4;
-    while ((nx + cell - 1) / cell * ((ny + cell - 1) / cell) * ((nz + cell - 1) / cell) > 64 * 64 * 64) cell *= 2;
-    const int64_t cx = (nx + cell - 1) / cell, cy = (ny + cell - 1) / cell, cz = (nz + cell - 1) / cell;
+    while ((nx + cell - 1) / cell * ((ny + cell - 1) / cell) * ((nz + cell - 1) / cell) >
+           64 * 64 * 64)
+      cell *= 2;
+    const int64_t cx = (nx + cell - 1) / cell, cy = (ny + cell - 1) / cell,
+                  cz = (nz + cell - 1) / cell;
     std::vector<std::vector<int32_t>> candidates(size_t(cx * cy * cz));
     std::vector<uint8_t> built(size_t(cx * cy * cz), 0);
     const double leak_mm = params.leak_distance_vox * geometry.mean_spacing();
     auto build_cell = [&](int64_t ci, int64_t cj, int64_t ck, std::vector<int32_t>* list) {
       const double lo[3] = {double(ci * cell), double(cj * cell), double(ck * cell)};
-      const double hi[3] = {double(std::min(nx - 1, ci * cell + cell - 1)), double(std::min(ny - 1, cj * cell + cell - 1)),
+      const double hi[3] = {double(std::min(nx - 1, ci * cell + cell - 1)),
+                            double(std::min(ny - 1, cj * cell + cell - 1)),
                             double(std::min(nz - 1, ck * cell + cell - 1))};
       const double mid[3] = {0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])};
       double centre[3], corner[3];
@@ -128,7 +138,8 @@ Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry, co
       geometry.index_to_world(lo, corner);
       const double half = std::sqrt((corner[0] - centre[0]) * (corner[0] - centre[0]) +
                                     (corner[1] - centre[1]) * (corner[1] - centre[1]) +
-                                    (corner[2] - centre[2]) * (corner[2] - centre[2])) + 1e-9;
+                                    (corner[2] - centre[2]) * (corner[2] - centre[2])) +
+                          1e-9;
       double best_upper = 1e300;
       std::vector<double> dist(segments.size());
       for (size_t s = 0; s < segments.size(); ++s) {

@@ -14,8 +14,10 @@ namespace {
 void put_number(std::string* out, double v) {
   char buf[40];
   // %.10g keeps sub-micrometre precision for mm values; JSON has no NaN/Inf, write null instead.
-  if (std::isfinite(v)) std::snprintf(buf, sizeof buf, "%.10g", v);
-  else std::snprintf(buf, sizeof buf, "null");
+  if (std::isfinite(v))
+    std::snprintf(buf, sizeof buf, "%.10g", v);
+  else
+    std::snprintf(buf, sizeof buf, "null");
   out->append(buf);
 }
 
@@ -30,12 +32,15 @@ void put_array(std::string* out, const double* v, int n) {
 
 }  // namespace
 
-Status write_truth_json(const std::string& path, const PhantomTruth& truth, const VolumeGeometry& geometry) {
+Status write_truth_json(const std::string& path, const PhantomTruth& truth,
+                        const VolumeGeometry& geometry) {
   std::string s;
-  s += "{\n  \"convention\": \"LPS world mm; ijk voxel indices with voxel centres at integers, i fastest; "
+  s += "{\n  \"convention\": \"LPS world mm; ijk voxel indices with voxel centres at integers, i "
+       "fastest; "
        "k = dims[2]-1 is the most superior slice; generation 0 = trachea\",\n";
   s += "  \"geometry\": {\"dims\": ";
-  const double dims[3] = {double(geometry.dims[0]), double(geometry.dims[1]), double(geometry.dims[2])};
+  const double dims[3] = {double(geometry.dims[0]), double(geometry.dims[1]),
+                          double(geometry.dims[2])};
   put_array(&s, dims, 3);
   s += ", \"spacing\": ";
   put_array(&s, geometry.spacing, 3);

@@ -54,13 +54,13 @@ struct CarveStats {
   size_t seed_tets = 0;
   size_t boundary_tets = 0;
   size_t initial_triangles = 0;
-  size_t components = 0;           // edge-connected components of the initial reconstruction
+  size_t components = 0;  // edge-connected components of the initial reconstruction
   size_t kept_triangles = 0;
-  size_t seeds_inside_hull = 0;    // seeds located in some non-degenerate tet
-  size_t seeds_on_hull = 0;        // of those, seeds whose tet is in B (they do not join O)
-  size_t oversized_tets = 0;       // tets put in B for exceeding max_tet_radius_mm
-  size_t cavities = 0;             // unclassified sets put in B by the cavity_ratio rule
-  size_t cavity_tets = 0;          // their tetrahedra
+  size_t seeds_inside_hull = 0;  // seeds located in some non-degenerate tet
+  size_t seeds_on_hull = 0;      // of those, seeds whose tet is in B (they do not join O)
+  size_t oversized_tets = 0;     // tets put in B for exceeding max_tet_radius_mm
+  size_t cavities = 0;           // unclassified sets put in B by the cavity_ratio rule
+  size_t cavity_tets = 0;        // their tetrahedra
 };
 
 // Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk (the

@@ -4,16 +4,16 @@
 #include <cstdint>
 #include <vector>
 
-#include "airtree/points.h"
 #include "airtree/execution.h"
+#include "airtree/points.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
 namespace airtree {
 
 struct CoreFilterParams {
-  int64_t selected_count = 0;  // K; 0 = 15000 * cbrt(voxels / 80e6)
-  int directions = 100;        // D
+  int64_t selected_count = 0;   // K; 0 = 15000 * cbrt(voxels / 80e6)
+  int directions = 100;         // D
   double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
   double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
   int streak_min_count = 8;     // N: the best count must exceed this

@@ -6,8 +6,8 @@
 #include <limits>
 #include <vector>
 
-#include "airtree/points.h"
 #include "airtree/execution.h"
+#include "airtree/points.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -18,7 +18,7 @@ struct CorePointParams {
   // point. Conservative: real airway lumen is below -900 HU; partial-volume small airways
   // keep a darkest pixel well below -500 HU.
   float airway_max_hu = -500.0f;
-  bool orientations[3] = {true, true, true};  // slices perpendicular to i, j, k
+  bool orientations[3] = {true, true, true};      // slices perpendicular to i, j, k
   size_t memory_budget_bytes = size_t(64) << 20;  // for slabs and per-thread scratch
   // Upper bound on the slices perpendicular to i gathered per pass (0: as many as the budget
   // allows). Only for tests and tuning: the output does not depend on it.

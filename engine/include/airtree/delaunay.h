@@ -52,12 +52,12 @@ struct DelaunayParams {
 constexpr size_t kDelaunayBlockPoints = 80000;
 
 struct DelaunayStats {
-  size_t blocks = 0;                // Qhull calls made
-  size_t max_block_points = 0;      // largest block including its margin
-  size_t total_block_points = 0;    // sum over blocks (the margins' overhead)
-  size_t omitted_faces = 0;         // faces with tet_n = kOmittedTet
-  size_t blocks_in_flight = 0;      // blocks run at once (threads, bounded by the memory limit)
-  bool fell_back = false;           // blocks disagreed (rounding), one plain Qhull call was made
+  size_t blocks = 0;              // Qhull calls made
+  size_t max_block_points = 0;    // largest block including its margin
+  size_t total_block_points = 0;  // sum over blocks (the margins' overhead)
+  size_t omitted_faces = 0;       // faces with tet_n = kOmittedTet
+  size_t blocks_in_flight = 0;    // blocks run at once (threads, bounded by the memory limit)
+  bool fell_back = false;         // blocks disagreed (rounding), one plain Qhull call was made
 };
 
 // As above, with blocks when params.block_margin_mm > 0 (and more than one block). Progress:

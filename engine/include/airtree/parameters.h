@@ -17,17 +17,17 @@ namespace airtree {
 enum class ParamKind : unsigned char { kInteger, kReal, kBoolean };
 
 struct ParamInfo {
-  const char* name;        // e.g. "ray_length_factor"
-  const char* field;       // the struct path in ReconstructParams, e.g. "wall.ray_length_factor"
-  const char* stage;       // stage_name() of the stage it tunes, e.g. "wall_points"
+  const char* name;   // e.g. "ray_length_factor"
+  const char* field;  // the struct path in ReconstructParams, e.g. "wall.ray_length_factor"
+  const char* stage;  // stage_name() of the stage it tunes, e.g. "wall_points"
   ParamKind kind;
-  double min, max;         // accepted values: min <= v <= max (integers: whole numbers)
-  bool allows_infinity;    // +inf also accepted (stop_above_hu: the paper's full sweep)
-  const char* unit;        // "HU", "mm", "mm2", "spacings", "" ...
+  double min, max;       // accepted values: min <= v <= max (integers: whole numbers)
+  bool allows_infinity;  // +inf also accepted (stop_above_hu: the paper's full sweep)
+  const char* unit;      // "HU", "mm", "mm2", "spacings", "" ...
   // The value that restores the paper's rule for one of our additions; nullptr for the paper's
   // own parameters.
   const char* paper_value;
-  const char* help;        // one line
+  const char* help;  // one line
 };
 
 // The parameters, in pipeline order. Never null for index < parameter_count().

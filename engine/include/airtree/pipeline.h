@@ -19,8 +19,8 @@
 #include "airtree/decimate.h"
 #include "airtree/delaunay.h"
 #include "airtree/equalize.h"
-#include "airtree/manifold.h"
 #include "airtree/execution.h"
+#include "airtree/manifold.h"
 #include "airtree/mesh.h"
 #include "airtree/mesh_stats.h"
 #include "airtree/points.h"
@@ -73,17 +73,17 @@ struct ReconstructParams {
 };
 
 struct StageRecord {
-  double seconds = 0;   // wall time
+  double seconds = 0;  // wall time
   uint64_t items_in = 0;
   uint64_t items_out = 0;
 };
 
 struct ReconstructResult {
-  TriMesh mesh;                    // ijk, outward oriented, largest component (last_stage kCarve)
+  TriMesh mesh;  // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
-  ManifoldStats manifold_stats;    // what make_manifold split (carve.manifold)
-  SelfCheck check;                 // the self-check's measurements and verdict (check.ran)
+  ManifoldStats manifold_stats;  // what make_manifold split (carve.manifold)
+  SelfCheck check;               // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
@@ -116,8 +116,8 @@ struct ReconstructResult {
 // failing stage. With analyze_tree, also the statuses of analyze_tree (kNoAirway when the
 // mesh holds no branch point). A result the self-check refuses (params.check.enforce) returns kNoAirway with
 // "self-check: REASON" and keeps the mesh and result->check, so a host may still look at it.
-Status reconstruct(const VolumeView& volume, const ReconstructParams& params,
-                   const Execution& exec, ReconstructResult* result);
+Status reconstruct(const VolumeView& volume, const ReconstructParams& params, const Execution& exec,
+                   ReconstructResult* result);
 
 // A rough upper estimate of the engine's peak allocations for reconstruct() on this geometry
 // (bytes, excluding the mapped volume); used for `airtree info` and the memory limit.

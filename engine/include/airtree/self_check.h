@@ -27,9 +27,9 @@
 namespace airtree {
 
 struct SelfCheckParams {
-  bool enabled = true;      // measure (and, with enforce, refuse) every result
-  bool enforce = true;      // false: measure and report only (the CLI's --force)
-  float dark_hu = -500.0f;  // "air": the airway lumen
+  bool enabled = true;        // measure (and, with enforce, refuse) every result
+  bool enforce = true;        // false: measure and report only (the CLI's --force)
+  float dark_hu = -500.0f;    // "air": the airway lumen
   float bright_hu = -300.0f;  // "tissue": airway wall, vessels, mediastinum
   float lumen_hu = -900.0f;   // "lumen": darker than inflated parenchyma (about -850 HU)
   // The rules (0 turns a rule off). Thresholds and their measurements: README, "Self-check".
@@ -48,9 +48,10 @@ struct SelfCheckParams {
 struct IntensityClasses {
   int64_t lo[3] = {0, 0, 0};
   int64_t dims[3] = {0, 0, 0};
-  std::vector<uint8_t> bits;  // 4 voxels per byte, i fastest
+  std::vector<uint8_t> bits;                                // 4 voxels per byte, i fastest
   int at(int64_t i, int64_t j, int64_t k) const noexcept {  // indices relative to lo
-    const uint64_t v = uint64_t(i) + uint64_t(dims[0]) * (uint64_t(j) + uint64_t(dims[1]) * uint64_t(k));
+    const uint64_t v =
+        uint64_t(i) + uint64_t(dims[0]) * (uint64_t(j) + uint64_t(dims[1]) * uint64_t(k));
     return (bits[size_t(v >> 2)] >> (2 * (v & 3))) & 3;
   }
 };
@@ -67,22 +68,22 @@ Status classify_intensities(const VolumeView& volume, const std::vector<WallPoin
 struct SelfCheck {
   bool ran = false;
   bool passed = false;
-  std::string reason;             // the first failed rule, one line ("" when passed)
-  uint64_t voxels = 0;            // enclosed voxels (centres inside the surface)
-  double dark_share = 0;          // of those, darker than dark_hu
-  double lumen_share = 0;         // darker than lumen_hu
-  double bright_share = 0;        // brighter than bright_hu
-  double volume_ml = 0;           // enclosed volume (the mesh's, world)
+  std::string reason;       // the first failed rule, one line ("" when passed)
+  uint64_t voxels = 0;      // enclosed voxels (centres inside the surface)
+  double dark_share = 0;    // of those, darker than dark_hu
+  double lumen_share = 0;   // darker than lumen_hu
+  double bright_share = 0;  // brighter than bright_hu
+  double volume_ml = 0;     // enclosed volume (the mesh's, world)
   double area_mm2 = 0;
-  double surface_to_volume = 0;   // area / volume, 1/mm
-  double edge_gap_mm = 0;         // distance from the surface's bounding box to the nearest face
-  double slice_spacing_mm = 0;    // the largest spacing of the grid (thick slices)
+  double surface_to_volume = 0;  // area / volume, 1/mm
+  double edge_gap_mm = 0;        // distance from the surface's bounding box to the nearest face
+  double slice_spacing_mm = 0;   // the largest spacing of the grid (thick slices)
 };
 
 // Measures `mesh` (closed, ijk) against the classes and the geometry, and applies the rules.
 // Never fails on a valid mesh: returns kOk with out->passed telling the verdict; kInvalidArgument
 // for a triangle index out of range; kLimitExceeded when out of memory.
-Status self_check(const TriMesh& mesh, const IntensityClasses& classes, const VolumeGeometry& geometry,
-                  const SelfCheckParams& params, SelfCheck* out);
+Status self_check(const TriMesh& mesh, const IntensityClasses& classes,
+                  const VolumeGeometry& geometry, const SelfCheckParams& params, SelfCheck* out);
 
 }  // namespace airtree

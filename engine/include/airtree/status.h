@@ -35,14 +35,14 @@ struct Status {
 };
 
 // Error-path helpers for implementation files (zstd style): keep each check on one line.
-#define AIRTREE_FAIL_IF(cond, code, detail_expr)                                  \
-  do {                                                                            \
-    if (cond) return ::airtree::Status::Error((code), (detail_expr));             \
+#define AIRTREE_FAIL_IF(cond, code, detail_expr)                      \
+  do {                                                                \
+    if (cond) return ::airtree::Status::Error((code), (detail_expr)); \
   } while (0)
-#define AIRTREE_TRY(expr)                                                         \
-  do {                                                                            \
-    ::airtree::Status airtree_try_status_ = (expr);                               \
-    if (!airtree_try_status_.ok()) return airtree_try_status_;                    \
+#define AIRTREE_TRY(expr)                                      \
+  do {                                                         \
+    ::airtree::Status airtree_try_status_ = (expr);            \
+    if (!airtree_try_status_.ok()) return airtree_try_status_; \
   } while (0)
 
 }  // namespace airtree

@@ -4,17 +4,17 @@
 #include <cstdint>
 #include <vector>
 
-#include "airtree/points.h"
 #include "airtree/execution.h"
+#include "airtree/points.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
 namespace airtree {
 
 struct WallPointParams {
-  int rays = 200;          // R random unit directions per core point (uniform in physical space)
-  double ray_step = 0.5;       // marching step, in units of the mean voxel spacing
-  double ray_tolerance = 1e-3; // bisection stops below this length (mean-spacing units)
+  int rays = 200;         // R random unit directions per core point (uniform in physical space)
+  double ray_step = 0.5;  // marching step, in units of the mean voxel spacing
+  double ray_tolerance = 1e-3;  // bisection stops below this length (mean-spacing units)
   // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
   // over blocks entirely below its threshold. It never changes the output (the skipped samples
   // are provably below the threshold). 0: off, otherwise on. Off by default: on the benchmark

@@ -55,7 +55,8 @@ class AtomicFile {
 
 // Writes n bytes to path atomically (one AtomicFile: open, write, commit).
 // Returns kOk or kIoError "PATH: FORMAT: what failed: <errno text>".
-Status write_file_atomic(const std::string& path, const std::string& format, const void* data, size_t n);
+Status write_file_atomic(const std::string& path, const std::string& format, const void* data,
+                         size_t n);
 
 // Unlinks every temporary that is still live. Async-signal-safe (only unlink(2) on paths stored
 // in a fixed array): for a host's SIGINT/SIGTERM handler before it exits. The registry holds 64

@@ -22,7 +22,8 @@
 namespace airtree::io {
 
 namespace boundary_detail {
-inline Status make(StatusCode code, const std::string& context, const char* what, const char* extra) noexcept {
+inline Status make(StatusCode code, const std::string& context, const char* what,
+                   const char* extra) noexcept {
   try {
     std::string d = context;
     d += ": ";
@@ -60,8 +61,7 @@ Status guarded(const std::string& context, F&& fn, OnFailure&& on_failure = OnFa
   if (!s.ok()) {
     try {
       on_failure();
-    } catch (...) {
-    }
+    } catch (...) {}
   }
   return s;
 }

@@ -18,23 +18,23 @@
 namespace airtree::io {
 
 struct DicomSeriesInfo {
-  std::string uid;                // Series Instance UID (0020,000E), "" when absent
-  std::string modality;           // (0008,0060)
-  std::string description;        // Series Description (0008,103E)
-  std::string manufacturer;       // (0008,0070)
-  std::string transfer_syntax;    // name of the first file's transfer syntax (PS3.6 Annex A)
+  std::string uid;              // Series Instance UID (0020,000E), "" when absent
+  std::string modality;         // (0008,0060)
+  std::string description;      // Series Description (0008,103E)
+  std::string manufacturer;     // (0008,0070)
+  std::string transfer_syntax;  // name of the first file's transfer syntax (PS3.6 Annex A)
   std::string transfer_syntax_uid;
   uint64_t file_count = 0;
-  uint64_t frame_count = 0;       // slices: one per single-frame file, Number of Frames otherwise
-  bool selected = false;          // the series a read with the same options opens
+  uint64_t frame_count = 0;  // slices: one per single-frame file, Number of Frames otherwise
+  bool selected = false;     // the series a read with the same options opens
 };
 
 struct DicomSummary {
   std::vector<DicomSeriesInfo> series;  // in order of first file name
-  uint64_t localizer_count = 0;   // localizer images ignored
-  uint64_t non_image_count = 0;   // DICOM objects without Pixel Data ignored
-  uint64_t non_dicom_count = 0;   // files that are not DICOM (folders only)
-  bool from_dicomdir = false;     // the folder's DICOMDIR listed the files
+  uint64_t localizer_count = 0;         // localizer images ignored
+  uint64_t non_image_count = 0;         // DICOM objects without Pixel Data ignored
+  uint64_t non_dicom_count = 0;         // files that are not DICOM (folders only)
+  bool from_dicomdir = false;           // the folder's DICOMDIR listed the files
 };
 
 // Lists the series of a DICOM folder (or of one DICOM file) without decoding pixels, marking the

@@ -45,8 +45,8 @@ Status read_mesh_obj(const std::string& path, TriMesh* mesh);
 enum class MeshFormat { kPly, kStl, kObj };
 // Parses mesh bytes already in memory with the same rules as the readers above (`name` stands
 // for PATH in messages). The fuzzing entry point.
-Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format, const std::string& name,
-                  TriMesh* mesh);
+Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format,
+                  const std::string& name, TriMesh* mesh);
 
 }  // namespace io
 }  // namespace airtree

@@ -64,9 +64,8 @@ class VolumeFile {
   void set_contiguous(const unsigned char* base, const VolumeGeometry& g, VoxelType type,
                       bool big_endian, double slope, double intercept, std::string format);
   // Sets up a volume from one pointer per slice (each inside a mapping owned here).
-  void set_slices(std::vector<const unsigned char*> slices, const VolumeGeometry& g,
-                  VoxelType type, bool big_endian, double slope, double intercept,
-                  std::string format);
+  void set_slices(std::vector<const unsigned char*> slices, const VolumeGeometry& g, VoxelType type,
+                  bool big_endian, double slope, double intercept, std::string format);
   void add_mapping(MappedFile&& m) { mappings_.push_back(std::move(m)); }
   void add_source_path(std::string p) { sources_.push_back(std::move(p)); }
   const MappedFile& mapping(size_t i) const { return mappings_[i]; }

@@ -41,8 +41,8 @@ struct DiagnoseInputs {
   const std::vector<CorePoint>* core = nullptr;      // every core point (max_points = 0)
   const std::vector<CorePoint>* selected = nullptr;  // the K lowest-uncertainty ones
   const std::vector<CorePoint>* filtered = nullptr;
-  const std::vector<WallPoint>* wall = nullptr;      // before decimation
-  const uint8_t* mask = nullptr;                     // geometry.voxel_count() bytes; required
+  const std::vector<WallPoint>* wall = nullptr;  // before decimation
+  const uint8_t* mask = nullptr;                 // geometry.voxel_count() bytes; required
 };
 
 struct GenerationDiagnosis {

@@ -97,10 +97,11 @@ struct PhantomParams {
   bool esophagus = true;          // esophagus with an air pocket behind the trachea
   // Pulmonary vessels (40 HU): arteries beside the bronchi plus, in each lung, a vascular tree
   // from vessel_roots hilar trunks down to vessel_min_radius_mm (see the header comment).
-  bool vessels = true;            // false: no vessels at all
-  double vessel_density = 3.0;    // terminal vessels per mL of lung (0: only the beside-bronchus arteries)
+  bool vessels = true;  // false: no vessels at all
+  double vessel_density =
+      3.0;  // terminal vessels per mL of lung (0: only the beside-bronchus arteries)
   double vessel_min_radius_mm = 0.6;
-  int vessel_roots = 4;           // hilar trunks per lung
+  int vessel_roots = 4;  // hilar trunks per lung
 };
 
 // The default anatomy on a grid of the given dims: spacing = kPhantomFieldOfViewMm / dims (so it
@@ -121,8 +122,8 @@ struct PhantomBranch {
 
 // One straight vessel segment (a capsule: every point within radius_mm of segment a-b is vessel).
 struct PhantomVessel {
-  int32_t parent = -1;      // index in PhantomTruth::vessels, -1 for a trunk
-  int32_t generation = 0;   // 0 for a trunk
+  int32_t parent = -1;           // index in PhantomTruth::vessels, -1 for a trunk
+  int32_t generation = 0;        // 0 for a trunk
   bool beside_bronchus = false;  // artery running beside a bronchus (not part of a lung tree)
   double radius_mm = 0;
   std::array<double, 3> a_mm{}, b_mm{};  // proximal and distal end, world mm; a = parent's b
@@ -131,7 +132,7 @@ struct PhantomVessel {
 struct PhantomTruth {
   std::vector<PhantomBranch> branches;
   std::vector<PhantomVessel> vessels;  // empty when vessels = false; parents before children
-  std::vector<float> slice_gain;  // dims[2] gains applied (1 when gain_drift = 0)
+  std::vector<float> slice_gain;       // dims[2] gains applied (1 when gain_drift = 0)
   // The esophageal air pocket (not airway): a capsule between two points, world mm.
   bool has_esophagus_air = false;
   std::array<double, 3> esophagus_air_mm[2] = {};
@@ -146,7 +147,8 @@ Status phantom_geometry(const PhantomParams& params, VolumeGeometry* geometry);
 // The anatomy only (tree, gains, esophagus), without the voxels: cheap, for scoring a mask on the
 // phantom grid without regenerating the volume. Same result as make_phantom for the same params.
 // Statuses as phantom_geometry.
-Status make_phantom_truth(const PhantomParams& params, PhantomTruth* truth, VolumeGeometry* geometry);
+Status make_phantom_truth(const PhantomParams& params, PhantomTruth* truth,
+                          VolumeGeometry* geometry);
 
 // Generates the phantom: hu receives dims[0]*dims[1]*dims[2] int16 HU values (i fastest, resized by
 // the call; the caller owns it), geometry and truth as make_phantom_truth. Deterministic for a
@@ -163,7 +165,8 @@ Status phantom_lumen_mask(const PhantomTruth& truth, const VolumeGeometry& geome
                           std::vector<uint8_t>* mask);
 
 // World mm -> continuous ijk on geometry (convenience for the truth's centrelines).
-std::array<double, 3> phantom_to_ijk(const VolumeGeometry& geometry, const std::array<double, 3>& mm);
+std::array<double, 3> phantom_to_ijk(const VolumeGeometry& geometry,
+                                     const std::array<double, 3>& mm);
 
 // Writes the truth as JSON (the only file io of this library):
 //   {"convention": "...", "geometry": {"dims", "spacing", "origin", "direction"},

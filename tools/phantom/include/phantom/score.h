@@ -22,9 +22,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "phantom/phantom.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
+#include "phantom/phantom.h"
 
 namespace airtree {
 
@@ -38,9 +38,9 @@ struct GenerationScore {
   int32_t generation = 0;
   int64_t branch_count = 0;
   int64_t branches_detected_count = 0;
-  double length_mm = 0;           // total centreline length of this generation
-  double length_detected_mm = 0;  // the part inside the mask
-  int64_t leak_voxel_count = 0;   // leaking mask voxels nearest to a branch of this generation
+  double length_mm = 0;             // total centreline length of this generation
+  double length_detected_mm = 0;    // the part inside the mask
+  int64_t leak_voxel_count = 0;     // leaking mask voxels nearest to a branch of this generation
   double tree_length_detected = 0;  // length_detected_mm / length_mm (0 when no length)
   double branches_detected = 0;     // branches_detected_count / branch_count (0 when none)
   double leakage = 0;               // leak_voxel_count / total mask voxels (0 when mask empty)
@@ -65,7 +65,7 @@ struct AirwayScore {
 // Returns kInvalidArgument for a null mask, an empty geometry, a singular direction, parameters out
 // of range (sample_step_vox in (0, 1], detect_share in [0, 1], leak_distance_vox >= 0) or a truth
 // without branches; kLimitExceeded when an allocation fails.
-Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry, const PhantomTruth& truth,
-                         const ScoreParams& params, AirwayScore* score);
+Status score_airway_mask(const uint8_t* mask, const VolumeGeometry& geometry,
+                         const PhantomTruth& truth, const ScoreParams& params, AirwayScore* score);
 
 }  // namespace airtree
