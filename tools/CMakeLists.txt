@@ -36,8 +36,10 @@ if(AIRTREE_BUILD_TOOLS)
   add_executable(airtree-diagnose ${CMAKE_CURRENT_SOURCE_DIR}/diagnose/airtree_diagnose.cpp)
   target_link_libraries(airtree-diagnose PRIVATE airtree::engine airtree::phantom)
   airtree_warnings(airtree-diagnose)
+endif()
 
-  # Benchmarks (measure, never assert timing): tools/bench/<name>.cpp -> <name>.
+# Benchmarks (measure, never assert timing): tools/bench/<name>.cpp -> <name>.
+if(AIRTREE_BUILD_BENCHMARKS)
   file(GLOB AIRTREE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
   foreach(src ${AIRTREE_BENCH_SOURCES})
     get_filename_component(name ${src} NAME_WE)

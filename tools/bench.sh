@@ -7,7 +7,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 bash tools/deps.sh
 command -v qdelaunay >/dev/null || echo "note: qdelaunay (Debian qhull-bin) not installed; the side-by-side is skipped" >&2
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DAIRTREE_BUILD_BENCHMARKS=ON >/dev/null
 cmake --build build -j"$(nproc)" --target bench_pipeline
 ./build/tools/bench_pipeline "$@"
 
