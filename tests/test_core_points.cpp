@@ -70,16 +70,6 @@ double distance_to_axis(const CorePoint& p, const double c[3], const double d[3]
   return std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
 }
 
-bool same_points(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i)
-    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
-        a[i].uncertainty != b[i].uncertainty || a[i].threshold != b[i].threshold ||
-        a[i].size != b[i].size || a[i].orientation != b[i].orientation)
-      return false;
-  return true;
-}
-
 }  // namespace
 
 TEST_CASE("a dark disk in a brighter ring yields a core point at the disk centre") {
@@ -197,8 +187,8 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
   ps.max_slab_slices = 1;
   REQUIRE(compute_core_points(v.view, ps, Execution{}, &s).ok());
   CHECK(a.size() > 100);
-  CHECK(same_points(a, b));
-  CHECK(same_points(a, s));
+  CHECK(airtree_test::same_core_points(a, b));
+  CHECK(airtree_test::same_core_points(a, s));
   // A budget just large enough for one slice per thread also gives a slab of one slice.
   CorePointParams tiny = p1;
   tiny.memory_budget_bytes = 0;
@@ -210,7 +200,7 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
     tiny.memory_budget_bytes = budget;
     if (compute_core_points(v.view, tiny, Execution{}, &t).ok()) break;
   }
-  CHECK(same_points(a, t));
+  CHECK(airtree_test::same_core_points(a, t));
   // Canonical order.
   for (size_t i = 1; i < a.size(); ++i) {
     CHECK(a[i - 1].orientation <= a[i].orientation);
@@ -249,7 +239,7 @@ TEST_CASE("bounded output is the max_points lowest of the full output for any th
         std::vector<CorePoint> got;
         REQUIRE(compute_core_points(v.view, p, airtree_test::exec_with(threads), &got).ok());
         INFO("max_points " << m << " threads " << threads << " slab " << slab);
-        CHECK(same_points(got, expect));
+        CHECK(airtree_test::same_core_points(got, expect));
       }
     }
   }

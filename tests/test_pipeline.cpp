@@ -23,16 +23,6 @@ using namespace airtree;
 
 namespace {
 
-bool same_cores(const std::vector<CorePoint>& a, const std::vector<CorePoint>& b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i)
-    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
-        a[i].uncertainty != b[i].uncertainty || a[i].threshold != b[i].threshold ||
-        a[i].size != b[i].size || a[i].orientation != b[i].orientation)
-      return false;
-  return true;
-}
-
 bool same_walls(const std::vector<WallPoint>& a, const std::vector<WallPoint>& b) {
   if (a.size() != b.size()) return false;
   for (size_t i = 0; i < a.size(); ++i)
@@ -92,9 +82,9 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   view.slice_gain = gains.data();
   std::vector<CorePoint> core, filtered;
   REQUIRE(compute_core_points(view, params.core, exec, &core).ok());
-  CHECK(same_cores(core, r.core_points));
+  CHECK(airtree_test::same_core_points(core, r.core_points));
   REQUIRE(filter_core_points(core, g, params.filter, exec, &filtered).ok());
-  CHECK(same_cores(filtered, r.filtered_points));
+  CHECK(airtree_test::same_core_points(filtered, r.filtered_points));
   std::vector<WallPoint> wall, decimated;
   REQUIRE(compute_wall_points(view, filtered, params.wall, exec, &wall).ok());
   CHECK(same_walls(wall, r.wall_points));
@@ -148,9 +138,10 @@ TEST_CASE("last_stage stops after each stage and keeps that stage's output") {
     CHECK(r.tets.tet_count() == (last == Stage::kDelaunay ? all.tets.tet_count() : 0));
     if (last == Stage::kCorePoints) {
       // Without keep_intermediates the core points are all kept too when they are the output.
-      CHECK(same_cores(r.core_points, all.core_points));
+      CHECK(airtree_test::same_core_points(r.core_points, all.core_points));
     }
-    if (last == Stage::kFilter) CHECK(same_cores(r.filtered_points, all.filtered_points));
+    if (last == Stage::kFilter)
+      CHECK(airtree_test::same_core_points(r.filtered_points, all.filtered_points));
     if (last == Stage::kWallPoints) CHECK(same_walls(r.wall_points, all.wall_points));
     if (last == Stage::kDecimate) CHECK(same_walls(r.decimated_points, all.decimated_points));
     if (last == Stage::kDelaunay) CHECK(r.tets.tet_v == all.tets.tet_v);

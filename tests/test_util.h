@@ -7,9 +7,24 @@
 #include <cstdlib>
 #include <string>
 
+#include <vector>
+
 #include "airtree/execution.h"
+#include "airtree/points.h"
 
 namespace airtree_test {
+
+// Two core-point sets equal member by member, in order.
+inline bool same_core_points(const std::vector<airtree::CorePoint>& a,
+                             const std::vector<airtree::CorePoint>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].x != b[i].x || a[i].y != b[i].y || a[i].z != b[i].z ||
+        a[i].uncertainty != b[i].uncertainty || a[i].threshold != b[i].threshold ||
+        a[i].size != b[i].size || a[i].orientation != b[i].orientation)
+      return false;
+  return true;
+}
 
 // An Execution with the given threads, seed and progress (the stage functions' last options).
 inline airtree::Execution exec_with(int threads, uint64_t seed = 1,
