@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -29,9 +30,27 @@ int fail(const Status& s);
 // For failures writing an output: prints the detail and returns kExitFailure (exit code 3 is for
 // the input only).
 int fail_output(const Status& s);
-// Prints the one line "airtree: MESSAGE (run 'airtree help' for usage)" on stderr and returns
-// kExitUsage.
+// Prints the one line "airtree: MESSAGE (run 'airtree COMMAND --help' for usage)" on stderr
+// (COMMAND as set by set_command, else "airtree help") and returns kExitUsage.
 int usage_error(const std::string& message);
+// The command being run, for usage_error's pointer to its --help.
+void set_command(const std::string& name);
+const std::string& current_command();
+// The candidate closest to word by edit distance (insertions, deletions, substitutions and
+// transpositions of neighbours), or "" when none is close enough to be a likely misspelling.
+std::string closest_match(const std::string& word, const std::vector<std::string>& candidates);
+
+// Output paths are checked before any work (ISSUE 15): the extension must be one of `extensions`
+// (case-insensitive, e.g. {".ply", ".stl", ".obj"}; empty = any), the path must not be a folder,
+// and its folder must exist and be writable. Returns -1 when fine, else prints one line naming
+// the option and returns the exit code (2 for a wrong extension, 1 for a folder problem).
+int check_output_path(const std::string& option, const std::string& path,
+                      const std::vector<std::string>& extensions);
+// The same for a folder that the command creates (--dump DIR): DIR must be a writable folder, or
+// its nearest existing parent must be.
+int check_output_dir(const std::string& option, const std::string& dir);
+// True when path ends in ext, ignoring case.
+bool has_extension(const std::string& path, const std::string& ext);
 // A message made safe for a terminal: control characters, C1 controls and bytes that are not
 // valid UTF-8 are written as \xNN (valid UTF-8 text such as a file name stays readable).
 std::string printable(const std::string& s);
@@ -73,38 +92,83 @@ class Args {
   // Takes "--name VALUE" (or "--name=VALUE"); false when absent. *error set on a missing value.
   bool take(const std::string& name, std::string* value);
   std::vector<std::string> take_all(const std::string& name);
+  // A boolean option: "--name 0|1", "--name=0|1", or "--name" alone (= "1", the spelling 3D
+  // Slicer passes for a checked box); false when absent.
+  bool take_bool(const std::string& name, std::string* value);
   bool flag(const std::string& name);
   // The remaining arguments must be exactly the positional ones (no leftover --options).
+  // An unknown option is reported with the closest option this command asked for
+  // ("unknown option --rayss (did you mean '--rays'?)").
   bool positionals(std::vector<std::string>* out, std::string* error);
   const std::string& error() const { return error_; }
+  // True when --help or -h is among the arguments.
+  bool wants_help() const;
+  // Every option name asked for so far (take, flag), for "did you mean".
+  const std::vector<std::string>& known() const { return known_; }
 
  private:
+  void learn(const std::string& name);
   std::vector<std::string> args_;
   std::vector<bool> used_;
+  std::vector<std::string> known_;
   std::string error_;
 };
+
+// `airtree COMMAND --help`: the command's usage and options on stdout; false for a command
+// without help text.
+bool print_command_help(const std::string& command);
+// The usage line(s) of every command, for `airtree help`.
+void print_usage();
+// The names of the commands, for "did you mean".
+std::vector<std::string> command_names();
 
 bool parse_int(const std::string& s, int64_t lo, int64_t hi, int64_t* out);
 bool parse_double(const std::string& s, double* out);
 bool parse_triple(const std::string& s, double out[3]);
 
-// Progress on stderr: a live bar when stderr is a terminal, plain lines otherwise.
+// Progress on stderr, silenced by --quiet. On a terminal: a live line "[N/M] stage [bar] P %
+// elapsed" redrawn as the engine reports (at most ~20 times a second), replaced by the stage's
+// summary when it ends. Otherwise (a log file, a pipe): one line per stage when it ends, no
+// carriage returns. Stages are numbered in the order of `plan` (set_plan).
 class ProgressDisplay {
  public:
   explicit ProgressDisplay(bool quiet);
   ~ProgressDisplay();
+  ProgressDisplay(const ProgressDisplay&) = delete;
+  ProgressDisplay& operator=(const ProgressDisplay&) = delete;
+  // The stages this run goes through, in order (for "stage N of M").
+  void set_plan(const std::vector<Stage>& plan);
+  // The stage records reconstruct() fills in (ReconstructResult::stages): a stage's summary line
+  // is printed from its record as soon as the next stage reports (records are written when a
+  // stage ends).
+  void watch(const StageRecord* records) { records_ = records; }
   Progress progress();
+  // Prints the summary line of stage unless it was printed already.
   void stage_done(Stage stage, double seconds, const std::string& note);
+  // Prints the summary lines of the watched stages not yet printed (after reconstruct()).
+  void finish_watched();
   void message(const std::string& line);
+  bool quiet() const { return quiet_; }
 
  private:
   static bool callback(void* user, Stage stage, uint64_t done, uint64_t total);
+  void clear_bar();
+  std::string prefix(Stage stage) const;
+  void summary(Stage stage);
   bool quiet_;
   bool tty_;
+  double start_;
+  std::vector<Stage> plan_;
+  const StageRecord* records_ = nullptr;
+  bool printed_[int(Stage::kCount_)] = {};
   int last_stage_ = -1;
   int last_percent_ = -1;
+  double last_draw_ = 0;
   bool bar_open_ = false;
 };
+
+// The stages reconstruct() runs for these parameters, from kRead to kOutput.
+std::vector<Stage> planned_stages(const ReconstructParams& params);
 
 // Peak resident memory of this process so far, in bytes.
 uint64_t peak_rss_bytes();
@@ -125,12 +189,18 @@ int cmd_phantom(Args& args);
 int cmd_render(Args& args);
 int cmd_params(Args& args);
 int cmd_analyze(Args& args);
+// `airtree reconstruct --xml`: the 3D Slicer CLI-module description (SlicerExecutionModel).
+int print_slicer_xml();
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
 Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params,
                          AirwayTree* tree);
 // Runs reconstruct() with the tree stage on the volume named by the remaining arguments (the
 // engine options of `reconstruct` apply); -1 on success, else the exit code (error printed).
+// A missing INPUT is named as such.
+// `outputs` are the command's output paths (refused when one is the input); check_outputs runs
+// once the command line is parsed, before the input is opened (-1: go on, else the exit code).
 int reconstruct_for_tree(Args& args, bool quiet, const TreeParams& tree, ReconstructResult* result,
-                         VolumeGeometry* geometry);
+                         VolumeGeometry* geometry, const std::vector<NamedPath>& outputs,
+                         const std::function<int()>& check_outputs);
 
 }  // namespace airtree::cli

@@ -3,6 +3,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <climits>
@@ -10,6 +12,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 
 #include "airtree/io/atomic_file.h"
 #include "cli.h"
@@ -49,9 +52,128 @@ int fail_output(const Status& s) {
   return s.code == StatusCode::kLimitExceeded ? kExitLimit : kExitFailure;
 }
 
+namespace {
+std::string& command_slot() {
+  static std::string name;
+  return name;
+}
+}  // namespace
+
+void set_command(const std::string& name) { command_slot() = name; }
+const std::string& current_command() { return command_slot(); }
+
 int usage_error(const std::string& message) {
-  std::fprintf(stderr, "airtree: %s (run 'airtree help' for usage)\n", printable(message).c_str());
+  const std::string& cmd = current_command();
+  const std::string pointer = cmd.empty() ? "airtree help" : "airtree " + cmd + " --help";
+  std::fprintf(stderr, "airtree: %s (run '%s' for usage)\n", printable(message).c_str(),
+               printable(pointer).c_str());
   return kExitUsage;
+}
+
+namespace {
+// Optimal string alignment distance (Levenshtein plus transposition of neighbours).
+size_t edit_distance(const std::string& a, const std::string& b) {
+  const size_t n = a.size(), m = b.size();
+  std::vector<std::vector<size_t>> d(n + 1, std::vector<size_t>(m + 1));
+  for (size_t i = 0; i <= n; ++i) d[i][0] = i;
+  for (size_t j = 0; j <= m; ++j) d[0][j] = j;
+  for (size_t i = 1; i <= n; ++i)
+    for (size_t j = 1; j <= m; ++j) {
+      const size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  return d[n][m];
+}
+}  // namespace
+
+std::string closest_match(const std::string& word, const std::vector<std::string>& candidates) {
+  if (word.size() > 200) return std::string();
+  std::string best;
+  size_t best_d = SIZE_MAX;
+  for (const std::string& c : candidates) {
+    const size_t d = edit_distance(word, c);
+    if (d < best_d) best_d = d, best = c;
+  }
+  // Likely a misspelling: at most 2 edits, and fewer than a third of the word's letters
+  // (not counting a leading "--").
+  const size_t letters =
+      word.size() > 2 && word[0] == '-' && word[1] == '-' ? word.size() - 2 : word.size();
+  if (best_d == 0 || best_d > 2 || best_d * 3 > letters + 1) return std::string();
+  return best;
+}
+
+bool has_extension(const std::string& path, const std::string& ext) {
+  if (path.size() <= ext.size()) return false;
+  for (size_t i = 0; i < ext.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(path[path.size() - ext.size() + i])) !=
+        std::tolower(static_cast<unsigned char>(ext[i])))
+      return false;
+  const char before = path[path.size() - ext.size() - 1];
+  return before != '/';  // ".ply" alone is a hidden file without a name, not a PLY
+}
+
+namespace {
+std::string folder_of(const std::string& path) {
+  const size_t slash = path.rfind('/');
+  return slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// "" when dir is an existing folder this process may create files in, else why not.
+std::string folder_problem(const std::string& dir) {
+  struct stat st;
+  if (::stat(dir.c_str(), &st) != 0)
+    return "folder '" + dir + "' " + (errno == ENOENT ? "does not exist" : std::strerror(errno));
+  if (!S_ISDIR(st.st_mode)) return "'" + dir + "' is not a folder";
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    return "folder '" + dir + "' is not writable (" + std::strerror(errno) + ")";
+  return std::string();
+}
+
+std::string join_extensions(const std::vector<std::string>& e) {
+  std::string s;
+  for (size_t i = 0; i < e.size(); ++i)
+    s += (i == 0 ? "" : i + 1 == e.size() ? " or " : ", ") + e[i];
+  return s;
+}
+}  // namespace
+
+int check_output_path(const std::string& option, const std::string& path,
+                      const std::vector<std::string>& extensions) {
+  auto say = [&](const std::string& why, int code) {
+    std::fprintf(stderr, "airtree: %s '%s': %s\n", option.c_str(), printable(path).c_str(),
+                 printable(why).c_str());
+    return code;
+  };
+  if (path.empty()) return say("empty path", kExitUsage);
+  if (!extensions.empty()) {
+    bool ok = false;
+    for (const std::string& e : extensions) ok = ok || has_extension(path, e);
+    if (!ok) {
+      const int rc = say("must end in " + join_extensions(extensions), kExitUsage);
+      return rc;
+    }
+  }
+  struct stat st;
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+    return say("is a folder, not a file", kExitUsage);
+  const std::string why = folder_problem(folder_of(path));
+  if (!why.empty()) return say(why, kExitFailure);
+  return -1;
+}
+
+int check_output_dir(const std::string& option, const std::string& dir) {
+  std::string d = dir;
+  while (d.size() > 1 && d.back() == '/') d.pop_back();
+  struct stat st;
+  // The folder itself, or its nearest existing parent (make_dir creates the rest).
+  while (::stat(d.c_str(), &st) != 0 && errno == ENOENT && d != "." && d != "/") d = folder_of(d);
+  const std::string why = folder_problem(d);
+  if (why.empty()) return -1;
+  std::fprintf(stderr, "airtree: %s '%s': %s\n", option.c_str(), printable(dir).c_str(),
+               printable(why).c_str());
+  return kExitFailure;
 }
 
 std::string printable(const std::string& s) {
@@ -229,7 +351,20 @@ Args::Args(int argc, char** argv, int first) {
   used_.assign(args_.size(), false);
 }
 
+void Args::learn(const std::string& name) {
+  if (name.size() > 1 && name[0] == '-' &&
+      std::find(known_.begin(), known_.end(), name) == known_.end())
+    known_.push_back(name);
+}
+
+bool Args::wants_help() const {
+  for (const std::string& a : args_)
+    if (a == "--help" || a == "-h") return true;
+  return false;
+}
+
 bool Args::take(const std::string& name, std::string* value) {
+  learn(name);
   for (size_t i = 0; i < args_.size(); ++i) {
     if (used_[i]) continue;
     if (args_[i] == name) {
@@ -251,6 +386,27 @@ bool Args::take(const std::string& name, std::string* value) {
   return false;
 }
 
+bool Args::take_bool(const std::string& name, std::string* value) {
+  learn(name);
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (used_[i]) continue;
+    if (args_[i] == name) {
+      used_[i] = true;
+      const bool valued =
+          i + 1 < args_.size() && !used_[i + 1] && (args_[i + 1] == "0" || args_[i + 1] == "1");
+      *value = valued ? args_[i + 1] : "1";
+      if (valued) used_[i + 1] = true;
+      return true;
+    }
+    if (args_[i].rfind(name + "=", 0) == 0) {
+      used_[i] = true;
+      *value = args_[i].substr(name.size() + 1);
+      return true;
+    }
+  }
+  return false;
+}
+
 std::vector<std::string> Args::take_all(const std::string& name) {
   std::vector<std::string> out;
   std::string v;
@@ -259,6 +415,7 @@ std::vector<std::string> Args::take_all(const std::string& name) {
 }
 
 bool Args::flag(const std::string& name) {
+  learn(name);
   for (size_t i = 0; i < args_.size(); ++i)
     if (!used_[i] && args_[i] == name) {
       used_[i] = true;
@@ -276,6 +433,9 @@ bool Args::positionals(std::vector<std::string>* out, std::string* error) {
     if (used_[i]) continue;
     if (args_[i].size() > 1 && args_[i][0] == '-') {
       *error = "unknown option " + args_[i];
+      const std::string bare = args_[i].substr(0, args_[i].find('='));
+      const std::string near = closest_match(bare, known_);
+      if (!near.empty()) *error += " (did you mean '" + near + "'?)";
       return false;
     }
     out->push_back(args_[i]);
@@ -311,11 +471,12 @@ bool parse_triple(const std::string& s, double out[3]) {
          parse_double(s.substr(b + 1), &out[2]);
 }
 
-ProgressDisplay::ProgressDisplay(bool quiet) : quiet_(quiet), tty_(::isatty(2) != 0) {}
+ProgressDisplay::ProgressDisplay(bool quiet)
+    : quiet_(quiet), tty_(::isatty(2) != 0), start_(now_seconds()) {}
 
-ProgressDisplay::~ProgressDisplay() {
-  if (bar_open_) std::fputc('\n', stderr);
-}
+ProgressDisplay::~ProgressDisplay() { clear_bar(); }
+
+void ProgressDisplay::set_plan(const std::vector<Stage>& plan) { plan_ = plan; }
 
 Progress ProgressDisplay::progress() {
   Progress p;
@@ -324,43 +485,85 @@ Progress ProgressDisplay::progress() {
   return p;
 }
 
+std::string ProgressDisplay::prefix(Stage stage) const {
+  char buf[64];
+  const auto it = std::find(plan_.begin(), plan_.end(), stage);
+  if (it == plan_.end())
+    std::snprintf(buf, sizeof buf, "%-12s", stage_name(stage));
+  else
+    std::snprintf(buf, sizeof buf, "[%d/%d] %-12s", int(it - plan_.begin()) + 1, int(plan_.size()),
+                  stage_name(stage));
+  return buf;
+}
+
+void ProgressDisplay::clear_bar() {
+  if (!bar_open_) return;
+  std::fputs("\r\033[K", stderr);
+  std::fflush(stderr);
+  bar_open_ = false;
+}
+
+// The summary line of a watched stage, from the record reconstruct() wrote when it ended.
+void ProgressDisplay::summary(Stage stage) {
+  if (records_ == nullptr || printed_[int(stage)]) return;
+  const StageRecord& r = records_[int(stage)];
+  if (r.seconds == 0 && r.items_in == 0 && r.items_out == 0) return;  // not run (yet)
+  stage_done(stage, r.seconds, std::to_string(r.items_in) + " -> " + std::to_string(r.items_out));
+}
+
 bool ProgressDisplay::callback(void* user, Stage stage, uint64_t done, uint64_t total) {
   auto* self = static_cast<ProgressDisplay*>(user);
   if (self->quiet_) return true;
-  const int percent = total == 0 ? 100 : int(std::min<uint64_t>(100, done * 100 / total));
-  if (self->tty_) {
-    if (int(stage) != self->last_stage_ || percent != self->last_percent_) {
-      const int width = 30, filled = percent * width / 100;
-      std::fprintf(stderr, "\r%-12s [%.*s%*s] %3d%%", stage_name(stage), filled,
-                   "##############################", width - filled, "", percent);
-      std::fflush(stderr);
-      self->bar_open_ = true;
-    }
-  } else if (int(stage) != self->last_stage_) {
-    std::fprintf(stderr, "%s ...\n", stage_name(stage));
+  if (int(stage) != self->last_stage_) {
+    // A new stage: the ones before it have ended and have their records.
+    for (int s = 0; s < int(stage); ++s) self->summary(Stage(s));
+    self->last_stage_ = int(stage);
+    self->last_percent_ = -1;
   }
-  self->last_stage_ = int(stage);
+  if (!self->tty_) return true;  // logs: one line per stage, when it ends
+  const int percent = total == 0 ? 0 : int(std::min<uint64_t>(100, done * 100 / total));
+  const double now = now_seconds();
+  if (percent == self->last_percent_ && now - self->last_draw_ < 0.5) return true;
+  const int width = 30, filled = percent * width / 100;
+  std::fprintf(stderr, "\r\033[K%s [%.*s%*s] %3d %%  %.1f s", self->prefix(stage).c_str(), filled,
+               "##############################", width - filled, "", percent, now - self->start_);
+  std::fflush(stderr);
+  self->bar_open_ = true;
   self->last_percent_ = percent;
+  self->last_draw_ = now;
   return true;
 }
 
 void ProgressDisplay::stage_done(Stage stage, double seconds, const std::string& note) {
+  if (quiet_ || printed_[int(stage)]) return;
+  printed_[int(stage)] = true;
+  clear_bar();
+  std::fprintf(stderr, "%s %7.2f s  %s(elapsed %.1f s)\n", prefix(stage).c_str(), seconds,
+               note.empty() ? "" : (note + " ").c_str(), now_seconds() - start_);
+  last_percent_ = -1;
+}
+
+void ProgressDisplay::finish_watched() {
   if (quiet_) return;
-  if (bar_open_) {
-    std::fputs("\r\033[K", stderr);
-    bar_open_ = false;
-  }
-  std::fprintf(stderr, "%-12s %7.2f s  %s\n", stage_name(stage), seconds, note.c_str());
-  last_stage_ = -1;
+  for (int s = 0; s < int(Stage::kCount_); ++s) summary(Stage(s));
 }
 
 void ProgressDisplay::message(const std::string& line) {
   if (quiet_) return;
-  if (bar_open_) {
-    std::fputs("\r\033[K", stderr);
-    bar_open_ = false;
-  }
+  clear_bar();
   std::fprintf(stderr, "%s\n", line.c_str());
+}
+
+std::vector<Stage> planned_stages(const ReconstructParams& p) {
+  std::vector<Stage> plan{Stage::kRead};
+  for (int s = int(Stage::kEqualize); s <= int(p.last_stage) && s <= int(Stage::kCarve); ++s)
+    plan.push_back(Stage(s));
+  if (p.last_stage >= Stage::kCheck) {
+    if (p.check.enabled) plan.push_back(Stage::kCheck);
+    if (p.analyze_tree) plan.push_back(Stage::kTree);
+  }
+  plan.push_back(Stage::kOutput);
+  return plan;
 }
 
 uint64_t peak_rss_bytes() {

@@ -3,7 +3,9 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <cstdio>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "airtree/io/mesh_io.h"
@@ -45,8 +47,7 @@ Status tree_of_mesh_file(const std::string& in, double grid_mm, const TreeParams
 
 int cmd_analyze(Args& a) {
   std::string out, csv, vtk, v;
-  if (!a.take("-o", &out) && !a.take("--output", &out))
-    return usage_error("analyze needs -o TREE.json");
+  a.take("-o", &out) || a.take("--output", &out);
   a.take("--csv", &csv);
   a.take("--vtk", &vtk);
   const bool quiet = a.flag("--quiet");
@@ -67,6 +68,18 @@ int cmd_analyze(Args& a) {
   if (!take_double("--merge-factor", 0, 100, &tp.merge_factor))
     return usage_error("invalid value for --merge-factor: '" + v + "'");
   if (!a.error().empty()) return usage_error(a.error());
+  std::vector<NamedPath> planned{{"-o", out}};
+  if (!csv.empty()) planned.push_back({"--csv", csv});
+  if (!vtk.empty()) planned.push_back({"--vtk", vtk});
+  auto check_outputs = [&]() {
+    if (out.empty()) return usage_error("analyze: missing -o TREE.json");
+    for (const auto& [option, path, ext] :
+         {std::tuple{"-o", out, ".json"}, std::tuple{"--csv", csv, ".csv"},
+          std::tuple{"--vtk", vtk, ".vtk"}})
+      if (!path.empty())
+        if (int rc = check_output_path(option, path, {ext}); rc >= 0) return rc;
+    return -1;
+  };
 
   AirwayTree tree;
   ReconstructResult r;
@@ -84,6 +97,9 @@ int cmd_analyze(Args& a) {
   if (mesh_input) {
     std::vector<std::string> pos;
     a.positionals(&pos, &err);
+    if (int rc = check_outputs(); rc >= 0) return rc;
+    if (std::string why = output_collision({{"input", pos[0]}}, planned); !why.empty())
+      return usage_error(why);
     Status s = tree_of_mesh_file(pos[0], grid, tp, &tree);
     if (!s.ok()) return fail(s);
     if (!quiet)
@@ -91,20 +107,25 @@ int cmd_analyze(Args& a) {
                                         std::to_string(tree.branches.size()) + " branches");
   } else {
     VolumeGeometry g;
-    if (int rc = reconstruct_for_tree(a, quiet, tp, &r, &g); rc >= 0) return rc;
+    // Usage first (a missing INPUT, an unknown option), then the outputs, then the work.
+    if (int rc = reconstruct_for_tree(a, quiet, tp, &r, &g, planned, check_outputs); rc >= 0)
+      return rc;
     tree = std::move(r.tree);
   }
-  std::vector<std::string> written;
-  for (const auto& [path, write] :
-       {std::pair{out, &io::write_tree_json}, std::pair{csv, &io::write_tree_csv},
-        std::pair{vtk, &io::write_tree_vtk}}) {
+  // The tree JSON first (when it fails nothing is kept); a failing CSV or VTK is named on its
+  // own line and the rest stays (exit 1).
+  if (Status s = io::write_tree_json(out, tree); !s.ok()) return fail_output(s);
+  std::string written = out;
+  int rc = kExitOk;
+  for (const auto& [option, path, write] : {std::tuple{"--csv", csv, &io::write_tree_csv},
+                                            std::tuple{"--vtk", vtk, &io::write_tree_vtk}}) {
     if (path.empty()) continue;
-    Status s = write(path, tree);
-    if (!s.ok()) {
-      for (const std::string& p : written) ::unlink(p.c_str());
-      return fail_output(s);
+    if (Status s = write(path, tree); !s.ok()) {
+      std::fprintf(stderr, "airtree: %s not written: %s\n", option, printable(s.detail).c_str());
+      rc = kExitFailure;
+    } else {
+      written += ", " + path;
     }
-    written.push_back(path);
   }
   if (!quiet) {
     std::string gc;
@@ -113,8 +134,9 @@ int cmd_analyze(Args& a) {
     ProgressDisplay(false).message("tree: " + std::to_string(tree.branches.size()) +
                                    " branches (per generation " + gc + "), total length " +
                                    std::to_string(int(tree.total_length_mm + 0.5)) + " mm");
+    ProgressDisplay(false).message("wrote " + written);
   }
-  return kExitOk;
+  return rc;
 }
 
 }  // namespace airtree::cli

@@ -22,7 +22,8 @@ int cmd_info(Args& args) {
   if (!parse_input_options(args, &in, &err)) return usage_error(err);
   std::vector<std::string> pos;
   if (!args.positionals(&pos, &err)) return usage_error(err);
-  if (pos.size() != 1) return usage_error("info takes exactly one INPUT");
+  if (pos.empty()) return usage_error("info: missing INPUT");
+  if (pos.size() != 1) return usage_error("info: one INPUT expected, also got '" + pos[1] + "'");
 
   io::ReadOptions ro;
   ro.dicom_series = series;

@@ -48,7 +48,12 @@ int cmd_phantom(Args& a) {
   std::vector<std::string> pos;
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
-  if (pos.size() != 1) return usage_error("phantom takes exactly one OUT.nii[.gz]");
+  if (pos.empty()) return usage_error("phantom: missing OUT.nii[.gz]");
+  if (pos.size() != 1)
+    return usage_error("phantom: one OUT.nii[.gz] expected, also got '" + pos[1] + "'");
+  if (int rc = check_output_path("OUT", pos[0], {".nii", ".nii.gz"}); rc >= 0) return rc;
+  if (!truth_path.empty())
+    if (int rc = check_output_path("--truth", truth_path, {".json"}); rc >= 0) return rc;
   if (!truth_path.empty())
     if (std::string why = output_collision({}, {{"OUT", pos[0]}, {"--truth", truth_path}});
         !why.empty())
@@ -62,14 +67,19 @@ int cmd_phantom(Args& a) {
   OutputSet outputs;
   if (!(s = io::write_nifti(pos[0], g, VoxelType::kI16, hu.data())).ok()) return fail_output(s);
   outputs.add(pos[0]);
+  int rc = kExitOk;
   if (!truth_path.empty() && !(s = write_truth_json(truth_path, truth, g)).ok()) {
-    outputs.discard();
-    return fail_output(s);
+    // The volume stays: only the truth failed (one line naming it, exit 1).
+    std::fprintf(stderr, "airtree: --truth not written: %s\n", printable(s.detail).c_str());
+    rc = kExitFailure;
   }
   std::fprintf(stderr, "phantom: %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, %zu branches\n",
                (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2], g.spacing[0],
                g.spacing[1], g.spacing[2], truth.branches.size());
-  return kExitOk;
+  std::fprintf(stderr, "wrote %s%s%s\n", pos[0].c_str(),
+               rc == kExitOk && !truth_path.empty() ? ", " : "",
+               rc == kExitOk ? truth_path.c_str() : "");
+  return rc;
 }
 
 }  // namespace airtree::cli

@@ -11,6 +11,7 @@
 #include <limits>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "airtree/io/atomic_file.h"
@@ -35,6 +36,7 @@ struct EngineOptions {
   Execution exec;
   InputOptions input_options;
   std::string input;
+  std::string series;
 };
 
 // CLI spellings renamed when every parameter got one name (parameters.h): a user of an old
@@ -67,7 +69,7 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     o->exec.seed = uint64_t(n);
   }
   if (a.take("--threads", &v)) {
-    if (!parse_int(v, 1, 256, &n)) return bad("--threads");
+    if (!parse_int(v, 0, 256, &n)) return bad("--threads");  // 0: every core (the default)
     o->exec.threads = int(n);
   }
   // Every method parameter under its one name: --name VALUE, booleans also --no-name.
@@ -79,7 +81,7 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     bool given = false;
     if (info.kind == ParamKind::kBoolean && a.flag("--no-" + flag.substr(2))) {
       d = 0, given = true;
-    } else if (a.take(flag, &v)) {
+    } else if (info.kind == ParamKind::kBoolean ? a.take_bool(flag, &v) : a.take(flag, &v)) {
       given = true;
       if (info.allows_infinity && (v == "inf" || v == "off"))
         d = std::numeric_limits<double>::infinity();
@@ -102,27 +104,42 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   return true;
 }
 
-// Parses the options, refuses outputs that collide with each other or with the input, opens
-// the input, and charges an inflated copy of it to --memory-mb. Returns -1 when the command may
-// go on, else the exit code. `outputs` are the command's output paths, named by their option.
-int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std::string>* rest,
-               const std::vector<NamedPath>& outputs) {
+// Parses the input and engine options and the one INPUT (named "missing INPUT" when absent).
+// Returns -1 when the command may go on, else the exit code (the message printed).
+int parse_command(Args& a, EngineOptions* o) {
   std::string err;
   if (!parse_input_options(a, &o->input_options, &err)) return usage_error(err);
-  std::string series;
-  a.take("--series", &series);  // DICOM folder: Series Instance UID to read
+  a.take("--series", &o->series);  // DICOM folder: Series Instance UID to read
   if (!parse_engine_options(a, o, &err)) return usage_error(err);
-  if (!a.positionals(rest, &err)) {
-    const std::string bad = err.rfind("unknown option ", 0) == 0 ? err.substr(15) : "";
-    if (const char* now = renamed_flag(bad)) err += " (renamed " + std::string(now) + ")";
+  std::vector<std::string> rest;
+  if (!a.positionals(&rest, &err)) {
+    const std::string prefix = "unknown option ";
+    if (err.rfind(prefix, 0) == 0) {
+      const std::string bad =
+          err.substr(prefix.size(), err.find(' ', prefix.size()) - prefix.size());
+      if (const char* now = renamed_flag(bad))
+        err = prefix + bad + " (renamed " + std::string(now) + ")";
+    }
     return usage_error(err);
   }
-  if (rest->size() != 1) return usage_error("expected exactly one INPUT");
-  o->input = (*rest)[0];
+  const std::string& cmd = current_command();
+  if (rest.empty()) return usage_error(cmd + ": missing INPUT");
+  if (rest.size() > 1) {
+    std::string extra;
+    for (size_t i = 1; i < rest.size(); ++i) extra += (i > 1 ? " " : "") + ("'" + rest[i] + "'");
+    return usage_error(cmd + ": one INPUT expected, also got " + extra);
+  }
+  o->input = rest[0];
+  return -1;
+}
+
+// After parse_command and the output checks: refuses outputs that collide with each other or
+// with the input, opens the input, and charges an inflated copy of it to --memory-mb.
+int open_input(EngineOptions* o, io::VolumeFile* file, const std::vector<NamedPath>& outputs) {
   if (std::string why = output_collision({{"input", o->input}}, outputs); !why.empty())
     return usage_error(why);
   io::ReadOptions ro;
-  ro.dicom_series = series;
+  ro.dicom_series = o->series;
   ro.allow_external_data = o->input_options.allow_external_data;
   const uint64_t limit = o->input_options.memory_limit_bytes;
   if (limit != 0) ro.max_inflated_bytes = limit;
@@ -235,17 +252,84 @@ Status write_text_file(const std::string& path, const std::string& text) {
   return io::write_file_atomic(path, "json", text.data(), text.size());
 }
 
-std::string count_note(uint64_t in, uint64_t out, const char* what) {
-  return std::to_string(in) + " -> " + std::to_string(out) + " " + what;
+// The intensities of the input, sampled on a grid of at most about a million voxels, for the
+// hint that comes with "no airway" (exit 4). Taken while the voxels are mapped: in the
+// volume_done callback (just before the CLI unmaps them) or at the failure, whichever is first.
+struct HuSample {
+  bool taken = false;
+  uint64_t count = 0;
+  float min = 0, max = 0, p1 = 0, p99 = 0;
+};
+
+HuSample sample_hu(const VolumeView& v) {
+  HuSample h;
+  h.taken = true;
+  const int64_t* d = v.geometry.dims;
+  if (v.slices == nullptr || d[0] <= 0 || d[1] <= 0 || d[2] <= 0) return h;
+  const double voxels = double(d[0]) * double(d[1]) * double(d[2]);
+  const int64_t step = std::max<int64_t>(1, int64_t(std::ceil(std::cbrt(voxels / 1e6))));
+  std::vector<float> values;
+  for (int64_t k = step / 2 % d[2]; k < d[2]; k += step)
+    for (int64_t j = step / 2 % d[1]; j < d[1]; j += step)
+      for (int64_t i = step / 2 % d[0]; i < d[0]; i += step) {
+        const float x = v.hu(i, j, k);
+        if (std::isfinite(x)) values.push_back(x);
+      }
+  if (values.empty()) return h;
+  h.count = values.size();
+  auto at = [&](double q) {
+    const size_t n = size_t(q * double(values.size() - 1));
+    std::nth_element(values.begin(), values.begin() + std::ptrdiff_t(n), values.end());
+    return values[n];
+  };
+  h.min = *std::min_element(values.begin(), values.end());
+  h.max = *std::max_element(values.begin(), values.end());
+  h.p1 = at(0.01);
+  h.p99 = at(0.99);
+  return h;
 }
 
-// Prints the stages that ran, as reconstruct() recorded them.
-void show_stages(ProgressDisplay& display, const ReconstructResult& r) {
-  for (int i = int(Stage::kEqualize); i <= int(Stage::kTree); ++i) {
-    const StageRecord& st = r.stages[i];
-    if (st.seconds == 0 && st.items_in == 0) continue;
-    display.stage_done(Stage(i), st.seconds, count_note(st.items_in, st.items_out, ""));
+// The volume_done callback's state: the input file and the sample taken before unmapping it.
+struct VolumeHolder {
+  io::VolumeFile* file = nullptr;
+  HuSample sample;
+  static void done(void* user) {
+    auto* self = static_cast<VolumeHolder*>(user);
+    if (!self->sample.taken) self->sample = sample_hu(self->file->view());
+    self->file->release_voxels();
   }
+};
+
+// The hint appended to a "no airway" message (exit 4), on the same line: the README promises
+// one line per error, and scripts read that line. Says what intensities the volume holds,
+// whether they look like CT in HU at all, and which options help.
+std::string no_airway_hint(const Status& s, const HuSample& h, bool self_check) {
+  char range[160] = "";
+  if (h.count > 0)
+    std::snprintf(range, sizeof range, "HU seen %.0f to %.0f, 1st-99th percentile %.0f to %.0f",
+                  double(h.min), double(h.max), double(h.p1), double(h.p99));
+  std::string hint = " (hint: ";
+  if (h.count > 0 && h.min > -500)
+    hint += std::string(range) +
+            ": the volume does not look like CT in HU (air is about -1000, and nothing here is "
+            "below -500; check the file's rescale slope and intercept), ";
+  else if (h.count > 0)
+    hint += std::string(range) + "; ";
+  hint += "--seed-point X,Y,Z (LPS mm) puts seeds in the trachea, --airway-max-hu N (default " +
+          std::to_string(int(CorePointParams{}.airway_max_hu)) + ") changes what counts as lumen";
+  if (self_check && s.detail.rfind("self-check:", 0) == 0)
+    hint += ", --force writes the refused result anyway";
+  return hint + ")";
+}
+
+// A failed reconstruct(): its one line, with the hint when no airway was found.
+int fail_reconstruct(const Status& s, const VolumeView& v, VolumeHolder* holder) {
+  if (s.code != StatusCode::kNoAirway) return fail(s);
+  if (!holder->sample.taken) holder->sample = sample_hu(v);
+  Status with_hint = s;
+  with_hint.detail = (s.detail.empty() ? std::string("no airway found") : s.detail) +
+                     no_airway_hint(s, holder->sample, true);
+  return fail(with_hint);
 }
 
 enum class MaskFormat { kNone, kNifti, kNrrd, kSegmentation, kMetaImage };
@@ -297,63 +381,79 @@ std::string check_line(const SelfCheck& c) {
 
 }  // namespace
 
+const std::vector<std::string> kMeshExtensions = {".ply", ".stl", ".obj"};
+const std::vector<std::string> kMaskExtensions = {".nii",      ".nii.gz", ".nrrd",
+                                                  ".seg.nrrd", ".mha",    ".mhd"};
+
 int cmd_core_points(Args& a) {
   std::string out;
-  if (!a.take("-o", &out) && !a.take("--output", &out))
-    return usage_error("core-points needs -o CORE.ply");
+  a.take("-o", &out) || a.take("--output", &out);
   const bool quiet = a.flag("--quiet");
   EngineOptions o;
+  if (int rc = parse_command(a, &o); rc >= 0) return rc;
+  if (out.empty()) return usage_error("core-points: missing -o CORE.ply");
+  if (int rc = check_output_path("-o", out, {".ply"}); rc >= 0) return rc;
   io::VolumeFile file;
-  std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest, {{"-o", out}}); rc >= 0) return rc;
-  ProgressDisplay display(quiet);
+  if (int rc = open_input(&o, &file, {{"-o", out}}); rc >= 0) return rc;
   o.params.last_stage = Stage::kCorePoints;
-  o.exec.progress = display.progress();
   ReconstructResult r;
+  ProgressDisplay display(quiet);
+  display.set_plan(planned_stages(o.params));
+  display.watch(r.stages);
+  o.exec.progress = display.progress();
+  VolumeHolder holder{&file, {}};
   const Status s = reconstruct(file.view(), o.params, o.exec, &r);
-  show_stages(display, r);
-  if (!s.ok()) return fail(s);
+  display.finish_watched();
+  if (!s.ok()) return fail_reconstruct(s, file.view(), &holder);
   const Status w = io::write_core_points_ply(out, r.core_points);
   if (!w.ok()) return fail_output(w);
+  display.message("wrote " + out + " (" + std::to_string(r.core_points.size()) + " core points)");
   return kExitOk;
 }
 
 int cmd_wall_points(Args& a) {
   std::string out, filtered_out;
-  if (!a.take("-o", &out) && !a.take("--output", &out))
-    return usage_error("wall-points needs -o WALL.ply");
+  a.take("-o", &out) || a.take("--output", &out);
   a.take("--filtered", &filtered_out);
   const bool quiet = a.flag("--quiet");
   EngineOptions o;
+  if (int rc = parse_command(a, &o); rc >= 0) return rc;
+  if (out.empty()) return usage_error("wall-points: missing -o WALL.ply");
+  if (int rc = check_output_path("-o", out, {".ply"}); rc >= 0) return rc;
+  if (!filtered_out.empty())
+    if (int rc = check_output_path("--filtered", filtered_out, {".ply"}); rc >= 0) return rc;
   io::VolumeFile file;
-  std::vector<std::string> rest;
   std::vector<NamedPath> planned{{"-o", out}};
   if (!filtered_out.empty()) planned.push_back({"--filtered", filtered_out});
-  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
-  ProgressDisplay display(quiet);
+  if (int rc = open_input(&o, &file, planned); rc >= 0) return rc;
   // reconstruct() stopped after decimation: the same stages and seeds as a full run.
   o.params.last_stage = Stage::kDecimate;
   o.params.keep_intermediates = !filtered_out.empty();
-  o.exec.progress = display.progress();
   ReconstructResult r;
+  ProgressDisplay display(quiet);
+  display.set_plan(planned_stages(o.params));
+  display.watch(r.stages);
+  o.exec.progress = display.progress();
+  VolumeHolder holder{&file, {}};
   Status s = reconstruct(file.view(), o.params, o.exec, &r);
-  show_stages(display, r);
-  if (!s.ok()) return fail(s);
+  display.finish_watched();
+  if (!s.ok()) return fail_reconstruct(s, file.view(), &holder);
   OutputSet outputs;
   if (!(s = io::write_wall_points_ply(out, r.decimated_points)).ok()) return fail_output(s);
   outputs.add(out);
+  int rc = kExitOk;
   if (!filtered_out.empty() &&
-      !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
-    outputs.discard();
-    return fail_output(s);
-  }
-  return kExitOk;
+      !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok())
+    rc = fail_output(s);  // the wall points stay: only this output failed
+  display.message("wrote " + out +
+                  (rc == kExitOk && !filtered_out.empty() ? ", " + filtered_out : ""));
+  return rc;
 }
 
 int cmd_reconstruct(Args& a) {
+  if (a.flag("--xml")) return print_slicer_xml();
   std::string out, space = "world", mask_path, report_path, dump_dir, seed_space = "world";
-  if (!a.take("-o", &out) && !a.take("--output", &out))
-    return usage_error("reconstruct needs -o MESH.{ply,stl,obj}");
+  a.take("-o", &out) || a.take("--output", &out);
   a.take("--space", &space);
   a.take("--mask", &mask_path);
   a.take("--report", &report_path);
@@ -365,22 +465,32 @@ int cmd_reconstruct(Args& a) {
   a.take("--tree-vtk", &tree_vtk);
   const std::vector<std::string> seed_points = a.take_all("--seed-point");
   const bool quiet = a.flag("--quiet");
-  const bool force = a.flag("--force");
+  std::string force_value;
+  const bool force = a.take_bool("--force", &force_value) && force_value != "0";
+  EngineOptions o;
+  if (int rc = parse_command(a, &o); rc >= 0) return rc;
+  if (out.empty()) return usage_error("reconstruct: missing -o MESH.{ply,stl,obj}");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
   if (seed_space != "world" && seed_space != "ijk")
     return usage_error("--seed-space must be world or ijk");
   io::MeshSpace mesh_space = space == "world" ? io::MeshSpace::kWorld : io::MeshSpace::kIjk;
-  {
-    // Refuse an unsupported mesh extension before any work is done.
-    const std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
-    if (ext != ".ply" && ext != ".stl" && ext != ".obj")
-      return usage_error("-o must end in .ply, .stl or .obj");
-  }
-  if (!mask_path.empty() && mask_format(mask_path) == MaskFormat::kNone)
-    return usage_error("--mask must end in .nii, .nii.gz, .nrrd, .seg.nrrd, .mha or .mhd");
-  EngineOptions o;
+  // Every output path is checked before any work is done (extension, folder).
+  struct Planned {
+    const char* option;
+    const std::string& path;
+    std::vector<std::string> extensions;
+  };
+  const Planned checks[] = {
+      {"-o", out, kMeshExtensions},         {"--mask", mask_path, kMaskExtensions},
+      {"--report", report_path, {".json"}}, {"--tree", tree_path, {".json"}},
+      {"--tree-csv", tree_csv, {".csv"}},   {"--tree-vtk", tree_vtk, {".vtk"}},
+  };
+  for (const Planned& c : checks)
+    if (!c.path.empty())
+      if (int rc = check_output_path(c.option, c.path, c.extensions); rc >= 0) return rc;
+  if (!dump_dir.empty())
+    if (int rc = check_output_dir("--dump", dump_dir); rc >= 0) return rc;
   io::VolumeFile file;
-  std::vector<std::string> rest;
   std::vector<NamedPath> planned{{"-o", out}};
   if (!mask_path.empty()) planned.push_back({"--mask", mask_path});
   if (!report_path.empty()) planned.push_back({"--report", report_path});
@@ -389,7 +499,7 @@ int cmd_reconstruct(Args& a) {
   if (!tree_vtk.empty()) planned.push_back({"--tree-vtk", tree_vtk});
   add_dump_outputs(dump_dir, &planned);
   const double t_read = now_seconds();
-  if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
+  if (int rc = open_input(&o, &file, planned); rc >= 0) return rc;
   const double read_seconds = now_seconds() - t_read;
   const VolumeView& view = file.view();
   const VolumeGeometry& g = view.geometry;
@@ -409,70 +519,81 @@ int cmd_reconstruct(Args& a) {
   o.params.analyze_tree = !tree_path.empty() || !tree_csv.empty() || !tree_vtk.empty();
   // Once the wall points are cast the voxels are no longer needed (outputs use the geometry
   // only): unmapping them before the Delaunay stage lowers the run's peak memory by the volume.
-  o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
-  o.params.volume_done_user = &file;
+  VolumeHolder holder{&file, {}};
+  o.params.volume_done = &VolumeHolder::done;
+  o.params.volume_done_user = &holder;
+  ReconstructResult r;
   ProgressDisplay display(quiet);
+  display.set_plan(planned_stages(o.params));
+  display.watch(r.stages);
   o.exec.progress = display.progress();
   if (force) o.params.check.enforce = false;  // a failed self-check becomes a warning
   display.stage_done(Stage::kRead, read_seconds,
                      std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
                          std::to_string(g.dims[2]) + " " + file.format());
-  ReconstructResult r;
   Status s = reconstruct(view, o.params, o.exec, &r);
   const StageRecord* st = r.stages;
-  show_stages(display, r);
+  display.finish_watched();
   if (r.check.ran) display.message(check_line(r.check));
-  if (!s.ok()) return fail(s);
+  if (!s.ok()) return fail_reconstruct(s, view, &holder);
   if (r.check.ran && !r.check.passed)
     std::fprintf(stderr, "airtree: warning: self-check: %s (written anyway: --force)\n",
                  r.check.reason.c_str());
 
+  // The mesh first: when it fails nothing is kept (exit 1). A secondary output that fails
+  // (mask, tree files, dump, report) is named on its own line and the rest is still written:
+  // exit 1, the mesh and the other outputs stay.
   OutputSet outputs;
   const double t_out = now_seconds();
   if (!(s = io::write_mesh(out, r.mesh, g, mesh_space)).ok()) return fail_output(s);
   outputs.add(out);
+  std::vector<std::string> written{out + " (mesh)"};
+  int rc = kExitOk;
+  auto secondary = [&](const char* option, const std::string& path, const Status& ws,
+                       const char* what) {
+    if (ws.ok()) {
+      outputs.add(path);
+      written.push_back(path + " (" + what + ")");
+      return;
+    }
+    std::fprintf(stderr, "airtree: %s not written: %s\n", option, printable(ws.detail).c_str());
+    rc = kExitFailure;
+  };
   if (!mask_path.empty()) {
     std::vector<uint8_t> mask;
-    if (!(s = rasterize_mesh(r.mesh, g, &mask)).ok() ||
-        !(s = write_mask(mask_path, g, mask)).ok()) {
-      outputs.discard();
-      return fail_output(s);
-    }
-    outputs.add(mask_path);
+    Status ms = rasterize_mesh(r.mesh, g, &mask);
+    if (ms.ok()) ms = write_mask(mask_path, g, mask);
+    secondary("--mask", mask_path, ms, "mask");
   }
   if (o.params.analyze_tree) {
-    for (const auto& [path, write] :
-         {std::pair{tree_path, &io::write_tree_json}, std::pair{tree_csv, &io::write_tree_csv},
-          std::pair{tree_vtk, &io::write_tree_vtk}}) {
+    for (const auto& [option, path, write] :
+         {std::tuple{"--tree", tree_path, &io::write_tree_json},
+          std::tuple{"--tree-csv", tree_csv, &io::write_tree_csv},
+          std::tuple{"--tree-vtk", tree_vtk, &io::write_tree_vtk}}) {
       if (path.empty()) continue;
-      if (!(s = write(path, r.tree)).ok()) {
-        outputs.discard();
-        return fail_output(s);
-      }
-      outputs.add(path);
+      secondary(option, path, write(path, r.tree), "tree");
     }
   }
   if (!dump_dir.empty()) {
     std::string err;
     if (!make_dir(dump_dir, &err)) {
-      outputs.discard();
-      return fail_output(Status::Error(StatusCode::kIoError, err));
+      secondary("--dump", dump_dir, Status::Error(StatusCode::kIoError, err), "");
+    } else {
+      std::vector<WallPoint> seeds;
+      for (size_t i = 0; i + 2 < r.seeds_ijk.size(); i += 3)
+        seeds.push_back({r.seeds_ijk[i], r.seeds_ijk[i + 1], r.seeds_ijk[i + 2], 0.0f});
+      const std::string d = dump_dir + "/";
+      secondary("--dump", d + "core.ply", io::write_core_points_ply(d + "core.ply", r.core_points),
+                "core points");
+      secondary("--dump", d + "filtered.ply",
+                io::write_core_points_ply(d + "filtered.ply", r.filtered_points), "filtered");
+      secondary("--dump", d + "wall.ply", io::write_wall_points_ply(d + "wall.ply", r.wall_points),
+                "wall points");
+      secondary("--dump", d + "decimated.ply",
+                io::write_wall_points_ply(d + "decimated.ply", r.decimated_points), "decimated");
+      secondary("--dump", d + "seeds.ply", io::write_wall_points_ply(d + "seeds.ply", seeds),
+                "seeds");
     }
-    std::vector<WallPoint> seeds;
-    for (size_t i = 0; i + 2 < r.seeds_ijk.size(); i += 3)
-      seeds.push_back({r.seeds_ijk[i], r.seeds_ijk[i + 1], r.seeds_ijk[i + 2], 0.0f});
-    const std::string d = dump_dir + "/";
-    Status ws;
-    if (!(ws = io::write_core_points_ply(d + "core.ply", r.core_points)).ok() ||
-        !(ws = io::write_core_points_ply(d + "filtered.ply", r.filtered_points)).ok() ||
-        !(ws = io::write_wall_points_ply(d + "wall.ply", r.wall_points)).ok() ||
-        !(ws = io::write_wall_points_ply(d + "decimated.ply", r.decimated_points)).ok() ||
-        !(ws = io::write_wall_points_ply(d + "seeds.ply", seeds)).ok()) {
-      outputs.discard();
-      return fail_output(ws);
-    }
-    for (const char* n : {"core.ply", "filtered.ply", "wall.ply", "decimated.ply", "seeds.ply"})
-      outputs.add(d + n);
   }
   const double output_seconds = now_seconds() - t_out;
   display.stage_done(Stage::kOutput, output_seconds, out);
@@ -618,30 +739,35 @@ int cmd_reconstruct(Args& a) {
           .end_object();
     }
     w.end_object();
-    if (!(s = write_text_file(report_path, w.str())).ok()) {
-      outputs.discard();
-      return fail_output(s);
-    }
+    secondary("--report", report_path, write_text_file(report_path, w.str()), "report");
   }
-  return kExitOk;
+  std::string list;
+  for (size_t i = 0; i < written.size(); ++i) list += (i ? ", " : "") + written[i];
+  display.message("wrote " + list);
+  return rc;
 }
 
 int reconstruct_for_tree(Args& a, bool quiet, const TreeParams& tree, ReconstructResult* r,
-                         VolumeGeometry* g) {
+                         VolumeGeometry* g, const std::vector<NamedPath>& outputs,
+                         const std::function<int()>& check_outputs) {
   EngineOptions o;
+  if (int rc = parse_command(a, &o); rc >= 0) return rc;
+  if (int rc = check_outputs(); rc >= 0) return rc;
   io::VolumeFile file;
-  std::vector<std::string> rest;
-  if (int rc = open_input(a, &o, &file, &rest, {}); rc >= 0) return rc;
+  if (int rc = open_input(&o, &file, outputs); rc >= 0) return rc;
   *g = file.view().geometry;
   o.params.analyze_tree = true;
   o.params.tree = tree;
-  o.params.volume_done = [](void* f) { static_cast<io::VolumeFile*>(f)->release_voxels(); };
-  o.params.volume_done_user = &file;
+  VolumeHolder holder{&file, {}};
+  o.params.volume_done = &VolumeHolder::done;
+  o.params.volume_done_user = &holder;
   ProgressDisplay display(quiet);
+  display.set_plan(planned_stages(o.params));
+  display.watch(r->stages);
   o.exec.progress = display.progress();
   Status s = reconstruct(file.view(), o.params, o.exec, r);
-  show_stages(display, *r);
-  if (!s.ok()) return fail(s);
+  display.finish_watched();
+  if (!s.ok()) return fail_reconstruct(s, file.view(), &holder);
   return -1;
 }
 

@@ -178,7 +178,7 @@ void draw_tree(const AirwayTree& tree, const double ax[3], const double ay[3], c
 
 int cmd_render(Args& a) {
   std::string out, v;
-  if (!a.take("-o", &out)) return usage_error("render needs -o OUT.png");
+  a.take("-o", &out) || a.take("--output", &out);
   int64_t size = 600;
   if (a.take("--size", &v) && !parse_int(v, 64, 4096, &size))
     return usage_error("invalid --size '" + v + "'");
@@ -186,15 +186,17 @@ int cmd_render(Args& a) {
   std::vector<std::string> pos;
   std::string err;
   if (!a.positionals(&pos, &err)) return usage_error(err);
-  if (pos.size() != 1) return usage_error("render takes exactly one MESH");
+  if (pos.empty()) return usage_error("render: missing MESH");
+  if (pos.size() != 1) return usage_error("render: one MESH expected, also got '" + pos[1] + "'");
+  if (out.empty()) return usage_error("render: missing -o VIEWS.png");
+  if (int rc = check_output_path("-o", out, {".png"}); rc >= 0) return rc;
   if (std::string why = output_collision({{"input", pos[0]}}, {{"-o", out}}); !why.empty())
     return usage_error(why);
   TriMesh m;
   const std::string& in = pos[0];
-  const std::string ext = in.size() >= 4 ? in.substr(in.size() - 4) : "";
-  Status s = ext == ".stl"   ? io::read_mesh_stl(in, &m)
-             : ext == ".obj" ? io::read_mesh_obj(in, &m)
-                             : io::read_mesh_ply(in, &m);
+  Status s = has_extension(in, ".stl")   ? io::read_mesh_stl(in, &m)
+             : has_extension(in, ".obj") ? io::read_mesh_obj(in, &m)
+                                         : io::read_mesh_ply(in, &m);
   if (!s.ok()) return fail(s);
   if (m.triangle_count() == 0)
     return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));
