@@ -100,7 +100,7 @@ one_line() {  # one_line NAME FILE: stderr is exactly one line
 "$bin" 2>"$tmp/err"; check "no command: usage" 2 $?; one_line "no command: one line" "$tmp/err"
 "$bin" reconstruct 2>"$tmp/err"; one_line "missing -o: one line" "$tmp/err"
 "$bin" info a.nii --bogus 2>"$tmp/err"; one_line "unknown option: one line" "$tmp/err"
-expect_line "usage hint on the same line" "$tmp/err" "unknown option --bogus \(run 'airtree help' for usage\)$"
+expect_line "usage hint on the same line" "$tmp/err" "unknown option --bogus \(run 'airtree info --help' for usage\)$"
 
 # 1. A FIFO is refused at once (exit 3), as the input and as a detached data file.
 mkfifo "$tmp/fifo.nii"
@@ -173,17 +173,22 @@ for spec in INT:130 TERM:143 HUP:129; do
 done
 
 # 6. Outputs that are the same file as each other or as the input are refused before any work.
-"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/x.ply" 2>"$tmp/err"; check "-o = --report" 2 $?
-expect_line "-o = --report message" "$tmp/err" "are the same file"
-[ ! -e "$tmp/x.ply" ]; check "-o = --report: nothing written" 0 $?
-"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/./x.ply" 2>/dev/null; check "-o = --report via ./" 2 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/x.json" --tree "$tmp/x.json" 2>"$tmp/err"; check "--report = --tree" 2 $?
+expect_line "--report = --tree message" "$tmp/err" "are the same file"
+[ ! -e "$tmp/x.ply" ] && [ ! -e "$tmp/x.json" ]; check "--report = --tree: nothing written" 0 $?
+"$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --report "$tmp/x.json" --tree "$tmp/./x.json" 2>/dev/null; check "--report = --tree via ./" 2 $?
 cp "$tmp/p.nii.gz" "$tmp/p_copy.nii.gz"
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/x.ply" --mask "$tmp/p.nii.gz" 2>"$tmp/err"; check "--mask = input" 2 $?
 expect_line "--mask = input message" "$tmp/err" "is the input file"
 cmp -s "$tmp/p.nii.gz" "$tmp/p_copy.nii.gz"; check "input untouched" 0 $?
 ln -s "$tmp/p.nii.gz" "$tmp/alias.nii.gz"
 "$bin" reconstruct "$tmp/alias.nii.gz" -o "$tmp/x.ply" --mask "$tmp/p.nii.gz" 2>/dev/null; check "--mask = input via a link" 2 $?
-"$bin" reconstruct "$tmp/c.mhd" -o "$tmp/x.ply" --report "$tmp/c.raw" 2>"$tmp/err"; check "--report = detached data file" 2 $?
+# A detached data file is input too: a MetaImage whose voxels are in a file named like a mask.
+printf 'ObjectType = Image\nNDims = 3\nDimSize = 32 32 32\nElementType = MET_SHORT\nElementDataFile = c2.nii\n' >"$tmp/c2.mhd"
+cp "$tmp/c.raw" "$tmp/c2.nii"
+"$bin" reconstruct "$tmp/c2.mhd" -o "$tmp/x.ply" --mask "$tmp/c2.nii" 2>"$tmp/err"; check "--mask = detached data file" 2 $?
+expect_line "--mask = detached data file message" "$tmp/err" "is the input file"
+cmp -s "$tmp/c.raw" "$tmp/c2.nii"; check "detached data file untouched" 0 $?
 "$bin" phantom "$tmp/ph.nii.gz" --truth "$tmp/ph.nii.gz" 2>/dev/null; check "phantom OUT = --truth" 2 $?
 rm -f "$tmp/p_copy.nii.gz" "$tmp/alias.nii.gz"
 

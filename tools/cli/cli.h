@@ -92,8 +92,9 @@ class Args {
   // Takes "--name VALUE" (or "--name=VALUE"); false when absent. *error set on a missing value.
   bool take(const std::string& name, std::string* value);
   std::vector<std::string> take_all(const std::string& name);
-  // A boolean option: "--name 0|1", "--name=0|1", or "--name" alone (= "1", the spelling 3D
-  // Slicer passes for a checked box); false when absent.
+  // A boolean option: "--name VALUE" when a number follows (0 or 1; others are refused by the
+  // caller's range check), "--name=VALUE", or "--name" alone (= "1", the spelling 3D Slicer
+  // passes for a checked box); false when absent.
   bool take_bool(const std::string& name, std::string* value);
   bool flag(const std::string& name);
   // The remaining arguments must be exactly the positional ones (no leftover --options).

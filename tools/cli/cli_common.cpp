@@ -126,8 +126,13 @@ std::string folder_problem(const std::string& dir) {
   if (::stat(dir.c_str(), &st) != 0)
     return "folder '" + dir + "' " + (errno == ENOENT ? "does not exist" : std::strerror(errno));
   if (!S_ISDIR(st.st_mode)) return "'" + dir + "' is not a folder";
-  if (::access(dir.c_str(), W_OK | X_OK) != 0)
-    return "folder '" + dir + "' is not writable (" + std::strerror(errno) + ")";
+  // Tried, not deduced from the mode bits (root, read-only mounts, ACLs): a probe file created
+  // exclusively and removed at once.
+  std::string probe = dir + "/.airtree-probe-XXXXXX";
+  const int fd = ::mkstemp(&probe[0]);
+  if (fd < 0) return "folder '" + dir + "' is not writable (" + std::strerror(errno) + ")";
+  ::close(fd);
+  ::unlink(probe.c_str());
   return std::string();
 }
 
@@ -168,7 +173,7 @@ int check_output_dir(const std::string& option, const std::string& dir) {
   while (d.size() > 1 && d.back() == '/') d.pop_back();
   struct stat st;
   // The folder itself, or its nearest existing parent (make_dir creates the rest).
-  while (::stat(d.c_str(), &st) != 0 && errno == ENOENT && d != "." && d != "/") d = folder_of(d);
+  while (::stat(d.c_str(), &st) != 0 && d != "." && d != "/") d = folder_of(d);
   const std::string why = folder_problem(d);
   if (why.empty()) return -1;
   std::fprintf(stderr, "airtree: %s '%s': %s\n", option.c_str(), printable(dir).c_str(),
@@ -392,8 +397,11 @@ bool Args::take_bool(const std::string& name, std::string* value) {
     if (used_[i]) continue;
     if (args_[i] == name) {
       used_[i] = true;
+      // A number after it is its value ("--equalize 2" is then refused by range); anything else
+      // (an option, the INPUT, nothing) is not.
+      double number = 0;
       const bool valued =
-          i + 1 < args_.size() && !used_[i + 1] && (args_[i + 1] == "0" || args_[i + 1] == "1");
+          i + 1 < args_.size() && !used_[i + 1] && parse_double(args_[i + 1], &number);
       *value = valued ? args_[i + 1] : "1";
       if (valued) used_[i + 1] = true;
       return true;

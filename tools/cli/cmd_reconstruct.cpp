@@ -315,8 +315,11 @@ std::string no_airway_hint(const Status& s, const HuSample& h, bool self_check) 
             "below -500; check the file's rescale slope and intercept), ";
   else if (h.count > 0)
     hint += std::string(range) + "; ";
-  hint += "--seed-point X,Y,Z (LPS mm) puts seeds in the trachea, --airway-max-hu N (default " +
-          std::to_string(int(CorePointParams{}.airway_max_hu)) + ") changes what counts as lumen";
+  // Seeds only help once there are core points to cast rays from.
+  if (s.detail.rfind("no core points", 0) != 0)
+    hint += "--seed-point X,Y,Z (LPS mm) puts seeds in the trachea, ";
+  hint += "--airway-max-hu N (default " + std::to_string(int(CorePointParams{}.airway_max_hu)) +
+          ") changes what counts as lumen";
   if (self_check && s.detail.rfind("self-check:", 0) == 0)
     hint += ", --force writes the refused result anyway";
   return hint + ")";
