@@ -547,7 +547,7 @@ void ProgressDisplay::stage_done(Stage stage, double seconds, const std::string&
   printed_[int(stage)] = true;
   clear_bar();
   std::fprintf(stderr, "%s %7.2f s  %s(elapsed %.1f s)\n", prefix(stage).c_str(), seconds,
-               note.empty() ? "" : (note + " ").c_str(), now_seconds() - start_);
+               note.empty() ? "" : printable(note + " ").c_str(), now_seconds() - start_);
   last_percent_ = -1;
 }
 
@@ -559,7 +559,7 @@ void ProgressDisplay::finish_watched() {
 void ProgressDisplay::message(const std::string& line) {
   if (quiet_) return;
   clear_bar();
-  std::fprintf(stderr, "%s\n", line.c_str());
+  std::fprintf(stderr, "%s\n", printable(line).c_str());  // paths as typed, escaped
 }
 
 std::vector<Stage> planned_stages(const ReconstructParams& p) {

@@ -76,9 +76,9 @@ int cmd_phantom(Args& a) {
   std::fprintf(stderr, "phantom: %lldx%lldx%lld voxels of %.3gx%.3gx%.3g mm, %zu branches\n",
                (long long)g.dims[0], (long long)g.dims[1], (long long)g.dims[2], g.spacing[0],
                g.spacing[1], g.spacing[2], truth.branches.size());
-  std::fprintf(stderr, "wrote %s%s%s\n", pos[0].c_str(),
-               rc == kExitOk && !truth_path.empty() ? ", " : "",
-               rc == kExitOk ? truth_path.c_str() : "");
+  std::fprintf(
+      stderr, "wrote %s\n",
+      printable(pos[0] + (rc == kExitOk && !truth_path.empty() ? ", " + truth_path : "")).c_str());
   return rc;
 }
 
