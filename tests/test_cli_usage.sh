@@ -264,8 +264,21 @@ PY
       @outputModel) sargs[$i]="$tmp/sl.ply" ;; @outputMask) sargs[$i]="$tmp/sl.nrrd" ;; @outputReport) sargs[$i]="$tmp/sl.json" ;;
     esac
   done
-  "$bin" reconstruct "${sargs[@]}" "$tmp/c.mhd" 2>"$tmp/err"; check "every longflag accepted (Slicer's spelling)" 4 $?
+  "$bin" reconstruct "${sargs[@]}" "$tmp/c.mhd" >"$tmp/out" 2>"$tmp/err"; check "every longflag accepted (Slicer's spelling)" 4 $?
   grep -q "unknown option\|invalid value" "$tmp/err" && bad "slicer flags: $(cat "$tmp/err")" || ok
+  # --slicer-progress (a hidden, checked box): Slicer's protocol on stdout, fractions rising in
+  # [0, 1], a comment per stage, start and end.
+  "$py" - "$tmp/out" <<'PY'
+import re, sys
+t = open(sys.argv[1]).read()
+p = [float(x) for x in re.findall(r"<filter-progress>([^<]*)</filter-progress>", t)]
+s = [float(x) for x in re.findall(r"<filter-stage-progress>([^<]*)</filter-stage-progress>", t)]
+ok = (t.startswith("<filter-start>") and "<filter-name>airtree</filter-name>" in t and t.rstrip().endswith("</filter-end>")
+      and len(p) >= 2 and p == sorted(p) and all(0 <= x <= 1 for x in p + s)
+      and "core_points" in "".join(re.findall(r"<filter-comment>([^<]*)</filter-comment>", t)))
+sys.exit(0 if ok else 1)
+PY
+  check "Slicer progress protocol" 0 $?
 else
   echo "skip: /usr/bin/python3 with xml.etree missing: Slicer XML structure not checked"
 fi

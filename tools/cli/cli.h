@@ -150,6 +150,11 @@ class ProgressDisplay {
   void finish_watched();
   void message(const std::string& line);
   bool quiet() const { return quiet_; }
+  // 3D Slicer's progress protocol on stdout (reconstruct --slicer-progress, passed by the module
+  // XML): <filter-start>, then <filter-progress> (the whole run, 0..1) and
+  // <filter-stage-progress> (the stage) as the engine reports, <filter-comment> per stage, and
+  // <filter-end> from the destructor. Independent of --quiet.
+  void slicer_protocol(bool on);
 
  private:
   static bool callback(void* user, Stage stage, uint64_t done, uint64_t total);
@@ -166,6 +171,9 @@ class ProgressDisplay {
   int last_percent_ = -1;
   double last_draw_ = 0;
   bool bar_open_ = false;
+  bool slicer_ = false;
+  int slicer_stage_ = -1;
+  int slicer_permille_ = -1;
 };
 
 // The stages reconstruct() runs for these parameters, from kRead to kOutput.

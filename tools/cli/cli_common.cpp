@@ -479,10 +479,36 @@ bool parse_triple(const std::string& s, double out[3]) {
          parse_double(s.substr(b + 1), &out[2]);
 }
 
-ProgressDisplay::ProgressDisplay(bool quiet)
-    : quiet_(quiet), tty_(::isatty(2) != 0), start_(now_seconds()) {}
+namespace {
+// "elapsed" counts from the start of the process (static initialisation), whichever display
+// prints it.
+const double kProcessStart =
+    std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}  // namespace
 
-ProgressDisplay::~ProgressDisplay() { clear_bar(); }
+ProgressDisplay::ProgressDisplay(bool quiet)
+    : quiet_(quiet), tty_(::isatty(2) != 0), start_(kProcessStart) {}
+
+ProgressDisplay::~ProgressDisplay() {
+  clear_bar();
+  if (slicer_) {
+    std::printf(
+        "<filter-end>\n<filter-name>airtree</filter-name>\n<filter-time>%.2f</filter-time>\n"
+        "</filter-end>\n",
+        now_seconds() - start_);
+    std::fflush(stdout);
+  }
+}
+
+void ProgressDisplay::slicer_protocol(bool on) {
+  if (on && !slicer_) {
+    std::printf(
+        "<filter-start>\n<filter-name>airtree</filter-name>\n"
+        "<filter-comment>airway reconstruction</filter-comment>\n</filter-start>\n");
+    std::fflush(stdout);
+  }
+  slicer_ = on;
+}
 
 void ProgressDisplay::set_plan(const std::vector<Stage>& plan) { plan_ = plan; }
 
@@ -521,13 +547,31 @@ void ProgressDisplay::summary(Stage stage) {
 
 bool ProgressDisplay::callback(void* user, Stage stage, uint64_t done, uint64_t total) {
   auto* self = static_cast<ProgressDisplay*>(user);
-  if (self->quiet_) return true;
-  if (int(stage) != self->last_stage_) {
+  if (!self->quiet_ && int(stage) != self->last_stage_) {
     // A new stage: the ones before it have ended and have their records.
     for (int s = 0; s < int(stage); ++s) self->summary(Stage(s));
     self->last_stage_ = int(stage);
     self->last_percent_ = -1;
   }
+  if (self->slicer_) {
+    // The whole run's fraction: the stages before this one in the plan, plus this one's share.
+    const auto it = std::find(self->plan_.begin(), self->plan_.end(), stage);
+    const double n = double(std::max<size_t>(1, self->plan_.size()));
+    const double index = it == self->plan_.end() ? 0 : double(it - self->plan_.begin());
+    const double f = total == 0 ? 0 : std::min(1.0, double(done) / double(total));
+    const int permille = int(1000 * (index + f) / n);
+    if (int(stage) != self->slicer_stage_)
+      std::printf("<filter-comment>[%d/%d] %s</filter-comment>\n", int(index) + 1, int(n),
+                  stage_name(stage));
+    if (int(stage) != self->slicer_stage_ || permille != self->slicer_permille_) {
+      std::printf("<filter-progress>%.3f</filter-progress>\n", permille / 1000.0);
+      std::printf("<filter-stage-progress>%.3f</filter-stage-progress>\n", f);
+      std::fflush(stdout);
+    }
+    self->slicer_stage_ = int(stage);
+    self->slicer_permille_ = permille;
+  }
+  if (self->quiet_) return true;
   if (!self->tty_) return true;  // logs: one line per stage, when it ends
   const int percent = total == 0 ? 0 : int(std::min<uint64_t>(100, done * 100 / total));
   const double now = now_seconds();

@@ -102,9 +102,8 @@ int cmd_analyze(Args& a) {
       return usage_error(why);
     Status s = tree_of_mesh_file(pos[0], grid, tp, &tree);
     if (!s.ok()) return fail(s);
-    if (!quiet)
-      ProgressDisplay(false).stage_done(Stage::kTree, now_seconds() - t0,
-                                        std::to_string(tree.branches.size()) + " branches");
+    ProgressDisplay(quiet).stage_done(Stage::kTree, now_seconds() - t0,
+                                      std::to_string(tree.branches.size()) + " branches");
   } else {
     VolumeGeometry g;
     // Usage first (a missing INPUT, an unknown option), then the outputs, then the work.

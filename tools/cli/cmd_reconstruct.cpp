@@ -468,6 +468,7 @@ int cmd_reconstruct(Args& a) {
   a.take("--tree-vtk", &tree_vtk);
   const std::vector<std::string> seed_points = a.take_all("--seed-point");
   const bool quiet = a.flag("--quiet");
+  const bool slicer_progress = a.flag("--slicer-progress");
   std::string force_value;
   const bool force = a.take_bool("--force", &force_value) && force_value != "0";
   EngineOptions o;
@@ -529,6 +530,7 @@ int cmd_reconstruct(Args& a) {
   ProgressDisplay display(quiet);
   display.set_plan(planned_stages(o.params));
   display.watch(r.stages);
+  display.slicer_protocol(slicer_progress);
   o.exec.progress = display.progress();
   if (force) o.params.check.enforce = false;  // a failed self-check becomes a warning
   display.stage_done(Stage::kRead, read_seconds,

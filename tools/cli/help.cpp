@@ -49,7 +49,9 @@ const Help kHelp[] = {
         "  --seed-space world|ijk    coordinates of --seed-point (default world)\n"
         "  --force                   write a result the self-check refuses (with a warning)\n"
         "  --quiet                   no progress on stderr\n"
-        "  --xml                     print the 3D Slicer CLI-module description and exit\n",
+        "  --xml                     print the 3D Slicer CLI-module description and exit\n"
+        "  --slicer-progress         progress in 3D Slicer's protocol on stdout "
+        "(<filter-progress>)\n",
     },
     {"info", "airtree info INPUT [--json] [--series UID] [--memory-mb N] [--allow-external-data]\n",
      "  --json                    one JSON object instead of text\n"},
@@ -132,10 +134,12 @@ bool print_command_help(const std::string& command) {
       std::printf("  %-30s %-8s %s\n", flag.c_str(), number(v).c_str(), p.unit);
     }
   }
-  std::printf("INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, a DICOM file or folder\n");
-  if (command == "info" || command == "params" || command == "phantom" || command == "render")
-    return true;
-  std::printf("exit codes: 0 ok, 1 an output failed, 2 usage, 3 bad input, 4 no airway, 5 limit\n");
+  if (takes_input_options(command))
+    std::printf("INPUT: .nii .nii.gz .hdr/.img .mhd .mha .nrrd .nhdr, a DICOM file or folder\n");
+  if (command == "params") return true;
+  std::printf(
+      "exit codes: 0 ok, 1 an output could not be written, 2 usage, 3 bad input, 4 no airway,\n"
+      "  5 a memory or size limit\n");
   return true;
 }
 

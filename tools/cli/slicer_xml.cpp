@@ -163,6 +163,13 @@ int print_slicer_xml() {
       "      <longflag>force</longflag>\n"
       "      <default>false</default>\n"
       "    </boolean>\n"
+      "    <boolean hidden=\"true\">\n"
+      "      <name>slicerProgress</name>\n"
+      "      <label>Progress for Slicer</label>\n"
+      "      <description>Report progress in Slicer's protocol on stdout.</description>\n"
+      "      <longflag>slicer-progress</longflag>\n"
+      "      <default>true</default>\n"
+      "    </boolean>\n"
       "  </parameters>\n");
 
   // Execution options (results depend on the seed only, never on the thread count).
