@@ -446,8 +446,11 @@ int cmd_wall_points(Args& a) {
   outputs.add(out);
   int rc = kExitOk;
   if (!filtered_out.empty() &&
-      !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok())
-    rc = fail_output(s);  // the wall points stay: only this output failed
+      !(s = io::write_core_points_ply(filtered_out, r.filtered_points)).ok()) {
+    // The wall points stay: only this output failed.
+    std::fprintf(stderr, "airtree: --filtered not written: %s\n", printable(s.detail).c_str());
+    rc = kExitFailure;
+  }
   display.message("wrote " + out +
                   (rc == kExitOk && !filtered_out.empty() ? ", " + filtered_out : ""));
   return rc;
@@ -473,6 +476,8 @@ int cmd_reconstruct(Args& a) {
   const bool force = a.take_bool("--force", &force_value) && force_value != "0";
   EngineOptions o;
   if (int rc = parse_command(a, &o); rc >= 0) return rc;
+  if (!force_value.empty() && force_value != "0" && force_value != "1")
+    return usage_error("invalid value for --force: '" + force_value + "' (0 or 1)");
   if (out.empty()) return usage_error("reconstruct: missing -o MESH.{ply,stl,obj}");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
   if (seed_space != "world" && seed_space != "ijk")
