@@ -117,11 +117,12 @@ outcheck "analyze --vtk .vtp" 2 "^airtree: --vtk '.*l.vtp': must end in .vtk$" "
 "$bin" info "$tmp/P.NII.GZ" >/dev/null 2>&1; check ".NII.GZ reads back" 0 $?
 
 # ---- A secondary output failing at the end keeps the mesh and the other outputs: exit 1, one
-# line naming it. The dump's wall.ply (about 6 MB) is over a 2 MB file-size limit (SIGXFSZ
-# ignored, so the write fails with EFBIG); the mesh (~0.7 MB), mask and report are under it.
+# line naming it. The dump's wall.ply (about 6.4 MB) is over a 3 MB file-size limit (SIGXFSZ
+# ignored, so the write fails with EFBIG); the mesh (0.7 MB), decimated.ply (1.25 MB), the mask
+# and the report are under it.
 # The extensions are upper case. Progress goes to a file: one line per stage, no \r.
 mkdir "$tmp/s"
-( trap '' XFSZ; ulimit -f 2048; exec "$bin" reconstruct "$crop" -o "$tmp/s/M.PLY" --mask "$tmp/s/M.NII.GZ" \
+( trap '' XFSZ; ulimit -f 3072; exec "$bin" reconstruct "$crop" -o "$tmp/s/M.PLY" --mask "$tmp/s/M.NII.GZ" \
     --report "$tmp/s/R.JSON" --dump "$tmp/s/d" ) 2>"$tmp/s/err"
 check "secondary output fails" 1 $?
 grep '^airtree:' "$tmp/s/err" >"$tmp/err"

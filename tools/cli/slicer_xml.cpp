@@ -43,10 +43,17 @@ std::string number(double v) {
   return buf;
 }
 
-// "max_tet_radius_mm" -> "Max tet radius mm".
+// "max_tet_radius_mm" -> "Max tet radius (mm)", "airway_max_hu" -> "Airway max HU".
 std::string label_of(const std::string& name) {
-  std::string s = name;
-  for (char& c : s) c = c == '_' ? ' ' : c;
+  std::string s, word;
+  auto flush = [&]() {
+    if (word == "hu") word = "HU";
+    if (word == "mm" || word == "mm2" || word == "ml") word = "(" + word + ")";
+    s += (s.empty() ? "" : " ") + word;
+    word.clear();
+  };
+  for (char c : name) c == '_' ? flush() : void(word += c);
+  flush();
   if (!s.empty() && s[0] >= 'a' && s[0] <= 'z') s[0] = char(s[0] - 'a' + 'A');
   return s;
 }
