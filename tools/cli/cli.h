@@ -125,6 +125,9 @@ int cmd_phantom(Args& args);
 int cmd_render(Args& args);
 int cmd_params(Args& args);
 int cmd_analyze(Args& args);
+int cmd_qc(Args& args);
+// argv: the arguments after "batch" (the reconstruct options pass through unparsed).
+int cmd_batch(int argc, char** argv);
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
 Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params,
                          AirwayTree* tree);

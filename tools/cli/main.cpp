@@ -28,6 +28,8 @@ const char kUsage[] =
     "LINES.vtk]\n"
     "          [--grid MM] [--bin MM] [--spur-factor F] [--merge-factor F] [--quiet] [engine "
     "options]\n"
+    "  airtree qc INPUT MESH_OR_MASK -o QC.png [--size PX] [--name TEXT]   (slices + 3D views)\n"
+    "  airtree batch LIST_OR_FOLDER -o OUTDIR [--jobs N] [--qc] [reconstruct options]\n"
     "  airtree params [--markdown]   (every tuning option with its default and range)\n"
     "  airtree help | version\n"
     "\n"
@@ -66,5 +68,7 @@ int main(int argc, char** argv) {
   if (cmd == "render") return cmd_render(args);
   if (cmd == "analyze") return cmd_analyze(args);
   if (cmd == "params") return cmd_params(args);
+  if (cmd == "qc") return cmd_qc(args);
+  if (cmd == "batch") return cmd_batch(argc - 2, argv + 2);
   return usage_error("unknown command '" + cmd + "'");
 }
