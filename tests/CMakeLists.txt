@@ -37,6 +37,14 @@ set_tests_properties(layering PROPERTIES LABELS unit)
 if(TARGET airtree)
   add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_contract PROPERTIES LABELS e2e TIMEOUT 600)
+  # Cohorts and quality control (docs/cohorts.md): qc against a nibabel-written box, batch on a
+  # folder with a corrupt file, the Snakemake workflow (skipped without snakemake or nibabel).
+  add_test(NAME cli_qc COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_qc.py $<TARGET_FILE:airtree>)
+  set_tests_properties(cli_qc PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 300)
+  add_test(NAME cli_batch COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_batch.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_batch PROPERTIES LABELS e2e TIMEOUT 600)
+  add_test(NAME cli_workflow COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_workflow.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_workflow PROPERTIES LABELS e2e SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()
 
 # A host embedding airtree with add_subdirectory and AIRTREE_SANITIZE=ON links and runs

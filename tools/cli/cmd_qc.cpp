@@ -216,11 +216,16 @@ int cmd_qc(Args& a) {
     return usage_error("invalid --size '" + v + "' (128 to 2048)");
   a.take("--name", &name);
   a.take("--series", &series);
+  int64_t label_value = -1;  // a mask: voxels > 0.5, or exactly this label
+  if (a.take("--label", &v) && !parse_int(v, 0, 65535, &label_value))
+    return usage_error("invalid --label '" + v + "' (0 to 65535)");
   InputOptions in;
   std::string err;
   if (!parse_input_options(a, &in, &err)) return usage_error(err);
   std::vector<std::string> pos;
   if (!a.positionals(&pos, &err)) return usage_error(err);
+  if (label_value >= 0 && pos.size() == 2 && is_mesh_path(pos[1]))
+    return usage_error("--label is for a mask file, not a mesh");
   if (pos.size() != 2) return usage_error("qc takes an INPUT and a MESH or MASK");
   if (out.size() < 4 || out.compare(out.size() - 4, 4, ".png") != 0)
     return usage_error("qc writes a .png, not '" + out + "'");
@@ -268,10 +273,13 @@ int cmd_qc(Args& a) {
     if (!(s = io::open_volume(pos[1], mo, &mf)).ok()) return fail(s);
     const VolumeView& m = mf.view();
     const VolumeGeometry& mg = m.geometry;
+    auto in_mask = [&](float x) {
+      return label_value < 0 ? x > 0.5f : std::fabs(x - float(label_value)) < 0.25f;
+    };
     uint64_t count = 0;
     for (int64_t k = 0; k < mg.dims[2]; ++k)
       for (int64_t j = 0; j < mg.dims[1]; ++j)
-        for (int64_t i = 0; i < mg.dims[0]; ++i) count += m.hu(i, j, k) > 0.5f;
+        for (int64_t i = 0; i < mg.dims[0]; ++i) count += in_mask(m.hu(i, j, k));
     ov.volume_ml = double(count) * mg.spacing[0] * mg.spacing[1] * mg.spacing[2] / 1000.0;
     ov.mask.assign(nvox, 0);
     for (int64_t k = 0; k < g.dims[2]; ++k)
@@ -288,7 +296,7 @@ int cmd_qc(Args& a) {
             qi[d] = int64_t(std::floor(q[d] + 0.5));
             ok = ok && qi[d] >= 0 && qi[d] < mg.dims[d];
           }
-          if (ok && m.hu(qi[0], qi[1], qi[2]) > 0.5f)
+          if (ok && in_mask(m.hu(qi[0], qi[1], qi[2])))
             ov.mask[size_t(i + g.dims[0] * (j + g.dims[1] * k))] = 1;
         }
   }

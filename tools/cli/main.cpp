@@ -28,7 +28,7 @@ const char kUsage[] =
     "LINES.vtk]\n"
     "          [--grid MM] [--bin MM] [--spur-factor F] [--merge-factor F] [--quiet] [engine "
     "options]\n"
-    "  airtree qc INPUT MESH_OR_MASK -o QC.png [--size PX] [--name TEXT]   (slices + 3D views)\n"
+    "  airtree qc INPUT MESH_OR_MASK -o QC.png [--size PX] [--name TEXT] [--label N]\n"
     "  airtree batch LIST_OR_FOLDER -o OUTDIR [--jobs N] [--qc] [reconstruct options]\n"
     "  airtree params [--markdown]   (every tuning option with its default and range)\n"
     "  airtree help | version\n"
