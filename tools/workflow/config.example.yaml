@@ -8,5 +8,6 @@ scans:
   lidc0001: tests/data/lidc0001_crop.nii.gz
 threads: 2          # per scan
 mem_mb: 4000        # per scan: the scheduler's request and airtree's --memory-mb
+runtime: 60         # minutes per scan, the scheduler's time limit
 qc: false           # true: NAME/qc.png (airtree qc) for every reconstructed scan
 options: ""         # more `airtree reconstruct` options, e.g. "--rays 300 --seed 7"
