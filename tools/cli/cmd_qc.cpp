@@ -4,7 +4,10 @@
 // projected, depth-shaded). Radiological convention: the patient's right on the image's left in
 // axial and coronal, anterior up in axial, anterior on the left in sagittal, superior up in
 // coronal and sagittal; pixels are square in mm (aspect from the spacing).
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -19,18 +22,31 @@
 
 namespace airtree::cli {
 
-// The scan's name (also for batch): the file name without its volume extension, or the folder's name.
+// The scan's name (also for batch): the file name without its volume extension; for a folder
+// (a DICOM series) its parent's name too, "PATIENT/SERIES", since series folders are often
+// named alike.
 std::string scan_name(std::string p) {
   while (p.size() > 1 && p.back() == '/') p.pop_back();
   const size_t slash = p.find_last_of('/');
-  if (slash != std::string::npos) p = p.substr(slash + 1);
+  std::string name = slash == std::string::npos ? p : p.substr(slash + 1);
   for (const char* ext :
-       {".nii.gz", ".nii", ".hdr", ".img", ".mhd", ".mha", ".nrrd", ".nhdr", ".dcm", ".seg.nrrd"}) {
+       {".nii.gz", ".seg.nrrd", ".nii", ".hdr", ".img", ".mhd", ".mha", ".nrrd", ".nhdr", ".dcm"}) {
     const std::string e = ext;
-    if (p.size() > e.size() && p.compare(p.size() - e.size(), e.size(), e) == 0)
-      return p.substr(0, p.size() - e.size());
+    if (name.size() > e.size()) {
+      std::string tail = name.substr(name.size() - e.size());
+      for (char& c : tail) c = char(std::tolower(static_cast<unsigned char>(c)));
+      if (tail == e) return name.substr(0, name.size() - e.size());
+    }
   }
-  return p;
+  return name;
+}
+
+std::string folder_scan_name(const std::string& p) {
+  std::string q = p;
+  while (q.size() > 1 && q.back() == '/') q.pop_back();
+  const size_t slash = q.find_last_of('/');
+  if (slash == std::string::npos || slash == 0) return scan_name(q);
+  return scan_name(q.substr(0, slash)) + "/" + scan_name(q);
 }
 
 // From cmd_analyze.cpp: a mesh file by its extension, and its reader.
@@ -42,7 +58,8 @@ namespace {
 constexpr double kWindowLevel = -600, kWindowWidth = 1500;
 const uint8_t kOutline[3] = {40, 255, 40};  // never a grey: the CT is drawn in greys only
 const uint8_t kWhite[3] = {255, 255, 255}, kBlack[3] = {0, 0, 0}, kDark[3] = {40, 40, 40};
-constexpr int kHeader = 28;  // pixels of the title bar
+const uint8_t kTick[3] = {0, 200, 255};  // the other panels' slice positions
+constexpr int kHeader = 28;              // pixels of the title bar
 
 // Text on a dark box, readable over any part of a slice.
 void label(Image* im, int x, int y, const std::string& text) {
@@ -93,10 +110,14 @@ struct Overlay {
 };
 
 // One slice panel (size x size) of the CT with the mask's outline; returns the slice's label.
+// slices[a]: the index of the slice shown across index axis a (the other panels' positions are
+// marked by ticks at the edges).
 std::string draw_slice(const VolumeView& v, const Overlay& ov, const SliceSpec& sp,
-                       const int axis[3], const int sign[3], int64_t slice, int size, Image* im) {
+                       const int axis[3], const int sign[3], const int64_t slices[3], int size,
+                       Image* im) {
   const VolumeGeometry& g = v.geometry;
   const int n = axis[sp.normal], r = axis[sp.right], d = axis[sp.down];
+  const int64_t slice = slices[n];
   const bool flip_r = sign[sp.right] != sp.right_sense, flip_d = sign[sp.down] != sp.down_sense;
   const double wmm = double(g.dims[r]) * g.spacing[r], hmm = double(g.dims[d]) * g.spacing[d];
   const double scale = std::min((size - 4) / wmm, (size - 4) / hmm);  // pixels per mm
@@ -135,6 +156,20 @@ std::string draw_slice(const VolumeView& v, const Overlay& ov, const SliceSpec& 
       if (c != in(x - 1, y) || c != in(x + 1, y) || c != in(x, y - 1) || c != in(x, y + 1))
         if (c || (x > 0 && x < w - 1 && y > 0 && y < h - 1)) im->set(x0 + x, y0 + y, kOutline);
     }
+  // Where the other two panels cut this one: ticks at the image's edges.
+  auto tick_x = [&](int64_t idx) {
+    const double u = flip_r ? double(g.dims[r] - 1 - idx) : double(idx);
+    return x0 + int((u + 0.5) / double(g.dims[r]) * w);
+  };
+  auto tick_y = [&](int64_t idx) {
+    const double t = flip_d ? double(g.dims[d] - 1 - idx) : double(idx);
+    return y0 + int((t + 0.5) / double(g.dims[d]) * h);
+  };
+  const int tx = tick_x(slices[r]), ty = tick_y(slices[d]);
+  im->fill_rect(tx - 1, y0, 2, 12, kTick);
+  im->fill_rect(tx - 1, y0 + h - 12, 2, 12, kTick);
+  im->fill_rect(x0, ty - 1, 12, 2, kTick);
+  im->fill_rect(x0 + w - 12, ty - 1, 12, 2, kTick);
   // Patient directions at the edges.
   label(im, 4, size / 2 - 7, sp.edges[0]);
   label(im, size - 4 - text_width(sp.edges[1], 2), size / 2 - 7, sp.edges[1]);
@@ -233,7 +268,11 @@ int cmd_qc(Args& a) {
           output_collision({{"INPUT", pos[0]}, {"MESH_OR_MASK", pos[1]}}, {{"-o", out}});
       !why.empty())
     return usage_error(why);
-  if (name.empty()) name = scan_name(pos[0]);
+  if (name.empty()) {
+    struct stat st;
+    name = ::stat(pos[0].c_str(), &st) == 0 && S_ISDIR(st.st_mode) ? folder_scan_name(pos[0])
+                                                                   : scan_name(pos[0]);
+  }
 
   io::ReadOptions ro;
   ro.dicom_series = series;
@@ -329,12 +368,13 @@ int cmd_qc(Args& a) {
                 g.spacing[2]);
   draw_text(&page, 8, 7, name + "   AIRWAY " + fmt("%.1f ML", ov.volume_ml) + "   " + dims, 2,
             kWhite);
+  int64_t slices[3];
+  for (int a = 0; a < 3; ++a)
+    slices[a] =
+        int64_t(std::max_element(per_index[a].begin(), per_index[a].end()) - per_index[a].begin());
   for (int vi = 0; vi < 3; ++vi) {
-    const SliceSpec& sp = kSlices[vi];
-    const std::vector<uint64_t>& c = per_index[axis[sp.normal]];
-    const int64_t slice = int64_t(std::max_element(c.begin(), c.end()) - c.begin());
     Image panel;
-    const std::string text = draw_slice(view, ov, sp, axis, sign, slice, P, &panel);
+    const std::string text = draw_slice(view, ov, kSlices[vi], axis, sign, slices, P, &panel);
     label(&panel, 4, 4, text);
     page.blit(panel, vi * P, kHeader);
   }
