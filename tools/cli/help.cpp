@@ -73,7 +73,7 @@ const Help kHelp[] = {
      "  --no-vessels              no pulmonary vessels\n"
      "  --no-esophagus            no esophagus\n"},
     {"render", "airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX] [--tree]\n",
-     "  -o VIEWS.png              anterior, left and superior views side by side\n"
+     "  -o VIEWS.png              views from the front, the left and below, side by side\n"
      "  --size PX                 size of each view (64 to 4096, default 600)\n"
      "  --tree                    draw the airway tree's centrelines over the faded mesh\n"},
     {"analyze", "airtree analyze MESH.{ply,stl,obj}|INPUT -o TREE.json [options]\n",
@@ -86,6 +86,20 @@ const Help kHelp[] = {
      "  --merge-factor F          merge branch points closer than F x the radius\n"
      "  --quiet                   no progress on stderr\n"
      "  (a CT INPUT is reconstructed first and takes the engine options of reconstruct)\n"},
+    {"qc", "airtree qc INPUT MESH_OR_MASK -o QC.png [--size PX] [--name TEXT] [--label N]\n",
+     "  -o QC.png                 axial, coronal and sagittal slices (lung window) with the "
+     "airway\n"
+     "                            outline, plus the 3D views, labelled\n"
+     "  --size PX                 size of each panel\n"
+     "  --name TEXT               the scan's name in the title (default: from INPUT)\n"
+     "  --label N                 of a label-map MESH_OR_MASK, outline only label N\n"},
+    {"batch", "airtree batch LIST_OR_FOLDER -o OUTDIR [--jobs N] [--qc] [reconstruct options]\n",
+     "  -o OUTDIR                 one folder per scan (mesh, mask, report, tree, log) and\n"
+     "                            summary.csv (one row per scan)\n"
+     "  --jobs N                  scans in parallel\n"
+     "  --qc                      also a QC picture per scan\n"
+     "  --quiet                   no progress on stderr\n"
+     "  (every other option is passed to each reconstruct run; scans already done are skipped)\n"},
     {"params", "airtree params [--markdown]\n",
      "  --markdown                the table of the README\n"},
 };

@@ -17,10 +17,15 @@ struct Command {
 
 // One line per command (usage text and options: help.cpp).
 const Command kCommands[] = {
-    {"reconstruct", airtree::cli::cmd_reconstruct}, {"info", airtree::cli::cmd_info},
-    {"core-points", airtree::cli::cmd_core_points}, {"wall-points", airtree::cli::cmd_wall_points},
-    {"phantom", airtree::cli::cmd_phantom},         {"render", airtree::cli::cmd_render},
-    {"analyze", airtree::cli::cmd_analyze},         {"params", airtree::cli::cmd_params},
+    {"reconstruct", airtree::cli::cmd_reconstruct},
+    {"info", airtree::cli::cmd_info},
+    {"core-points", airtree::cli::cmd_core_points},
+    {"wall-points", airtree::cli::cmd_wall_points},
+    {"phantom", airtree::cli::cmd_phantom},
+    {"render", airtree::cli::cmd_render},
+    {"analyze", airtree::cli::cmd_analyze},
+    {"params", airtree::cli::cmd_params},
+    {"qc", airtree::cli::cmd_qc},
 };
 
 }  // namespace
@@ -29,6 +34,7 @@ namespace airtree::cli {
 std::vector<std::string> command_names() {
   std::vector<std::string> names;
   for (const Command& c : kCommands) names.push_back(c.name);
+  names.push_back("batch");
   names.push_back("help");
   names.push_back("version");
   return names;
@@ -50,6 +56,11 @@ int main(int argc, char** argv) {
   if (cmd == "version" || cmd == "--version") {
     std::printf("airtree %s\n", AIRTREE_VERSION_STRING);
     return kExitOk;
+  }
+  if (cmd == "batch") {  // the reconstruct options pass through unparsed (cmd_batch.cpp)
+    set_command(cmd);
+    if (args.wants_help() && print_command_help(cmd)) return kExitOk;
+    return cmd_batch(argc - 2, argv + 2);
   }
   for (const Command& c : kCommands) {
     if (cmd != c.name) continue;

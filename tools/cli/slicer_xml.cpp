@@ -117,7 +117,9 @@ int print_slicer_xml() {
           2);
   element("version", AIRTREE_VERSION_STRING, 2);
   element("documentation-url", "docs/cli.md (in the airtree distribution)", 2);
-  element("license", "not yet specified; links Qhull (Qhull licence) and zlib (zlib licence)", 2);
+  element("license",
+          "MIT (LICENSE); links Qhull (Qhull licence) and zlib (zlib licence): THIRD_PARTY_NOTICES",
+          2);
   element("contributor", "the airtree developers", 2);
 
   // Inputs and outputs. The input volume is the one index argument (Slicer appends it last).
