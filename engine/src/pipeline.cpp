@@ -229,6 +229,12 @@ class Pipeline {
     AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, g_, p_.carve,
                               exec_, &r_->mesh, &r_->carve_stats));
     if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&r_->mesh, &r_->manifold_stats));
+    // Optional smoothing (ours): after the repair, so it smooths the manifold the host gets;
+    // before the statistics and the self-check, which measure what is written.
+    if (p_.smooth.smooth_iterations > 0) {
+      r_->unsmoothed_volume_ml = mesh_stats(r_->mesh, g_).volume_ml;
+      AIRTREE_TRY(smooth_mesh(&r_->mesh, p_.smooth, exec_.progress, &r_->smooth_stats));
+    }
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
     r_->mesh_stats = mesh_stats(r_->mesh, g_);
     if (p_.keep_intermediates) {

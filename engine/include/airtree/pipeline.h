@@ -5,7 +5,7 @@
 //
 // reconstruct() is the only composer of the stages; every stage is also a plain function of its
 // own header (equalize.h, core_points.h, core_filter.h, wall_points.h, decimate.h, delaunay.h,
-// carve.h and manifold.h, self_check.h; then mesh_stats.h, rasterize.h). reconstruct() owns no files: the caller opens the
+// carve.h, manifold.h and smooth.h, self_check.h; then mesh_stats.h, rasterize.h). reconstruct() owns no files: the caller opens the
 // volume (airtree::io) and writes the outputs.
 #pragma once
 
@@ -26,6 +26,7 @@
 #include "airtree/points.h"
 #include "airtree/progress.h"
 #include "airtree/self_check.h"
+#include "airtree/smooth.h"
 #include "airtree/status.h"
 #include "airtree/tree.h"
 #include "airtree/volume.h"
@@ -43,6 +44,7 @@ struct ReconstructParams {
   WallPointParams wall;
   DecimateParams decimate;
   CarveParams carve;
+  SmoothParams smooth;  // optional Taubin smoothing after the manifold repair (smooth.h)
   SelfCheckParams check;
   // Optional last stage: the airway tree of the carved mesh (airtree/tree.h) into
   // ReconstructResult::tree.
@@ -83,6 +85,8 @@ struct ReconstructResult {
   MeshStats mesh_stats;
   CarveStats carve_stats;
   ManifoldStats manifold_stats;  // what make_manifold split (carve.manifold)
+  SmoothStats smooth_stats;      // smooth_mesh's passes (smooth.smooth_iterations)
+  double unsmoothed_volume_ml = 0;  // enclosed volume before smoothing (when it ran)
   SelfCheck check;               // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
