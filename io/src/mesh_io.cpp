@@ -19,6 +19,7 @@
 #include "airtree/io/atomic_file.h"
 #include "airtree/io/boundary.h"
 #include "airtree/io/mapped_file.h"
+#include "mesh_vtk.h"
 #include "ply.h"
 #include "text_header.h"
 
@@ -52,8 +53,10 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
                   MeshSpace space) {
   const std::string ext = lower_ext(path);
   const std::string fmt = ext.empty() ? std::string("mesh") : ext.substr(1);
-  AIRTREE_FAIL_IF(ext != ".ply" && ext != ".stl" && ext != ".obj", StatusCode::kInvalidArgument,
-                  path + ": unknown mesh extension '" + ext + "' (use .ply, .stl or .obj)");
+  AIRTREE_FAIL_IF(
+      ext != ".ply" && ext != ".stl" && ext != ".obj" && ext != ".vtk" && ext != ".vtp",
+      StatusCode::kInvalidArgument,
+      path + ": unknown mesh extension '" + ext + "' (use .ply, .stl, .obj, .vtk or .vtp)");
   const size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   AIRTREE_FAIL_IF(mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0,
                   StatusCode::kInvalidArgument,
@@ -144,6 +147,16 @@ Status write_impl(const std::string& path, const TriMesh& mesh, const VolumeGeom
       b.push_back(0);
       b.push_back(0);
     }
+  } else if (ext == ".vtk" || ext == ".vtp") {
+    std::vector<uint32_t> tris(3 * nt);
+    for (size_t t = 0; t < nt; ++t)
+      for (int c = 0; c < 3; ++c) tris[3 * t + c] = tri(t, c);
+    const std::vector<float> normals = detail::vtk::vertex_normals(out, tris);
+    const detail::vtk::PolyData pd{&out, &tris, &normals};
+    b = ext == ".vtk"
+            ? detail::vtk::legacy_bytes(pd, std::string("airtree airway mesh ") + space_tag)
+            : detail::vtk::vtp_bytes(pd, space == MeshSpace::kWorld ? "LPS" : "",
+                                     std::string("airtree airway mesh, ") + space_tag);
   } else {
     b += std::string("# airtree airway mesh\n# ") + space_tag + "\n";
     b.reserve(b.size() + 40 * nv + 30 * nt);
@@ -384,6 +397,12 @@ Status read_mesh_stl(const std::string& path, TriMesh* mesh) {
 Status read_mesh_obj(const std::string& path, TriMesh* mesh) {
   return read_with(path, "obj", mesh, parse_obj);
 }
+Status read_mesh_vtk(const std::string& path, TriMesh* mesh) {
+  return read_with(path, "vtk", mesh, detail::vtk::parse_legacy);
+}
+Status read_mesh_vtp(const std::string& path, TriMesh* mesh) {
+  return read_with(path, "vtp", mesh, detail::vtk::parse_vtp);
+}
 
 Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format,
                   const std::string& name, TriMesh* mesh) {
@@ -398,6 +417,10 @@ Status parse_mesh(const unsigned char* data, size_t size, MeshFormat format,
       return read_with(name, "stl", mesh, parse_stl, data, size);
     case MeshFormat::kObj:
       return read_with(name, "obj", mesh, parse_obj, data, size);
+    case MeshFormat::kVtk:
+      return read_with(name, "vtk", mesh, detail::vtk::parse_legacy, data, size);
+    case MeshFormat::kVtp:
+      return read_with(name, "vtp", mesh, detail::vtk::parse_vtp, data, size);
   }
   return Status::Error(StatusCode::kInvalidArgument, name + ": unknown mesh format");
 }

@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "airtree/io/volume_file.h"
 #include "airtree/pipeline.h"
 #include "airtree/progress.h"
 #include "airtree/status.h"
@@ -125,6 +126,21 @@ int cmd_phantom(Args& args);
 int cmd_render(Args& args);
 int cmd_params(Args& args);
 int cmd_analyze(Args& args);
+// The report's identity of the input (docs/report.md): a file's size with its detached data
+// file, or a folder's regular files; the DICOM Series Instance UID of the series read.
+struct InputIdentity {
+  std::string kind;  // "file" or "folder"
+  uint64_t size_bytes = 0;
+  uint64_t file_count = 0;
+  bool has_series_uid = false;
+  std::string series_uid;
+};
+InputIdentity input_identity(const std::string& path, const io::VolumeFile& file,
+                             const io::ReadOptions& options);
+// Now as ISO 8601 UTC, e.g. "2026-12-16T15:38:02Z".
+std::string utc_timestamp();
+// Reads a mesh file by its extension (.stl, .obj, .vtk, .vtp; PLY otherwise).
+Status read_any_mesh(const std::string& path, TriMesh* mesh);
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
 Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params,
                          AirwayTree* tree);

@@ -16,7 +16,7 @@ namespace airtree::cli {
 bool is_mesh_path(const std::string& p) {
   std::string ext = p.size() >= 4 ? p.substr(p.size() - 4) : "";
   for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".ply" || ext == ".stl" || ext == ".obj";
+  return ext == ".ply" || ext == ".stl" || ext == ".obj" || ext == ".vtk" || ext == ".vtp";
 }
 
 Status read_any_mesh(const std::string& in, TriMesh* m) {
@@ -24,6 +24,8 @@ Status read_any_mesh(const std::string& in, TriMesh* m) {
   for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
   return ext == ".stl"   ? io::read_mesh_stl(in, m)
          : ext == ".obj" ? io::read_mesh_obj(in, m)
+         : ext == ".vtk" ? io::read_mesh_vtk(in, m)
+         : ext == ".vtp" ? io::read_mesh_vtp(in, m)
                          : io::read_mesh_ply(in, m);
 }
 

@@ -191,10 +191,7 @@ int cmd_render(Args& a) {
     return usage_error(why);
   TriMesh m;
   const std::string& in = pos[0];
-  const std::string ext = in.size() >= 4 ? in.substr(in.size() - 4) : "";
-  Status s = ext == ".stl"   ? io::read_mesh_stl(in, &m)
-             : ext == ".obj" ? io::read_mesh_obj(in, &m)
-                             : io::read_mesh_ply(in, &m);
+  Status s = read_any_mesh(in, &m);  // by extension, PLY otherwise (cmd_analyze.cpp)
   if (!s.ok()) return fail(s);
   if (m.triangle_count() == 0)
     return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));
