@@ -37,6 +37,8 @@ set_tests_properties(layering PROPERTIES LABELS unit)
 if(TARGET airtree)
   add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_contract PROPERTIES LABELS e2e TIMEOUT 600)
+  add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_formats.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_formats PROPERTIES LABELS e2e TIMEOUT 600)
 endif()
 
 # A host embedding airtree with add_subdirectory and AIRTREE_SANITIZE=ON links and runs

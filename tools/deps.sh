@@ -6,6 +6,8 @@ pkgs=(cmake make g++ libqhull-dev zlib1g-dev doctest-dev pkg-config)
 pkgs+=(dcmtk python3-pydicom python3-gdcm python3-numpy)
 # Test-only: the CLI tests read the tree's .vtk back with VTK's own reader (skipped without it).
 pkgs+=(python3-vtk9 python3-nibabel)
+# Test-only: tests/validate_report.py checks every report against docs/report.schema.json.
+pkgs+=(python3-jsonschema)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -29,12 +29,17 @@
 namespace airtree::cli {
 namespace {
 
+// The version of the report's layout (docs/report.schema.json, docs/report.md): the minor number
+// grows when fields are added, the major one when a field changes meaning or goes away.
+constexpr const char* kReportSchemaVersion = "1.0";
+
 // Options shared by every command that runs the engine.
 struct EngineOptions {
   ReconstructParams params;
   Execution exec;
   InputOptions input_options;
   std::string input;
+  io::ReadOptions read_options;  // as the input was opened (DICOM series)
 };
 
 // CLI spellings renamed when every parameter got one name (parameters.h): a user of an old
@@ -69,6 +74,11 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   if (a.take("--threads", &v)) {
     if (!parse_int(v, 1, 256, &n)) return bad("--threads");
     o->exec.threads = int(n);
+  }
+  // --smooth N: the short spelling of --smooth-iterations N.
+  if (a.take("--smooth", &v)) {
+    if (!parse_int(v, 0, 1000, &n)) return bad("--smooth");
+    o->params.smooth.smooth_iterations = int(n);
   }
   // Every method parameter under its one name: --name VALUE, booleans also --no-name.
   for (size_t i = 0; i < parameter_count(); ++i) {
@@ -126,6 +136,7 @@ int open_input(Args& a, EngineOptions* o, io::VolumeFile* file, std::vector<std:
   ro.allow_external_data = o->input_options.allow_external_data;
   const uint64_t limit = o->input_options.memory_limit_bytes;
   if (limit != 0) ro.max_inflated_bytes = limit;
+  o->read_options = ro;
   Status s = io::open_volume(o->input, ro, file);
   if (!s.ok()) return fail(s);
   // A detached data file (.raw, .img) is input too.
@@ -186,11 +197,17 @@ bool make_dir(const std::string& dir, std::string* err) {
   return true;
 }
 
-void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string& path) {
+void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string& path,
+                   const io::ReadOptions& read_options) {
   const VolumeView& v = file.view();
   const VolumeGeometry& g = v.geometry;
+  const InputIdentity id = input_identity(path, file, read_options);
   w.begin_object();
   w.key("path").value(path);
+  w.key("kind").value(id.kind);
+  w.key("size_bytes").value(id.size_bytes);
+  w.key("file_count").value(id.file_count);
+  if (id.has_series_uid) w.key("dicom_series_uid").value(id.series_uid);
   w.key("format").value(file.format());
   w.key("dims").array(g.dims, 3);
   w.key("spacing").array(g.spacing, 3);
@@ -353,7 +370,7 @@ int cmd_wall_points(Args& a) {
 int cmd_reconstruct(Args& a) {
   std::string out, space = "world", mask_path, report_path, dump_dir, seed_space = "world";
   if (!a.take("-o", &out) && !a.take("--output", &out))
-    return usage_error("reconstruct needs -o MESH.{ply,stl,obj}");
+    return usage_error("reconstruct needs -o MESH.{ply,stl,obj,vtk,vtp}");
   a.take("--space", &space);
   a.take("--mask", &mask_path);
   a.take("--report", &report_path);
@@ -372,9 +389,10 @@ int cmd_reconstruct(Args& a) {
   io::MeshSpace mesh_space = space == "world" ? io::MeshSpace::kWorld : io::MeshSpace::kIjk;
   {
     // Refuse an unsupported mesh extension before any work is done.
-    const std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
-    if (ext != ".ply" && ext != ".stl" && ext != ".obj")
-      return usage_error("-o must end in .ply, .stl or .obj");
+    std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ext != ".ply" && ext != ".stl" && ext != ".obj" && ext != ".vtk" && ext != ".vtp")
+      return usage_error("-o must end in .ply, .stl, .obj, .vtk or .vtp");
   }
   if (!mask_path.empty() && mask_format(mask_path) == MaskFormat::kNone)
     return usage_error("--mask must end in .nii, .nii.gz, .nrrd, .seg.nrrd, .mha or .mhd");
@@ -388,6 +406,7 @@ int cmd_reconstruct(Args& a) {
   if (!tree_csv.empty()) planned.push_back({"--tree-csv", tree_csv});
   if (!tree_vtk.empty()) planned.push_back({"--tree-vtk", tree_vtk});
   add_dump_outputs(dump_dir, &planned);
+  const std::string created_utc = utc_timestamp();  // the run's start
   const double t_read = now_seconds();
   if (int rc = open_input(a, &o, &file, &rest, planned); rc >= 0) return rc;
   const double read_seconds = now_seconds() - t_read;
@@ -487,9 +506,12 @@ int cmd_reconstruct(Args& a) {
   if (!report_path.empty()) {
     JsonWriter w;
     w.begin_object();
+    // docs/report.schema.json describes this object; its schema_version changes with it.
+    w.key("schema_version").value(kReportSchemaVersion);
     w.key("airtree_version").value(AIRTREE_VERSION_STRING);
+    w.key("created_utc").value(created_utc);
     w.key("input");
-    geometry_json(w, file, o.input);
+    geometry_json(w, file, o.input, o.read_options);
     w.key("parameters");
     params_json(w, o.params, o.exec);
     w.key("stages").begin_array();
@@ -527,6 +549,10 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.tet_count))
         .key("seeds")
         .value(uint64_t(r.seeds_ijk.size() / 3))
+        .key("selected_count")
+        .value(uint64_t(o.params.filter.selected_count > 0
+                            ? o.params.filter.selected_count
+                            : default_selected_count(g.voxel_count())))
         .end_object();
     w.key("carve")
         .begin_object()
@@ -601,7 +627,10 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.manifold_stats.nonmanifold_edges))
         .key("vertices_split")
         .value(uint64_t(r.manifold_stats.split_vertices))
-        .end_object();
+        .key("smooth_iterations")
+        .value(int64_t(r.smooth_stats.iterations));
+    if (r.smooth_stats.iterations > 0) w.key("unsmoothed_volume_ml").value(r.unsmoothed_volume_ml);
+    w.end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
     if (o.params.analyze_tree) {
       std::vector<int64_t> counts(r.tree.generation_counts.begin(), r.tree.generation_counts.end());
