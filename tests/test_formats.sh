@@ -56,5 +56,17 @@ oracle "reports valid and the schema strict" "$src/tests/validate_report.py" \
   "$src/docs/report.schema.json" "$in" "$tmp/a.json" "$tmp/b.json"
 grep -q '"tree"' "$tmp/b.json"; check "the --tree report has its tree object" 0 $?
 
+# 4. A DICOM folder (the crop written as a series by pydicom): the report names the series.
+uid=1.2.826.0.1.3680043.8.498.15015
+/usr/bin/python3 "$src/tests/make_dicom_series.py" "$crop" "$tmp/dcm" "$uid" >/dev/null; rc=$?
+if [ $rc = 77 ]; then
+  skips=$((skips + 1))
+else
+  check "DICOM series written" 0 $rc
+  "$bin" reconstruct "$tmp/dcm" -o "$tmp/d.ply" --report "$tmp/d.json" --quiet 2>"$tmp/err"; check "reconstruct a DICOM folder" 0 $?
+  oracle "DICOM report valid, with its series UID" "$src/tests/validate_report.py" \
+    "$src/docs/report.schema.json" "$tmp/dcm" --series-uid "$uid" "$tmp/d.json"
+fi
+
 echo "test_formats: $pass passed, $failc failed, $skips skipped"
 [ $failc = 0 ]

@@ -4,7 +4,8 @@ identity fields against the input itself, and checks that the schema is strict e
 every required field removed, an unknown field added and a wrong type must each be rejected.
 Exit 0 when all holds, 1 otherwise (each failure printed), 77 when jsonschema is missing.
 
-Usage: validate_report.py SCHEMA INPUT REPORT.json...
+Usage: validate_report.py SCHEMA INPUT [--series-uid UID] REPORT.json...
+(INPUT a file, or a DICOM folder whose Series Instance UID is UID.)
 """
 import copy
 import datetime
@@ -22,6 +23,9 @@ except ImportError:
 
 def main():
     schema_path, input_path, reports = sys.argv[1], sys.argv[2], sys.argv[3:]
+    series_uid = None
+    if reports[:1] == ["--series-uid"]:
+        series_uid, reports = reports[1], reports[2:]
     schema = json.load(open(schema_path))
     jsonschema.Draft202012Validator.check_schema(schema)
     v = jsonschema.Draft202012Validator(schema)
@@ -41,9 +45,18 @@ def main():
         # Identity: the input as it is on disk, a timestamp of this run, K as the paper's rule.
         inp = rep.get("input", {})
         check(inp.get("path") == input_path, "%s: input path %r" % (path, inp.get("path")))
-        check(inp.get("size_bytes") == os.path.getsize(input_path),
-              "%s: size_bytes %r, file %d" % (path, inp.get("size_bytes"),
-                                              os.path.getsize(input_path)))
+        if os.path.isdir(input_path):
+            files = [os.path.join(input_path, n) for n in os.listdir(input_path)]
+            files = [f for f in files if os.path.isfile(f)]
+            size, kind = sum(os.path.getsize(f) for f in files), "folder"
+            check(inp.get("file_count") == len(files), "%s: file_count %r" % (path, inp.get("file_count")))
+        else:
+            size, kind = os.path.getsize(input_path), "file"
+        check(inp.get("kind") == kind, "%s: kind %r, expected %s" % (path, inp.get("kind"), kind))
+        check(inp.get("size_bytes") == size,
+              "%s: size_bytes %r, on disk %d" % (path, inp.get("size_bytes"), size))
+        check(inp.get("dicom_series_uid") == series_uid,
+              "%s: dicom_series_uid %r, expected %r" % (path, inp.get("dicom_series_uid"), series_uid))
         t = datetime.datetime.strptime(rep.get("created_utc", ""), "%Y-%m-%dT%H:%M:%SZ")
         age = datetime.datetime.utcnow() - t
         check(datetime.timedelta(0) <= age < datetime.timedelta(hours=1),
