@@ -180,9 +180,9 @@ TEST_CASE("bad extensions and unwritable paths fail without leaving files") {
   const std::string dir = airtree_test::temp_dir();
   const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
   const TriMesh m = airtree_test::box_mesh(lo, hi);
-  airtree::Status s = airtree::io::write_mesh(dir + "/mesh.vtk", m, airtree::VolumeGeometry());
+  airtree::Status s = airtree::io::write_mesh(dir + "/mesh.vtu", m, airtree::VolumeGeometry());
   CHECK(s.code == StatusCode::kInvalidArgument);
-  CHECK_FALSE(exists(dir + "/mesh.vtk"));
+  CHECK_FALSE(exists(dir + "/mesh.vtu"));
   s = airtree::io::write_mesh(dir + "/noext", m, airtree::VolumeGeometry());
   CHECK(s.code == StatusCode::kInvalidArgument);
   s = airtree::io::write_mesh(dir + "/missing/mesh.ply", m, airtree::VolumeGeometry());
