@@ -47,6 +47,8 @@ if(TARGET airtree)
   set_tests_properties(cli_batch PROPERTIES LABELS e2e TIMEOUT 600)
   add_test(NAME cli_workflow COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_workflow.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_workflow PROPERTIES LABELS e2e SKIP_RETURN_CODE 77 TIMEOUT 600)
+  add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_formats.sh $<TARGET_FILE:airtree> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_formats PROPERTIES LABELS e2e TIMEOUT 600)
 endif()
 
 # A host embedding airtree with add_subdirectory and AIRTREE_SANITIZE=ON links and runs

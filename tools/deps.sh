@@ -8,6 +8,8 @@ pkgs+=(dcmtk python3-pydicom python3-gdcm python3-numpy)
 pkgs+=(python3-vtk9 python3-nibabel)
 # Test-only: the cohort workflow test runs tools/workflow/Snakefile (skipped without it).
 pkgs+=(snakemake)
+# Test-only: tests/validate_report.py checks every report against docs/report.schema.json.
+pkgs+=(python3-jsonschema)
 [ "${AIRTREE_WITH_CLANG:-0}" = 1 ] && pkgs+=(clang libclang-rt-dev)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -30,6 +30,10 @@
 namespace airtree::cli {
 namespace {
 
+// The version of the report's layout (docs/report.schema.json, docs/report.md): the minor number
+// grows when fields are added, the major one when a field changes meaning or goes away.
+constexpr const char* kReportSchemaVersion = "1.0";
+
 // Options shared by every command that runs the engine.
 struct EngineOptions {
   ReconstructParams params;
@@ -37,6 +41,7 @@ struct EngineOptions {
   InputOptions input_options;
   std::string input;
   std::string series;
+  io::ReadOptions read_options;  // as the input was opened (DICOM series)
 };
 
 // CLI spellings renamed when every parameter got one name (parameters.h): a user of an old
@@ -71,6 +76,11 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
   if (a.take("--threads", &v)) {
     if (!parse_int(v, 0, 256, &n)) return bad("--threads");  // 0: every core (the default)
     o->exec.threads = int(n);
+  }
+  // --smooth N: the short spelling of --smooth-iterations N.
+  if (a.take("--smooth", &v)) {
+    if (!parse_int(v, 0, 1000, &n)) return bad("--smooth");
+    o->params.smooth.smooth_iterations = int(n);
   }
   // Every method parameter under its one name: --name VALUE, booleans also --no-name.
   for (size_t i = 0; i < parameter_count(); ++i) {
@@ -143,6 +153,7 @@ int open_input(EngineOptions* o, io::VolumeFile* file, const std::vector<NamedPa
   ro.allow_external_data = o->input_options.allow_external_data;
   const uint64_t limit = o->input_options.memory_limit_bytes;
   if (limit != 0) ro.max_inflated_bytes = limit;
+  o->read_options = ro;
   Status s = io::open_volume(o->input, ro, file);
   if (!s.ok()) return fail(s);
   // A detached data file (.raw, .img) is input too.
@@ -203,11 +214,17 @@ bool make_dir(const std::string& dir, std::string* err) {
   return true;
 }
 
-void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string& path) {
+void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string& path,
+                   const io::ReadOptions& read_options) {
   const VolumeView& v = file.view();
   const VolumeGeometry& g = v.geometry;
+  const InputIdentity id = input_identity(path, file, read_options);
   w.begin_object();
   w.key("path").value(path);
+  w.key("kind").value(id.kind);
+  w.key("size_bytes").value(id.size_bytes);
+  w.key("file_count").value(id.file_count);
+  if (id.has_series_uid) w.key("dicom_series_uid").value(id.series_uid);
   w.key("format").value(file.format());
   w.key("dims").array(g.dims, 3);
   w.key("spacing").array(g.spacing, 3);
@@ -384,7 +401,7 @@ std::string check_line(const SelfCheck& c) {
 
 }  // namespace
 
-const std::vector<std::string> kMeshExtensions = {".ply", ".stl", ".obj"};
+const std::vector<std::string> kMeshExtensions = {".ply", ".stl", ".obj", ".vtk", ".vtp"};
 const std::vector<std::string> kMaskExtensions = {".nii",      ".nii.gz", ".nrrd",
                                                   ".seg.nrrd", ".mha",    ".mhd"};
 
@@ -478,7 +495,7 @@ int cmd_reconstruct(Args& a) {
   if (int rc = parse_command(a, &o); rc >= 0) return rc;
   if (!force_value.empty() && force_value != "0" && force_value != "1")
     return usage_error("invalid value for --force: '" + force_value + "' (0 or 1)");
-  if (out.empty()) return usage_error("reconstruct: missing -o MESH.{ply,stl,obj}");
+  if (out.empty()) return usage_error("reconstruct: missing -o MESH.{ply,stl,obj,vtk,vtp}");
   if (space != "world" && space != "ijk") return usage_error("--space must be world or ijk");
   if (seed_space != "world" && seed_space != "ijk")
     return usage_error("--seed-space must be world or ijk");
@@ -507,6 +524,7 @@ int cmd_reconstruct(Args& a) {
   if (!tree_csv.empty()) planned.push_back({"--tree-csv", tree_csv});
   if (!tree_vtk.empty()) planned.push_back({"--tree-vtk", tree_vtk});
   add_dump_outputs(dump_dir, &planned);
+  const std::string created_utc = utc_timestamp();  // the run's start
   const double t_read = now_seconds();
   if (int rc = open_input(&o, &file, planned); rc >= 0) return rc;
   const double read_seconds = now_seconds() - t_read;
@@ -618,9 +636,12 @@ int cmd_reconstruct(Args& a) {
   if (!report_path.empty()) {
     JsonWriter w;
     w.begin_object();
+    // docs/report.schema.json describes this object; its schema_version changes with it.
+    w.key("schema_version").value(kReportSchemaVersion);
     w.key("airtree_version").value(AIRTREE_VERSION_STRING);
+    w.key("created_utc").value(created_utc);
     w.key("input");
-    geometry_json(w, file, o.input);
+    geometry_json(w, file, o.input, o.read_options);
     w.key("parameters");
     params_json(w, o.params, o.exec);
     w.key("stages").begin_array();
@@ -658,6 +679,10 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.tet_count))
         .key("seeds")
         .value(uint64_t(r.seeds_ijk.size() / 3))
+        .key("selected_count")
+        .value(uint64_t(o.params.filter.selected_count > 0
+                            ? o.params.filter.selected_count
+                            : default_selected_count(g.voxel_count())))
         .end_object();
     w.key("carve")
         .begin_object()
@@ -732,7 +757,10 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.manifold_stats.nonmanifold_edges))
         .key("vertices_split")
         .value(uint64_t(r.manifold_stats.split_vertices))
-        .end_object();
+        .key("smooth_iterations")
+        .value(int64_t(r.smooth_stats.iterations));
+    if (r.smooth_stats.iterations > 0) w.key("unsmoothed_volume_ml").value(r.unsmoothed_volume_ml);
+    w.end_object();
     if (!mask_path.empty()) w.key("mask").value(mask_path);
     if (o.params.analyze_tree) {
       std::vector<int64_t> counts(r.tree.generation_counts.begin(), r.tree.generation_counts.end());

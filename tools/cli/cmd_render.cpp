@@ -35,9 +35,7 @@ int cmd_render(Args& a) {
     return usage_error(why);
   TriMesh m;
   const std::string& in = pos[0];
-  Status s = has_extension(in, ".stl")   ? io::read_mesh_stl(in, &m)
-             : has_extension(in, ".obj") ? io::read_mesh_obj(in, &m)
-                                         : io::read_mesh_ply(in, &m);
+  Status s = read_any_mesh(in, &m);  // by extension, PLY otherwise (cmd_analyze.cpp)
   if (!s.ok()) return fail(s);
   if (m.triangle_count() == 0)
     return fail(Status::Error(StatusCode::kInvalidInput, in + ": mesh has no triangles"));

@@ -31,8 +31,11 @@ const char kEngineOptions[] =
 const Help kHelp[] = {
     {
         "reconstruct",
-        "airtree reconstruct INPUT -o MESH.{ply,stl,obj} [options]\n",
-        "  -o, --output MESH         the airway surface (.ply binary, .stl binary, .obj)\n"
+        "airtree reconstruct INPUT -o MESH.{ply,stl,obj,vtk,vtp} [options]\n",
+        "  -o, --output MESH         the airway surface (.ply binary, .stl binary, .obj, .vtk "
+        "legacy\n"
+        "                            binary, .vtp XML PolyData)\n"
+        "  --smooth N                N volume-preserving Taubin passes (--smooth-iterations)\n"
         "  --space world|ijk         mesh coordinates: LPS mm (default, SPACE=LPS) or voxel "
         "indices\n"
         "  --mask MASK               the inside of the mesh on the input grid (.nii, .nii.gz, "
@@ -72,11 +75,11 @@ const Help kHelp[] = {
      "  --noise HU                noise standard deviation (default 40)\n"
      "  --no-vessels              no pulmonary vessels\n"
      "  --no-esophagus            no esophagus\n"},
-    {"render", "airtree render MESH.{ply,stl,obj} -o VIEWS.png [--size PX] [--tree]\n",
+    {"render", "airtree render MESH.{ply,stl,obj,vtk,vtp} -o VIEWS.png [--size PX] [--tree]\n",
      "  -o VIEWS.png              views from the front, the left and below, side by side\n"
      "  --size PX                 size of each view (64 to 4096, default 600)\n"
      "  --tree                    draw the airway tree's centrelines over the faded mesh\n"},
-    {"analyze", "airtree analyze MESH.{ply,stl,obj}|INPUT -o TREE.json [options]\n",
+    {"analyze", "airtree analyze MESH.{ply,stl,obj,vtk,vtp}|INPUT -o TREE.json [options]\n",
      "  -o, --output TREE.json    the airway tree: branches, generations, lengths, diameters\n"
      "  --csv BRANCHES.csv        one row per branch\n"
      "  --vtk LINES.vtk           centrelines as legacy VTK polylines (radius, generation)\n"
