@@ -160,6 +160,15 @@ TEST_CASE("insertion order is increasing value with ties broken by row-major ind
       return im.v[a] != im.v[b] ? im.v[a] < im.v[b] : a < b;
     });
     for (size_t r = 0; r < expect.size(); ++r) REQUIRE(topo.pixel_at_rank(r) == expect[r]);
+    // Sorting only the pixels <= a limit gives the prefix of that order up to the limit (the
+    // radix path with a narrow key span: fewer, wider digits).
+    const float limit = im.v[expect[expect.size() / 2]];
+    SliceTopology part;
+    part.reset(im.v.data(), im.w, im.h, limit);
+    size_t below = 0;
+    for (float x : im.v) below += !(x > limit);
+    REQUIRE(part.sorted_count() == below);
+    for (size_t r = 0; r < below; ++r) REQUIRE(part.pixel_at_rank(r) == expect[r]);
   }
 }
 
@@ -320,6 +329,25 @@ TEST_CASE(
       CHECK(a[i].v == b[i].v);
       CHECK(a[i].uncertainty == b[i].uncertainty);
     }
+    // An early stop inside the image: sorting only what the sweep reaches (as core points do)
+    // emits the same points, in the same order, as sorting everything and stopping.
+    std::vector<float> sorted_v = im.v;
+    std::sort(sorted_v.begin(), sorted_v.end());
+    const float stop = sorted_v[sorted_v.size() * size_t(1 + it % 3) / 4];
+    SliceTopology all_sorted, part_sorted;
+    std::vector<SliceCorePoint> c, d;
+    all_sorted.reset(im.v.data(), im.w, im.h);
+    all_sorted.run(1e9f, &c, stop);
+    part_sorted.reset(im.v.data(), im.w, im.h, stop);
+    part_sorted.run(1e9f, &d, stop);
+    REQUIRE(c.size() == d.size());
+    for (size_t i = 0; i < c.size(); ++i) {
+      CHECK(c[i].u == d[i].u);
+      CHECK(c[i].v == d[i].v);
+      CHECK(c[i].uncertainty == d[i].uncertainty);
+      CHECK(c[i].threshold == d[i].threshold);
+      CHECK(c[i].size == d[i].size);
+    }
   }
   // A dark pit (5 pixels) in a ramp that rises towards the border: stopped before the ramp's top,
   // the pit is still admissible and is emitted at its centroid by the stop itself.
@@ -339,4 +367,67 @@ TEST_CASE(
   CHECK(out[0].u == doctest::Approx(7.0));
   CHECK(out[0].v == doctest::Approx(7.0));
   CHECK(out[0].threshold < 45.0f);
+}
+
+TEST_CASE(
+    "a size cap in run() keeps exactly the capped points of the uncapped run, in the same order") {
+  // Oracle: the run without a cap, filtered by size afterwards (what core points did before the
+  // cap reached the sweep). Small random images and larger smooth ones with a bright frame (so
+  // that big interior components stay tracked long enough for the cap to matter).
+  std::mt19937 rng(4242);
+  std::vector<Image> images;
+  for (int it = 0; it < 40; ++it) images.push_back(random_image(rng, it % 3 == 0 ? 0 : 3 + it % 5));
+  for (int it = 0; it < 12; ++it) {
+    Image im;
+    im.w = 30 + int(rng() % 20);
+    im.h = 30 + int(rng() % 20);
+    std::vector<float> white(size_t(im.w * im.h));
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    for (float& x : white) x = g(rng);
+    im.v.assign(white.size(), 0.0f);
+    for (int y = 0; y < im.h; ++y)
+      for (int x = 0; x < im.w; ++x) {
+        float acc = 0;
+        for (int dy = -2; dy <= 2; ++dy)
+          for (int dx = -2; dx <= 2; ++dx) {
+            const int xx = std::min(im.w - 1, std::max(0, x + dx));
+            const int yy = std::min(im.h - 1, std::max(0, y + dy));
+            acc += white[size_t(yy * im.w + xx)];
+          }
+        const bool frame = x < 2 || y < 2 || x >= im.w - 2 || y >= im.h - 2;
+        im.v[size_t(y * im.w + x)] = frame ? 500.0f : -850.0f + 40.0f * acc;
+      }
+    images.push_back(im);
+  }
+  long kept = 0, skipped_large = 0;
+  for (const Image& im : images)
+    for (float upper : {-820.0f, 1e9f})
+      for (float stop : {std::numeric_limits<float>::infinity(), -800.0f})
+        for (uint32_t cap : {1u, 2u, 3u, 5u, 8u, 20u, 60u, 200u}) {
+          SliceTopology full, capped;
+          std::vector<SliceCorePoint> a, b;
+          full.reset(im.v.data(), im.w, im.h, stop);
+          full.run(upper, &a, stop);
+          capped.reset(im.v.data(), im.w, im.h, stop);
+          capped.run(upper, &b, stop, cap);
+          std::vector<SliceCorePoint> fa, fb;
+          for (const SliceCorePoint& q : a)
+            if (q.size <= cap) fa.push_back(q);
+          for (const SliceCorePoint& q : b)
+            if (q.size <= cap) fb.push_back(q);
+          skipped_large += long(a.size() - fa.size()) - long(b.size() - fb.size());
+          REQUIRE(fa.size() == fb.size());
+          for (size_t i = 0; i < fa.size(); ++i) {
+            REQUIRE(fa[i].u == fb[i].u);
+            REQUIRE(fa[i].v == fb[i].v);
+            REQUIRE(fa[i].uncertainty == fb[i].uncertainty);
+            REQUIRE(fa[i].threshold == fb[i].threshold);
+            REQUIRE(fa[i].size == fb[i].size);
+          }
+          kept += long(fa.size());
+        }
+  MESSAGE("capped points compared: " << kept
+                                     << ", oversized points no longer produced: " << skipped_large);
+  CHECK(kept > 1000);
+  CHECK(skipped_large > 100);  // the cap did stop tracking components that would have emitted
 }

@@ -198,8 +198,10 @@ void process_slice(Worker& w, const float* image, int width, int height, float u
                    float stop_above, int o, int64_t s, size_t max_points, uint64_t max_size,
                    uint32_t min_size) {
   w.slice_points.clear();
-  w.topology.reset(image, width, height);
-  w.topology.run(upper, &w.slice_points, stop_above);
+  w.topology.reset(image, width, height, stop_above);  // sorts only what the sweep reaches
+  // The area cap also lets the sweep stop tracking components too large to yield a kept point.
+  const uint32_t cap = max_size > 0 && max_size < UINT32_MAX ? uint32_t(max_size) : 0;
+  w.topology.run(upper, &w.slice_points, stop_above, cap);
   if (max_size > 0 || min_size > 1)
     w.slice_points.erase(std::remove_if(w.slice_points.begin(), w.slice_points.end(),
                                         [&](const SliceCorePoint& q) {

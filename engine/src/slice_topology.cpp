@@ -215,6 +215,134 @@ AIRTREE_ALWAYS_INLINE ContourSums contribution(double q0, double q1, double q2, 
 
 }  // namespace
 
+// contribution() with the inverse gaps of the square's edges given: e_i is inv_gap(v_nonF - v_F)
+// of the edge q_i - q_(i+1 mod 4), meaningful only where that edge joins an F and a non-F vertex
+// (the only edges a configuration uses). The arithmetic is contribution()'s, operation for
+// operation, so the sums are bit-identical; update_squares() computes each edge's gap once for
+// the (up to) two squares and two configurations that use it.
+AIRTREE_ALWAYS_INLINE void single_vertex_k(double va, double kb, double kd,
+                                           ContourSums* c) noexcept {
+  const double kk = kb * kd;
+  const double s = std::sqrt(kb * kb + kd * kd);
+  c->a2 = 0.5 * kk;
+  c->a1 = -va * kk;
+  c->a0 = 0.5 * va * va * kk;
+  c->p1 = s;
+  c->p0 = -va * s;
+}
+
+AIRTREE_ALWAYS_INLINE void cut_corner_k(double vc, double kb, double kd, ContourSums* c) noexcept {
+  const double kk = kb * kd;
+  const double s = std::sqrt(kb * kb + kd * kd);
+  c->a2 -= 0.5 * kk;
+  c->a1 += vc * kk;
+  c->a0 -= 0.5 * vc * vc * kk;
+  c->p1 -= s;
+  c->p0 += vc * s;
+}
+
+AIRTREE_ALWAYS_INLINE void adjacent_pair_k(double va, double vb, double vc, double vd, double k1,
+                                           double k2, ContourSums* c) noexcept {
+  c->a1 = 0.5 * (k1 + k2);
+  c->a0 = -0.5 * (k1 * va + k2 * vb);
+  const double ts = std::max(va, vb), te = std::min(vc, vd);
+  const double ds = k2 * (ts - vb) - k1 * (ts - va);
+  const double ls = std::sqrt(1.0 + ds * ds);
+  if (te > ts) {
+    const double de = k2 * (te - vb) - k1 * (te - va);
+    const double le = std::sqrt(1.0 + de * de);
+    c->p1 = (le - ls) / (te - ts);
+    c->p0 = ls - c->p1 * ts;
+  } else {
+    c->p0 = ls;
+  }
+}
+
+AIRTREE_ALWAYS_INLINE ContourSums contribution_k(double q0, double q1, double q2, double q3,
+                                                 double e0, double e1, double e2, double e3,
+                                                 unsigned m) noexcept {
+  ContourSums c;
+  switch (m & 15u) {
+    case 0:
+      break;
+    case 15:
+      c.a0 = 1;
+      break;
+    case 1:
+      single_vertex_k(q0, e0, e3, &c);
+      break;
+    case 2:
+      single_vertex_k(q1, e1, e0, &c);
+      break;
+    case 4:
+      single_vertex_k(q2, e2, e1, &c);
+      break;
+    case 8:
+      single_vertex_k(q3, e3, e2, &c);
+      break;
+    case 14:
+      c.a0 = 1;
+      cut_corner_k(q0, e0, e3, &c);
+      break;
+    case 13:
+      c.a0 = 1;
+      cut_corner_k(q1, e1, e0, &c);
+      break;
+    case 11:
+      c.a0 = 1;
+      cut_corner_k(q2, e2, e1, &c);
+      break;
+    case 7:
+      c.a0 = 1;
+      cut_corner_k(q3, e3, e2, &c);
+      break;
+    case 3:
+      adjacent_pair_k(q0, q1, q2, q3, e3, e1, &c);
+      break;
+    case 6:
+      adjacent_pair_k(q1, q2, q3, q0, e0, e2, &c);
+      break;
+    case 12:
+      adjacent_pair_k(q2, q3, q0, q1, e1, e3, &c);
+      break;
+    case 9:
+      adjacent_pair_k(q3, q0, q1, q2, e2, e0, &c);
+      break;
+    case 5:
+      c.a0 = 1;
+      cut_corner_k(q1, e0, e1, &c);
+      cut_corner_k(q3, e2, e3, &c);
+      break;
+    case 10:
+      c.a0 = 1;
+      cut_corner_k(q0, e0, e3, &c);
+      cut_corner_k(q2, e1, e2, &c);
+      break;
+  }
+  return c;
+}
+
+// s -= the old configuration's contribution (if any), s += the new one's: the order of
+// operations of the original add(&s, ., -1.0); add(&s, ., 1.0) (x + -1.0 * y is x - y exactly).
+AIRTREE_ALWAYS_INLINE void replace_square(ContourSums* s, double q0, double q1, double q2,
+                                          double q3, double e0, double e1, double e2, double e3,
+                                          unsigned m_old, unsigned pbit) noexcept {
+  if (m_old != 0) {
+    const ContourSums o = contribution_k(q0, q1, q2, q3, e0, e1, e2, e3, m_old);
+    s->a0 -= o.a0;
+    s->a1 -= o.a1;
+    s->a2 -= o.a2;
+    s->p0 -= o.p0;
+    s->p1 -= o.p1;
+  }
+  const ContourSums n = contribution_k(q0, q1, q2, q3, e0, e1, e2, e3, m_old | pbit);
+  s->a0 += n.a0;
+  s->a1 += n.a1;
+  s->a2 += n.a2;
+  s->p0 += n.p0;
+  s->p1 += n.p1;
+}
+
 ContourSums square_contribution(const float v[4], unsigned m) noexcept {
   return contribution(v[0], v[1], v[2], v[3], m);
 }
@@ -226,7 +354,7 @@ size_t SliceTopology::scratch_bytes(int width, int height) noexcept {
   return padded * 12 + n * 16 + comps * sizeof(Comp) + (n + 65537) * 4 + 4096;
 }
 
-void SliceTopology::reset(const float* pixels, int width, int height) {
+void SliceTopology::reset(const float* pixels, int width, int height, float sort_limit) {
   width_ = width;
   height_ = height;
   pw_ = width + 2;
@@ -234,6 +362,7 @@ void SliceTopology::reset(const float* pixels, int width, int height) {
   const int32_t off[8] = {-pw_, -pw_ + 1, 1, pw_ + 1, pw_, pw_ - 1, -1, -pw_ - 1};
   std::memcpy(off_, off, sizeof(off_));
   inserted_ = 0;
+  max_size_ = 0;
   const size_t padded = size_t(width + 2) * size_t(height + 2);
   val_.assign(padded, 0.0f);
   par_.assign(padded, kNotIn);
@@ -249,73 +378,99 @@ void SliceTopology::reset(const float* pixels, int width, int height) {
   // capacity is never exceeded and references into comps_ stay valid during an insertion.
   comps_.reserve(size_t((width + 1) / 2) * size_t((height + 1) / 2) + 1);
   free_comps_.clear();
-  sort_pixels();
+  sort_pixels(sort_limit);
 }
 
-// Sorted by (value, index). Integral values of a small range (int16 CT without equalization)
-// use one counting pass; otherwise an LSD radix sort on the float's order-preserving bits,
-// 11/11/10-bit digits, skipping digits where all keys agree. Both are stable over the row-major
-// initial order, which gives the tie rule.
-void SliceTopology::sort_pixels() {
+// The pixels <= sort_limit, sorted by (value, index). Integral values of a small range (int16 CT
+// without equalization) use one counting pass; otherwise an LSD radix sort on the float's
+// order-preserving bits minus those of the smallest value, in as few passes of at most 12 bits
+// as the span of the keys needs (two for the equalized -1024 .. -400 HU of a stopped sweep,
+// whose keys span about 2^23.5, three for a full sweep across 0). Both are stable over the
+// row-major initial order, which gives the tie rule.
+void SliceTopology::sort_pixels(float sort_limit) {
+  order_.clear();
   const size_t n = pixel_count();
-  order_.resize(n);
   if (n == 0) return;
   float lo = std::numeric_limits<float>::max(), hi = -lo;
   bool integral = true;
+  size_t m = 0;  // pixels to sort
   for (int y = 0; y < height_; ++y) {
     const float* row = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
     for (int x = 0; x < width_; ++x) {
       const float v = row[x];
+      if (v > sort_limit) continue;
+      ++m;
       lo = std::min(lo, v);
       hi = std::max(hi, v);
       integral &= (float(int32_t(v)) == v);  // |v| <= 1e7 after clamping
     }
   }
-  if (integral && double(hi) - double(lo) <= double(n) + 65536.0) {
+  order_.resize(m);
+  if (m == 0) return;
+  if (integral && double(hi) - double(lo) <= double(m) + 65536.0) {
     const size_t range = size_t(hi - lo) + 1;
     hist_.assign(range + 1, 0);
     for (int y = 0; y < height_; ++y) {
       const float* row = val_.data() + size_t(y + 1) * size_t(pw_) + 1;
-      for (int x = 0; x < width_; ++x) ++hist_[size_t(row[x] - lo) + 1];
+      for (int x = 0; x < width_; ++x)
+        if (!(row[x] > sort_limit)) ++hist_[size_t(row[x] - lo) + 1];
     }
     for (size_t i = 1; i <= range; ++i) hist_[i] += hist_[i - 1];
     for (int y = 0; y < height_; ++y) {
       const uint32_t base = uint32_t(y + 1) * uint32_t(pw_) + 1;
       const float* row = val_.data() + base;
-      for (int x = 0; x < width_; ++x) order_[hist_[size_t(row[x] - lo)]++] = base + uint32_t(x);
+      for (int x = 0; x < width_; ++x)
+        if (!(row[x] > sort_limit)) order_[hist_[size_t(row[x] - lo)]++] = base + uint32_t(x);
     }
     return;
   }
-  keys_.resize(n);
-  keys_tmp_.resize(n);
-  order_tmp_.resize(n);
-  uint32_t h[3][2048];
-  std::memset(h, 0, sizeof(h));
+  const uint32_t k0 = float_key(lo), span = float_key(hi) - k0;
+  int bits = 0;
+  while (bits < 32 && (span >> bits) != 0) ++bits;
+  const int passes = (bits + 11) / 12;
+  if (passes == 0) {  // all values equal: row-major order
+    size_t i = 0;
+    for (int y = 0; y < height_; ++y) {
+      const uint32_t base = uint32_t(y + 1) * uint32_t(pw_) + 1;
+      const float* row = val_.data() + base;
+      for (int x = 0; x < width_; ++x)
+        if (!(row[x] > sort_limit)) order_[i++] = base + uint32_t(x);
+    }
+    return;
+  }
+  const int digit = (bits + passes - 1) / passes;  // <= 12
+  const uint32_t radix = uint32_t(1) << digit, dmask = radix - 1;
+  keys_.resize(m);
+  keys_tmp_.resize(m);
+  order_tmp_.resize(m);
+  hist_.assign(size_t(passes) * radix, 0);
+  uint32_t* h = hist_.data();
   size_t i = 0;
   for (int y = 0; y < height_; ++y) {
     const uint32_t base = uint32_t(y + 1) * uint32_t(pw_) + 1;
     const float* row = val_.data() + base;
-    for (int x = 0; x < width_; ++x, ++i) {
-      const uint32_t k = float_key(row[x]);
+    for (int x = 0; x < width_; ++x) {
+      if (row[x] > sort_limit) continue;
+      const uint32_t k = float_key(row[x]) - k0;
       keys_[i] = k;
       order_[i] = base + uint32_t(x);
-      ++h[0][k & 2047u];
-      ++h[1][(k >> 11) & 2047u];
-      ++h[2][k >> 22];
+      ++i;
+      for (int d = 0; d < passes; ++d) ++h[size_t(d) * radix + ((k >> (digit * d)) & dmask)];
     }
   }
-  for (int d = 0; d < 3; ++d) {
-    const int shift = 11 * d;
-    if (h[d][(keys_[0] >> shift) & 2047u] == n) continue;
+  for (int d = 0; d < passes; ++d) {
+    const int shift = digit * d;
+    uint32_t* hd = h + size_t(d) * radix;
+    if (hd[(keys_[0] >> shift) & dmask] == m) continue;
     uint32_t sum = 0;
-    for (int b = 0; b < 2048; ++b) {
-      const uint32_t c = h[d][b];
-      h[d][b] = sum;
+    for (uint32_t b = 0; b < radix; ++b) {
+      const uint32_t c = hd[b];
+      hd[b] = sum;
       sum += c;
     }
-    for (size_t j = 0; j < n; ++j) {
+    for (size_t j = 0; j < m; ++j) {
       const uint32_t k = keys_[j];
-      const uint32_t dst = h[d][(k >> shift) & 2047u]++;
+      const uint32_t dst = hd[(k >> shift) & dmask]++;
       keys_tmp_[dst] = k;
       order_tmp_[dst] = order_[j];
     }
@@ -359,22 +514,34 @@ void SliceTopology::emit(const Comp& c, float airway_upper, std::vector<SliceCor
 void SliceTopology::update_squares(uint32_t p, unsigned mask, Comp& c) noexcept {
   const float* V = val_.data();
   const int pw = pw_;
-  const float vp = V[p];
-  const float nN = V[p - pw], nNE = V[p - pw + 1], nE = V[p + 1], nSE = V[p + pw + 1];
-  const float nS = V[p + pw], nSW = V[p + pw - 1], nW = V[p - 1], nNW = V[p - pw - 1];
+  // p and its ring N, NE, E, SE, S, SW, W, NW (ring bit j of mask: n[j] in F).
+  const double vp = V[p];
+  const double n[8] = {V[p - pw], V[p - pw + 1], V[p + 1], V[p + pw + 1],
+                       V[p + pw], V[p + pw - 1], V[p - 1], V[p - pw - 1]};
+  // The 12 edges of the 4 squares, each gap taken from its F end to its non-F end. Inner edges
+  // p - n[2j] (k[j]; N, E, S, W): F-to-non-F before p joins iff n[2j] is in F (then from n[2j]
+  // to p), after iff it is not (then from p); either way one value, shared by two squares.
+  // Outer edges n[j] - n[j+1] (k[4 + j]): their ends do not change, so one value serves both
+  // configurations of their square (unused when both ends agree).
+  double d[12];
+  for (int j = 0; j < 4; ++j) d[j] = ((mask >> (2 * j)) & 1u) ? vp - n[2 * j] : n[2 * j] - vp;
+  for (int j = 0; j < 8; ++j) {
+    const double a = n[j], b = n[(j + 1) & 7];
+    d[4 + j] = ((mask >> j) & 1u) ? b - a : a - b;
+  }
+  double k[12];
+  for (int e = 0; e < 12; ++e) k[e] = inv_gap(d[e]);
   const unsigned bN = mask & 1u, bNE = (mask >> 1) & 1u, bE = (mask >> 2) & 1u,
                  bSE = (mask >> 3) & 1u, bS = (mask >> 4) & 1u, bSW = (mask >> 5) & 1u,
                  bW = (mask >> 6) & 1u, bNW = (mask >> 7) & 1u;
   ContourSums s{c.a0, c.a1, c.a2, c.p0, c.p1};
-  auto square = [&s](float q0, float q1, float q2, float q3, unsigned m_old, unsigned pbit) {
-    if (m_old != 0) add(&s, contribution(q0, q1, q2, q3, m_old), -1.0);
-    add(&s, contribution(q0, q1, q2, q3, m_old | pbit), 1.0);
-  };
-  // Vertices in cyclic order TL, TR, BR, BL.
-  square(nNW, nN, vp, nW, bNW | (bN << 1) | (bW << 3), 4u);
-  square(nN, nNE, nE, vp, bN | (bNE << 1) | (bE << 2), 8u);
-  square(vp, nE, nSE, nS, (bE << 1) | (bSE << 2) | (bS << 3), 1u);
-  square(nW, vp, nS, nSW, bW | (bS << 2) | (bSW << 3), 2u);
+  // Vertices in cyclic order TL, TR, BR, BL; edge i joins vertex i and i + 1.
+  replace_square(&s, n[7], n[0], vp, n[6], k[11], k[0], k[3], k[10], bNW | (bN << 1) | (bW << 3),
+                 4u);
+  replace_square(&s, n[0], n[1], n[2], vp, k[4], k[5], k[1], k[0], bN | (bNE << 1) | (bE << 2), 8u);
+  replace_square(&s, vp, n[2], n[3], n[4], k[1], k[6], k[7], k[2],
+                 (bE << 1) | (bSE << 2) | (bS << 3), 1u);
+  replace_square(&s, n[6], vp, n[4], n[5], k[3], k[2], k[8], k[9], bW | (bS << 2) | (bSW << 3), 2u);
   c.a0 = s.a0;
   c.a1 = s.a1;
   c.a2 = s.a2;
@@ -482,15 +649,15 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
   std::swap(roots[0], roots[bi]);
   Comp& base = comp_at_root(roots[0]);
   int holes_sum = 0;
+  uint64_t size_new = 1;
   bool border_any = pix_border, tracked_any = false;
   for (int i = 0; i < a; ++i) {
     const Comp& c = comp_at_root(roots[i]);
     holes_sum += c.holes;
+    size_new += c.size;
     border_any |= c.border != 0;
     tracked_any |= c.tracked != 0;
   }
-  // Tracked iff !border and min <= airway_upper; the new pixel is not below the minimum.
-  const bool tracked_new = !border_any && tracked_any;
   const bool full4 = (mask & 0x55u) == 0x55u;  // all 4 edge neighbours in S: a hole closes
   const int holes_new = full4 ? base.holes - 1 : holes_sum + b - a;
 
@@ -524,14 +691,24 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     base.measured = 0;
     base.rmin = std::numeric_limits<float>::infinity();
   }
+  // Too large (run()'s max_size): the result can never yield an admitted point, since every
+  // later measurement has M's size >= size_new, and so can nothing it merges into. Unless a
+  // measurement of admitted size is pending (a growth step without event may still undercut
+  // it), it stops being tracked for good: no contour sums, no measure, no pixel list.
+  const bool too_large =
+      max_size_ > 0 && size_new > max_size_ && !(base.measured && base.msize <= max_size_);
+  // Tracked iff !border, min <= airway_upper and not too large; the new pixel is not below the
+  // minimum, and a too-large part makes the result too large.
+  const bool tracked_new = !border_any && tracked_any && !too_large;
 
   if (tracked_new) {
     for (int i = 0; i < a; ++i) {
       Comp& c = comp_at_root(roots[i]);
       if (!c.tracked) rebuild_sums(c);
     }
-  } else if (!border_any) {
-    // All parts untracked and without the boundary flag: concatenate their lists, then p.
+  } else if (!border_any && !too_large) {
+    // All parts untracked, without the boundary flag and not too large (so all have a pixel
+    // list): concatenate their lists, then p.
     for (int i = 1; i < a; ++i) {
       const Comp& c = comp_at_root(roots[i]);
       next_[base.tail] = c.head;
@@ -569,7 +746,9 @@ void SliceTopology::insert_next(float airway_upper, std::vector<SliceCorePoint>*
   if (inserted_ < order_.size()) insert_pixel(order_[inserted_++], airway_upper, out);
 }
 
-void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out, float stop_above) {
+void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out, float stop_above,
+                        uint32_t max_size) {
+  max_size_ = max_size;
   // The last pixel joins everything into one component with the boundary flag, so every
   // admissible component has ended (and been emitted) by then: nothing to flush.
   const size_t n = order_.size();
@@ -582,7 +761,7 @@ void SliceTopology::run(float airway_upper, std::vector<SliceCorePoint>* out, fl
     insert_pixel(p, airway_upper, out);
   }
   inserted_ = r;
-  if (r == n) return;
+  if (r == pixel_count()) return;
   // Stopped early: the components still admissible end here, each once (emit() ignores a
   // component that is no longer measured), in the order their pixels were inserted.
   for (size_t q = 0; q < r; ++q) {

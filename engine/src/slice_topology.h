@@ -64,17 +64,28 @@ class SliceTopology {
 
   // Loads an image (row-major, u fastest) and sorts its pixels; S starts empty. Non-finite and
   // huge values are clamped to [-1e7, 1e7] (NaN -> 1e7) so that the arithmetic stays finite.
+  // Only the pixels whose (clamped) value is <= sort_limit are sorted and can be inserted (a run
+  // with stop_above = sort_limit never reaches the others): the sort is the largest cost after
+  // the insertions, and a chest slice stopped at -400 HU inserts about half of its pixels.
   // May throw std::bad_alloc (callers at the public boundary catch it).
-  void reset(const float* pixels, int width, int height);
+  void reset(const float* pixels, int width, int height,
+             float sort_limit = std::numeric_limits<float>::infinity());
 
   // Inserts every remaining pixel, appending core points to *out.
   // Inserts the remaining pixels. With stop_above finite, stops before the first pixel brighter
-  // than it and emits every component still admissible as if an event had ended it.
+  // than it and emits every component still admissible as if an event had ended it; so does the
+  // end of the sorted pixels when reset() left some out (sort_limit).
+  // With max_size > 0 the caller keeps only points of size <= max_size (core points' area cap):
+  // a component that can no longer yield one stops being tracked (its insertions skip the
+  // contour sums and the measure), and points larger than max_size may or may not be appended.
+  // The points of size <= max_size are exactly those of max_size = 0, in the same order.
   void run(float airway_upper, std::vector<SliceCorePoint>* out,
-           float stop_above = std::numeric_limits<float>::infinity());
+           float stop_above = std::numeric_limits<float>::infinity(), uint32_t max_size = 0);
 
   // --- stepping interface (tests) ---
   size_t pixel_count() const noexcept { return size_t(width_) * size_t(height_); }
+  // Pixels that can be inserted: those <= reset()'s sort_limit (all by default).
+  size_t sorted_count() const noexcept { return order_.size(); }
   size_t inserted() const noexcept { return inserted_; }
   // Row-major (unpadded) index of the pixel inserted at rank r.
   uint32_t pixel_at_rank(size_t r) const noexcept;
@@ -89,8 +100,8 @@ class SliceTopology {
   int holes(uint32_t pixel);
   bool touches_border(uint32_t pixel);
   uint32_t size(uint32_t pixel);
-  // Whether the component's contour sums are maintained (no boundary flag and minimum <= the
-  // airway_upper of the insertions).
+  // Whether the component's contour sums are maintained (no boundary flag, minimum <= the
+  // airway_upper of the insertions, and not too large for run()'s max_size).
   bool tracked(uint32_t pixel);
   // Pixels whose squares were summed from scratch when an untracked component became tracked.
   uint64_t rebuilt_pixels() const noexcept { return rebuilt_pixels_; }
@@ -123,12 +134,13 @@ class SliceTopology {
   void emit(const Comp& c, float airway_upper, std::vector<SliceCorePoint>* out);
   void update_squares(uint32_t p, unsigned mask, Comp& c) noexcept;
   void rebuild_sums(Comp& c) noexcept;
-  void sort_pixels();
+  void sort_pixels(float sort_limit);
 
   int width_ = 0, height_ = 0, pw_ = 0;
   double inv_pw_ = 0;
   int32_t off_[8] = {};  // padded offsets of the ring N, NE, E, SE, S, SW, W, NW
   size_t inserted_ = 0;
+  uint32_t max_size_ = 0;       // run()'s max_size (0: none; insert_next after reset: none)
   std::vector<float> val_;      // padded (width+2) x (height+2)
   std::vector<int32_t> par_;    // padded; the frame stays kNotIn forever
   std::vector<uint32_t> next_;  // padded; next pixel of an untracked component's list

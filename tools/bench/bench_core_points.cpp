@@ -51,6 +51,15 @@ double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// User + system CPU seconds of the whole process (all threads): on a shared machine the CPU time
+// of a run varies far less than its wall time.
+double cpu_seconds() {
+  struct rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  return double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+         1e-6 * double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+}
+
 long peak_rss_kb() {
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
@@ -238,7 +247,7 @@ int main(int argc, char** argv) {
   if (only_threads > 0) thread_list = {only_threads};
   for (uint64_t max_points : max_points_list) {
     for (int threads : thread_list) {
-      std::vector<double> times;
+      std::vector<double> times, cpu;
       size_t count = 0;
       for (int r = 0; r < runs; ++r) {
         airtree::CorePointParams params = base_params;
@@ -247,8 +256,10 @@ int main(int argc, char** argv) {
         exec.threads = threads;
         std::vector<airtree::CorePoint> pts;
         t0 = now();
+        const double c0 = cpu_seconds();
         const airtree::Status st = airtree::compute_core_points(view, params, exec, &pts);
         times.push_back(now() - t0);
+        cpu.push_back(cpu_seconds() - c0);
         if (!st.ok()) {
           std::printf("error: %s\n", st.detail.c_str());
           return 1;
@@ -267,12 +278,14 @@ int main(int argc, char** argv) {
         }
       }
       std::sort(times.begin(), times.end());
+      std::sort(cpu.begin(), cpu.end());
       const double med = times[times.size() / 2];
       std::printf(
           "max_points %llu, threads %d: median %.3f s over %d runs (min %.3f), %.2f M "
-          "voxels/s/core (each voxel is visited in 3 orientations), %zu core points\n",
+          "voxels/s/core (each voxel is visited in 3 orientations), %zu core points; CPU time "
+          "(user + system, all threads) median %.3f s (min %.3f)\n",
           (unsigned long long)max_points, threads, med, runs, times.front(),
-          double(voxels) / med / threads / 1e6, count);
+          double(voxels) / med / threads / 1e6, count, cpu[cpu.size() / 2], cpu.front());
       std::fflush(stdout);
     }
     const long rss = peak_rss_kb();
