@@ -485,7 +485,7 @@ uint32_t SliceTopology::pixel_at_rank(size_t r) const noexcept {
   return (y - 1) * uint32_t(width_) + (p - y * uint32_t(pw_) - 1);
 }
 
-uint32_t SliceTopology::find(uint32_t x) noexcept {
+AIRTREE_ALWAYS_INLINE uint32_t SliceTopology::find(uint32_t x) noexcept {
   int32_t* par = par_.data();
   // Path halving.
   for (;;) {
@@ -643,16 +643,20 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     for (int j = 0; j < a; ++j) dup |= roots[j] == r;
     if (!dup) roots[a++] = r;
   }
+  // The parts' records, looked up once (par_ and comps_ do not move during an insertion).
+  Comp* parts[4] = {nullptr, nullptr, nullptr, nullptr};
+  for (int i = 0; i < a; ++i) parts[i] = &comp_at_root(roots[i]);
   int bi = 0;
   for (int i = 1; i < a; ++i)
-    if (comp_at_root(roots[i]).size > comp_at_root(roots[bi]).size) bi = i;
+    if (parts[i]->size > parts[bi]->size) bi = i;
   std::swap(roots[0], roots[bi]);
-  Comp& base = comp_at_root(roots[0]);
+  std::swap(parts[0], parts[bi]);
+  Comp& base = *parts[0];
   int holes_sum = 0;
   uint64_t size_new = 1;
   bool border_any = pix_border, tracked_any = false;
   for (int i = 0; i < a; ++i) {
-    const Comp& c = comp_at_root(roots[i]);
+    const Comp& c = *parts[i];
     holes_sum += c.holes;
     size_new += c.size;
     border_any |= c.border != 0;
@@ -685,7 +689,7 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     // A topological event ends the life of every admissible component involved; the result
     // starts tracking afresh.
     for (int i = 0; i < a; ++i) {
-      const Comp& c = comp_at_root(roots[i]);
+      const Comp& c = *parts[i];
       if (c.holes == 0 && !c.border) emit(c, airway_upper, out);
     }
     base.measured = 0;
@@ -703,14 +707,14 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
 
   if (tracked_new) {
     for (int i = 0; i < a; ++i) {
-      Comp& c = comp_at_root(roots[i]);
+      Comp& c = *parts[i];
       if (!c.tracked) rebuild_sums(c);
     }
   } else if (!border_any && !too_large) {
     // All parts untracked, without the boundary flag and not too large (so all have a pixel
     // list): concatenate their lists, then p.
     for (int i = 1; i < a; ++i) {
-      const Comp& c = comp_at_root(roots[i]);
+      const Comp& c = *parts[i];
       next_[base.tail] = c.head;
       base.tail = c.tail;
     }
@@ -718,7 +722,7 @@ void SliceTopology::insert_pixel(uint32_t p, float airway_upper, std::vector<Sli
     base.tail = p;
   }
   for (int i = 1; i < a; ++i) {
-    Comp& c = comp_at_root(roots[i]);
+    const Comp& c = *parts[i];
     base.a0 += c.a0;
     base.a1 += c.a1;
     base.a2 += c.a2;

@@ -14,6 +14,7 @@
 //   --max-points N     only this max_points (default: the pipeline's K, then 0 = all)
 //   --stop-above-hu X  CorePointParams::stop_above_hu (inf: the paper's full sweep)
 //   --no-equalize      no slice gains
+//   --runs N           runs per configuration (default 3)
 //   --dump FILE        writes the last run's core points, one per line with every field in hex
 //                      floats ("%a"), to compare point sets bit for bit across versions (cmp)
 // The single-configuration options make it usable under callgrind or perf.
@@ -90,6 +91,8 @@ int main(int argc, char** argv) {
       only_max_points = std::max(0LL, std::atoll(argv[++a]));
     } else if (o == "--stop-above-hu" && has) {
       base_params.stop_above_hu = std::strtof(argv[++a], nullptr);
+    } else if (o == "--runs" && has) {
+      runs = std::max(1, std::atoi(argv[++a]));
     } else if (o == "--no-equalize") {
       equalize = false;
     } else if (o.size() > 1 && o[0] == '-' && !(o[1] >= '0' && o[1] <= '9')) {
@@ -110,7 +113,10 @@ int main(int argc, char** argv) {
   std::vector<const unsigned char*> slices;
   airtree::VolumeView view;
   if (!input.empty()) {
+    const double w0 = now(), c0 = cpu_seconds();
     const airtree::Status st = airtree::io::open_volume(input, airtree::io::ReadOptions{}, &file);
+    std::printf("open_volume: %.3f s wall, %.3f s CPU (a compressed input is inflated here)\n",
+                now() - w0, cpu_seconds() - c0);
     if (!st.ok()) {
       std::fprintf(stderr, "bench_core_points: %s\n", st.detail.c_str());
       return 1;
