@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <tuple>
 #include <vector>
@@ -298,4 +299,46 @@ TEST_CASE("invalid arguments are rejected with a status") {
   v.view.geometry.dims[2] = 0;
   CHECK(compute_core_points(v.view, CorePointParams{}, Execution{}, &out).code ==
         StatusCode::kInvalidArgument);
+}
+
+TEST_CASE("the area cap keeps exactly the uncapped points within the cap (same bits, any sweep)") {
+  // A noisy dark "lung" (-850 HU) inside bright tissue with a dark tube through it: components
+  // grow far beyond the cap, which lets the sweep stop tracking them (slice_topology.h). Oracle:
+  // the run without a cap, filtered by size afterwards.
+  const int64_t nx = 48, ny = 44, nz = 40;
+  TestVolume v;
+  v.vox.assign(size_t(nx * ny * nz), 0);
+  std::mt19937 rng(31);
+  for (int64_t k = 0; k < nz; ++k)
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        const double x = (i - 23.5) / 20.0, y = (j - 21.5) / 18.0, z = (k - 19.5) / 17.0;
+        double val = 40.0 + int(rng() % 41) - 20;
+        if (x * x + y * y + z * z < 1) val = -850.0 + int(rng() % 81) - 40;
+        const double r = std::hypot(i - 20.0 - 0.2 * k, j - 22.0);
+        if (r < 2.5) val = -1000.0 + int(rng() % 21) - 10;
+        v.vox[size_t((k * ny + j) * nx + i)] = int16_t(std::lround(val));
+      }
+  make_view(&v, nx, ny, nz);
+  std::vector<float> gains(static_cast<size_t>(nz));
+  for (size_t k = 0; k < gains.size(); ++k) gains[k] = 1.0f + 0.013f * float(k % 5);
+  v.view.slice_gain = gains.data();
+  for (float stop : {-400.0f, std::numeric_limits<float>::infinity()}) {
+    CorePointParams open;
+    open.max_component_area_mm2 = 0;
+    open.stop_above_hu = stop;
+    std::vector<CorePoint> all;
+    REQUIRE(compute_core_points(v.view, open, Execution{}, &all).ok());
+    for (double cap : {3.0, 20.0, 150.0}) {
+      CorePointParams capped = open;
+      capped.max_component_area_mm2 = cap;
+      std::vector<CorePoint> got, expect;
+      REQUIRE(compute_core_points(v.view, capped, airtree_test::exec_with(2), &got).ok());
+      for (const CorePoint& q : all)
+        if (q.size <= uint32_t(cap)) expect.push_back(q);  // 1 mm pixels: the cap in pixels
+      CHECK(expect.size() > 20);
+      CHECK(expect.size() < all.size());  // the cap removes points
+      CHECK(airtree_test::same_core_points(got, expect));
+    }
+  }
 }
