@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numeric>
 #include <vector>
 
@@ -131,6 +132,7 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   CoreFilterParams p;
   p.selected_count = int64_t(t.points.size());
   p.directions = 40;
+  p.streak_refine = 0;  // the oracle is the paper's procedure
   const Execution ex = airtree_test::exec_with(0, 77);
   std::vector<CorePoint> out;
   REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
@@ -181,6 +183,77 @@ TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scatt
     CHECK(recall >= 0.9);
     CHECK(precision >= 0.9);
   }
+}
+
+TEST_CASE("the principal-axis refinement finds a streak that a few random directions miss") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  g.spacing[0] = g.spacing[1] = 0.7, g.spacing[2] = 1.0;
+  // One straight streak of 60 points, 0.5 mm apart, along an oblique direction (physical).
+  const double dir[3] = {0.48, -0.36, 0.8};
+  std::vector<CorePoint> line;
+  for (int s = 0; s < 60; ++s) {
+    CorePoint c;
+    c.x = float((20.0 + 0.5 * s * dir[0]) / g.spacing[0]);
+    c.y = float((50.0 + 0.5 * s * dir[1]) / g.spacing[1]);
+    c.z = float((20.0 + 0.5 * s * dir[2]) / g.spacing[2]);
+    c.uncertainty = float(s) * 1e-3f;
+    c.threshold = -600;
+    c.size = 4;
+    line.push_back(c);
+  }
+  CoreFilterParams p;
+  p.selected_count = int64_t(line.size());
+  p.directions = 1;  // one random try rarely comes within eps along a 30 mm streak
+  size_t paper_kept = 0, refined_min = line.size();
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    std::vector<CorePoint> out;
+    p.streak_refine = 0;
+    REQUIRE(filter_core_points(line, g, p, airtree_test::exec_with(1, seed), &out).ok());
+    paper_kept += out.size();
+    p.streak_refine = 1;
+    REQUIRE(filter_core_points(line, g, p, airtree_test::exec_with(1, seed), &out).ok());
+    refined_min = std::min(refined_min, out.size());
+  }
+  MESSAGE("paper: " << paper_kept << " of " << 10 * line.size() << " kept over 10 seeds; refined:"
+                    << " at least " << refined_min << " of " << line.size() << " per seed");
+  // The axis of the points near any point of the line is the line itself: every point passes,
+  // whatever the seed. One random direction alone keeps well under half of them.
+  CHECK(refined_min == line.size());
+  CHECK(paper_kept < 10 * line.size() / 2);
+}
+
+TEST_CASE("with the refinement the kept set depends much less on the seed") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  g.spacing[0] = g.spacing[1] = 0.7, g.spacing[2] = 1.0;
+  Tube t = make_tube(5, 5000, g);
+  CoreFilterParams p;
+  p.selected_count = int64_t(t.points.size());
+  p.directions = 20;
+  auto kept = [&](int refine, uint64_t seed) {
+    p.streak_refine = refine;
+    std::vector<CorePoint> out;
+    REQUIRE(filter_core_points(t.points, g, p, airtree_test::exec_with(0, seed), &out).ok());
+    std::vector<float> key;
+    for (const CorePoint& c : out) key.push_back(c.uncertainty);  // distinct per point
+    std::sort(key.begin(), key.end());
+    return key;
+  };
+  auto differ = [](const std::vector<float>& a, const std::vector<float>& b) {
+    std::vector<float> d;
+    std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
+    return d.size();
+  };
+  size_t paper = 0, refined = 0;
+  for (int refine : {0, 1}) {
+    const std::vector<float> first = kept(refine, 1);
+    for (uint64_t seed = 2; seed <= 5; ++seed)
+      (refine ? refined : paper) += differ(first, kept(refine, seed));
+  }
+  MESSAGE("points kept by one seed and not another (4 pairs): paper " << paper << ", refined "
+                                                                      << refined);
+  CHECK(refined * 3 < paper);
 }
 
 TEST_CASE("filter output is ordered by uncertainty and identical for one and two threads") {

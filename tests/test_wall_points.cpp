@@ -1,6 +1,7 @@
 // Wall points (paper III-C) on phantoms whose isosurface is known analytically.
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -102,6 +103,63 @@ TEST_CASE("wall points from the centre of a ball lie on the threshold isosurface
   // by Archimedes' theorem, |u_z| < 0.5 for half of them (sd 0.011).
   for (int a = 0; a < 3; ++a) CHECK(std::fabs(mean[a]) < 0.06);
   CHECK(std::fabs(double(equatorial) / double(out.size()) - 0.5) < 0.05);
+}
+
+TEST_CASE("stratified rays cover the sphere evenly, with a different rotation per core point") {
+  const double sp[3] = {0.8, 0.8, 1.5};
+  const double c[3] = {31.3, 30.8, 17.4}, c2[3] = {32.1, 31.2, 17.9};
+  const double R = 14.0;
+  Phantom ph(64, 64, 36, sp, c, [R](double r) { return ball_profile(r, R); });
+  std::vector<CorePoint> cores = {core_at(c, -500.0f, 0.25f), core_at(c2, -500.0f, 0.25f)};
+  WallPointParams p = paper_params();
+  p.rays = 500;
+  p.ray_pattern = 1;
+  std::vector<WallPoint> out;
+  REQUIRE(compute_wall_points(ph.view, cores, p, Execution{}, &out).ok());
+  REQUIRE(out.size() == 1000);
+  // Directions of the first core point (the ball is centred on it).
+  std::vector<std::array<double, 3>> u(500);
+  double mean[3] = {0, 0, 0}, nearest_max = 0;
+  for (size_t i = 0; i < 500; ++i) {
+    const double r = ph.radius(out[i]);
+    CHECK(std::fabs(r - R) < 0.1);
+    u[i] = {(out[i].x - c[0]) * sp[0] / r, (out[i].y - c[1]) * sp[1] / r,
+            (out[i].z - c[2]) * sp[2] / r};
+    for (int a = 0; a < 3; ++a) mean[a] += u[i][a] / 500.0;
+  }
+  // Stratified: the mean direction is far nearer 0 than the random sd 1/sqrt(3*500) = 0.026,
+  // and no direction is far from its nearest neighbour (uniform random: the largest
+  // nearest-neighbour gap of 500 directions is about twice the lattice's 0.16 rad).
+  for (size_t i = 0; i < 500; ++i) {
+    double best = 4;
+    for (size_t j = 0; j < 500; ++j)
+      if (j != i) {
+        const double dx = u[i][0] - u[j][0], dy = u[i][1] - u[j][1], dz = u[i][2] - u[j][2];
+        best = std::min(best, dx * dx + dy * dy + dz * dz);
+      }
+    nearest_max = std::max(nearest_max, std::sqrt(best));
+  }
+  MESSAGE("stratified: |mean| " << std::fabs(mean[0]) << " " << std::fabs(mean[1]) << " "
+                                << std::fabs(mean[2]) << ", largest nearest-neighbour gap "
+                                << nearest_max);
+  for (int a = 0; a < 3; ++a) CHECK(std::fabs(mean[a]) < 0.005);
+  CHECK(nearest_max < 0.2);
+  // The second core point's lattice is rotated differently: its directions are not the first's.
+  size_t same_dir = 0;
+  for (size_t i = 0; i < 500; ++i) {
+    const double r = ph.radius(out[500 + i]);
+    const double v[3] = {(out[500 + i].x - c2[0]) * sp[0], (out[500 + i].y - c2[1]) * sp[1],
+                         (out[500 + i].z - c2[2]) * sp[2]};
+    const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    (void)r;
+    same_dir += std::fabs(v[0] / len - u[i][0]) + std::fabs(v[1] / len - u[i][1]) +
+                    std::fabs(v[2] / len - u[i][2]) <
+                0.05;
+  }
+  CHECK(same_dir < 25);
+  p.ray_pattern = 2;
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
 }
 
 TEST_CASE("wall points stop at the first crossing of a thin bright shell") {

@@ -28,6 +28,41 @@ int64_t default_selected_count(uint64_t voxel_count) noexcept {
 
 namespace {
 
+// The principal axis (unit eigenvector of the largest eigenvalue of sum (p - q)(p - q)^T) of the
+// candidates cxyz around q; with `tip`, only of those within eps2 of the segment q..tip, and
+// oriented towards their centroid. False when there are fewer than two points or no spread.
+bool principal_axis(const float* q, const std::vector<float>& cxyz, const float* tip, float eps2,
+                    double axis[3]) {
+  double m[6] = {0, 0, 0, 0, 0, 0}, sum[3] = {0, 0, 0};
+  size_t n = 0;
+  const detail::SegmentRef seg(q, tip ? tip : q);
+  for (size_t c = 0; c + 2 < cxyz.size(); c += 3) {
+    if (tip && !(seg.dist2(&cxyz[c]) <= eps2)) continue;
+    const double d[3] = {double(cxyz[c]) - q[0], double(cxyz[c + 1]) - q[1],
+                         double(cxyz[c + 2]) - q[2]};
+    m[0] += d[0] * d[0], m[1] += d[0] * d[1], m[2] += d[0] * d[2];
+    m[3] += d[1] * d[1], m[4] += d[1] * d[2], m[5] += d[2] * d[2];
+    for (int a = 0; a < 3; ++a) sum[a] += d[a];
+    ++n;
+  }
+  if (n < 2) return false;
+  // Power iteration from the coordinate axis of largest variance: the 3x3 matrix is symmetric
+  // positive semi-definite, 32 rounds are far more than a streak's dominant axis needs.
+  double v[3] = {m[0] >= m[3] && m[0] >= m[5] ? 1.0 : 0.0, m[3] > m[0] && m[3] >= m[5] ? 1.0 : 0.0,
+                 m[5] > m[0] && m[5] > m[3] ? 1.0 : 0.0};
+  for (int it = 0; it < 32; ++it) {
+    const double w[3] = {m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
+                         m[1] * v[0] + m[3] * v[1] + m[4] * v[2],
+                         m[2] * v[0] + m[4] * v[1] + m[5] * v[2]};
+    const double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    if (!(len > 0)) return false;
+    for (int a = 0; a < 3; ++a) v[a] = w[a] / len;
+  }
+  const double side = v[0] * sum[0] + v[1] * sum[1] + v[2] * sum[2];
+  for (int a = 0; a < 3; ++a) axis[a] = side < 0 ? -v[a] : v[a];
+  return true;
+}
+
 bool finite_point(const CorePoint& p) noexcept {
   return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) &&
          std::isfinite(p.uncertainty) && std::isfinite(p.threshold);
@@ -119,40 +154,63 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   // with the same distance function as KdTree::count_near_segment, hence the same counts.
   const uint64_t seed = derive_stage_seed(exec.seed, 1);
   const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
-  AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress,
-                                      "core filter", [&](size_t b, size_t e) {
-                                        std::vector<uint32_t> cand;
-                                        std::vector<float> cxyz;
-                                        for (size_t s = b; s < e; ++s) {
-                                          Rng rng(seed, s);
-                                          const float* q = &xyz[3 * s];
-                                          cand.clear();
-                                          tree.radius_search(q, reach * reach, &cand);
-                                          cxyz.resize(3 * cand.size());
-                                          for (size_t c = 0; c < cand.size(); ++c)
-                                            for (int a = 0; a < 3; ++a)
-                                              cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
-                                          size_t best = 0;
-                                          float end[3] = {q[0], q[1], q[2]};
-                                          for (int t = 0; t < p.directions; ++t) {
-                                            double d[3];
-                                            rng.unit_vector(d);
-                                            const float tip[3] = {float(q[0] + lambda * d[0]),
-                                                                  float(q[1] + lambda * d[1]),
-                                                                  float(q[2] + lambda * d[2])};
-                                            const detail::SegmentRef seg(q, tip);
-                                            size_t count = 0;
-                                            for (size_t c = 0; c < cand.size(); ++c)
-                                              count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
-                                            if (count > best) {  // first best direction wins ties
-                                              best = count;
-                                              end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
-                                            }
-                                          }
-                                          best_count[s] = uint32_t(best);
-                                          for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
-                                        }
-                                      }));
+  AIRTREE_TRY(detail::parallel_chunks(
+      k, exec.thread_count(), Stage::kFilter, exec.progress, "core filter",
+      [&](size_t b, size_t e) {
+        std::vector<uint32_t> cand;
+        std::vector<float> cxyz;
+        for (size_t s = b; s < e; ++s) {
+          Rng rng(seed, s);
+          const float* q = &xyz[3 * s];
+          cand.clear();
+          tree.radius_search(q, reach * reach, &cand);
+          cxyz.resize(3 * cand.size());
+          for (size_t c = 0; c < cand.size(); ++c)
+            for (int a = 0; a < 3; ++a) cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
+          size_t best = 0;
+          float end[3] = {q[0], q[1], q[2]};
+          for (int t = 0; t < p.directions; ++t) {
+            double d[3];
+            rng.unit_vector(d);
+            const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
+                                  float(q[2] + lambda * d[2])};
+            const detail::SegmentRef seg(q, tip);
+            size_t count = 0;
+            for (size_t c = 0; c < cand.size(); ++c)
+              count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
+            if (count > best) {  // first best direction wins ties
+              best = count;
+              end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
+            }
+          }
+          if (p.streak_refine) {
+            auto try_dir = [&](const double* d) {
+              const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
+                                    float(q[2] + lambda * d[2])};
+              const detail::SegmentRef seg(q, tip);
+              size_t count = 0;
+              for (size_t c = 0; c < cand.size(); ++c)
+                count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
+              if (count > best) {
+                best = count;
+                end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
+              }
+            };
+            double axis[3];
+            if (principal_axis(q, cxyz, nullptr, 0.0f, axis)) {
+              try_dir(axis);
+              const double back[3] = {-axis[0], -axis[1], -axis[2]};
+              try_dir(back);
+            }
+            for (int round = 0; round < 2 && best > 0; ++round) {
+              const float tip[3] = {end[0], end[1], end[2]};
+              if (principal_axis(q, cxyz, tip, eps2, axis)) try_dir(axis);
+            }
+          }
+          best_count[s] = uint32_t(best);
+          for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
+        }
+      }));
 
   // Marking is cheap (one query per accepted point) and done serially, so no shared writes.
   std::vector<uint8_t> marked(k, 0);

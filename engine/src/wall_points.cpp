@@ -1,7 +1,8 @@
 // Wall points by ray casting (paper III-C).
 //
 // From every filtered core point q, R rays with uniform random directions (uniform in physical
-// space, then mapped to ijk by dividing by the spacing). Each ray is sampled with a fixed
+// space, then mapped to ijk by dividing by the spacing; with ray_pattern 1, ours, the rotated
+// Fibonacci lattice, a stratified sample of the same distribution). Each ray is sampled with a fixed
 // physical step; at the first sample whose trilinear intensity reaches q's separating threshold,
 // bisection between it and the previous sample locates the crossing. A ray that reaches the
 // volume box [0, dims-1]^3 without crossing yields its exact exit point on the box.
@@ -38,6 +39,8 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
                   "wall points: volume has no slices");
   AIRTREE_FAIL_IF(p.rays < 1 || p.rays > 100000, StatusCode::kInvalidArgument,
                   "wall points: rays = " + std::to_string(p.rays));
+  AIRTREE_FAIL_IF(p.ray_pattern != 0 && p.ray_pattern != 1, StatusCode::kInvalidArgument,
+                  "wall points: ray_pattern = " + std::to_string(p.ray_pattern));
   // Bounds keep the work per ray finite: at most diagonal / step samples.
   AIRTREE_FAIL_IF(!(p.ray_step >= 1e-3 && p.ray_step <= 1e3), StatusCode::kInvalidArgument,
                   "wall points: ray_step = " + std::to_string(p.ray_step));
@@ -305,10 +308,19 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
               p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
           const double t_min = p.min_ray_length_factor * disk_radius;
           Rng rng(seed, i);
+          double rot[9];
+          if (p.ray_pattern == 1) rng.rotation(rot);
           uint32_t kept = 0;
           for (size_t r = 0; r < rays; ++r) {
             double d[3];
-            rng.unit_vector(d);
+            if (p.ray_pattern == 1) {
+              double f[3];
+              fibonacci_direction(r, rays, f);
+              for (int a = 0; a < 3; ++a)
+                d[a] = rot[3 * a] * f[0] + rot[3 * a + 1] * f[1] + rot[3 * a + 2] * f[2];
+            } else {
+              rng.unit_vector(d);
+            }
             const double dir[3] = {d[0] / g.spacing[0], d[1] / g.spacing[1], d[2] / g.spacing[2]};
             WallPoint& w = slots[i * rays + kept];
             if (cast_ray(v, q, dir, c.threshold, step, tol, hi, skip ? &grid : nullptr, t_min,

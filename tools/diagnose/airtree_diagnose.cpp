@@ -1,7 +1,7 @@
 // airtree-diagnose: per-generation, per-stage diagnosis of the pipeline on the phantom (issue 10).
 //
 //   airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU] [--threads N]
-//                    [--selected K] [--set NAME=VALUE]...
+//                    [--run-seed N] [--set NAME=VALUE]...  (--run-seed: the pipeline's seed)
 //
 // Generates the phantom (default: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10), runs the
 // whole pipeline keeping every intermediate point set, scan-converts the mesh and prints the table
@@ -39,7 +39,7 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
 int usage() {
   std::fputs(
       "usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
-      "                        [--threads N] [--set NAME=VALUE]...\n",
+      "                        [--threads N] [--run-seed N] [--set NAME=VALUE]...\n",
       stderr);
   return 2;
 }
@@ -67,6 +67,8 @@ int main(int argc, char** argv) {
       pp.noise_hu = std::atof(v);
     else if (a == "--threads")
       exec.threads = std::atoi(v);
+    else if (a == "--run-seed")
+      exec.seed = std::strtoull(v, nullptr, 10);
     else if (a == "--set") {
       if (!set_param(&rp, v)) {
         std::fprintf(stderr, "airtree-diagnose: unknown or malformed --set '%s'\n", v);

@@ -17,6 +17,12 @@ struct CoreFilterParams {
   double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
   double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
   int streak_min_count = 8;     // N: the best count must exceed this
+  // Ours, beyond the paper: after the D random directions, also try the principal axis of the
+  // core points near q (both ways) and, twice, the principal axis of the points counted by the
+  // best segment so far, oriented towards them. The random search then only has to come near a
+  // streak, not hit it, so whether a point passes depends far less on the seed
+  // (docs/stability.md). 0 = the D random directions only (the paper).
+  int streak_refine = 1;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:

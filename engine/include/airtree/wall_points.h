@@ -15,6 +15,12 @@ struct WallPointParams {
   int rays = 200;         // R random unit directions per core point (uniform in physical space)
   double ray_step = 0.5;  // marching step, in units of the mean voxel spacing
   double ray_tolerance = 1e-3;  // bisection stops below this length (mean-spacing units)
+  // Ours, beyond the paper: how the R directions of one core point are drawn. 0 = independent
+  // uniform random directions (the paper). 1 = stratified: the R points of the spherical
+  // Fibonacci lattice under one uniform random rotation per core point, so every core point's
+  // rays cover the sphere evenly (no clusters, no gaps of a few rays) and the wall sampling, and
+  // with it the carved volume, varies much less from seed to seed (docs/stability.md).
+  int ray_pattern = 1;
   // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
   // over blocks entirely below its threshold. It never changes the output (the skipped samples
   // are provably below the threshold). 0: off, otherwise on. Off by default: on the benchmark
