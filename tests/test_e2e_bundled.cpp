@@ -1,6 +1,7 @@
 // End to end on the bundled crop of LIDC-IDRI-0001 (tests/data, committed): the README's main job.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -75,4 +76,22 @@ TEST_CASE(
   CHECK(b.view().geometry.voxel_count() == a.view().geometry.voxel_count());
   CHECK(ra.mesh.vertices == rb.mesh.vertices);
   CHECK(ra.mesh.triangles == rb.mesh.triangles);
+}
+
+TEST_CASE("the enclosed volume varies by under 3 % from seed to seed (issue 16)") {
+  io::VolumeFile ct;
+  REQUIRE(io::open_volume(airtree_test::test_data("lidc0001_crop.nii.gz"), io::ReadOptions{}, &ct)
+              .ok());
+  // Seeds 1-5 with the paper's filter gave 31.4-34.0 mL here (8 %); the principal-axis
+  // refinement of the streak search (CoreFilterParams::streak_refine) brings it under 3 %.
+  double lo = 1e9, hi = 0;
+  for (uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+    ReconstructResult r;
+    REQUIRE(reconstruct(ct.view(), ReconstructParams{}, airtree_test::exec_with(0, seed), &r).ok());
+    lo = std::min(lo, r.mesh_stats.volume_ml);
+    hi = std::max(hi, r.mesh_stats.volume_ml);
+  }
+  const double range = (hi - lo) / (0.5 * (hi + lo));
+  MESSAGE("seeds 1-5: " << lo << " .. " << hi << " mL, range " << 100 * range << " %");
+  CHECK(range < 0.03);
 }

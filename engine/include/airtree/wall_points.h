@@ -18,9 +18,10 @@ struct WallPointParams {
   // Ours, beyond the paper: how the R directions of one core point are drawn. 0 = independent
   // uniform random directions (the paper). 1 = stratified: the R points of the spherical
   // Fibonacci lattice under one uniform random rotation per core point, so every core point's
-  // rays cover the sphere evenly (no clusters, no gaps of a few rays) and the wall sampling, and
-  // with it the carved volume, varies much less from seed to seed (docs/stability.md).
-  int ray_pattern = 1;
+  // rays cover the sphere evenly (no clusters, no gaps). Off by default: on the bundled crop it
+  // kept 15 % more points after decimation (evenly spread rays merge less) for no measurable gain
+  // in seed-to-seed stability over streak_refine alone (docs/stability.md).
+  int ray_pattern = 0;
   // Empty-space skipping: per-8^3-block maxima (computed lazily where rays go) let a ray jump
   // over blocks entirely below its threshold. It never changes the output (the skipped samples
   // are provably below the threshold). 0: off, otherwise on. Off by default: on the benchmark
