@@ -20,6 +20,7 @@
 #include <limits>
 #include <new>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "airtree/carve.h"
@@ -480,6 +481,29 @@ void carve_seed_points(const std::vector<CorePoint>& filtered, size_t count,
   seeds_ijk->reserve(3 * n);
   for (size_t i = 0; i < n; ++i)
     seeds_ijk->insert(seeds_ijk->end(), {filtered[i].x, filtered[i].y, filtered[i].z});
+}
+
+void carve_top_seed_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& geometry,
+                           double min_area_mm2, size_t count, std::vector<float>* seeds_ijk) {
+  seeds_ijk->clear();
+  const double* s = geometry.spacing;
+  const double pixel_area[3] = {s[1] * s[2], s[0] * s[2], s[0] * s[1]};
+  std::vector<std::pair<double, size_t>> order;  // (-superior z, index)
+  for (size_t i = 0; i < filtered.size(); ++i) {
+    const CorePoint& c = filtered[i];
+    if (c.orientation > 2 || double(c.size) * pixel_area[c.orientation] < min_area_mm2) continue;
+    const double ijk[3] = {c.x, c.y, c.z};
+    double w[3];
+    geometry.index_to_world(ijk, w);
+    order.push_back({-w[2], i});
+  }
+  std::sort(order.begin(), order.end());
+  const size_t n = std::min(order.size(), count);
+  seeds_ijk->reserve(3 * n);
+  for (size_t i = 0; i < n; ++i) {
+    const CorePoint& c = filtered[order[i].second];
+    seeds_ijk->insert(seeds_ijk->end(), {c.x, c.y, c.z});
+  }
 }
 
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,

@@ -55,6 +55,11 @@ class Pipeline {
                     "reconstruct: seed_points_ijk must hold 3 floats per seed");
     AIRTREE_FAIL_IF(p_.seed_count < 1 && p_.seed_points_ijk.empty(), StatusCode::kInvalidArgument,
                     "reconstruct: seed_count must be at least 1");
+    AIRTREE_FAIL_IF(
+        !(p_.retry_seed_area_mm2 >= 0 && p_.retry_seed_area_mm2 <= 1e6) || p_.retry_seed_count < 1,
+        StatusCode::kInvalidArgument,
+        "reconstruct: retry_seed_area_mm2 must be in [0, 1e6] and retry_seed_count "
+        "at least 1");
     exec_.threads = exec_.thread_count();  // resolved once for every stage
     AIRTREE_TRY(check_finite(input));
 
@@ -159,6 +164,9 @@ class Pipeline {
       r_->seeds_ijk = p_.seed_points_ijk;
     else
       carve_seed_points(filtered_, size_t(p_.seed_count), &r_->seeds_ijk);
+    if (p_.seed_points_ijk.empty() && p_.retry_seed_area_mm2 > 0 && p_.retry_seed_count > 0)
+      carve_top_seed_points(filtered_, g_, p_.retry_seed_area_mm2, size_t(p_.retry_seed_count),
+                            &retry_seeds_);
     if (done(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     return Status::Ok();
   }
@@ -267,10 +275,38 @@ class Pipeline {
     if (!p_.check.enabled) return Status::Ok();
     const auto t0 = Clock::now();
     AIRTREE_TRY(self_check(r_->mesh, classes_, g_, p_.check, &r_->check));
+    if (!r_->check.passed && !retry_seeds_.empty()) AIRTREE_TRY(retry_carve());
     record(Stage::kCheck, t0, r_->mesh.triangle_count(), r_->check.voxels);
     IntensityClasses().bits.swap(classes_.bits);
     AIRTREE_FAIL_IF(!r_->check.passed && p_.check.enforce, StatusCode::kNoAirway,
                     "self-check: " + r_->check.reason);
+    return Status::Ok();
+  }
+
+  // The carving once more from the retry seeds (ReconstructParams::retry_seed_area_mm2); its
+  // surface replaces the refused one only when it passes the self-check.
+  Status retry_carve() {
+    const std::vector<float>& xyz = p_.keep_intermediates ? r_->delaunay_points : xyz_;
+    const Tetrahedralization& tets = p_.keep_intermediates ? r_->tets : tets_;
+    TriMesh mesh;
+    CarveStats stats;
+    ManifoldStats manifold;
+    Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, g_, p_.carve, exec_,
+                             &mesh, &stats);
+    if (s.code == StatusCode::kNoAirway) return Status::Ok();  // keep the first surface
+    AIRTREE_TRY(s);
+    if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&mesh, &manifold));
+    if (mesh.triangle_count() == 0) return Status::Ok();
+    SelfCheck check;
+    AIRTREE_TRY(self_check(mesh, classes_, g_, p_.check, &check));
+    if (!check.passed) return Status::Ok();
+    r_->mesh = std::move(mesh);
+    r_->carve_stats = stats;
+    r_->manifold_stats = manifold;
+    r_->mesh_stats = mesh_stats(r_->mesh, g_);
+    r_->check = check;
+    r_->seeds_ijk = retry_seeds_;
+    r_->seeds_retried = true;
     return Status::Ok();
   }
 
@@ -286,6 +322,7 @@ class Pipeline {
   std::vector<CorePoint> core_, filtered_;
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;
+  std::vector<float> retry_seeds_;
   Tetrahedralization tets_;
   IntensityClasses classes_;
 };

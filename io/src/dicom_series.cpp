@@ -334,6 +334,11 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
   bool in_place = true;
   for (const DicomFile& f : files) in_place = in_place && viewable_in_place(f.h);
   out->reset();
+  const PlaneAttributes& first = frames[0].plane;
+  const double thickness = first.has_thickness && std::isfinite(first.thickness) &&
+                                   first.thickness > 0 && first.thickness <= 1000
+                               ? first.thickness
+                               : 0.0;
   if (in_place) {
     std::vector<const unsigned char*> ptrs(count);
     for (size_t k = 0; k < count; ++k)
@@ -341,6 +346,7 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
                 size_t(frames[k].index) * slice_bytes;
     for (DicomFile& f : files) out->add_mapping(std::move(f.map));  // moving keeps the addresses
     out->set_slices(std::move(ptrs), g, type, false, slope, intercept, "dicom");
+    out->set_slice_thickness_mm(thickness);
     return Status::Ok();
   }
   MappedFile volume;
@@ -351,6 +357,7 @@ Status assemble_series(std::vector<DicomFile>* files_in, const std::string& wher
   const unsigned char* base = volume.data();
   out->add_mapping(std::move(volume));
   out->set_contiguous(base, g, type, false, slope, intercept, "dicom");
+  out->set_slice_thickness_mm(thickness);
   return Status::Ok();
 }
 

@@ -47,6 +47,7 @@ void VolumeFile::reset() {
   slice_ptrs_.clear();
   mappings_.clear();
   format_.clear();
+  slice_thickness_mm_ = 0;
 }
 
 }  // namespace airtree::io

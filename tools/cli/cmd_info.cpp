@@ -84,6 +84,11 @@ int cmd_info(Args& args) {
         .end_object();
     w.key("voxels").value(g.voxel_count());
     w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
+    w.key("slice_thickness_mm");
+    if (file.slice_thickness_mm() > 0)
+      w.value(file.slice_thickness_mm());
+    else
+      w.null();
     if (chosen) {
       w.key("dicom")
           .begin_object()
@@ -141,6 +146,8 @@ int cmd_info(Args& args) {
   std::printf("dims       %lld x %lld x %lld (%llu voxels)\n", (long long)g.dims[0],
               (long long)g.dims[1], (long long)g.dims[2], (unsigned long long)g.voxel_count());
   std::printf("spacing    %.6g x %.6g x %.6g mm\n", g.spacing[0], g.spacing[1], g.spacing[2]);
+  if (file.slice_thickness_mm() > 0)
+    std::printf("thickness  %.6g mm (DICOM Slice Thickness)\n", file.slice_thickness_mm());
   std::printf("origin     %.6g %.6g %.6g mm (LPS)\n", g.origin[0], g.origin[1], g.origin[2]);
   double dir[9];
   for (int i = 0; i < 9; ++i) dir[i] = g.direction[i] + 0.0;  // no "-0"

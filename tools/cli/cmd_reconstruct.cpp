@@ -196,6 +196,14 @@ void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string&
   w.key("spacing").array(g.spacing, 3);
   w.key("origin").array(g.origin, 3);
   w.key("direction").array(g.direction, 9);
+  // Issue 17: the slice spacing (the largest spacing, as the self-check and `info` use it) and
+  // the slice thickness the file states (DICOM Slice Thickness; null when unknown).
+  w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
+  w.key("slice_thickness_mm");
+  if (file.slice_thickness_mm() > 0)
+    w.value(file.slice_thickness_mm());
+  else
+    w.null();
   w.key("type").value(voxel_type_name(v.type));
   w.key("rescale")
       .begin_object()
@@ -548,6 +556,8 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.carve_stats.oversized_tets))
         .key("cavities")
         .value(uint64_t(r.carve_stats.cavities))
+        .key("seeds_retried")
+        .value(r.seeds_retried)
         .key("cavity_tets")
         .value(uint64_t(r.carve_stats.cavity_tets))
         .end_object();

@@ -90,4 +90,11 @@ Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& t
 void carve_seed_points(const std::vector<CorePoint>& filtered, size_t count,
                        std::vector<float>* seeds_ijk);
 
+// The retry seeds of reconstruct() (ours, issue 17): the ijk positions of the `count` points of
+// `filtered` whose slice component (size pixels x the pixel area of its slice orientation) is at
+// least min_area_mm2, highest first by world LPS z (superior; ties by input order); fewer when
+// fewer qualify. *seeds_ijk is replaced.
+void carve_top_seed_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& geometry,
+                           double min_area_mm2, size_t count, std::vector<float>* seeds_ijk);
+
 }  // namespace airtree

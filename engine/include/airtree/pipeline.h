@@ -54,6 +54,16 @@ struct ReconstructParams {
   // replaces them.
   int seed_count = 100;
   std::vector<float> seed_points_ijk;
+  // Ours, beyond the paper (issue 17, thick slices): when the automatic seeds give a surface the
+  // self-check refuses, the carving runs once more from the retry_seed_count highest filtered
+  // core points (most superior, world LPS z) whose slice component is at least
+  // retry_seed_area_mm2 (carve_top_seed_points): the trachea, which enters a chest scan at the
+  // top and is the widest airway. The second surface replaces the first only when it passes. On
+  // 5 mm slices of LIDC-IDRI-0001 the 100 lowest-uncertainty points are one-pixel minima in the
+  // lungs and the stomach, and the carving kept a 7 mL gas pocket; a result that passes is never
+  // carved again, so every scan that passed before is unchanged. 0: no retry (the paper).
+  double retry_seed_area_mm2 = 100.0;
+  int retry_seed_count = 10;
 
   // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay,
   // kCarve or kCheck (the default, the whole reconstruction and its self-check). The output of the last stage run is always
@@ -88,6 +98,7 @@ struct ReconstructResult {
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
   std::vector<float> seeds_ijk;    // the seeds used, 3 floats each (once the filter has run)
+  bool seeds_retried = false;      // the surface is the retry's (retry_seed_area_mm2)
   AirwayTree tree;                 // filled when ReconstructParams::analyze_tree is true
 
   // Each filled when keep_intermediates is true or when its stage is the last one run.

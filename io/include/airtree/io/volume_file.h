@@ -58,6 +58,10 @@ class VolumeFile {
   // The files this volume was read from: a detached data file if any, then the header (empty
   // for a DICOM series). For a host that must not overwrite its input.
   const std::vector<std::string>& source_paths() const noexcept { return sources_; }
+  // The nominal slice thickness the file states (DICOM Slice Thickness (0018,0050) of the first
+  // slice), in mm; 0 when the format or the file does not say. Not the slice spacing, which is in
+  // the geometry: a 5 mm thick series may be reconstructed every 2.5 mm.
+  double slice_thickness_mm() const noexcept { return slice_thickness_mm_; }
 
   // --- for readers ---
   // Sets up a contiguous volume of dims[2] slices starting at base (within a mapping owned here).
@@ -68,6 +72,7 @@ class VolumeFile {
                   bool big_endian, double slope, double intercept, std::string format);
   void add_mapping(MappedFile&& m) { mappings_.push_back(std::move(m)); }
   void add_source_path(std::string p) { sources_.push_back(std::move(p)); }
+  void set_slice_thickness_mm(double t) noexcept { slice_thickness_mm_ = t; }
   const MappedFile& mapping(size_t i) const { return mappings_[i]; }
   size_t mapping_count() const noexcept { return mappings_.size(); }
   void reset();
@@ -78,6 +83,7 @@ class VolumeFile {
   std::vector<const unsigned char*> slice_ptrs_;
   VolumeView view_;
   std::string format_;
+  double slice_thickness_mm_ = 0;
 };
 
 // Opens a volume; the format is chosen by extension (.nii, .nii.gz, .hdr, .img, .mhd, .mha,

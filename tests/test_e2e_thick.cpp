@@ -1,0 +1,209 @@
+// End to end on thick-slice scans (issue 17): LIDC-IDRI-0001 averaged into 5 mm and 7.5 mm slabs
+// by tests/make_thick.py (from the DICOM series, with the labels resampled the same way), and the
+// realistic phantom at 0.7 x 0.7 x 5 mm (made at 1 mm and averaged over 5 slices here). Each
+// must give the trachea and both main bronchi, little tissue and nothing outside the lungs and
+// trachea, and pass its self-check (a wrong tree with exit 0 is what the issue forbids).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "airtree/io/volume_file.h"
+#include "airtree/pipeline.h"
+#include "airtree/rasterize.h"
+#include "e2e_util.h"
+#include "phantom/phantom.h"
+#include "phantom/score.h"
+#include "test_util.h"
+
+using namespace airtree;
+
+namespace {
+
+constexpr const char* kPython = "/usr/bin/python3";
+const std::string kScript = std::string(AIRTREE_TEST_DATA) + "/../make_thick.py";
+constexpr int kTrachea = 16;
+bool is_left_lung(int l) { return l == 10 || l == 11; }
+bool is_right_lung(int l) { return l >= 12 && l <= 14; }
+
+struct LidcFigures {
+  double coverage = 0, outside_share = 1, left_mm3 = 0, right_mm3 = 0;
+  int lobes = 0;
+  int64_t trachea = 0;
+};
+
+// The LIDC figures of test_e2e_lidc.cpp on the labels' grid (the CT's): trachea voxels within
+// one voxel of the mask, the mask's share outside the lungs and trachea dilated by 4.2 mm
+// in-plane and 5 mm along k (below the top of the trachea label), mask volume in each lung.
+LidcFigures lidc_figures(const std::vector<uint8_t>& mask, const VolumeView& labels) {
+  const VolumeGeometry& g = labels.geometry;
+  const int64_t nx = g.dims[0], ny = g.dims[1], nz = g.dims[2];
+  auto at = [&](int64_t i, int64_t j, int64_t k) { return size_t(i + nx * (j + ny * k)); };
+  std::vector<uint8_t> lab(mask.size()), allowed(mask.size());
+  int64_t k_top = -1;
+  for (int64_t k = 0; k < nz; ++k)
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        const size_t v = at(i, j, k);
+        lab[v] = uint8_t(labels.hu(i, j, k));
+        allowed[v] = lab[v] == kTrachea || (lab[v] >= 10 && lab[v] <= 14);
+        if (lab[v] == kTrachea) k_top = std::max(k_top, k);
+      }
+  auto dilate = [&](int axis, int64_t r) {
+    const int64_t n[3] = {nx, ny, nz}, stride[3] = {1, nx, nx * ny};
+    std::vector<uint8_t> out(allowed.size(), 0);
+    for (size_t v = 0; v < allowed.size(); ++v) {
+      if (!allowed[v]) continue;
+      const int64_t c = (int64_t(v) / stride[axis]) % n[axis];
+      for (int64_t d = std::max<int64_t>(-r, -c); d <= std::min<int64_t>(r, n[axis] - 1 - c); ++d)
+        out[size_t(int64_t(v) + d * stride[axis])] = 1;
+    }
+    allowed.swap(out);
+  };
+  for (int a = 0; a < 3; ++a)
+    dilate(a, std::max<int64_t>(1, std::llround((a < 2 ? 4.2 : 5.0) / g.spacing[a])));
+  LidcFigures f;
+  const double voxel_mm3 = g.spacing[0] * g.spacing[1] * g.spacing[2];
+  int64_t covered = 0, checked = 0, outside = 0;
+  double lobe_mm3[5] = {0, 0, 0, 0, 0};
+  for (int64_t k = 0; k < nz; ++k)
+    for (int64_t j = 0; j < ny; ++j)
+      for (int64_t i = 0; i < nx; ++i) {
+        const size_t v = at(i, j, k);
+        if (lab[v] == kTrachea) {
+          ++f.trachea;
+          bool hit = false;
+          for (int64_t dk = -1; dk <= 1 && !hit; ++dk)
+            for (int64_t dj = -1; dj <= 1 && !hit; ++dj)
+              for (int64_t di = -1; di <= 1 && !hit; ++di) {
+                const int64_t a = i + di, b = j + dj, c = k + dk;
+                hit = a >= 0 && b >= 0 && c >= 0 && a < nx && b < ny && c < nz && mask[at(a, b, c)];
+              }
+          covered += hit;
+        }
+        if (!mask[v]) continue;
+        if (lab[v] >= 10 && lab[v] <= 14) lobe_mm3[lab[v] - 10] += voxel_mm3;
+        if (is_left_lung(lab[v])) f.left_mm3 += voxel_mm3;
+        if (is_right_lung(lab[v])) f.right_mm3 += voxel_mm3;
+        if (k > k_top) continue;
+        ++checked;
+        outside += !allowed[v];
+      }
+  f.coverage = f.trachea ? double(covered) / double(f.trachea) : 0;
+  f.outside_share = checked ? double(outside) / double(checked) : 1;
+  for (double m : lobe_mm3) f.lobes += m >= 25;  // 20 voxels of the 2.5 mm series
+  return f;
+}
+
+// LIDC-IDRI-0001 in slabs of n slices: reconstruct and score against the resampled labels.
+void lidc_thick(int n) {
+  AIRTREE_REQUIRE_SHARED(dicom, "lidc-idri-0001/dicom");
+  AIRTREE_REQUIRE_SHARED(labels_path, "lidc-idri-0001/labels.nii.gz");
+  const std::string dir = airtree_test::temp_dir();
+  const std::string ct_path = dir + "/ct.nii.gz", lab_path = dir + "/labels.nii.gz";
+  const std::string cmd = std::string(kPython) + " " + kScript + " " + dicom + " " +
+                          std::to_string(n) + " " + ct_path + " --labels " + labels_path + " " +
+                          lab_path + " 2>" + dir + "/err";
+  const int rc = std::system(cmd.c_str());
+  if (rc != 0 && WIFEXITED(rc) && WEXITSTATUS(rc) == 4) {  // a python module is missing
+    MESSAGE("skipped: make_thick.py needs pydicom, nibabel and numpy for /usr/bin/python3");
+    return;
+  }
+  REQUIRE_MESSAGE(rc == 0, "make_thick.py failed: " << cmd);
+  io::VolumeFile ct, labels;
+  REQUIRE(io::open_volume(ct_path, io::ReadOptions{}, &ct).ok());
+  REQUIRE(io::open_volume(lab_path, io::ReadOptions{}, &labels).ok());
+  const VolumeGeometry& g = ct.view().geometry;
+  CHECK(g.spacing[2] == doctest::Approx(2.5 * n));
+  CHECK(g.dims[2] == 133 / n);
+
+  ReconstructResult r;
+  const Status s = reconstruct(ct.view(), ReconstructParams{}, Execution{}, &r);
+  MESSAGE(2.5 * n << " mm: " << s.detail << "; self-check: air " << r.check.dark_share << ", lumen "
+                  << r.check.lumen_share << ", tissue " << r.check.bright_share << ", edge gap "
+                  << r.check.edge_gap_mm << " mm, seeds retried " << r.seeds_retried);
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  std::vector<uint8_t> mask;
+  REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
+  const LidcFigures f = lidc_figures(mask, labels.view());
+  MESSAGE(2.5 * n << " mm: trachea covered " << f.coverage << " of " << f.trachea
+                  << " voxels; outside lungs and trachea " << f.outside_share << "; in the left "
+                  << f.left_mm3 << " mm3, right " << f.right_mm3 << " mm3; lobes reached "
+                  << f.lobes << "; volume " << r.mesh_stats.volume_ml << " mL");
+  REQUIRE(f.trachea > 200);
+  CHECK(f.coverage >= 0.90);
+  CHECK(f.left_mm3 >= 25);  // both main bronchi reach their lung
+  CHECK(f.right_mm3 >= 25);
+  CHECK(r.check.bright_share <= 0.05);
+  CHECK(f.outside_share <= 0.02);
+  CHECK(r.mesh_stats.closed);
+  CHECK(r.mesh_stats.volume_ml < 45);
+  std::remove(ct_path.c_str());
+  std::remove(lab_path.c_str());
+  std::remove((dir + "/err").c_str());
+  ::rmdir(dir.c_str());
+}
+
+}  // namespace
+
+TEST_CASE("LIDC-IDRI-0001 averaged into 5 mm slabs: trachea and both main bronchi") {
+  lidc_thick(2);
+}
+
+TEST_CASE("LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea and both main bronchi") {
+  lidc_thick(3);
+}
+
+TEST_CASE("the phantom at 0.7 x 0.7 x 5 mm: trachea, main and lobar bronchi, no leak") {
+  // Made on 1 mm slices (dims 286 x 257 x 200 keep the default field of view at 0.7 mm in-plane)
+  // and averaged over 5 consecutive slices, as make_thick.py does to a real series.
+  PhantomParams pp = phantom_params_for_dims(286, 257, 200);
+  pp.seed = 1;
+  std::vector<int16_t> thin;
+  VolumeGeometry g1;
+  PhantomTruth truth;
+  REQUIRE(make_phantom(pp, &thin, &g1, &truth).ok());
+  constexpr int kSlab = 5;
+  VolumeGeometry g = g1;
+  g.dims[2] = g1.dims[2] / kSlab;
+  g.spacing[2] = g1.spacing[2] * kSlab;
+  g.origin[2] = g1.origin[2] + 0.5 * (kSlab - 1) * g1.spacing[2];  // identity direction
+  const size_t plane = size_t(g.dims[0]) * size_t(g.dims[1]);
+  airtree_test::MemoryVolume v;
+  v.voxels.resize(plane * size_t(g.dims[2]));
+  for (size_t k = 0; k < size_t(g.dims[2]); ++k)
+    for (size_t p = 0; p < plane; ++p) {
+      int sum = 0;
+      for (int s = 0; s < kSlab; ++s) sum += thin[(k * kSlab + size_t(s)) * plane + p];
+      v.voxels[k * plane + p] = int16_t(std::lround(double(sum) / kSlab));
+    }
+  std::vector<int16_t>().swap(thin);
+  v.attach(g);
+
+  ReconstructResult r;
+  const Status s = reconstruct(v.view, ReconstructParams{}, Execution{}, &r);
+  MESSAGE("self-check: " << s.detail << " air " << r.check.dark_share << ", lumen "
+                         << r.check.lumen_share << ", tissue " << r.check.bright_share
+                         << ", edge gap " << r.check.edge_gap_mm << " mm");
+  REQUIRE_MESSAGE(s.ok(), s.detail);
+  std::vector<uint8_t> mask;
+  REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
+  AirwayScore score;
+  REQUIRE(score_airway_mask(mask.data(), g, truth, ScoreParams{}, &score).ok());
+  for (const GenerationScore& x : score.per_generation)
+    if (x.generation <= 4)
+      MESSAGE("generation " << x.generation << ": branches " << x.branches_detected_count << "/"
+                            << x.branch_count << ", length " << x.tree_length_detected);
+  MESSAGE("leakage " << score.leakage << ", volume " << r.mesh_stats.volume_ml << " mL");
+  REQUIRE(score.per_generation.size() > 3);
+  CHECK(score.per_generation[0].tree_length_detected >= 0.90);  // the trachea
+  CHECK(score.per_generation[1].branches_detected_count == 2);  // both main bronchi
+  CHECK(score.per_generation[2].branches_detected_count >= 3);  // lobar bronchi
+  CHECK(score.leakage <= 0.05);
+  CHECK(r.check.bright_share <= 0.05);
+  CHECK(r.mesh_stats.closed);
+}
