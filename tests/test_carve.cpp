@@ -663,3 +663,32 @@ TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with t
     CHECK(on_shell);
   }
 }
+
+TEST_CASE("the retry seeds are the highest wide components, by world z") {
+  // A flipped k axis (direction k = -z): the highest point in the world is the lowest k.
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 50;
+  g.spacing[0] = g.spacing[1] = 0.5, g.spacing[2] = 4.0;
+  g.direction[8] = -1;
+  std::vector<airtree::CorePoint> f;
+  auto add = [&](float z, uint8_t orientation, uint32_t size) {
+    airtree::CorePoint c;
+    c.x = 1, c.y = 2, c.z = z;
+    c.orientation = orientation;
+    c.size = size;
+    f.push_back(c);
+  };
+  add(10, airtree::kSlicePerpK, 400);  // 400 x 0.25 = 100 mm2: wide enough
+  add(3, airtree::kSlicePerpK, 399);   // 99.75 mm2: too small, though highest
+  add(5, airtree::kSlicePerpI, 50);    // 50 x 0.5 x 4 = 100 mm2 in a slice perpendicular to i
+  add(20, airtree::kSlicePerpJ, 60);   // 120 mm2, lowest in the world
+  std::vector<float> seeds;
+  airtree::carve_top_seed_points(f, g, 100.0, 2, &seeds);
+  REQUIRE(seeds.size() == 6);
+  CHECK(seeds[2] == 5);   // k = 5: world z = -20 mm, the highest qualifying
+  CHECK(seeds[5] == 10);  // then k = 10
+  airtree::carve_top_seed_points(f, g, 100.0, 10, &seeds);
+  CHECK(seeds.size() == 9);  // fewer qualify than asked for
+  airtree::carve_top_seed_points(f, g, 1000.0, 10, &seeds);
+  CHECK(seeds.empty());
+}

@@ -59,8 +59,11 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
     for (int t = 0; t < p.directions; ++t) {
       double d[3];
       rng.unit_vector(d);
+      // At least streak_slices times the largest spacing (issue 17).
+      const double len =
+          std::max(lambda, p.streak_slices * std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
       double b[3];
-      for (int a = 0; a < 3; ++a) b[a] = xyz[3 * s + a] + lambda * d[a];
+      for (int a = 0; a < 3; ++a) b[a] = xyz[3 * s + a] + len * d[a];
       size_t c = 0;
       for (size_t j = 0; j < k; ++j) c += seg_dist2(&xyz[3 * j], &xyz[3 * s], b) <= eps * eps;
       if (c > best) best = c, std::copy(b, b + 3, best_b);
@@ -153,6 +156,59 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   const std::vector<CorePoint> want_t = brute_filter(77, t.points, g, p);
   REQUIRE(out.size() == want_t.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_t[i]));
+}
+
+TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices slices") {
+  // One core point per 5 mm slice along a trachea-like line, as thick axial slices give it, and
+  // scattered outliers: with 10 mean spacings (21 mm) a segment holds at most 5 of the line's
+  // points, never more than N = 8; 8.5 x 5 mm (42.5 mm) hold 9.
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = 200, g.dims[2] = 40;
+  g.spacing[0] = g.spacing[1] = 0.7, g.spacing[2] = 5.0;
+  Rng rng(3);
+  std::vector<CorePoint> pts;
+  for (int k = 4; k < 36; ++k) {
+    CorePoint c;
+    c.x = float(100 + 0.3 * rng.uniform()), c.y = float(100 + 0.02 * k), c.z = float(k);
+    c.uncertainty = float(rng.uniform());
+    pts.push_back(c);
+  }
+  const size_t line = pts.size();
+  for (int i = 0; i < 300; ++i) {
+    CorePoint c;
+    c.x = float(200 * rng.uniform()), c.y = float(200 * rng.uniform()),
+    c.z = float(40 * rng.uniform());
+    c.uncertainty = float(rng.uniform());
+    pts.push_back(c);
+  }
+  CoreFilterParams p;
+  p.selected_count = int64_t(pts.size());
+  p.directions = 200;
+  const Execution ex = airtree_test::exec_with(0, 5);
+  auto kept_on_line = [&](const std::vector<CorePoint>& out) {
+    size_t n = 0;
+    for (const CorePoint& c : out)
+      for (size_t i = 0; i < line; ++i) n += same(c, pts[i]);
+    return n;
+  };
+  std::vector<CorePoint> out;
+  REQUIRE(filter_core_points(pts, g, p, ex, &out).ok());
+  const std::vector<CorePoint> want = brute_filter(5, pts, g, p);
+  REQUIRE(out.size() == want.size());
+  for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want[i]));
+  CHECK(kept_on_line(out) >= line * 3 / 4);
+  p.streak_slices = 0;  // the paper: lambda only
+  REQUIRE(filter_core_points(pts, g, p, ex, &out).ok());
+  CHECK(kept_on_line(out) == 0);
+  // On thin slices (largest spacing <= 1.18 x the mean) the rule changes nothing.
+  g.spacing[0] = g.spacing[1] = 0.65, g.spacing[2] = 0.8;
+  std::vector<CorePoint> with, without;
+  p.streak_slices = 8.5;
+  REQUIRE(filter_core_points(pts, g, p, ex, &with).ok());
+  p.streak_slices = 0;
+  REQUIRE(filter_core_points(pts, g, p, ex, &without).ok());
+  REQUIRE(with.size() == without.size());
+  for (size_t i = 0; i < with.size(); ++i) CHECK(same(with[i], without[i]));
 }
 
 TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scattered outliers") {

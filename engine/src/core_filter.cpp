@@ -69,9 +69,9 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0),
                   StatusCode::kInvalidArgument,
                   "core filter: streak_epsilon = " + std::to_string(p.streak_epsilon));
-  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_voxels) && p.streak_voxels >= 0),
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_slices) && p.streak_slices >= 0),
                   StatusCode::kInvalidArgument,
-                  "core filter: streak_voxels = " + std::to_string(p.streak_voxels));
+                  "core filter: streak_slices = " + std::to_string(p.streak_slices));
   AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
@@ -112,12 +112,9 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   tree.build(xyz.data(), k);
 
   const double unit = g.mean_spacing();
-  const float lambda = float(p.streak_length * unit);
-  // Issue 17: at least streak_voxels voxel extents along d (lambda on thin-slice scans).
-  auto length_along = [&](const double* d) {
-    return std::max(lambda, float(p.streak_voxels * detail::axis_extent_mm(g, d)));
-  };
-  const float longest = std::max(lambda, float(p.streak_voxels * detail::max_spacing(g)));
+  // Issue 17: at least streak_slices of the largest spacing (lambda itself on thin-slice scans).
+  const float lambda =
+      std::max(float(p.streak_length * unit), float(p.streak_slices * detail::max_spacing(g)));
   const float eps = float(p.streak_epsilon * unit);
   const float eps2 = eps * eps;
   std::vector<float> best_end(3 * k);
@@ -127,7 +124,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   // direction's midpoint ball, paper III-B); each direction then scans only those candidates
   // with the same distance function as KdTree::count_near_segment, hence the same counts.
   const uint64_t seed = derive_stage_seed(exec.seed, 1);
-  const float reach = (longest + eps) * (1.0f + 1e-5f) + 1e-6f;
+  const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
   AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress,
                                       "core filter", [&](size_t b, size_t e) {
                                         std::vector<uint32_t> cand;
@@ -146,10 +143,9 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                                           for (int t = 0; t < p.directions; ++t) {
                                             double d[3];
                                             rng.unit_vector(d);
-                                            const float len = length_along(d);
-                                            const float tip[3] = {float(q[0] + len * d[0]),
-                                                                  float(q[1] + len * d[1]),
-                                                                  float(q[2] + len * d[2])};
+                                            const float tip[3] = {float(q[0] + lambda * d[0]),
+                                                                  float(q[1] + lambda * d[1]),
+                                                                  float(q[2] + lambda * d[2])};
                                             const detail::SegmentRef seg(q, tip);
                                             size_t count = 0;
                                             for (size_t c = 0; c < cand.size(); ++c)

@@ -17,18 +17,16 @@ struct CoreFilterParams {
   double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
   double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
   int streak_min_count = 8;     // N: the best count must exceed this
-  // Ours, beyond the paper (issue 17, thick slices): a segment in direction d (a unit vector in
-  // mm) is at least this many voxel extents long, a voxel's extent along d being
-  // |spacing * d| = sqrt(sum_a (spacing[a] d[a])^2): its length is
-  // max(streak_length * mean spacing, streak_voxels * |spacing * d|). Along the slice normal of a
-  // 5 mm scan the core points of the slices come one slab in 5 mm, and a 10-mean-spacing (21 mm)
-  // segment along the trachea held 4-5 of them, never more than N = 8: the trachea's axial points
-  // were all dropped. 8.5 extents (42.5 mm) hold N + 1 slabs of a slightly tilted trachea, and
-  // are never longer than 10 mean spacings when the largest spacing is at most 1.18 times the
-  // mean (the phantoms at 0.65 x 0.65 x 0.8 and 1 x 1 x 1.25 mm: unchanged); on LIDC-IDRI-0001's
-  // 0.7 x 0.7 x 2.5 mm the segments within 50 degrees of the slice normal grow (up to 21 mm).
-  // 0: the paper.
-  double streak_voxels = 8.5;
+  // Ours, beyond the paper (issue 17, thick slices): the segment is at least this many times
+  // the largest spacing long, lambda = max(streak_length * mean spacing, streak_slices * largest
+  // spacing). The core points of the slices along the slice normal come one per slab: on 5 mm
+  // slices a 10-mean-spacing segment (21 mm) along the trachea held 4-5 of them, never more than
+  // N = 8, and the trachea's axial points were all dropped (the upper trachea of the phantom at
+  // 0.7 x 0.7 x 5 mm had no wall point). 8.5 x 5 mm holds N + 1 slabs of a slightly tilted
+  // trachea. It changes nothing where the largest spacing is at most 1.18 x the mean (the
+  // phantoms at 0.65 x 0.65 x 0.8 and 1 x 1 x 1.25 mm); on LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm)
+  // lambda grows from 13.0 to 21.3 mm. 0: the paper.
+  double streak_slices = 8.5;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
