@@ -59,9 +59,10 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
     for (int t = 0; t < p.directions; ++t) {
       double d[3];
       rng.unit_vector(d);
-      // At least streak_slices times the largest spacing (issue 17).
-      const double len =
-          std::max(lambda, p.streak_slices * std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
+      // At least streak_slices x (largest - smallest spacing) (issue 17).
+      const double excess = std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) -
+                            std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
+      const double len = std::max(lambda, p.streak_slices * excess);
       double b[3];
       for (int a = 0; a < 3; ++a) b[a] = xyz[3 * s + a] + len * d[a];
       size_t c = 0;
@@ -161,7 +162,7 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
 TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices slices") {
   // One core point per 5 mm slice along a trachea-like line, as thick axial slices give it, and
   // scattered outliers: with 10 mean spacings (21 mm) a segment holds at most 5 of the line's
-  // points, never more than N = 8; 8.5 x 5 mm (42.5 mm) hold 9.
+  // points, never more than N = 8; 10 x 4.3 mm (43 mm) hold 9.
   VolumeGeometry g;
   g.dims[0] = g.dims[1] = 200, g.dims[2] = 40;
   g.spacing[0] = g.spacing[1] = 0.7, g.spacing[2] = 5.0;
@@ -200,10 +201,10 @@ TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices sl
   p.streak_slices = 0;  // the paper: lambda only
   REQUIRE(filter_core_points(pts, g, p, ex, &out).ok());
   CHECK(kept_on_line(out) == 0);
-  // On thin slices (largest spacing <= 1.18 x the mean) the rule changes nothing.
+  // On thin slices the rule changes nothing.
   g.spacing[0] = g.spacing[1] = 0.65, g.spacing[2] = 0.8;
   std::vector<CorePoint> with, without;
-  p.streak_slices = 8.5;
+  p.streak_slices = 10;
   REQUIRE(filter_core_points(pts, g, p, ex, &with).ok());
   p.streak_slices = 0;
   REQUIRE(filter_core_points(pts, g, p, ex, &without).ok());

@@ -140,7 +140,7 @@ void lidc_thick(int n) {
   REQUIRE(f.trachea > 200);
   CHECK(f.coverage >= 0.90);
   // Both main bronchi reach their lung. At 7.5 mm the left one is not reached yet (it stops
-  // 2 cm after the carina; docs/thick_slices.md): a WARN until it is.
+  // short of the left lung; docs/thick_slices.md): a WARN until it is.
   if (n == 2)
     CHECK(f.left_mm3 >= 25);
   else

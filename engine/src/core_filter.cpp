@@ -112,9 +112,9 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   tree.build(xyz.data(), k);
 
   const double unit = g.mean_spacing();
-  // Issue 17: at least streak_slices of the largest spacing (lambda itself on thin-slice scans).
+  // Issue 17: at least streak_slices x (largest - smallest spacing) on anisotropic grids.
   const float lambda =
-      std::max(float(p.streak_length * unit), float(p.streak_slices * detail::max_spacing(g)));
+      std::max(float(p.streak_length * unit), float(p.streak_slices * detail::spacing_excess(g)));
   const float eps = float(p.streak_epsilon * unit);
   const float eps2 = eps * eps;
   std::vector<float> best_end(3 * k);

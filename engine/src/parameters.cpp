@@ -56,7 +56,7 @@ const Row kRows[] = {
     AIRTREE_PARAM("streak_min_count", filter.streak_min_count, "filter", kInteger, 0, 1e6, false,
                   "", nullptr, "N, the count a best streak must exceed", int),
     AIRTREE_PARAM("streak_slices", filter.streak_slices, "filter", kReal, 0, 1e4, false, "spacings",
-                  "0", "a streak segment spans at least this many of the largest spacing", double),
+                  "0", "a streak is at least this x (largest - smallest spacing) long", double),
     AIRTREE_PARAM("rays", wall.rays, "wall_points", kInteger, 1, 1e5, false, "", nullptr,
                   "R rays cast from each filtered core point", int),
     AIRTREE_PARAM("ray_step", wall.ray_step, "wall_points", kReal, 1e-3, 1e3, false, "spacings",

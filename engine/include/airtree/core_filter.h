@@ -17,16 +17,18 @@ struct CoreFilterParams {
   double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
   double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
   int streak_min_count = 8;     // N: the best count must exceed this
-  // Ours, beyond the paper (issue 17, thick slices): the segment is at least this many times
-  // the largest spacing long, lambda = max(streak_length * mean spacing, streak_slices * largest
-  // spacing). The core points of the slices along the slice normal come one per slab: on 5 mm
-  // slices a 10-mean-spacing segment (21 mm) along the trachea held 4-5 of them, never more than
-  // N = 8, and the trachea's axial points were all dropped (the upper trachea of the phantom at
-  // 0.7 x 0.7 x 5 mm had no wall point). 8.5 x 5 mm holds N + 1 slabs of a slightly tilted
-  // trachea. It changes nothing where the largest spacing is at most 1.18 x the mean (the
-  // phantoms at 0.65 x 0.65 x 0.8 and 1 x 1 x 1.25 mm); on LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm)
-  // lambda grows from 13.0 to 21.3 mm. 0: the paper.
-  double streak_slices = 8.5;
+  // Ours, beyond the paper (issue 17, thick slices): on an anisotropic grid the segment is at
+  // least this many times the excess of the largest spacing over the smallest long,
+  // lambda = max(streak_length * mean spacing, streak_slices * (largest - smallest spacing)).
+  // Along the slice normal the axial slices' core points come one per slab: on 0.7 x 0.7 x 5 mm
+  // a 10-mean-spacing segment (21 mm) along the trachea held 4-5 of them, never more than N = 8,
+  // and the trachea's were all dropped (the phantom at 5 mm lost its upper 34 mm). 10 x 4.3 mm
+  // holds N + 1 slabs of a slightly tilted trachea. Where in-plane pixels are coarse too the
+  // other orientations fill the streak and the mean-spacing length holds: nothing changes on
+  // the thin-slice phantoms, COPDGene (4.2 x 4.2 x 4 mm), ct_small (1.4 x 1.4 x 2.5 mm) or the
+  // hemithorax (2.7 x 2.7 x 5 mm, where 8.5 x the largest spacing made it leak, 254 mL); on
+  // LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm) lambda grows from 13.0 to 18.0 mm. 0: the paper.
+  double streak_slices = 10.0;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
