@@ -53,6 +53,10 @@ mkdir -p "$tmp/sc"
 [ ! -e "$tmp/sc/s.ply" ]; check "no output when refused" 0 $?
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/sc/s.ply" --quiet --force 2>"$tmp/err"; check "--force writes it" 0 $?
 grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; check "--force warns" 0 $?
+# info warns about slices above 3 mm (issue 17), and only then.
+"$bin" info "$tmp/p.nii.gz" >/dev/null 2>"$tmp/err"; check "info on 4.17 mm slices" 0 $?
+[ "$(wc -l <"$tmp/err")" = 1 ] && grep -q "^airtree: warning: 4.17 mm slices: " "$tmp/err"; check "info warns above 3 mm" 0 $?
+"$bin" info "$tmp/c.mhd" >/dev/null 2>"$tmp/err" && [ ! -s "$tmp/err" ]; check "info: no warning at 1 mm" 0 $?
 
 "$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/no/such/dir/m.ply" --quiet 2>"$tmp/err"; check "unwritable output" 1 $?
 expect_line "unwritable output message" "$tmp/err" "m.ply"
@@ -84,7 +88,7 @@ head -c $((16 * 16 * 2)) /dev/zero >"$tmp/f.raw"
 
 # info --json is one JSON object with the documented keys.
 "$bin" info "$tmp/c.mhd" --json >"$tmp/info.json"; check "info json" 0 $?
-for k in '"dims"' '"spacing"' '"origin"' '"direction"' '"type": "int16"' '"rescale"' '"hu"'; do
+for k in '"dims"' '"spacing"' '"origin"' '"direction"' '"type": "int16"' '"rescale"' '"hu"' '"slice_spacing_mm"' '"slice_thickness_mm": null'; do
   grep -q "$k" "$tmp/info.json"; check "info json has $k" 0 $?
 done
 
@@ -120,6 +124,9 @@ ln -s "$tmp/victim" "$tmp/r.json.tmp"
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --quiet --force 2>"$tmp/err"; check "report beside planted links" 0 $?
 [ "$(cat "$tmp/victim")" = precious ]; check "planted link target untouched" 0 $?
 grep -q '"mesh"' "$tmp/r.json"; check "report written" 0 $?
+# The report records the slice spacing and the slice thickness (null: NIfTI does not say).
+grep -q '"slice_thickness_mm": null' "$tmp/r.json" && grep -q '"slice_spacing_mm": ' "$tmp/r.json"
+check "report has slice spacing and thickness" 0 $?
 # A link at the output name itself is replaced by the file, never followed.
 ln -s "$tmp/victim" "$tmp/l.ply"
 "$bin" reconstruct "$tmp/p.nii.gz" -o "$tmp/l.ply" --quiet --force 2>"$tmp/err"; check "output over a link" 0 $?

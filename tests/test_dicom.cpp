@@ -272,6 +272,7 @@ TEST_CASE("the LIDC-IDRI-0001 series matches pydicom and numpy") {
   CHECK(g.spacing[0] == doctest::Approx(0.703125).epsilon(1e-9));
   CHECK(g.spacing[1] == doctest::Approx(0.703125).epsilon(1e-9));
   CHECK(g.spacing[2] == doctest::Approx(2.5).epsilon(1e-9));
+  CHECK(v.slice_thickness_mm() == 2.5);  // pydicom: SliceThickness 2.500000 (issue 17)
   CHECK(g.origin[0] == doctest::Approx(-166.0));
   CHECK(g.origin[1] == doctest::Approx(-171.699997));
   CHECK(g.origin[2] == doctest::Approx(-340.0));
