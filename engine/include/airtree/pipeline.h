@@ -127,6 +127,9 @@ struct ReconstructResult {
 // failing stage. With analyze_tree, also the statuses of analyze_tree (kNoAirway when the
 // mesh holds no branch point). A result the self-check refuses (params.check.enforce) returns kNoAirway with
 // "self-check: REASON" and keeps the mesh and result->check, so a host may still look at it.
+// A surface the self-check refuses is first carved once more from carve_top_seed_points (the
+// automatic seeds only, retry_seed_area_mm2 > 0) and replaced when that one passes
+// (result->seeds_retried): a host composing the stages itself does the same.
 Status reconstruct(const VolumeView& volume, const ReconstructParams& params, const Execution& exec,
                    ReconstructResult* result);
 
