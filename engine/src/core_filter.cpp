@@ -16,6 +16,7 @@
 #include "points_parallel.h"
 #include "random.h"
 #include "segment_distance.h"
+#include "spacing.h"
 
 namespace airtree {
 
@@ -103,6 +104,9 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0),
                   StatusCode::kInvalidArgument,
                   "core filter: streak_epsilon = " + std::to_string(p.streak_epsilon));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.streak_slices) && p.streak_slices >= 0),
+                  StatusCode::kInvalidArgument,
+                  "core filter: streak_slices = " + std::to_string(p.streak_slices));
   AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
@@ -143,7 +147,9 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   tree.build(xyz.data(), k);
 
   const double unit = g.mean_spacing();
-  const float lambda = float(p.streak_length * unit);
+  // Issue 17: at least streak_slices x (largest - smallest spacing) on anisotropic grids.
+  const float lambda =
+      std::max(float(p.streak_length * unit), float(p.streak_slices * detail::spacing_excess(g)));
   const float eps = float(p.streak_epsilon * unit);
   const float eps2 = eps * eps;
   std::vector<float> best_end(3 * k);
