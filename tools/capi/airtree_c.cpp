@@ -32,6 +32,12 @@ struct airtree_ctx {
   std::string detail;
 };
 
+
+// The C stage numbers are the engine's (progress.h): a stage added there must be added here.
+static_assert(AIRTREE_STAGE_CHECK == int(airtree::Stage::kCheck), "C API stage numbers");
+static_assert(AIRTREE_STAGE_TREE == int(airtree::Stage::kTree), "C API stage numbers");
+static_assert(AIRTREE_STAGE_OUTPUT == int(airtree::Stage::kOutput), "C API stage numbers");
+static_assert(AIRTREE_STAGE_OUTPUT + 1 == int(airtree::Stage::kCount_), "C API stage numbers");
 namespace {
 
 int fail(airtree_ctx* ctx, const Status& s) {

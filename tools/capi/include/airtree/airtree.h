@@ -51,7 +51,8 @@ enum {
   AIRTREE_STAGE_DELAUNAY = 6,
   AIRTREE_STAGE_CARVE = 7,
   AIRTREE_STAGE_CHECK = 8,
-  AIRTREE_STAGE_OUTPUT = 9
+  AIRTREE_STAGE_TREE = 9,
+  AIRTREE_STAGE_OUTPUT = 10
 };
 
 /* Coordinate spaces of mesh vertices. */
