@@ -187,6 +187,7 @@ TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices sl
   CoreFilterParams p;
   p.selected_count = int64_t(pts.size());
   p.directions = 200;
+  p.streak_refine = 0;  // the oracle is the paper's search (with streak_slices)
   const Execution ex = airtree_test::exec_with(0, 5);
   auto kept_on_line = [&](const std::vector<CorePoint>& out) {
     size_t n = 0;
