@@ -152,6 +152,41 @@ TEST_CASE("a sampled sphere inside a noisy box is carved into a closed outward s
   CHECK(res.mesh.triangle_count() == 2 * res.mesh.vertex_count() - 4);
 }
 
+TEST_CASE("offset_surface moves a carved sphere out by the offset, anisotropic spacing included") {
+  for (double sz : {1.0, 2.0}) {
+    std::mt19937 rng(99);
+    VolumeGeometry g = unit_geometry();
+    g.spacing[2] = sz;
+    // The sphere of radius 10 mm around (30, 30, 30) mm, given in ijk.
+    const double cmm[3] = {30, 30, 30}, r = 10;
+    std::vector<float> mm;
+    add_sphere(&mm, cmm[0], cmm[1], cmm[2], r, 2000, &rng, 0.005);
+    add_box_and_noise(
+        &mm, 0, 60, 300,
+        [&](const double* p) {
+          const double dx = p[0] - cmm[0], dy = p[1] - cmm[1], dz = p[2] - cmm[2];
+          return std::sqrt(dx * dx + dy * dy + dz * dz) > r + 3;
+        },
+        &rng);
+    std::vector<float> xyz(mm.size());
+    for (size_t i = 0; i < mm.size(); ++i) xyz[i] = float(mm[i] / g.spacing[i % 3]);
+    const float seed[3] = {30.f, 30.f, float(30 / sz)};
+    Result res = carve(xyz, {seed[0], seed[1], seed[2]}, g);
+    REQUIRE_MESSAGE(res.status.ok(), res.status.detail);
+    const double cijk[3] = {30, 30, 30 / sz};
+    for (double d : {0.3, -0.5}) {
+      TriMesh m = res.mesh;
+      airtree::offset_surface(&m, g, d);
+      CHECK(max_radius_error(m, cijk, r + d, g.spacing) < 0.01 * r);
+      const double r3 = (r + d) * (r + d) * (r + d);
+      CHECK(signed_volume(m, g.spacing) == doctest::Approx(4.0 / 3.0 * kPi * r3).epsilon(0.02));
+    }
+    TriMesh same = res.mesh;
+    airtree::offset_surface(&same, g, 0.0);
+    CHECK(same.vertices == res.mesh.vertices);
+  }
+}
+
 namespace {
 
 double dist(const double* p, const double* c) {

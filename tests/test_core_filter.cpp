@@ -52,6 +52,8 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
   const double lambda = p.streak_length * g.mean_spacing(),
                eps = p.streak_epsilon * g.mean_spacing();
   std::vector<uint8_t> marked(k, 0);
+  std::vector<size_t> best_count(k, 0);
+  std::vector<double> best_end(3 * k, 0.0);
   for (size_t s = 0; s < k; ++s) {
     Rng rng(derive_stage_seed(seed, 1), s);  // the filter is stage 1 (execution.h)
     size_t best = 0;
@@ -65,9 +67,38 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
       for (size_t j = 0; j < k; ++j) c += seg_dist2(&xyz[3 * j], &xyz[3 * s], b) <= eps * eps;
       if (c > best) best = c, std::copy(b, b + 3, best_b);
     }
+    best_count[s] = best;
+    std::copy(best_b, best_b + 3, &best_end[3 * s]);
     if (best > size_t(p.streak_min_count))
       for (size_t j = 0; j < k; ++j)
         if (seg_dist2(&xyz[3 * j], &xyz[3 * s], best_b) <= eps * eps) marked[j] = 1;
+  }
+  // Continuation (CoreFilterParams::continue_min_count), by passes until nothing changes: a
+  // point whose best count exceeds M, within lambda of a marked point, marks its best streak.
+  const size_t m_cont = size_t(std::max(0, p.continue_min_count));
+  const double max_spacing = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
+  if (m_cont > 0 && m_cont < size_t(p.streak_min_count) &&
+      max_spacing <= p.continue_max_spacing_mm) {
+    std::vector<uint8_t> done(k, 0);
+    for (bool changed = true; changed;) {
+      changed = false;
+      for (size_t s = 0; s < k; ++s) {
+        if (done[s] || best_count[s] <= m_cont || best_count[s] > size_t(p.streak_min_count))
+          continue;
+        bool near = false;
+        for (size_t j = 0; j < k && !near; ++j) {
+          double d2 = 0;
+          for (int a = 0; a < 3; ++a)
+            d2 += (xyz[3 * j + a] - xyz[3 * s + a]) * (xyz[3 * j + a] - xyz[3 * s + a]);
+          near = marked[j] && d2 <= lambda * lambda;
+        }
+        if (!near) continue;
+        done[s] = 1;
+        changed = true;
+        for (size_t j = 0; j < k; ++j)
+          if (seg_dist2(&xyz[3 * j], &xyz[3 * s], &best_end[3 * s]) <= eps * eps) marked[j] = 1;
+      }
+    }
   }
   std::vector<CorePoint> out;
   for (size_t s = 0; s < k; ++s)
@@ -181,6 +212,65 @@ TEST_CASE("on a synthetic tube the filter keeps the axis streaks and drops scatt
     CHECK(recall >= 0.9);
     CHECK(precision >= 0.9);
   }
+}
+
+TEST_CASE("continuation: short streaks next to the accepted tree are kept, isolated ones not") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  std::vector<CorePoint> pts;
+  float u = 0;
+  auto add = [&](double x, double y, double z) {
+    CorePoint c;
+    c.x = float(x), c.y = float(y), c.z = float(z);
+    c.uncertainty = (u += 1);
+    c.threshold = -600;
+    c.size = 10;
+    pts.push_back(c);
+  };
+  // A dense streak (one point per voxel: 11 within lambda, > N = 8), continued by a sparse one
+  // (every 2 voxels: 6 within lambda, <= N but > M = 4), and an isolated sparse streak.
+  for (int z = 10; z <= 40; ++z) add(20, 20, z);
+  for (int z = 42; z <= 80; z += 2) add(20, 20, z);
+  for (int z = 20; z <= 60; z += 2) add(70, 70, z);
+  CoreFilterParams p;
+  p.selected_count = int64_t(pts.size());
+  p.directions = 4000;
+  p.continue_min_count = 0;
+  const Execution ex = airtree_test::exec_with(0, 5);
+  auto kept = [&](const std::vector<CorePoint>& out, double x, double z_lo, double z_hi) {
+    size_t n = 0;
+    for (const CorePoint& c : out) n += c.x == float(x) && c.z >= z_lo && c.z <= z_hi;
+    return n;
+  };
+  std::vector<CorePoint> off, on;
+  REQUIRE(filter_core_points(pts, g, p, ex, &off).ok());
+  p.continue_min_count = 4;
+  REQUIRE(filter_core_points(pts, g, p, ex, &on).ok());
+  CHECK(kept(off, 20, 10, 40) == 31);
+  CHECK(kept(on, 20, 10, 40) == 31);
+  CHECK(kept(off, 20, 60, 80) == 0);  // the paper: the sparse continuation is dropped
+  CHECK(kept(on, 20, 42, 80) == 20);  // continuation: all of it, step by step
+  CHECK(kept(off, 70, 0, 100) == 0);  // isolated: dropped either way
+  CHECK(kept(on, 70, 0, 100) == 0);
+  // Same sets as the brute-force closure.
+  for (const auto* out : {&off, &on}) {
+    CoreFilterParams q = p;
+    q.continue_min_count = out == &off ? 0 : 4;
+    const std::vector<CorePoint> want = brute_filter(5, pts, g, q);
+    REQUIRE(out->size() == want.size());
+    for (size_t i = 0; i < want.size(); ++i) CHECK(same((*out)[i], want[i]));
+  }
+  // And on the noisy tubes, whose outliers sit near the streaks too.
+  Tube t = make_tube(4, 800, g);
+  CoreFilterParams r;
+  r.selected_count = int64_t(t.points.size());
+  r.directions = 30;
+  r.continue_min_count = 3;
+  std::vector<CorePoint> out;
+  REQUIRE(filter_core_points(t.points, g, r, ex, &out).ok());
+  const std::vector<CorePoint> want = brute_filter(5, t.points, g, r);
+  REQUIRE(out.size() == want.size());
+  for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want[i]));
 }
 
 TEST_CASE("filter output is ordered by uncertainty and identical for one and two threads") {

@@ -3,6 +3,7 @@
 // Delaunay and carving stages report progress and honour a cancel.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -104,10 +105,15 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   carve_seed_points(filtered, size_t(params.seed_count), &seeds);
   CHECK(seeds == r.seeds_ijk);
   TriMesh mesh;
-  REQUIRE(
-      carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, g, params.carve, exec, &mesh, nullptr)
-          .ok());
+  LumenPoints lumen;  // carve.lumen_seed_factor, as the pipeline does
+  carve_lumen_points(filtered, g, &lumen);
+  REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, &lumen, g, params.carve, exec,
+                        &mesh, nullptr)
+              .ok());
   REQUIRE(make_manifold(&mesh, nullptr).ok());  // carve.manifold, as the pipeline does
+  if (std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) <=
+      params.carve.lumen_seed_max_spacing_mm)  // carve.surface_offset_mm (thin-slice scans)
+    offset_surface(&mesh, g, params.carve.surface_offset_mm);
   CHECK(mesh.vertices == r.mesh.vertices);
   CHECK(mesh.triangles == r.mesh.triangles);
   CHECK(mesh.triangle_count() > 1000);

@@ -24,6 +24,7 @@
 
 #include "airtree/carve.h"
 #include "disjoint_set.h"
+#include "kdtree.h"
 #include "stage_ticker.h"
 
 namespace airtree {
@@ -177,8 +178,9 @@ class Carver {
 
   // The carving in its phases. Progress: (done, total) counts the phases' work items (hull
   // tetrahedra, seeds, triangles merged, output triangles) over about 6 x the tetrahedra.
-  Status run(const std::vector<float>& seeds_ijk, const CarveParams& params,
-             const Progress& progress, TriMesh* mesh, CarveStats* stats) {
+  Status run(const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+             const CarveParams& params, const Progress& progress, TriMesh* mesh,
+             CarveStats* stats) {
     AIRTREE_TRY(validate());
     if (has_omitted_) {
       const double bound = tets_.omitted_radius_mm;
@@ -200,6 +202,7 @@ class Carver {
     const Status seeded = classify_seeds(seeds_ijk, &ticker, &st);
     if (stats) *stats = st;
     AIRTREE_TRY(seeded);
+    AIRTREE_TRY(classify_lumen(lumen, params, &st));
     AIRTREE_TRY(merge_sets(params, &ticker, &st));
     std::vector<uint32_t> tris;
     AIRTREE_TRY(initial_surface(&ticker, &tris));
@@ -279,6 +282,52 @@ class Carver {
                     "no seed point lies inside the wall-point hull");
     AIRTREE_FAIL_IF(st->seed_tets == 0, StatusCode::kNoAirway,
                     "every seed point lies in a tetrahedron on the wall-point hull");
+    return Status::Ok();
+  }
+
+  // Ours (CarveParams::lumen_seed_factor): a candidate lumen point whose unclassified
+  // tetrahedron is at most lumen_seed_factor x its lumen radius wide joins O.
+  Status classify_lumen(const LumenPoints* lumen, const CarveParams& params, CarveStats* st) {
+    if (lumen == nullptr || lumen->radius_mm.empty()) return Status::Ok();
+    AIRTREE_FAIL_IF(lumen->ijk.size() != 3 * lumen->radius_mm.size(), StatusCode::kInvalidArgument,
+                    "carve: lumen points and radii differ in count");
+    const double factor = params.lumen_seed_factor;
+    const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
+    if (!(factor > 0) || max_spacing > params.lumen_seed_max_spacing_mm) return Status::Ok();
+    std::vector<uint32_t> incident(count_, kNoIndex);
+    for (size_t t = 0; t < tet_count_; ++t)
+      for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
+    std::vector<float> vxyz;
+    std::vector<uint32_t> vid;
+    for (size_t p = 0; p < count_; ++p) {
+      if (incident[p] == kNoIndex) continue;
+      const Vec3 v = point(uint32_t(p));
+      vxyz.insert(vxyz.end(), {float(v.x), float(v.y), float(v.z)});
+      vid.push_back(uint32_t(p));
+    }
+    if (vid.empty()) return Status::Ok();
+    KdTree tree;
+    tree.build(vxyz.data(), vid.size());
+    for (size_t s = 0; s < lumen->radius_mm.size(); ++s) {
+      const float* sp = &lumen->ijk[3 * s];
+      const double r = lumen->radius_mm[s];
+      if (!(std::isfinite(sp[0]) && std::isfinite(sp[1]) && std::isfinite(sp[2]) &&
+            std::isfinite(r) && r > 0 && r <= params.lumen_seed_max_radius_mm))
+        continue;
+      const Vec3 q = {double(sp[0]) * scale_[0], double(sp[1]) * scale_[1],
+                      double(sp[2]) * scale_[2]};
+      const float qf[3] = {float(q.x), float(q.y), float(q.z)};
+      uint32_t near = 0;
+      float d2 = 0;
+      if (!tree.nearest(qf, &near, &d2)) continue;
+      const uint32_t t = locate(q, incident[vid[near]]);
+      if (t == kNoIndex || cls_[t] != kUnclassified) continue;
+      const double tr =
+          tet_circumradius(tet_point(t, 0), tet_point(t, 1), tet_point(t, 2), tet_point(t, 3));
+      if (!(tr <= factor * r)) continue;
+      cls_[t] = kAirway;
+      ++st->lumen_seed_tets;
+    }
     return Status::Ok();
   }
 
@@ -482,14 +531,67 @@ void carve_seed_points(const std::vector<CorePoint>& filtered, size_t count,
     seeds_ijk->insert(seeds_ijk->end(), {filtered[i].x, filtered[i].y, filtered[i].z});
 }
 
+void offset_surface(TriMesh* mesh, const VolumeGeometry& g, double offset_mm) {
+  if (!(offset_mm != 0) || !std::isfinite(offset_mm)) return;
+  const size_t nv = mesh->vertex_count();
+  std::vector<double> n(3 * nv, 0.0);
+  const double sc[3] = {g.spacing[0], g.spacing[1], g.spacing[2]};
+  auto pt = [&](uint32_t v) {
+    return Vec3{double(mesh->vertices[3 * size_t(v)]) * sc[0],
+                double(mesh->vertices[3 * size_t(v) + 1]) * sc[1],
+                double(mesh->vertices[3 * size_t(v) + 2]) * sc[2]};
+  };
+  for (size_t f = 0; f < mesh->triangle_count(); ++f) {
+    const uint32_t* t = &mesh->triangles[3 * f];
+    if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
+    const Vec3 a = pt(t[0]);
+    const Vec3 fn = cross(sub(pt(t[1]), a), sub(pt(t[2]), a));  // twice the area, outward
+    for (int c = 0; c < 3; ++c) {
+      n[3 * size_t(t[c])] += fn.x;
+      n[3 * size_t(t[c]) + 1] += fn.y;
+      n[3 * size_t(t[c]) + 2] += fn.z;
+    }
+  }
+  for (size_t v = 0; v < nv; ++v) {
+    const double len =
+        std::sqrt(n[3 * v] * n[3 * v] + n[3 * v + 1] * n[3 * v + 1] + n[3 * v + 2] * n[3 * v + 2]);
+    if (!(len > 0)) continue;
+    for (int a = 0; a < 3; ++a)
+      mesh->vertices[3 * v + size_t(a)] += float(offset_mm * n[3 * v + size_t(a)] / len / sc[a]);
+  }
+}
+
+void carve_lumen_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& g,
+                        LumenPoints* out) {
+  constexpr double kPi = 3.14159265358979323846;
+  out->ijk.clear();
+  out->radius_mm.clear();
+  out->ijk.reserve(3 * filtered.size());
+  out->radius_mm.reserve(filtered.size());
+  for (const CorePoint& c : filtered) {
+    // In-plane pixel area of the core point's slice, as for WallPoint::feature_mm.
+    const int o = c.orientation < 3 ? c.orientation : 2;
+    const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
+    out->ijk.insert(out->ijk.end(), {c.x, c.y, c.z});
+    out->radius_mm.push_back(float(std::sqrt(double(c.size) * pixel_area / kPi)));
+  }
+}
+
 Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
                      const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
                      const CarveParams& params, const Execution& exec, TriMesh* mesh,
                      CarveStats* stats) {
+  return carve_surface(xyz, count, tets, seeds_ijk, nullptr, geometry, params, exec, mesh, stats);
+}
+
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+                     const VolumeGeometry& geometry, const CarveParams& params,
+                     const Execution& exec, TriMesh* mesh, CarveStats* stats) {
   AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
   try {
     Carver carver(xyz, count, tets, geometry);
-    Status s = carver.run(seeds_ijk, params, exec.progress, mesh, stats);
+    Status s = carver.run(seeds_ijk, lumen, params, exec.progress, mesh, stats);
     if (!s.ok()) {
       mesh->vertices.clear();
       mesh->triangles.clear();

@@ -68,6 +68,8 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   AIRTREE_FAIL_IF(!(std::isfinite(p.streak_epsilon) && p.streak_epsilon > 0),
                   StatusCode::kInvalidArgument,
                   "core filter: streak_epsilon = " + std::to_string(p.streak_epsilon));
+  AIRTREE_FAIL_IF(p.continue_min_count < 0, StatusCode::kInvalidArgument,
+                  "core filter: continue_min_count = " + std::to_string(p.continue_min_count));
   AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
@@ -162,6 +164,38 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
     hits.clear();
     tree.near_segment(&xyz[3 * s], &best_end[3 * s], eps2, &hits);
     for (uint32_t h : hits) marked[h] = 1;
+  }
+  // Continuation (CoreFilterParams::continue_min_count): the closure of the rule, by a work
+  // list of newly marked points; a candidate within lambda of one marks its own best streak.
+  const uint32_t m_cont = uint32_t(std::max(0, p.continue_min_count));
+  const double max_spacing = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
+  if (m_cont > 0 && m_cont < uint32_t(p.streak_min_count) &&
+      max_spacing <= p.continue_max_spacing_mm) {
+    std::vector<uint8_t> pending(k, 0);  // a candidate whose streak is not marked yet
+    std::vector<uint32_t> work;
+    for (size_t s = 0; s < k; ++s) {
+      pending[s] = best_count[s] > m_cont && best_count[s] <= uint32_t(p.streak_min_count);
+      if (marked[s]) work.push_back(uint32_t(s));
+    }
+    const float lambda2 = lambda * lambda;
+    std::vector<uint32_t> near;
+    while (!work.empty()) {
+      const uint32_t m = work.back();
+      work.pop_back();
+      near.clear();
+      tree.radius_search(&xyz[3 * size_t(m)], lambda2, &near);
+      for (uint32_t c : near) {
+        if (!pending[c]) continue;
+        pending[c] = 0;
+        hits.clear();
+        tree.near_segment(&xyz[3 * size_t(c)], &best_end[3 * size_t(c)], eps2, &hits);
+        for (uint32_t h : hits)
+          if (!marked[h]) {
+            marked[h] = 1;
+            work.push_back(h);
+          }
+      }
+    }
   }
   size_t n_marked = 0;
   for (uint8_t m : marked) n_marked += m;

@@ -159,6 +159,7 @@ class Pipeline {
       r_->seeds_ijk = p_.seed_points_ijk;
     else
       carve_seed_points(filtered_, size_t(p_.seed_count), &r_->seeds_ijk);
+    if (p_.carve.lumen_seed_factor > 0) carve_lumen_points(filtered_, g_, &lumen_);
     if (done(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     return Status::Ok();
   }
@@ -226,9 +227,15 @@ class Pipeline {
   // [III-D] carving.
   Status carve() {
     const auto t0 = Clock::now();
-    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, g_, p_.carve,
-                              exec_, &r_->mesh, &r_->carve_stats));
+    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_, g_,
+                              p_.carve, exec_, &r_->mesh, &r_->carve_stats));
+    std::vector<float>().swap(lumen_.ijk);
+    std::vector<float>().swap(lumen_.radius_mm);
     if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&r_->mesh, &r_->manifold_stats));
+    if (p_.carve.surface_offset_mm != 0 &&
+        std::max({g_.spacing[0], g_.spacing[1], g_.spacing[2]}) <=
+            p_.carve.lumen_seed_max_spacing_mm)
+      offset_surface(&r_->mesh, g_, p_.carve.surface_offset_mm);
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
     r_->mesh_stats = mesh_stats(r_->mesh, g_);
     if (p_.keep_intermediates) {
@@ -286,6 +293,7 @@ class Pipeline {
   std::vector<CorePoint> core_, filtered_;
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;
+  LumenPoints lumen_;  // the filtered core points as lumen seeds (CarveParams::lumen_seed_factor)
   Tetrahedralization tets_;
   IntensityClasses classes_;
 };

@@ -142,6 +142,8 @@ int main(int argc, char** argv) {
       "%zu\n",
       r.core_points.size(), selected.size(), 100 * d.selected_outside_share,
       r.filtered_points.size(), r.wall_points.size(), r.decimated_points.size());
+  std::printf("carve: %zu lumen seed tetrahedra, %zu cavities (%zu tetrahedra)\n",
+              r.carve_stats.lumen_seed_tets, r.carve_stats.cavities, r.carve_stats.cavity_tets);
   std::printf(
       "\n| gen | branches | (a) core | (b) selected | (c) filtered | (d) walled | (e) carved | "
       "detected | radius bias mm | wall offset mm | wall inside |\n");

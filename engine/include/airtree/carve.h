@@ -48,6 +48,30 @@ struct CarveParams {
   // this (mm): on coarse scans every triangle is "thin" and the lower limit let parenchyma join
   // (COPDGene at 4 mm: 23 -> 89 mL).
   double limit_max_spacing_mm = 1.25;
+  // Ours, beyond the paper: lumen seeds. Every filtered core point (LumenPoints) whose
+  // tetrahedron has a circumradius of at most lumen_seed_factor x its lumen radius (the disk of
+  // its slice component) seeds O like a seed point: its tetrahedron is walled in by wall points
+  // about as close as its own airway's wall, so it lies in a lumen. A thin branch's lumen is then
+  // O along its whole sampled length, and B can no longer eat it from its open distal end and
+  // its wall gaps before it reaches the size limit. 0 = off (the paper: only the seed points).
+  double lumen_seed_factor = 1.5;
+  // Only points of a lumen radius of at most this (mm) seed O: the thin branches the rule is for.
+  // Wider dark components that pass the filter are also the parenchyma pockets of cavity_ratio.
+  double lumen_seed_max_radius_mm = 1.0;
+  // Lumen seeds apply only to thin-slice scans, whose largest spacing is at most this (mm).
+  double lumen_seed_max_spacing_mm = 1.25;
+  // Ours, beyond the paper: the carved surface moves out along its vertex normals by this (mm,
+  // physical), since its vertices, the wall points, sit inside the lumen edge (the half maximum
+  // of a blurred thin wall lies inside the lumen). Applied after the manifold split, on
+  // thin-slice scans only (largest spacing <= lumen_seed_max_spacing_mm). 0 = off (the paper).
+  double surface_offset_mm = 0.15;
+};
+
+// Candidate lumen points for CarveParams::lumen_seed_factor: ijk positions (3 floats each) and
+// the lumen radius (mm) of each.
+struct LumenPoints {
+  std::vector<float> ijk;
+  std::vector<float> radius_mm;
 };
 
 struct CarveStats {
@@ -61,6 +85,7 @@ struct CarveStats {
   size_t oversized_tets = 0;     // tets put in B for exceeding max_tet_radius_mm
   size_t cavities = 0;           // unclassified sets put in B by the cavity_ratio rule
   size_t cavity_tets = 0;        // their tetrahedra
+  size_t lumen_seed_tets = 0;    // tetrahedra put in O by CarveParams::lumen_seed_factor
 };
 
 // Carves the surface between the boundary set and the rest (paper III-D). Points are in ijk (the
@@ -83,6 +108,21 @@ Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& t
                      const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
                      const CarveParams& params, const Execution& exec, TriMesh* mesh,
                      CarveStats* stats);
+// The same, with candidate lumen points for CarveParams::lumen_seed_factor (null or empty: none;
+// kInvalidArgument when the two arrays disagree in size).
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+                     const VolumeGeometry& geometry, const CarveParams& params,
+                     const Execution& exec, TriMesh* mesh, CarveStats* stats);
+
+// Moves every vertex of *mesh (ijk, outward-oriented triangles) by offset_mm (physical; negative
+// = inward) along its area-weighted vertex normal in physical ijk. A vertex without area stays.
+void offset_surface(TriMesh* mesh, const VolumeGeometry& geometry, double offset_mm);
+
+// The lumen points of filtered core points (their ijk and the radius of the disk of their slice
+// component's area) for carve_surface. *out is replaced.
+void carve_lumen_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& geometry,
+                        LumenPoints* out);
 
 // The automatic seeds of reconstruct() (paper III-D): the ijk positions of the first `count`
 // points of `filtered` (filter_core_points' output, ordered by increasing uncertainty), 3 floats

@@ -17,6 +17,13 @@ struct CoreFilterParams {
   double streak_length = 10.0;  // lambda, in units of the mean voxel spacing
   double streak_epsilon = 1.0;  // epsilon, in units of the mean voxel spacing
   int streak_min_count = 8;     // N: the best count must exceed this
+  // Ours, beyond the paper: continuation. A point whose best count exceeds only this (not N), but
+  // that lies within lambda of a point already marked, also marks its best streak; repeated
+  // until nothing changes, so the accepted tree grows along the short streaks (3-8 points) of
+  // thin branches that continue it. 0 = off (the paper); no effect unless below N.
+  int continue_min_count = 4;
+  // Continuation applies only to thin-slice scans, whose largest spacing is at most this (mm).
+  double continue_max_spacing_mm = 1.25;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
