@@ -64,7 +64,7 @@ struct CarveParams {
   // physical), since its vertices, the wall points, sit inside the lumen edge (the half maximum
   // of a blurred thin wall lies inside the lumen). Applied after the manifold split, on
   // thin-slice scans only (largest spacing <= lumen_seed_max_spacing_mm). 0 = off (the paper).
-  double surface_offset_mm = 0.15;
+  double surface_offset_mm = 0.1;
 };
 
 // Candidate lumen points for CarveParams::lumen_seed_factor: ijk positions (3 floats each) and
