@@ -54,7 +54,7 @@ struct CarveParams {
   // about as close as its own airway's wall, so it lies in a lumen. A thin branch's lumen is then
   // O along its whole sampled length, and B can no longer eat it from its open distal end and
   // its wall gaps before it reaches the size limit. 0 = off (the paper: only the seed points).
-  double lumen_seed_factor = 1.5;
+  double lumen_seed_factor = 0.0;
   // Only points of a lumen radius of at most this (mm) seed O: the thin branches the rule is for.
   // Wider dark components that pass the filter are also the parenchyma pockets of cavity_ratio.
   double lumen_seed_max_radius_mm = 1.0;

@@ -21,7 +21,7 @@ struct CoreFilterParams {
   // that lies within lambda of a point already marked, also marks its best streak; repeated
   // until nothing changes, so the accepted tree grows along the short streaks (3-8 points) of
   // thin branches that continue it. 0 = off (the paper); no effect unless below N.
-  int continue_min_count = 4;
+  int continue_min_count = 0;
   // Continuation applies only to thin-slice scans, whose largest spacing is at most this (mm).
   double continue_max_spacing_mm = 1.25;
 };
