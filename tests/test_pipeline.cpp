@@ -112,7 +112,7 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
               .ok());
   REQUIRE(make_manifold(&mesh, nullptr).ok());  // carve.manifold, as the pipeline does
   if (std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) <=
-      params.carve.lumen_seed_max_spacing_mm)  // carve.surface_offset_mm (thin-slice scans)
+      params.carve.offset_max_spacing_mm)  // carve.surface_offset_mm (thin-slice scans)
     offset_surface(&mesh, g, params.carve.surface_offset_mm);
   CHECK(mesh.vertices == r.mesh.vertices);
   CHECK(mesh.triangles == r.mesh.triangles);

@@ -233,8 +233,7 @@ class Pipeline {
     std::vector<float>().swap(lumen_.radius_mm);
     if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&r_->mesh, &r_->manifold_stats));
     if (p_.carve.surface_offset_mm != 0 &&
-        std::max({g_.spacing[0], g_.spacing[1], g_.spacing[2]}) <=
-            p_.carve.lumen_seed_max_spacing_mm)
+        std::max({g_.spacing[0], g_.spacing[1], g_.spacing[2]}) <= p_.carve.offset_max_spacing_mm)
       offset_surface(&r_->mesh, g_, p_.carve.surface_offset_mm);
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
     r_->mesh_stats = mesh_stats(r_->mesh, g_);

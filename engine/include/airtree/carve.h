@@ -63,8 +63,9 @@ struct CarveParams {
   // Ours, beyond the paper: the carved surface moves out along its vertex normals by this (mm,
   // physical), since its vertices, the wall points, sit inside the lumen edge (the half maximum
   // of a blurred thin wall lies inside the lumen). Applied after the manifold split, on
-  // thin-slice scans only (largest spacing <= lumen_seed_max_spacing_mm). 0 = off (the paper).
+  // thin-slice scans only (largest spacing <= offset_max_spacing_mm). 0 = off (the paper).
   double surface_offset_mm = 0.1;
+  double offset_max_spacing_mm = 1.25;
 };
 
 // Candidate lumen points for CarveParams::lumen_seed_factor: ijk positions (3 floats each) and
