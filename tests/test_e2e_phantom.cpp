@@ -68,9 +68,10 @@ Diagnosis diagnose_run(PhantomRun& run) {
 TEST_CASE("the realistic phantom's tree is recovered generation by generation on seeds 1 to 3") {
   // Issue 10's case. Floors: what the defaults reach on all three seeds (measured: generation 5
   // 26/27, 30/30, 29/29; generation 6 0.80, 0.87, 0.79; generation 7 0.31, 0.26, 0.39; tree length
-  // 0.42, 0.43, 0.44; branches 0.18, 0.18, 0.20; leakage 0.003, 0.004, 0.016; Dice 0.93, 0.93, 0.92;
-  // mask volume 10 %, 10 %, 9 % below the true lumen; radius bias of generation 6 -0.19, -0.18,
-  // -0.15 mm). With the small-airway rules off (ridge shift, minimum component area, feature-size
+  // 0.42, 0.44, 0.45; branches 0.18, 0.18, 0.20; leakage 0.004, 0.004, 0.017; Dice 0.934, 0.933,
+  // 0.925; mask volume 5.6 %, 5.6 %, 4.1 % below the true lumen; radius bias of generation 6 -0.10,
+  // -0.10, -0.09 mm; with the surface offset at 0 (the first round): Dice 0.929, 0.927, 0.919,
+  // mask 8.6-10 % low, generation 6 -0.19, -0.18, -0.15 mm). With the small-airway rules off (ridge shift, minimum component area, feature-size
   // carving limit) generation 6 was 0.61-0.68, generation 7 0.10-0.20, branches 0.13-0.16, Dice
   // 0.92, and generations 4-6 came out 0.15-0.30 mm narrow. The issue's targets for generations
   // 6-8 and the whole tree are not reached (docs/small_airways.md says where the rest is lost).
@@ -91,16 +92,15 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
     CHECK(d.score.tree_length_detected >= 0.40);
     CHECK(d.score.branches_detected >= 0.17);
     CHECK(d.score.leakage <= 0.02);
-    CHECK(d.dice >= 0.91);
-    CHECK(d.mask_volume_ml >= 0.88 * d.lumen_volume_ml);
+    CHECK(d.dice >= 0.92);
+    CHECK(d.mask_volume_ml >= 0.93 * d.lumen_volume_ml);
     CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
-    // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-5, 0.2 mm
-    // for generation 6.
-    for (int g = 0; g <= 5; ++g) {
+    // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-6 (issue
+    // 10's bound; measured -0.13..+0.11 mm).
+    for (int g = 0; g <= 6; ++g) {
       CAPTURE(g);
       CHECK(std::fabs(gen[size_t(g)].radius_bias_mm) <= 0.15);
     }
-    CHECK(std::fabs(gen[6].radius_bias_mm) <= 0.20);
   }
 }
 
@@ -118,6 +118,7 @@ TEST_CASE("at a routine 1 x 1 x 1.25 mm protocol generations 0 to 4 are recovere
   CHECK(gen[4].branches_detected >= 0.90);
   CHECK(gen[5].branches_detected >= 0.55);
   CHECK(d.score.leakage <= 0.02);
+  CHECK(d.dice >= 0.885);  // 0.894 with the surface offset (0.884 without)
 }
 
 TEST_CASE("one and two threads give the same mesh on the phantom") {
