@@ -96,7 +96,7 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
     CHECK(d.mask_volume_ml >= 0.93 * d.lumen_volume_ml);
     CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
     // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-6 (issue
-    // 10's bound; measured -0.13..+0.11 mm).
+    // 10's bound; measured -0.10..+0.11 mm).
     for (int g = 0; g <= 6; ++g) {
       CAPTURE(g);
       CHECK(std::fabs(gen[size_t(g)].radius_bias_mm) <= 0.15);
