@@ -167,6 +167,7 @@ class Pipeline {
     if (p_.seed_points_ijk.empty() && p_.retry_seed_area_mm2 > 0 && p_.retry_seed_count > 0)
       carve_top_seed_points(filtered_, g_, p_.retry_seed_area_mm2, size_t(p_.retry_seed_count),
                             &retry_seeds_);
+    if (p_.carve.lumen_seed_factor > 0) carve_lumen_points(filtered_, g_, &lumen_);
     if (done(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     return Status::Ok();
   }
@@ -234,15 +235,11 @@ class Pipeline {
   // [III-D] carving.
   Status carve() {
     const auto t0 = Clock::now();
-    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, g_, p_.carve,
-                              exec_, &r_->mesh, &r_->carve_stats));
-    if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&r_->mesh, &r_->manifold_stats));
-    // Optional smoothing (ours): after the repair, so it smooths the manifold the host gets;
-    // before the statistics and the self-check, which measure what is written.
-    if (p_.smooth.smooth_iterations > 0) {
-      r_->unsmoothed_volume_ml = mesh_stats(r_->mesh, g_).volume_ml;
-      AIRTREE_TRY(smooth_mesh(&r_->mesh, p_.smooth, exec_.progress, &r_->smooth_stats));
-    }
+    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_, g_,
+                              p_.carve, exec_, &r_->mesh, &r_->carve_stats));
+    if (retry_seeds_.empty()) free_lumen();  // else the second carving (check()) needs them
+    AIRTREE_TRY(finish_surface(&r_->mesh, &r_->manifold_stats, &r_->smooth_stats,
+                               &r_->unsmoothed_volume_ml));
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
     r_->mesh_stats = mesh_stats(r_->mesh, g_);
     if (p_.keep_intermediates) {
@@ -252,6 +249,26 @@ class Pipeline {
     AIRTREE_FAIL_IF(r_->mesh.triangle_count() == 0, StatusCode::kNoAirway,
                     "the carved surface is empty");
     return Status::Ok();
+  }
+
+  // The carved surface as the host gets it: the manifold repair, the offset to the lumen edge
+  // (thin-slice scans), then the optional smoothing, which smooths what is written; the
+  // statistics and the self-check measure the result.
+  Status finish_surface(TriMesh* mesh, ManifoldStats* manifold, SmoothStats* smooth,
+                        double* unsmoothed_volume_ml) {
+    if (p_.carve.manifold) AIRTREE_TRY(make_manifold(mesh, manifold));
+    if (p_.carve.surface_offset_mm != 0 &&
+        std::max({g_.spacing[0], g_.spacing[1], g_.spacing[2]}) <= p_.carve.offset_max_spacing_mm)
+      offset_surface(mesh, g_, p_.carve.surface_offset_mm);
+    if (p_.smooth.smooth_iterations > 0) {
+      *unsmoothed_volume_ml = mesh_stats(*mesh, g_).volume_ml;
+      AIRTREE_TRY(smooth_mesh(mesh, p_.smooth, exec_.progress, smooth));
+    }
+    return Status::Ok();
+  }
+  void free_lumen() {
+    std::vector<float>().swap(lumen_.ijk);
+    std::vector<float>().swap(lumen_.radius_mm);
   }
 
   bool tree_wanted() const { return p_.analyze_tree && p_.last_stage >= Stage::kCheck; }
@@ -282,6 +299,7 @@ class Pipeline {
     const auto t0 = Clock::now();
     AIRTREE_TRY(self_check(r_->mesh, classes_, g_, p_.check, &r_->check));
     if (!r_->check.passed && !retry_seeds_.empty()) AIRTREE_TRY(retry_carve());
+    free_lumen();
     record(Stage::kCheck, t0, r_->mesh.triangle_count(), r_->check.voxels);
     IntensityClasses().bits.swap(classes_.bits);
     AIRTREE_FAIL_IF(!r_->check.passed && p_.check.enforce, StatusCode::kNoAirway,
@@ -297,11 +315,14 @@ class Pipeline {
     TriMesh mesh;
     CarveStats stats;
     ManifoldStats manifold;
-    Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, g_, p_.carve, exec_,
-                             &mesh, &stats);
+    SmoothStats smooth;
+    double unsmoothed_ml = 0;
+    Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, &lumen_, g_, p_.carve,
+                             exec_, &mesh, &stats);
+    free_lumen();
     if (s.code == StatusCode::kNoAirway) return Status::Ok();  // keep the first surface
     AIRTREE_TRY(s);
-    if (p_.carve.manifold) AIRTREE_TRY(make_manifold(&mesh, &manifold));
+    AIRTREE_TRY(finish_surface(&mesh, &manifold, &smooth, &unsmoothed_ml));
     if (mesh.triangle_count() == 0) return Status::Ok();
     SelfCheck check;
     AIRTREE_TRY(self_check(mesh, classes_, g_, p_.check, &check));
@@ -309,6 +330,8 @@ class Pipeline {
     r_->mesh = std::move(mesh);
     r_->carve_stats = stats;
     r_->manifold_stats = manifold;
+    r_->smooth_stats = smooth;
+    r_->unsmoothed_volume_ml = unsmoothed_ml;
     r_->mesh_stats = mesh_stats(r_->mesh, g_);
     r_->check = check;
     r_->seeds_ijk = retry_seeds_;
@@ -329,6 +352,7 @@ class Pipeline {
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;
   std::vector<float> retry_seeds_;
+  LumenPoints lumen_;  // the filtered core points as lumen seeds (CarveParams::lumen_seed_factor)
   Tetrahedralization tets_;
   IntensityClasses classes_;
 };

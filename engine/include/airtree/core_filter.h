@@ -35,6 +35,13 @@ struct CoreFilterParams {
   // hemithorax (2.7 x 2.7 x 5 mm, where 8.5 x the largest spacing made it leak, 254 mL); on
   // LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm) lambda grows from 13.0 to 18.0 mm. 0: the paper.
   double streak_slices = 10.0;
+  // Ours, beyond the paper: continuation. A point whose best count exceeds only this (not N), but
+  // that lies within lambda of a point already marked, also marks its best streak; repeated
+  // until nothing changes, so the accepted tree grows along the short streaks (3-8 points) of
+  // thin branches that continue it. 0 = off (the paper); no effect unless below N.
+  int continue_min_count = 0;
+  // Continuation applies only to thin-slice scans, whose largest spacing is at most this (mm).
+  double continue_max_spacing_mm = 1.25;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
