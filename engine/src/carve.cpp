@@ -552,79 +552,80 @@ void carve_top_seed_points(const std::vector<CorePoint>& filtered, const VolumeG
   for (size_t i = 0; i < n; ++i) {
     const CorePoint& c = filtered[order[i].second];
     seeds_ijk->insert(seeds_ijk->end(), {c.x, c.y, c.z});
-    void offset_surface(TriMesh * mesh, const VolumeGeometry& g, double offset_mm) {
-      if (!(offset_mm != 0) || !std::isfinite(offset_mm)) return;
-      const size_t nv = mesh->vertex_count();
-      std::vector<double> n(3 * nv, 0.0);
-      const double sc[3] = {g.spacing[0], g.spacing[1], g.spacing[2]};
-      auto pt = [&](uint32_t v) {
-        return Vec3{double(mesh->vertices[3 * size_t(v)]) * sc[0],
-                    double(mesh->vertices[3 * size_t(v) + 1]) * sc[1],
-                    double(mesh->vertices[3 * size_t(v) + 2]) * sc[2]};
-      };
-      for (size_t f = 0; f < mesh->triangle_count(); ++f) {
-        const uint32_t* t = &mesh->triangles[3 * f];
-        if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
-        const Vec3 a = pt(t[0]);
-        const Vec3 fn = cross(sub(pt(t[1]), a), sub(pt(t[2]), a));  // twice the area, outward
-        for (int c = 0; c < 3; ++c) {
-          n[3 * size_t(t[c])] += fn.x;
-          n[3 * size_t(t[c]) + 1] += fn.y;
-          n[3 * size_t(t[c]) + 2] += fn.z;
-        }
-      }
-      for (size_t v = 0; v < nv; ++v) {
-        const double len = std::sqrt(n[3 * v] * n[3 * v] + n[3 * v + 1] * n[3 * v + 1] +
-                                     n[3 * v + 2] * n[3 * v + 2]);
-        if (!(len > 0)) continue;
-        for (int a = 0; a < 3; ++a)
-          mesh->vertices[3 * v + size_t(a)] +=
-              float(offset_mm * n[3 * v + size_t(a)] / len / sc[a]);
-      }
-    }
+  }
+}
 
-    void carve_lumen_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& g,
-                            LumenPoints* out) {
-      constexpr double kPi = 3.14159265358979323846;
-      out->ijk.clear();
-      out->radius_mm.clear();
-      out->ijk.reserve(3 * filtered.size());
-      out->radius_mm.reserve(filtered.size());
-      for (const CorePoint& c : filtered) {
-        // In-plane pixel area of the core point's slice, as for WallPoint::feature_mm.
-        const int o = c.orientation < 3 ? c.orientation : 2;
-        const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
-        out->ijk.insert(out->ijk.end(), {c.x, c.y, c.z});
-        out->radius_mm.push_back(float(std::sqrt(double(c.size) * pixel_area / kPi)));
-      }
+void offset_surface(TriMesh* mesh, const VolumeGeometry& g, double offset_mm) {
+  if (!(offset_mm != 0) || !std::isfinite(offset_mm)) return;
+  const size_t nv = mesh->vertex_count();
+  std::vector<double> n(3 * nv, 0.0);
+  const double sc[3] = {g.spacing[0], g.spacing[1], g.spacing[2]};
+  auto pt = [&](uint32_t v) {
+    return Vec3{double(mesh->vertices[3 * size_t(v)]) * sc[0],
+                double(mesh->vertices[3 * size_t(v) + 1]) * sc[1],
+                double(mesh->vertices[3 * size_t(v) + 2]) * sc[2]};
+  };
+  for (size_t f = 0; f < mesh->triangle_count(); ++f) {
+    const uint32_t* t = &mesh->triangles[3 * f];
+    if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
+    const Vec3 a = pt(t[0]);
+    const Vec3 fn = cross(sub(pt(t[1]), a), sub(pt(t[2]), a));  // twice the area, outward
+    for (int c = 0; c < 3; ++c) {
+      n[3 * size_t(t[c])] += fn.x;
+      n[3 * size_t(t[c]) + 1] += fn.y;
+      n[3 * size_t(t[c]) + 2] += fn.z;
     }
+  }
+  for (size_t v = 0; v < nv; ++v) {
+    const double len =
+        std::sqrt(n[3 * v] * n[3 * v] + n[3 * v + 1] * n[3 * v + 1] + n[3 * v + 2] * n[3 * v + 2]);
+    if (!(len > 0)) continue;
+    for (int a = 0; a < 3; ++a)
+      mesh->vertices[3 * v + size_t(a)] += float(offset_mm * n[3 * v + size_t(a)] / len / sc[a]);
+  }
+}
 
-    Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
-                         const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
-                         const CarveParams& params, const Execution& exec, TriMesh* mesh,
-                         CarveStats* stats) {
-      return carve_surface(xyz, count, tets, seeds_ijk, nullptr, geometry, params, exec, mesh,
-                           stats);
+void carve_lumen_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& g,
+                        LumenPoints* out) {
+  constexpr double kPi = 3.14159265358979323846;
+  out->ijk.clear();
+  out->radius_mm.clear();
+  out->ijk.reserve(3 * filtered.size());
+  out->radius_mm.reserve(filtered.size());
+  for (const CorePoint& c : filtered) {
+    // In-plane pixel area of the core point's slice, as for WallPoint::feature_mm.
+    const int o = c.orientation < 3 ? c.orientation : 2;
+    const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
+    out->ijk.insert(out->ijk.end(), {c.x, c.y, c.z});
+    out->radius_mm.push_back(float(std::sqrt(double(c.size) * pixel_area / kPi)));
+  }
+}
+
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const VolumeGeometry& geometry,
+                     const CarveParams& params, const Execution& exec, TriMesh* mesh,
+                     CarveStats* stats) {
+  return carve_surface(xyz, count, tets, seeds_ijk, nullptr, geometry, params, exec, mesh, stats);
+}
+
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+                     const VolumeGeometry& geometry, const CarveParams& params,
+                     const Execution& exec, TriMesh* mesh, CarveStats* stats) {
+  AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
+  try {
+    Carver carver(xyz, count, tets, geometry);
+    Status s = carver.run(seeds_ijk, lumen, params, exec.progress, mesh, stats);
+    if (!s.ok()) {
+      mesh->vertices.clear();
+      mesh->triangles.clear();
     }
+    return s;
+  } catch (const std::bad_alloc&) {
+    mesh->vertices.clear();
+    mesh->triangles.clear();
+    return Status::Error(StatusCode::kLimitExceeded, "carve: out of memory");
+  }
+}
 
-    Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
-                         const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
-                         const VolumeGeometry& geometry, const CarveParams& params,
-                         const Execution& exec, TriMesh* mesh, CarveStats* stats) {
-      AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
-      try {
-        Carver carver(xyz, count, tets, geometry);
-        Status s = carver.run(seeds_ijk, lumen, params, exec.progress, mesh, stats);
-        if (!s.ok()) {
-          mesh->vertices.clear();
-          mesh->triangles.clear();
-        }
-        return s;
-      } catch (const std::bad_alloc&) {
-        mesh->vertices.clear();
-        mesh->triangles.clear();
-        return Status::Error(StatusCode::kLimitExceeded, "carve: out of memory");
-      }
-    }
-
-  }  // namespace airtree
+}  // namespace airtree
