@@ -46,3 +46,8 @@ if(NOT AIRTREE_SANITIZE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
                                        ${CMAKE_CURRENT_BINARY_DIR}/embed ${CMAKE_CXX_COMPILER})
   set_tests_properties(embed_sanitize PROPERTIES LABELS e2e TIMEOUT 1200)
 endif()
+
+# Development tool (not a test): scores the tree stage on a saved phantom reconstruction.
+add_executable(tree_eval tree_eval.cpp)
+target_link_libraries(tree_eval PRIVATE airtree::io airtree::engine airtree::phantom)
+target_include_directories(tree_eval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -281,8 +281,16 @@ class Analyzer {
                         std::to_string(out->reached_voxels) +
                         " lumen voxels reached from the top)");
     build_sectioner();
-    recentre();
-    centrelines();
+    // The spur rule again on the final centrelines: a terminal branch can be long enough in
+    // geodesic distance from its split yet end up shorter than its parent's radius once it starts
+    // at the fitted branch point and its tip's cap is cut (on the phantom: stubs of 0.3-2 mm).
+    for (int round = 0;; ++round) {
+      recentre();
+      centrelines();
+      if (round == 4 || !prune_short_centrelines(out)) break;
+    }
+    AIRTREE_FAIL_IF(chains_[0].children.empty(), StatusCode::kNoAirway,
+                    "no branch point: the mesh is a blob or a single tube, not a tree");
     measure();
     assemble(out);
     return Status::Ok();
@@ -653,6 +661,7 @@ class Analyzer {
   // A middle chain shorter than merge_factor x its radius: its children hang from its parent's
   // split (a trifurcation, or two splits the level sets resolved a slab apart).
   void merge_short(AirwayTree* out) {
+    out->segments_merged = 0;
     for (size_t c = 1; c < chains_.size(); ++c) {
       Chain& ch = chains_[c];
       if (ch.children.empty() || ch.parent == kNone) continue;
@@ -664,6 +673,44 @@ class Analyzer {
         ++out->segments_merged;
       }
     }
+  }
+
+  // Terminal branches whose centreline is shorter than spur_factor x the parent's radius are
+  // removed (the longest stays when all children of a split are such); chains are rebuilt.
+  // Returns whether anything was removed.
+  bool prune_short_centrelines(AirwayTree* out) {
+    auto length = [&](uint32_t c) {
+      double l = 0;
+      for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
+      return l;
+    };
+    std::vector<uint32_t> doomed;
+    for (size_t c = 0; c < chains_.size(); ++c) {
+      if (chains_[c].merged) continue;
+      std::vector<uint32_t> kids;
+      eff_children(uint32_t(c), &kids);
+      if (kids.empty()) continue;
+      const double limit = p_.spur_factor * chains_[c].radius_mm;
+      std::vector<std::pair<double, uint32_t>> short_kids;
+      for (uint32_t k : kids) {
+        std::vector<uint32_t> gk;
+        eff_children(k, &gk);
+        const double l = length(k);
+        if (gk.empty() && l < limit) short_kids.push_back({l, k});
+      }
+      if (short_kids.empty()) continue;
+      std::sort(short_kids.begin(), short_kids.end());
+      if (short_kids.size() == kids.size()) short_kids.pop_back();
+      for (const auto& sk : short_kids) doomed.push_back(sk.second);
+    }
+    if (doomed.empty()) return false;
+    for (uint32_t c : doomed) {
+      kill(chains_[c].slabs.front());
+      ++out->spurs_pruned;
+    }
+    build_chains();
+    merge_short(out);
+    return true;
   }
 
   // The effective parent (skipping merged chains) and children (through merged chains).

@@ -55,13 +55,14 @@ struct TreeParams {
   double sample_mm = 0;
   // Rays per cross-section (the section is measured as a star-shaped polygon around the sample).
   int section_rays = 64;
-  // With an image (analyze_tree's `image`): each ray is also cast in the CT, and the lumen edge
-  // is the half-maximum point between the darkest sample before the wall and the wall's first
-  // maximum (at least wall_rise_hu above that minimum). The mesh follows the innermost wall
-  // points and is low by about a voxel in diameter in small bronchi; the half-maximum edge is
-  // the standard CT airway measure. reconstruct() passes its volume when this is true (and then
-  // holds the volume until the tree is done).
-  bool measure_in_image = true;
+  // With an image (analyze_tree's `image`) and measure_in_image: each ray is also cast in the CT,
+  // and the lumen edge is the half-maximum point between the darkest sample before the wall and
+  // the wall's first maximum (at least wall_rise_hu above that minimum); reconstruct() then holds
+  // its volume until the tree is done. Off by default: on the realistic phantom (thin walls, blur)
+  // the half-maximum edge lies inside the true lumen (median diameter error -0.35 to -0.52 mm at
+  // generations 2-5) while the mesh's own sections are within 0.1 mm of its lumen and its lumen
+  // within 0.05 mm of the truth at generations 0-4 (docs/tree.md).
+  bool measure_in_image = false;
   double wall_rise_hu = 250;
   // Hard limit on the cropped analysis grid (voxels); larger gives kLimitExceeded.
   uint64_t max_grid_voxels = uint64_t(1) << 30;

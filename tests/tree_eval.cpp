@@ -1,0 +1,78 @@
+// tree_eval: scores analyze_tree() on a saved reconstruction of the phantom against its truth, per
+// generation (tests/tree_score.h). A development tool for the tree stage (docs/tree.md), not a
+// test: reconstruct once, then rerun the analysis in seconds.
+//   airtree phantom P.nii.gz --truth T.json --seed S
+//   airtree reconstruct P.nii.gz -o M.ply --space ijk
+//   tree_eval M.ply P.nii.gz S [--ct] [--notes]
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "airtree/equalize.h"
+#include "airtree/io/mesh_io.h"
+#include "airtree/io/volume_file.h"
+#include "airtree/rasterize.h"
+#include "airtree/tree.h"
+#include "tree_score.h"
+
+using namespace airtree;
+
+int main(int argc, char** argv) {
+  if (argc < 4) {
+    std::fprintf(stderr, "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes]\n");
+    return 2;
+  }
+  bool in_ct = false, notes = false;
+  for (int a = 4; a < argc; ++a) {
+    const std::string s = argv[a];
+    if (s == "--ct") in_ct = true;
+    if (s == "--notes") notes = true;
+  }
+  TriMesh mesh;
+  Status st = io::read_mesh_ply(argv[1], &mesh);
+  if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 3;
+  io::VolumeFile ct;
+  st = io::open_volume(argv[2], io::ReadOptions{}, &ct);
+  if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 3;
+  PhantomParams pp;
+  pp.seed = std::strtoull(argv[3], nullptr, 10);
+  PhantomTruth truth;
+  VolumeGeometry g;
+  st = make_phantom_truth(pp, &truth, &g);
+  if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 3;
+  VolumeView view = ct.view();
+  std::vector<float> gains;
+  st = compute_slice_gains(view, EqualizeParams{}, Execution{}, &gains);
+  if (!st.ok()) return 3;
+  view.slice_gain = gains.data();
+  TreeParams tp;
+  tp.measure_in_image = in_ct;
+  AirwayTree tree;
+  const auto t0 = std::chrono::steady_clock::now();
+  st = analyze_tree(mesh, view.geometry, tp, &tree, &view);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 4;
+  std::vector<uint8_t> mask;
+  st = rasterize_mesh(mesh, g, &mask);
+  if (!st.ok()) return 3;
+  AirwayScore ms;
+  st = score_airway_mask(mask.data(), g, truth, ScoreParams{}, &ms);
+  if (!st.ok()) return 3;
+  const airtree_test::TreeScore s = airtree_test::score_tree(tree, truth, g, mask.data(), ms);
+  std::vector<double> abs_err;
+  for (double e : s.diameter_errors) abs_err.push_back(std::fabs(e));
+  std::printf("%s", airtree_test::per_generation_table(s).c_str());
+  std::printf(
+      "analysis %.2f s; branches %zu, spurs pruned %zu, merged %zu; branch points %d/%d (worst "
+      "%.2f); generation right %d/%d; diameter median %.3f, median |err| %.3f (gen 0-5); lengths "
+      "%d/%d; spurs %d, false %d\n",
+      secs, tree.branches.size(), tree.spurs_pruned, tree.segments_merged, s.bifurcations_found,
+      s.bifurcations, s.worst_bp_error, s.generation_right, s.branches,
+      airtree_test::median(s.diameter_errors), airtree_test::median(abs_err), s.length_ok,
+      s.length_checked, s.spurs, s.false_branches);
+  if (notes)
+    for (const std::string& n : s.notes) std::printf("  %s\n", n.c_str());
+  return 0;
+}
