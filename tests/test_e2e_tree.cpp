@@ -18,144 +18,12 @@
 #include "phantom/phantom.h"
 #include "phantom/score.h"
 #include "test_util.h"
+#include "tree_score.h"
 
 using namespace airtree;
 
-namespace {
-
-using V3 = std::array<double, 3>;
-double dist(const V3& a, const V3& b) {
-  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
-                   (a[2] - b[2]) * (a[2] - b[2]));
-}
-double seg_dist(const V3& p, const V3& a, const V3& b) {
-  V3 ab{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, ap{p[0] - a[0], p[1] - a[1], p[2] - a[2]};
-  const double l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-  double t = l2 > 0 ? (ab[0] * ap[0] + ab[1] * ap[1] + ab[2] * ap[2]) / l2 : 0;
-  t = std::clamp(t, 0.0, 1.0);
-  return dist(p, V3{a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]});
-}
-double polyline_dist(const V3& p, const std::vector<V3>& c) {
-  double d = 1e300;
-  for (size_t i = 1; i < c.size(); ++i) d = std::min(d, seg_dist(p, c[i - 1], c[i]));
-  return c.size() == 1 ? dist(p, c[0]) : d;
-}
-double polyline_length(const std::vector<V3>& c) {
-  double l = 0;
-  for (size_t i = 1; i < c.size(); ++i) l += dist(c[i - 1], c[i]);
-  return l;
-}
-V3 point_at_share(const std::vector<V3>& c, double share) {
-  const double target = share * polyline_length(c);
-  double at = 0;
-  for (size_t i = 1; i < c.size(); ++i) {
-    const double l = dist(c[i - 1], c[i]);
-    if (at + l >= target && l > 0) {
-      const double w = (target - at) / l;
-      return {c[i - 1][0] + w * (c[i][0] - c[i - 1][0]), c[i - 1][1] + w * (c[i][1] - c[i - 1][1]),
-              c[i - 1][2] + w * (c[i][2] - c[i - 1][2])};
-    }
-    at += l;
-  }
-  return c.back();
-}
-
-// The true branch a point belongs to: the one whose lumen surface is nearest (distance to the
-// centreline minus radius), as score.h assigns mask voxels.
-int true_branch_of(const PhantomTruth& t, const V3& p) {
-  int best = -1;
-  double bd = 1e300;
-  for (const PhantomBranch& b : t.branches) {
-    const double d = polyline_dist(p, b.centreline_mm) - b.radius_mm;
-    if (d < bd) bd = d, best = b.id;
-  }
-  return best;
-}
-
-struct TreeScore {
-  int bifurcations = 0,
-      bifurcations_found = 0;  // true ones of generation 0-5 whose children the mesh holds
-  double worst_bp_error = 0, bp_tolerance = 0;
-  int branches = 0, generation_right = 0;
-  std::vector<double> diameter_errors;  // detected - true, generations 0-5
-  int length_checked = 0, length_ok = 0;
-  int spurs = 0, false_branches = 0;
-};
-
-TreeScore score_tree(const AirwayTree& tree, const PhantomTruth& truth, const VolumeGeometry& g,
-                     const AirwayScore& mask_score) {
-  TreeScore s;
-  s.bp_tolerance = std::max({1.5, g.spacing[0], g.spacing[1], g.spacing[2]});
-  std::vector<V3> detected_bps;
-  for (const TreeBranch& b : tree.branches)
-    if (!b.children.empty()) detected_bps.push_back(b.points_mm.back());
-  // Branch points: true bifurcations with a parent of generation 0-5 whose children are all
-  // reconstructed by the mesh (a branch point cannot be found where the mesh lacks a child).
-  std::vector<std::vector<int>> kids(truth.branches.size());
-  for (const PhantomBranch& b : truth.branches)
-    if (b.parent >= 0) kids[size_t(b.parent)].push_back(b.id);
-  for (const PhantomBranch& b : truth.branches) {
-    if (b.generation > 5 || kids[size_t(b.id)].size() < 2) continue;
-    bool all = true;
-    for (int k : kids[size_t(b.id)]) all &= mask_score.branch_inside_share[size_t(k)] >= 0.8;
-    if (!all) continue;
-    ++s.bifurcations;
-    double best = 1e300;
-    for (const V3& d : detected_bps) best = std::min(best, dist(d, b.centreline_mm.back()));
-    if (best <= s.bp_tolerance)
-      ++s.bifurcations_found;
-    else
-      MESSAGE("branch point of true branch " << b.id << " (generation " << b.generation
-                                             << ") missed by " << best << " mm");
-    s.worst_bp_error = std::max(s.worst_bp_error, best);
-  }
-  // Generations, diameters, lengths: each detected branch is matched to the true branch holding
-  // its midpoint.
-  std::map<int, int> matched_count;
-  std::vector<int> match(tree.branches.size());
-  for (const TreeBranch& b : tree.branches) {
-    const V3 mid = point_at_share(b.points_mm, 0.5);
-    const int t = true_branch_of(truth, mid);
-    match[size_t(b.id)] = t;
-    const PhantomBranch& tb = truth.branches[size_t(t)];
-    ++matched_count[t];
-    if (polyline_dist(mid, tb.centreline_mm) > tb.radius_mm) ++s.false_branches;
-    ++s.branches;
-    if (b.generation == tb.generation)
-      ++s.generation_right;
-    else
-      MESSAGE("branch " << b.id << " (" << b.label << ") generation " << b.generation << ", true "
-                        << tb.generation << " (true id " << t << ")");
-    if (tb.generation <= 5 && std::isfinite(b.mean_diameter_mm))
-      s.diameter_errors.push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
-    // Spur: a terminal branch shorter than its parent's lumen radius.
-    if (b.terminal && b.parent >= 0 &&
-        b.length_mm < 0.5 * tree.branches[size_t(b.parent)].mean_diameter_mm)
-      ++s.spurs;
-  }
-  for (const TreeBranch& b : tree.branches) {
-    const PhantomBranch& tb = truth.branches[size_t(match[size_t(b.id)])];
-    const double tl = polyline_length(tb.centreline_mm);
-    // Lengths of branches matched one to one, longer than three diameters, ending where the true
-    // one ends (a terminal branch whose children the mesh lacks runs on into them).
-    if (matched_count[tb.id] != 1 || tl <= 6 * tb.radius_mm) continue;
-    if (b.terminal != kids[size_t(tb.id)].empty()) continue;
-    ++s.length_checked;
-    const double err = (b.length_mm - tl) / tl;
-    if (std::fabs(err) <= 0.10) ++s.length_ok;
-    MESSAGE("length of " << b.label << ": " << b.length_mm << " mm, true " << tl << " mm ("
-                         << 100 * err << " %)");
-  }
-  return s;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
-
-}  // namespace
+using airtree_test::median;
+using airtree_test::V3;
 
 TEST_CASE(
     "the phantom's tree is recovered: branch points, generations, diameters, lengths, no spurs") {
@@ -166,7 +34,7 @@ TEST_CASE(
   REQUIRE(make_phantom(pp, &v.voxels, &g, &truth).ok());
   v.attach(g);
   ReconstructParams rp;
-  rp.analyze_tree = true;  // calibres measured in the (equalized) CT, as reconstruct --tree does
+  rp.analyze_tree = true;  // as reconstruct --tree does
   ReconstructResult r;
   Status s = reconstruct(v.view, rp, Execution{}, &r);
   REQUIRE_MESSAGE(s.ok(), s.detail);
@@ -176,23 +44,11 @@ TEST_CASE(
   REQUIRE(score_airway_mask(mask.data(), g, truth, ScoreParams{}, &ms).ok());
 
   const AirwayTree& tree = r.tree;
-  REQUIRE(tree.calibre_from_image);
-  {
-    // Per generation: the calibre measured in the CT and on the mesh alone, against the truth.
-    std::map<int, std::vector<double>> ei, em;
-    for (const TreeBranch& b : tree.branches) {
-      const PhantomBranch& tb =
-          truth.branches[size_t(true_branch_of(truth, point_at_share(b.points_mm, 0.5)))];
-      ei[tb.generation].push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
-      em[tb.generation].push_back(b.mesh_mean_diameter_mm - 2 * tb.radius_mm);
-    }
-    for (auto& [gen, e] : ei)
-      MESSAGE("generation " << gen << ": " << e.size() << " branches, median diameter error "
-                            << median(e) << " mm in the CT, " << median(em[gen])
-                            << " mm on the mesh");
-  }
-
-  const TreeScore ts = score_tree(tree, truth, g, ms);
+  CHECK(!tree.calibre_from_image);  // the mesh's sections (TreeParams::measure_in_image off)
+  const airtree_test::TreeScore ts = airtree_test::score_tree(tree, truth, g, mask.data(), ms);
+  MESSAGE("per generation (bifurcations from the trachea):\n"
+          << airtree_test::per_generation_table(ts));
+  for (const std::string& n : ts.notes) MESSAGE(n);
   std::vector<double> abs_err;
   for (double e : ts.diameter_errors) abs_err.push_back(std::fabs(e));
   MESSAGE("branches " << tree.branches.size() << " (truth " << truth.branches.size()
@@ -205,29 +61,22 @@ TEST_CASE(
                       << ts.diameter_errors.size() << "; lengths " << ts.length_ok << "/"
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
-  // Issue 11's targets. Measured (default phantom, seed 1): 14 of 46 branch points within
-  // 1.5 mm (not met: the mesh fuses the crotch of small bifurcations, the level sets split late
-  // and the branch point lands 2-8 mm distal); 65 of 67 generations right; median diameter error
-  // -0.72 mm, |error| 0.72 mm (not met; low at every generation: the half-maximum edge of thin
-  // blurred walls and the mesh's inward bias); the trachea's length -3 % (the only branch longer
-  // than three diameters); no spur, no false branch. The unmet ones are WARN so that the suite
-  // keeps the others; see docs/tree.md.
-  //
-  // On the realistic phantom (Weibel/Horsfield, 0.65 mm, generations 0-10; the default since issue
-  // 10) the analysis, tuned on the earlier phantom, does worse: generations right 94/117, lengths
-  // 18/24, 4 spurs, 2 false branches, branch points 26/43, median |diameter error| 0.49 mm. The
-  // issue's targets are WARN; the CHECKs are floors just below what is measured now, so that a
-  // regression fails.
+  // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured:
+  // branch points 27/43 within 1.5 mm (not met: late splits where the mesh fuses a crotch, see
+  // docs/tree.md); generation right 96/104 (92 %, not met: 95 %); median diameter error -0.11 mm,
+  // |error| 0.17 mm at generations 0-5 (met; bias negative); lengths 16/25 (not met); no spur (met);
+  // 2 false branches. Unmet targets are WARN; the CHECKs are floors just below the measurement, so
+  // that a regression fails.
   CHECK(ts.bifurcations > 0);
   WARN(ts.bifurcations_found == ts.bifurcations);
+  CHECK(double(ts.bifurcations_found) >= 0.58 * double(ts.bifurcations));
   WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
-  CHECK(double(ts.generation_right) >= 0.75 * double(ts.branches));
-  WARN(median(abs_err) <= 0.3);
-  CHECK(median(abs_err) <= 0.6);
+  CHECK(double(ts.generation_right) >= 0.90 * double(ts.branches));
+  CHECK(median(abs_err) <= 0.25);
+  CHECK(median(ts.diameter_errors) < 0);  // the bias sign docs/tree.md states
   WARN(ts.length_ok == ts.length_checked);
-  CHECK(double(ts.length_ok) >= 0.7 * double(ts.length_checked));
-  WARN(ts.spurs == 0);
-  CHECK(ts.spurs <= 6);
+  CHECK(double(ts.length_ok) >= 0.6 * double(ts.length_checked));
+  CHECK(ts.spurs == 0);
   WARN(ts.false_branches == 0);
   CHECK(ts.false_branches <= 3);
 }

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -36,7 +37,8 @@ int main(int argc, char** argv) {
   io::VolumeFile ct;
   st = io::open_volume(argv[2], io::ReadOptions{}, &ct);
   if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 3;
-  PhantomParams pp;
+  const int64_t* dims = ct.view().geometry.dims;
+  PhantomParams pp = phantom_params_for_dims(dims[0], dims[1], dims[2]);
   pp.seed = std::strtoull(argv[3], nullptr, 10);
   PhantomTruth truth;
   VolumeGeometry g;
@@ -51,8 +53,10 @@ int main(int argc, char** argv) {
   tp.measure_in_image = in_ct;
   AirwayTree tree;
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   st = analyze_tree(mesh, view.geometry, tp, &tree, &view);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
   if (!st.ok()) return std::fprintf(stderr, "tree_eval: %s\n", st.detail.c_str()), 4;
   std::vector<uint8_t> mask;
   st = rasterize_mesh(mesh, g, &mask);
@@ -65,11 +69,12 @@ int main(int argc, char** argv) {
   for (double e : s.diameter_errors) abs_err.push_back(std::fabs(e));
   std::printf("%s", airtree_test::per_generation_table(s).c_str());
   std::printf(
-      "analysis %.2f s; branches %zu, spurs pruned %zu, merged %zu; branch points %d/%d (worst "
+      "analysis %.2f s (CPU %.2f s); branches %zu, spurs pruned %zu, merged %zu; branch points "
+      "%d/%d (worst "
       "%.2f); generation right %d/%d; diameter median %.3f, median |err| %.3f (gen 0-5); lengths "
       "%d/%d; spurs %d, false %d\n",
-      secs, tree.branches.size(), tree.spurs_pruned, tree.segments_merged, s.bifurcations_found,
-      s.bifurcations, s.worst_bp_error, s.generation_right, s.branches,
+      secs, cpu, tree.branches.size(), tree.spurs_pruned, tree.segments_merged,
+      s.bifurcations_found, s.bifurcations, s.worst_bp_error, s.generation_right, s.branches,
       airtree_test::median(s.diameter_errors), airtree_test::median(abs_err), s.length_ok,
       s.length_checked, s.spurs, s.false_branches);
   if (notes)

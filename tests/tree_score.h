@@ -164,14 +164,33 @@ inline TreeScore score_tree(const airtree::AirwayTree& tree, const airtree::Phan
   std::vector<std::vector<int>> kids(truth.branches.size());
   for (const PhantomBranch& b : truth.branches)
     if (b.parent >= 0) kids[size_t(b.parent)].push_back(b.id);
+  // The phantom drops a child that would leave its lung or hit another bronchus, and still counts
+  // the survivor one generation deeper: a true branch with a single child is no bifurcation. The
+  // oracle counts bifurcations as the tree stage does (gen[t]), and scores lengths on anatomical
+  // branches: a true branch together with its single-child continuations (group[t] = the first).
+  std::vector<int> gen(truth.branches.size(), 0), group(truth.branches.size());
+  std::vector<double> group_len(truth.branches.size(), 0);
+  std::vector<int> group_last(truth.branches.size());
+  for (const PhantomBranch& b : truth.branches) {  // parents come before children
+    const size_t i = size_t(b.id);
+    if (b.parent < 0) {
+      group[i] = b.id;
+    } else {
+      const bool split = kids[size_t(b.parent)].size() >= 2;
+      gen[i] = gen[size_t(b.parent)] + (split ? 1 : 0);
+      group[i] = split ? b.id : group[size_t(b.parent)];
+    }
+    group_len[size_t(group[i])] += polyline_length(b.centreline_mm);
+    group_last[size_t(group[i])] = b.id;
+  }
   // Branch points: true bifurcations with a parent of generation 0-5 whose children are all
   // reconstructed by the mesh (a branch point cannot be found where the mesh lacks a child).
   for (const PhantomBranch& b : truth.branches) {
-    if (b.generation > 5 || kids[size_t(b.id)].size() < 2) continue;
+    if (gen[size_t(b.id)] > 5 || kids[size_t(b.id)].size() < 2) continue;
     bool all = true;
     for (int k : kids[size_t(b.id)]) all &= mask_score.branch_inside_share[size_t(k)] >= 0.8;
     if (!all) continue;
-    GenerationScore& gs = s.per_gen[b.generation];
+    GenerationScore& gs = s.per_gen[gen[size_t(b.id)]];
     ++s.bifurcations;
     ++gs.bifurcations;
     double best = 1e300;
@@ -182,7 +201,7 @@ inline TreeScore score_tree(const airtree::AirwayTree& tree, const airtree::Phan
       ++gs.bifurcations_found;
     } else {
       std::ostringstream o;
-      o << "branch point of true branch " << b.id << " (generation " << b.generation
+      o << "branch point of true branch " << b.id << " (generation " << gen[size_t(b.id)]
         << ") missed by " << best << " mm";
       s.notes.push_back(o.str());
     }
@@ -198,21 +217,25 @@ inline TreeScore score_tree(const airtree::AirwayTree& tree, const airtree::Phan
     const int t = true_branch_of(truth, mid);
     match[size_t(b.id)] = t;
     const PhantomBranch& tb = truth.branches[size_t(t)];
-    GenerationScore& gs = s.per_gen[tb.generation];
-    ++matched_count[t];
+    const int tg = gen[size_t(t)];
+    GenerationScore& gs = s.per_gen[tg];
+    ++matched_count[group[size_t(t)]];
     if (polyline_dist(mid, tb.centreline_mm) > tb.radius_mm) ++s.false_branches;
     ++s.branches;
     ++gs.branches;
-    if (b.generation == tb.generation) {
+    if (b.generation == tg) {
       ++s.generation_right;
       ++gs.generation_right;
     } else {
       std::ostringstream o;
       o << "branch " << b.id << " (" << b.label << ") generation " << b.generation << ", true "
-        << tb.generation << " (true id " << t << ")";
+        << tg << " (true id " << t << "); true ancestors' siblings (id: share in mesh):";
+      for (int x = t; truth.branches[size_t(x)].parent >= 0; x = truth.branches[size_t(x)].parent)
+        for (int sib : kids[size_t(truth.branches[size_t(x)].parent)])
+          if (sib != x) o << " " << sib << ":" << mask_score.branch_inside_share[size_t(sib)];
       s.notes.push_back(o.str());
     }
-    if (tb.generation <= 5 && std::isfinite(b.mean_diameter_mm))
+    if (tg <= 5 && std::isfinite(b.mean_diameter_mm))
       s.diameter_errors.push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
     gs.d_err.push_back(b.mean_diameter_mm - 2 * tb.radius_mm);
     gs.d_err_mesh.push_back(b.mesh_mean_diameter_mm - 2 * tb.radius_mm);
@@ -223,19 +246,25 @@ inline TreeScore score_tree(const airtree::AirwayTree& tree, const airtree::Phan
     }
     // Spur: a terminal branch shorter than its parent's lumen radius.
     if (b.terminal && b.parent >= 0 &&
-        b.length_mm < 0.5 * tree.branches[size_t(b.parent)].mean_diameter_mm)
+        b.length_mm < 0.5 * tree.branches[size_t(b.parent)].mean_diameter_mm) {
       ++s.spurs;
+      std::ostringstream o;
+      o << "spur " << b.label << ": " << b.length_mm << " mm, parent diameter "
+        << tree.branches[size_t(b.parent)].mean_diameter_mm << " mm";
+      s.notes.push_back(o.str());
+    }
   }
   for (const TreeBranch& b : tree.branches) {
-    const PhantomBranch& tb = truth.branches[size_t(match[size_t(b.id)])];
-    const double tl = polyline_length(tb.centreline_mm);
-    // Lengths of branches matched one to one, longer than three diameters, ending where the true
-    // one ends (a terminal branch whose children the mesh lacks runs on into them).
-    if (matched_count[tb.id] != 1 || tl <= 6 * tb.radius_mm) continue;
-    if (b.terminal != kids[size_t(tb.id)].empty()) continue;
+    const int gi = group[size_t(match[size_t(b.id)])];
+    const PhantomBranch& tb = truth.branches[size_t(gi)];
+    const double tl = group_len[size_t(gi)];
+    // Lengths of anatomical branches matched one to one, longer than three diameters, ending where
+    // the true one ends (a terminal branch whose children the mesh lacks runs on into them).
+    if (matched_count[gi] != 1 || tl <= 6 * tb.radius_mm) continue;
+    if (b.terminal != kids[size_t(group_last[size_t(gi)])].empty()) continue;
     ++s.length_checked;
     const double err = (b.length_mm - tl) / tl;
-    GenerationScore& gs = s.per_gen[tb.generation];
+    GenerationScore& gs = s.per_gen[gen[size_t(gi)]];
     gs.length_err.push_back(err);
     if (std::fabs(err) <= 0.10) {
       ++s.length_ok;

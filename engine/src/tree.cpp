@@ -690,7 +690,8 @@ class Analyzer {
       std::vector<uint32_t> kids;
       eff_children(uint32_t(c), &kids);
       if (kids.empty()) continue;
-      const double limit = p_.spur_factor * chains_[c].radius_mm;
+      // At least two grid spacings: a stub that short is not resolved as a branch by the grid.
+      const double limit = p_.spur_factor * std::max(chains_[c].radius_mm, 2 * g_.mean_spacing());
       std::vector<std::pair<double, uint32_t>> short_kids;
       for (uint32_t k : kids) {
         std::vector<uint32_t> gk;
