@@ -62,9 +62,9 @@ TEST_CASE(
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
   // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured:
-  // branch points 27/43 within 1.5 mm (not met: late splits where the mesh fuses a crotch, see
-  // docs/tree.md); generation right 96/104 (92 %, not met: 95 %); median diameter error -0.11 mm,
-  // |error| 0.17 mm at generations 0-5 (met; bias negative); lengths 16/25 (not met); no spur (met);
+  // branch points 27/44 within 1.5 mm (not met: late splits where the mesh fuses a crotch, see
+  // docs/tree.md); generation right 101/109 (93 %, not met: 95 %); median diameter error -0.11 mm,
+  // |error| 0.15 mm at generations 0-5 (met; bias negative); lengths 19/26 (not met); no spur (met);
   // 2 false branches. Unmet targets are WARN; the CHECKs are floors just below the measurement, so
   // that a regression fails.
   CHECK(ts.bifurcations > 0);
