@@ -72,13 +72,27 @@ TEST_CASE(
   CHECK(double(ts.bifurcations_found) >= 0.58 * double(ts.bifurcations));
   WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
   CHECK(double(ts.generation_right) >= 0.90 * double(ts.branches));
-  CHECK(median(abs_err) <= 0.25);
+  CHECK(median(abs_err) <= 0.2);
   CHECK(median(ts.diameter_errors) < 0);  // the bias sign docs/tree.md states
   WARN(ts.length_ok == ts.length_checked);
   CHECK(double(ts.length_ok) >= 0.6 * double(ts.length_checked));
   CHECK(ts.spurs == 0);
   WARN(ts.false_branches == 0);
   CHECK(ts.false_branches <= 3);
+
+  // The optional CT calibres (TreeParams::measure_in_image): the half-maximum edge in the CT lies
+  // inside the true lumen on thin blurred walls; measured -0.44 mm median at generations 0-5 on
+  // seed 1 (docs/tree.md), the reason they are off by default.
+  TreeParams tp;
+  tp.measure_in_image = true;
+  AirwayTree ct_tree;
+  REQUIRE(analyze_tree(r.mesh, g, tp, &ct_tree, &v.view).ok());
+  CHECK(ct_tree.calibre_from_image);
+  const airtree_test::TreeScore cs = airtree_test::score_tree(ct_tree, truth, g, nullptr, ms);
+  MESSAGE("CT calibres: median diameter error " << median(cs.diameter_errors) << " mm over "
+                                                << cs.diameter_errors.size());
+  CHECK(median(cs.diameter_errors) < -0.2);
+  CHECK(median(cs.diameter_errors) > -0.8);
 }
 
 namespace {

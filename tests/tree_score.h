@@ -119,7 +119,7 @@ inline double mask_diameter(const uint8_t* mask, const airtree::VolumeGeometry& 
         const double ijk[3] = {double(i), double(j), double(k)};
         V3 w;
         g.index_to_world(ijk, w.data());
-        double arc;
+        double arc = 0;
         const double d = polyline_dist(w, b.centreline_mm, &arc);
         if (d <= 1.6 * r && arc >= m && arc <= L - m) ++n;
       }
