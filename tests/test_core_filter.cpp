@@ -366,6 +366,7 @@ TEST_CASE("continuation: short streaks next to the accepted tree are kept, isola
   CoreFilterParams p;
   p.selected_count = int64_t(pts.size());
   p.directions = 4000;
+  p.streak_refine = 0;  // the oracle is the paper's search (with the continuation)
   p.continue_min_count = 0;
   const Execution ex = airtree_test::exec_with(0, 5);
   auto kept = [&](const std::vector<CorePoint>& out, double x, double z_lo, double z_hi) {
