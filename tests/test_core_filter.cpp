@@ -38,6 +38,7 @@ double seg_dist2(const double p[3], const double a[3], const double b[3]) {
 // distinct here, so the order is simply by uncertainty.
 std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>& in,
                                     const VolumeGeometry& g, const CoreFilterParams& p) {
+  REQUIRE(p.streak_refine == 0);  // the oracle has the paper's random search only
   std::vector<size_t> order(in.size());
   std::iota(order.begin(), order.end(), size_t(0));
   std::sort(order.begin(), order.end(),
@@ -397,6 +398,7 @@ TEST_CASE("continuation: short streaks next to the accepted tree are kept, isola
   CoreFilterParams r;
   r.selected_count = int64_t(t.points.size());
   r.directions = 30;
+  r.streak_refine = 0;
   r.continue_min_count = 3;
   std::vector<CorePoint> out;
   REQUIRE(filter_core_points(t.points, g, r, ex, &out).ok());
