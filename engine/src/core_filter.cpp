@@ -109,6 +109,9 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                   "core filter: streak_slices = " + std::to_string(p.streak_slices));
   AIRTREE_FAIL_IF(p.continue_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: continue_min_count = " + std::to_string(p.continue_min_count));
+  AIRTREE_FAIL_IF(
+      !(p.refine_max_spacing_mm >= 0), StatusCode::kInvalidArgument,
+      "core filter: refine_max_spacing_mm = " + std::to_string(p.refine_max_spacing_mm));
   AIRTREE_FAIL_IF(p.streak_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: streak_min_count = " + std::to_string(p.streak_min_count));
   AIRTREE_FAIL_IF(in.size() >= size_t(UINT32_MAX), StatusCode::kLimitExceeded,
@@ -149,6 +152,9 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   tree.build(xyz.data(), k);
 
   const double unit = g.mean_spacing();
+  // The principal-axis refinement is for slices up to refine_max_spacing_mm (CoreFilterParams).
+  const bool refine = p.streak_refine != 0 && std::max({g.spacing[0], g.spacing[1],
+                                                        g.spacing[2]}) <= p.refine_max_spacing_mm;
   // Issue 17: at least streak_slices x (largest - smallest spacing) on anisotropic grids.
   const float lambda =
       std::max(float(p.streak_length * unit), float(p.streak_slices * detail::spacing_excess(g)));
@@ -191,7 +197,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
               end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
             }
           }
-          if (p.streak_refine) {
+          if (refine) {
             auto try_dir = [&](const double* d) {
               const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
                                     float(q[2] + lambda * d[2])};

@@ -23,6 +23,12 @@ struct CoreFilterParams {
   // streak, not hit it, so whether a point passes depends far less on the seed
   // (docs/stability.md). 0 = the D random directions only (the paper).
   int streak_refine = 1;
+  // The refinement applies when the largest spacing is at most this (mm). On 5 mm slices the
+  // neighbourhood (a ball of radius lambda, 43 mm there) spans several branches, its axis is not
+  // a branch's, and the phantom at 0.7 x 0.7 x 5 mm lost lobar and segmental branches with it
+  // (generation 2: 2 -> 1 of 4, generation 3 length 0.30 -> 0.11); the 2.5 mm scans it was
+  // measured on (LIDC-IDRI-0001, the bundled crop) keep it.
+  double refine_max_spacing_mm = 3.0;
   // Ours, beyond the paper (issue 17, thick slices): on an anisotropic grid the segment is at
   // least this many times the excess of the largest spacing over the smallest long,
   // lambda = max(streak_length * mean spacing, streak_slices * (largest - smallest spacing)).
