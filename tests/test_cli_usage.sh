@@ -85,7 +85,7 @@ outcheck() {
   [ "$(ls -A "$tmp/o" | sort | tr '\n' ' ')" = "dir.ply file " ] && ok || bad "$name: left $(ls -A "$tmp/o")"
 }
 R=("$bin" reconstruct "$crop" -o "$tmp/o/m.ply" --quiet)
-outcheck "-o .xyz" 2 "^airtree: -o '.*m.xyz': must end in .ply, .stl or .obj$" "$bin" reconstruct "$crop" -o "$tmp/o/m.xyz"
+outcheck "-o .xyz" 2 "^airtree: -o '.*m.xyz': must end in .ply, .stl, .obj, .vtk or .vtp$" "$bin" reconstruct "$crop" -o "$tmp/o/m.xyz"
 outcheck "-o no folder" 1 "^airtree: -o '.*/none/m.ply': folder '.*/none' does not exist$" "$bin" reconstruct "$crop" -o "$tmp/o/none/m.ply"
 outcheck "-o under a file" 1 "-o '.*file/m.ply': '.*file' is not a folder" "$bin" reconstruct "$crop" -o "$tmp/o/file/m.ply"
 outcheck "-o a folder" 2 "-o '.*dir.ply': is a folder, not a file" "$bin" reconstruct "$crop" -o "$tmp/o/dir.ply"
