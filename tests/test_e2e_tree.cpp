@@ -62,21 +62,21 @@ TEST_CASE(
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
   // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured
-  // with the merged engine (surface offset 0.1 mm, streak refinement): branch points 26/42 within
-  // 1.5 mm (not met: late splits where the mesh fuses a crotch, see docs/tree.md); generation
-  // right 98/103 (95 %); median diameter error +0.11 mm, |error| 0.17 mm at generations 0-5 (met;
-  // the bias is positive since the surface offset, it was -0.11 mm without it); lengths 14/25 (not
-  // met); no spur (met); 2 false branches. Unmet targets are WARN; the CHECKs are floors just below
-  // the measurement, so that a regression fails.
+  // with the merged engine (surface offset 0.1 mm, streak refinement) and the local axes of the
+  // branch points: branch points 37/42 within 1.5 mm (26/42 with whole-chain axes; not met: late
+  // splits where the mesh fuses a crotch, see docs/tree.md); generation right 98/101 (97 %);
+  // median diameter error +0.08 mm, |error| 0.16 mm at generations 0-5 (met; the bias is positive
+  // since the surface offset); lengths 15/24 (not met); no spur (met); 2 false branches. Unmet
+  // targets are WARN; the CHECKs are floors just below the measurement, so that a regression fails.
   CHECK(ts.bifurcations > 0);
   WARN(ts.bifurcations_found == ts.bifurcations);
-  CHECK(double(ts.bifurcations_found) >= 0.58 * double(ts.bifurcations));
+  CHECK(double(ts.bifurcations_found) >= 0.80 * double(ts.bifurcations));
   WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
-  CHECK(double(ts.generation_right) >= 0.90 * double(ts.branches));
+  CHECK(double(ts.generation_right) >= 0.93 * double(ts.branches));
   CHECK(median(abs_err) <= 0.2);
   CHECK(std::fabs(median(ts.diameter_errors)) <= 0.15);  // the bias docs/tree.md states
   WARN(ts.length_ok == ts.length_checked);
-  CHECK(double(ts.length_ok) >= 0.52 * double(ts.length_checked));
+  CHECK(double(ts.length_ok) >= 0.55 * double(ts.length_checked));
   CHECK(ts.spurs == 0);
   WARN(ts.false_branches == 0);
   CHECK(ts.false_branches <= 3);

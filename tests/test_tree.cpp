@@ -151,6 +151,45 @@ TEST_CASE(
   CHECK(t.points_mm.size() == t.area_mm2.size());
 }
 
+TEST_CASE(
+    "a branch point is fitted to the local axes: a child that bends further on does not move it") {
+  // As the Y tube, but the left child turns 45 degrees after 30 mm (its straight length) and runs on
+  // 25 mm: one chain, as when a bronchus bends or runs on through a single-child continuation.
+  // Axes fitted to whole chains put the branch point 10.1 mm off (the bend's pull); the local
+  // axes 0.9 mm. (With the knee 18 mm from the branch point, inside the child's window, both fail:
+  // 8.0 and 10.2 mm.)
+  const int64_t d[3] = {104, 60, 80};
+  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
+  const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
+  const double s = std::sin(35 * 3.14159265358979 / 180), c = std::cos(35 * 3.14159265358979 / 180);
+  const double knee[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c};
+  const double s2 = std::sin(80 * 3.14159265358979 / 180),
+               c2 = std::cos(80 * 3.14159265358979 / 180);
+  const double left[3] = {knee[0] + 25 * s2, 30, knee[2] - 25 * c2},
+               right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j)
+      for (int64_t i = 0; i < d[0]; ++i) {
+        const double p[3] = {double(i), double(j), double(k)};
+        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, knee) <= 4.5 ||
+            seg_dist(p, knee, left) <= 4.5 || seg_dist(p, bp, right) <= 4.5)
+          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
+      }
+  const TriMesh mesh = cuberille(m, d);
+  VolumeGeometry g;
+  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
+  AirwayTree tree;
+  Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  REQUIRE(tree.branches.size() == 3);
+  const TreeBranch& t = tree.branches[0];
+  double e = 0;
+  for (int a = 0; a < 3; ++a)
+    e += (t.points_mm.back()[size_t(a)] - bp[a]) * (t.points_mm.back()[size_t(a)] - bp[a]);
+  MESSAGE("branch point error " << std::sqrt(e) << " mm");
+  CHECK(std::sqrt(e) <= 1.5);
+}
+
 TEST_CASE("bad input to the tree analysis gives one clear status, never a crash") {
   VolumeGeometry g;
   g.dims[0] = g.dims[1] = g.dims[2] = 64;

@@ -3,7 +3,7 @@
 // test: reconstruct once, then rerun the analysis in seconds.
 //   airtree phantom P.nii.gz --truth T.json --seed S
 //   airtree reconstruct P.nii.gz -o M.ply --space ijk
-//   tree_eval M.ply P.nii.gz S [--ct] [--notes]
+//   tree_eval M.ply P.nii.gz S [--ct] [--notes] [--branches] [--spur-factor F] [--merge-factor F]
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -22,14 +22,20 @@ using namespace airtree;
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes]\n");
+    std::fprintf(stderr,
+                 "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes] [--branches] "
+                 "[--spur-factor F] [--merge-factor F]\n");
     return 2;
   }
-  bool in_ct = false, notes = false;
+  bool in_ct = false, notes = false, list = false;
+  double spur_factor = -1, merge_factor = -1;
   for (int a = 4; a < argc; ++a) {
     const std::string s = argv[a];
     if (s == "--ct") in_ct = true;
     if (s == "--notes") notes = true;
+    if (s == "--branches") list = true;
+    if (s == "--spur-factor" && a + 1 < argc) spur_factor = std::atof(argv[++a]);
+    if (s == "--merge-factor" && a + 1 < argc) merge_factor = std::atof(argv[++a]);
   }
   TriMesh mesh;
   Status st = io::read_mesh_ply(argv[1], &mesh);
@@ -51,6 +57,8 @@ int main(int argc, char** argv) {
   view.slice_gain = gains.data();
   TreeParams tp;
   tp.measure_in_image = in_ct;
+  if (spur_factor >= 0) tp.spur_factor = spur_factor;
+  if (merge_factor >= 0) tp.merge_factor = merge_factor;
   AirwayTree tree;
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
@@ -79,5 +87,21 @@ int main(int argc, char** argv) {
       s.length_checked, s.spurs, s.false_branches);
   if (notes)
     for (const std::string& n : s.notes) std::printf("  %s\n", n.c_str());
+  if (list) {
+    // Every detected branch with the true branch holding its midpoint and the midpoint's distance
+    // from that branch's centreline in its radii.
+    std::printf("id label gen terminal length_mm mean_d_mm true_id true_d_mm mid_off_radii\n");
+    for (const TreeBranch& b : tree.branches) {
+      const airtree_test::V3 mid = airtree_test::point_at_share(b.points_mm, 0.5);
+      const int t = airtree_test::true_branch_of(truth, mid);
+      const PhantomBranch& tb = truth.branches[size_t(t)];
+      std::printf("%d %s %d %d %.2f %.2f %d %.2f %.2f (%.1f %.1f %.1f)-(%.1f %.1f %.1f)\n", b.id,
+                  b.label.c_str(), b.generation, int(b.terminal), b.length_mm, b.mean_diameter_mm,
+                  t, 2 * tb.radius_mm,
+                  airtree_test::polyline_dist(mid, tb.centreline_mm) / tb.radius_mm,
+                  b.points_mm.front()[0], b.points_mm.front()[1], b.points_mm.front()[2],
+                  b.points_mm.back()[0], b.points_mm.back()[1], b.points_mm.back()[2]);
+    }
+  }
   return 0;
 }

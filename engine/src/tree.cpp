@@ -97,6 +97,15 @@ struct Chain {
   bool merged = false;   // a short middle segment folded into its parent's branch point
 };
 
+// The axes a branch point is fitted to are local: the parent's last radii before the split and
+// the children's first radii after it, in lumen radii of the chain. Bronchi bend, and a chain runs
+// on through single-child continuations and pruned spurs; fitting whole chains put 27 / 28 / 25
+// of 43 / 53 / 50 branch points of the realistic phantom (seeds 1-3) within 1.5 mm, these windows
+// 35 / 38 / 37 (docs/tree.md).
+constexpr double kParentAxisFrom = 6.0;
+constexpr double kParentAxisTo = 1.5;
+constexpr double kChildAxisTo = 4.0;
+
 // Least-squares line through points: centroid and principal direction (power iteration).
 bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
   if (pts.size() < 2) return false;
@@ -821,21 +830,25 @@ class Analyzer {
       std::vector<V3> cs, us;
       std::vector<double> ws;
       V3 lc, lu;
-      // Parent: its slabs from one radius after its own start to two radii before the split
-      // (the crotch, where the level sets still span both children, bends them).
+      // Parent: its slabs over the last kParentAxisFrom radii before the split, up to
+      // kParentAxisTo radii before it (the crotch, where the level sets still span both children,
+      // bends them), and from one radius after its own start.
       const double d_start = slabs_[chains_[c].slabs.front()].dmax;
-      std::vector<V3> pp =
-          chain_points(uint32_t(c), d_start + (c == 0 ? 0.0 : rp), d_split - 2 * rp);
+      std::vector<V3> pp = chain_points(
+          uint32_t(c), std::max(d_start + (c == 0 ? 0.0 : rp), d_split - kParentAxisFrom * rp),
+          d_split - kParentAxisTo * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
       if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
       for (uint32_t k : kids) {
-        // Child: from one radius after the split to two radii before its own split or its tip.
+        // Child: from one radius after the split to kChildAxisTo radii after it, and at most to
+        // two radii before its own split or one before its tip.
         const double d0 = slabs_[chains_[k].slabs.front()].dmax;
         const double d1 = slabs_[chains_[k].slabs.back()].dmax;
         const double rk = chains_[k].radius_mm;
-        std::vector<V3> kp =
-            chain_points(k, d0 + rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk));
+        std::vector<V3> kp = chain_points(
+            k, d0 + rk,
+            std::min(d0 + kChildAxisTo * rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk)));
         if (kp.size() < 3) kp = chain_points(k, d0 + 0.5 * rk, d1);
         if (kp.size() < 3) kp = chain_points(k, d0, d1);
         if (fit_line(kp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
