@@ -1,11 +1,13 @@
 // Shared by the fuzz targets: read every voxel of a volume a reader accepted, so that a view
-// reaching past its mapping is caught by AddressSanitizer.
+// reaching past its mapping is caught by AddressSanitizer; check a mesh a reader accepted.
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "airtree/io/volume_file.h"
+#include "airtree/mesh.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -24,6 +26,19 @@ inline void fuzz_check(const airtree::Status& st, const airtree::io::VolumeFile&
   if (st.ok()) {
     fuzz_touch_every_voxel(volume.view());
   } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos) {
+    __builtin_trap();
+  }
+}
+
+// An accepted mesh must index only its own vertices; a refusal must be a one-line message and
+// leave the mesh empty.
+inline void fuzz_check_mesh(const airtree::Status& st, const airtree::TriMesh& mesh) {
+  if (st.ok()) {
+    if (mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0) __builtin_trap();
+    for (uint32_t v : mesh.triangles)
+      if (v >= mesh.vertex_count()) __builtin_trap();
+  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos ||
+             !mesh.vertices.empty() || !mesh.triangles.empty()) {
     __builtin_trap();
   }
 }

@@ -1,11 +1,12 @@
 // libFuzzer target for the mesh readers (PLY, STL, OBJ), which `airtree render` runs on files it
-// is given: the first byte picks the format, the rest is the file. An accepted mesh must index
-// only its own vertices; a refusal must be a one-line message.
+// is given: the first byte picks the format, the rest is the file; fuzz_check_mesh checks the
+// result.
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
 #include "airtree/io/mesh_io.h"
+#include "fuzz_common.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
@@ -15,13 +16,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   airtree::TriMesh mesh;
   const airtree::Status st =
       airtree::io::parse_mesh(data + 1, size - 1, format, "fuzz.input", &mesh);
-  if (st.ok()) {
-    if (mesh.vertices.size() % 3 != 0 || mesh.triangles.size() % 3 != 0) __builtin_trap();
-    for (uint32_t v : mesh.triangles)
-      if (v >= mesh.vertex_count()) __builtin_trap();
-  } else if (st.detail.empty() || st.detail.find('\n') != std::string::npos ||
-             !mesh.vertices.empty() || !mesh.triangles.empty()) {
-    __builtin_trap();
-  }
+  fuzz_check_mesh(st, mesh);
   return 0;
 }

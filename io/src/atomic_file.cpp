@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cstdint>
 #include <chrono>
 #include <cstring>
 
@@ -110,11 +111,13 @@ Status AtomicFile::open(const std::string& path, const std::string& format) {
   return error("cannot create a temporary file", EEXIST);
 }
 
-Status AtomicFile::write(const void* data, size_t n) {
+// Writes all n bytes at `at` (pwrite) or at the file position (at < 0), retrying short writes
+// and EINTR; any other failure discards the temporary.
+Status AtomicFile::write_all(const void* data, size_t n, int64_t at) {
   if (fd_ < 0) return error("write failed", EBADF);
   const unsigned char* p = static_cast<const unsigned char*>(data);
   while (n > 0) {
-    const ssize_t w = ::write(fd_, p, n);
+    const ssize_t w = at < 0 ? ::write(fd_, p, n) : ::pwrite(fd_, p, n, off_t(at));
     if (w < 0 && errno == EINTR) continue;
     if (w <= 0) {
       const int e = w < 0 ? errno : EIO;
@@ -123,27 +126,19 @@ Status AtomicFile::write(const void* data, size_t n) {
     }
     p += w;
     n -= size_t(w);
-    written_ += uint64_t(w);
+    if (at < 0)
+      written_ += uint64_t(w);
+    else
+      at += w;
   }
   return Status::Ok();
 }
 
+Status AtomicFile::write(const void* data, size_t n) { return write_all(data, n, -1); }
+
 Status AtomicFile::pwrite(const void* data, size_t n, uint64_t at) {
-  if (fd_ < 0) return error("write failed", EBADF);
-  const unsigned char* p = static_cast<const unsigned char*>(data);
-  while (n > 0) {
-    const ssize_t w = ::pwrite(fd_, p, n, off_t(at));
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) {
-      const int e = w < 0 ? errno : EIO;
-      discard();
-      return error("write failed", e);
-    }
-    p += w;
-    n -= size_t(w);
-    at += uint64_t(w);
-  }
-  return Status::Ok();
+  if (at > uint64_t(INT64_MAX)) return error("write failed", EINVAL);
+  return write_all(data, n, int64_t(at));
 }
 
 Status AtomicFile::finish() {

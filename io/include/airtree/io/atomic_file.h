@@ -46,6 +46,7 @@ class AtomicFile {
 
  private:
   Status error(const char* what, int err) const;
+  Status write_all(const void* data, size_t n, int64_t at);
   std::string path_, format_, tmp_;
   int fd_ = -1;
   int slot_ = -1;  // registry slot, -1 when none
