@@ -8,7 +8,7 @@
 // (/proc/self/clear_refs = 5) when a stage starts and reads VmHWM when the next one starts.
 //
 // usage: bench_pipeline [--runs N] [--sizes 25,50,105] [--threads 1,2] [--lidc DIR|none]
-//                       [--work DIR] [--no-qdelaunay]
+//                       [--work DIR] [--no-qdelaunay] [--gzip]
 #include <fcntl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -378,7 +378,7 @@ int main(int argc, char** argv) {
   int runs = 3;
   std::vector<int> sizes = {25, 50, 105}, threads = {1, 2};
   std::string lidc = "../shared/data/lidc-idri-0001/dicom", work = "/tmp/airtree-bench";
-  bool qd = true;
+  bool qd = true, gzip = false;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     auto next = [&]() { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
@@ -394,10 +394,12 @@ int main(int argc, char** argv) {
       work = next();
     else if (a == "--no-qdelaunay")
       qd = false;
+    else if (a == "--gzip")
+      gzip = true;
     else {
       std::fprintf(stderr,
                    "usage: bench_pipeline [--runs N] [--sizes 25,50,105] [--threads 1,2] [--lidc "
-                   "DIR|none] [--work DIR] [--no-qdelaunay]\n");
+                   "DIR|none] [--work DIR] [--no-qdelaunay] [--gzip]\n");
       return 2;
     }
   }
@@ -427,7 +429,9 @@ int main(int argc, char** argv) {
     // Phantom grids with the default field of view and about mv million voxels (aspect 1:1:0.78).
     const double n = std::cbrt(double(mv) * 1e6 / 0.78);
     const int64_t nx = int64_t(std::lround(n)), nz = int64_t(std::lround(n * 0.78));
-    const std::string path = work + "/phantom_" + std::to_string(mv) + "M.nii";
+    // --gzip: the phantoms as users have them, gzip NIfTI (inflated inside every measured run).
+    const std::string path =
+        work + "/phantom_" + std::to_string(mv) + "M" + (gzip ? ".nii.gz" : ".nii");
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) {
       PhantomParams pp = phantom_params_for_dims(nx, nx, nz);
@@ -441,7 +445,8 @@ int main(int argc, char** argv) {
       }
     }
     inputs.push_back(
-        {"phantom " + std::to_string(nx) + "x" + std::to_string(nx) + "x" + std::to_string(nz),
+        {"phantom " + std::to_string(nx) + "x" + std::to_string(nx) + "x" + std::to_string(nz) +
+             (gzip ? " (.nii.gz)" : ""),
          path});
   }
   struct stat st;
