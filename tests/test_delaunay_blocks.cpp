@@ -62,6 +62,28 @@ double radius(const std::vector<float>& xyz, const double s[3], const Quad& q) {
   return std::sqrt(o2);
 }
 
+// Tetrahedra with det(v1-v0, v2-v0, v3-v0) <= 0 in physical coordinates (random points: none
+// is flat, so every one must be positive).
+size_t negative_tets(const std::vector<float>& xyz, const double s[3],
+                     const Tetrahedralization& t) {
+  size_t bad = 0;
+  for (size_t k = 0; k < t.tet_count(); ++k) {
+    double p[4][3];
+    for (int i = 0; i < 4; ++i)
+      for (int a = 0; a < 3; ++a) p[i][a] = double(xyz[3 * size_t(t.tet_v[4 * k + i]) + a]) * s[a];
+    double u[3], v[3], w[3];
+    for (int a = 0; a < 3; ++a) {
+      u[a] = p[1][a] - p[0][a];
+      v[a] = p[2][a] - p[0][a];
+      w[a] = p[3][a] - p[0][a];
+    }
+    const double det = u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) +
+                       u[2] * (v[0] * w[1] - v[1] * w[0]);
+    bad += det <= 0;
+  }
+  return bad;
+}
+
 Tetrahedralization tetrahedralize(const std::vector<float>& xyz, const double s[3], double margin,
                                   int blocks, int threads, DelaunayStats* stats = nullptr) {
   DelaunayParams p;
@@ -182,6 +204,7 @@ TEST_CASE("on random points the blocks keep exactly the global tetrahedra within
     CHECK(check_adjacency(t, &hull, &omitted) == 0);
     CHECK(omitted > 0);
     CHECK(t.omitted_radius_mm == margin);
+    CHECK(negative_tets(xyz, s, t) == 0);
     const std::set<Quad> got = tet_set(t);
     CHECK(got.size() == t.tet_count());
     // Every global tetrahedron within the margin is kept; every kept one is global.
@@ -214,6 +237,9 @@ TEST_CASE("on lattice shells every block count and thread count gives the same t
     CHECK(hull == hull1);
     CHECK(omitted == omitted1);
     CHECK(tet_set(t1) == reference);
+    // Bit for bit, whatever the block count: the sewn tetrahedra are in a canonical order.
+    CHECK(t1.tet_v == one.tet_v);
+    CHECK(t1.tet_n == one.tet_n);
     for (int threads : {2, 8}) {
       CAPTURE(threads);
       const Tetrahedralization t = tetrahedralize(xyz, s, margin, blocks, threads);

@@ -543,16 +543,23 @@ __attribute__((noinline)) bool circumsphere(const coordT* pts, const uint32_t* v
   return std::isfinite(*r) && std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]);
 }
 
-// A k-d split of the points balanced by count; each leaf is a block whose region is a box
-// (half-open: a coordinate equal to a split value belongs to the upper side; the outer boxes
-// reach to infinity), so every circumcentre has exactly one owner.
+// A k-d split of the points into blocks; each leaf is a block whose region is a box (half-open:
+// a coordinate equal to a split value belongs to the upper side; the outer boxes reach to
+// infinity), so every circumcentre has exactly one owner. Each cut is chosen for the points the
+// two sides will triangulate, their margins included (`gather`): among cuts along each axis at
+// 25 % to 75 % of the node's own points, the one that minimises the larger side's points with
+// margins per block below it (issue 12: a median cut through the dense trachea put 74 % of the
+// 105 M-voxel phantom's points, with margins, in one of two blocks; this cut puts 54 %). Any
+// partition keeps the result exact; this one only balances the work.
 class KdSplit {
  public:
   struct Box {
     double lo[3], hi[3];
   };
-  void build(const coordT* pts, size_t n, int blocks) {
+  void build(const coordT* pts, size_t n, int blocks, double gather) {
     pts_ = pts;
+    n_ = n;
+    gather_ = gather;
     std::vector<uint32_t> ids(n);
     for (size_t i = 0; i < n; ++i) ids[i] = uint32_t(i);
     Box all;
@@ -577,6 +584,50 @@ class KdSplit {
     uint32_t child[2] = {0, 0};
     int block = -1;
   };
+  // The cut of the node's own points [b, e) into left_blocks and blocks - left_blocks blocks.
+  // False when the points cannot be split.
+  bool choose_cut(uint32_t* b, uint32_t* e, int blocks, const Box& box, int* axis_out,
+                  double* split_out) const {
+    const size_t own = size_t(e - b);
+    const int left_blocks = blocks / 2, right_blocks = blocks - left_blocks;
+    // Every point within the margin of the node's box: the candidates for either side's margin.
+    std::vector<double> grown[3];
+    for (size_t q = 0; q < n_; ++q) {
+      const double* p = &pts_[3 * q];
+      bool in = true;
+      for (int a = 0; a < 3 && in; ++a)
+        in = p[a] >= box.lo[a] - gather_ && p[a] <= box.hi[a] + gather_;
+      if (in)
+        for (int a = 0; a < 3; ++a) grown[a].push_back(p[a]);
+    }
+    std::vector<double> mine(own);
+    double best = HUGE_VAL;
+    constexpr int kSteps = 100;
+    for (int a = 0; a < 3; ++a) {
+      std::sort(grown[a].begin(), grown[a].end());
+      for (size_t i = 0; i < own; ++i) mine[i] = pts_[3 * size_t(b[i]) + a];
+      std::sort(mine.begin(), mine.end());
+      const size_t even = size_t(uint64_t(own) * uint64_t(left_blocks) / uint64_t(blocks));
+      for (int step = 0; step <= kSteps; ++step) {
+        // Ranks from half to 1.5 times the even share (25 % to 75 % for two blocks).
+        const size_t k = std::min(own - 1, size_t(double(even) * (0.5 + double(step) / kSteps)));
+        if (k == 0) continue;
+        const double split = mine[k];
+        if (!(split > mine[0])) continue;  // nothing below: not a cut
+        const size_t left = size_t(
+            std::upper_bound(grown[a].begin(), grown[a].end(), split + gather_) - grown[a].begin());
+        const size_t right = size_t(
+            grown[a].end() - std::lower_bound(grown[a].begin(), grown[a].end(), split - gather_));
+        const double cost = std::max(double(left) / left_blocks, double(right) / right_blocks);
+        if (cost < best) {
+          best = cost;
+          *axis_out = a;
+          *split_out = split;
+        }
+      }
+    }
+    return best < HUGE_VAL;
+  }
   uint32_t node(uint32_t* b, uint32_t* e, int blocks, const Box& box) {
     const uint32_t me = uint32_t(nodes_.size());
     nodes_.emplace_back();
@@ -584,22 +635,8 @@ class KdSplit {
     int axis = 0;
     double split = 0;
     const int left_blocks = blocks / 2;
-    if (blocks > 1 && e - b >= 16) {
-      double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-      for (const uint32_t* p = b; p != e; ++p)
-        for (int a = 0; a < 3; ++a) {
-          lo[a] = std::fmin(lo[a], pts_[3 * size_t(*p) + a]);
-          hi[a] = std::fmax(hi[a], pts_[3 * size_t(*p) + a]);
-        }
-      for (int a = 1; a < 3; ++a)
-        if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
-      const size_t m = size_t(uint64_t(e - b) * uint64_t(left_blocks) / uint64_t(blocks));
+    if (blocks > 1 && e - b >= 16 && choose_cut(b, e, blocks, box, &axis, &split)) {
       const coordT* pts = pts_;
-      std::nth_element(b, b + m, e, [pts, axis](uint32_t x, uint32_t y) {
-        const double px = pts[3 * size_t(x) + axis], py = pts[3 * size_t(y) + axis];
-        return px != py ? px < py : x < y;
-      });
-      split = pts_[3 * size_t(b[m]) + axis];
       mid = std::partition(
           b, e, [pts, axis, split](uint32_t x) { return pts[3 * size_t(x) + axis] < split; });
     }
@@ -620,6 +657,8 @@ class KdSplit {
     return me;
   }
   const coordT* pts_ = nullptr;
+  size_t n_ = 0;
+  double gather_ = 0;
   std::vector<Node> nodes_;
   std::vector<Box> boxes_;
 };
@@ -743,10 +782,99 @@ Status qhull_hull_faces(const Prepared& pr, const std::vector<uint32_t>& ids,
   return Status::Ok();
 }
 
+// The sewn tetrahedra in an order that depends on nothing but the kept set (issue 12), so that
+// every block count, and therefore every thread count and memory limit, gives the same arrays bit
+// for bit: each tetrahedron's vertices in increasing point id, the first two swapped when that
+// order is negatively oriented (the sign of orient3d on the moved points in that order; a
+// tetrahedron flat within 1e-9 of its longest edge cubed keeps its block's orientation), the
+// tetrahedra sorted by their vertex ids (a counting sort on the first id), neighbours renumbered
+// and permuted with their vertices. Point ids (Morton ranks of the distinct input points) are
+// themselves independent of the blocks.
+void canonical_order(const Prepared& pr, std::vector<uint32_t>* tv_io,
+                     std::vector<uint32_t>* tn_io) {
+  std::vector<uint32_t>& tv = *tv_io;
+  std::vector<uint32_t>& tn = *tn_io;
+  const size_t tets = tv.size() / 4;
+  for (size_t t = 0; t < tets; ++t) {
+    uint32_t* v = &tv[4 * t];
+    uint32_t* nb = &tn[4 * t];
+    // Insertion sort of the 4 vertices, carrying the neighbours; count the swaps' parity.
+    bool odd = false;
+    for (int i = 1; i < 4; ++i)
+      for (int j = i; j > 0 && v[j - 1] > v[j]; --j) {
+        std::swap(v[j - 1], v[j]);
+        std::swap(nb[j - 1], nb[j]);
+        odd = !odd;
+      }
+    // The block's orientation was positive; after an odd permutation it is negative.
+    bool flip = odd;
+    const double* a = &pr.pts[3 * size_t(v[0])];
+    const double* b = &pr.pts[3 * size_t(v[1])];
+    const double* c = &pr.pts[3 * size_t(v[2])];
+    const double* d = &pr.pts[3 * size_t(v[3])];
+    const double vol = orient3d(a, b, c, d);
+    double longest = 0;
+    const double* q[4] = {a, b, c, d};
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) {
+        double e2 = 0;
+        for (int k = 0; k < 3; ++k) e2 += (q[i][k] - q[j][k]) * (q[i][k] - q[j][k]);
+        longest = std::fmax(longest, e2);
+      }
+    longest = std::sqrt(longest);
+    if (std::fabs(vol) > 1e-9 * longest * longest * longest) flip = vol < 0;
+    if (flip) {
+      std::swap(v[0], v[1]);
+      std::swap(nb[0], nb[1]);
+    }
+  }
+  // Sort key: the sorted vertex ids (positions 0 and 1 may have been swapped back).
+  auto key = [&tv](size_t t, int i) -> uint32_t {
+    const uint32_t* v = &tv[4 * t];
+    if (i >= 2) return v[i];
+    const uint32_t lo = std::min(v[0], v[1]), hi = std::max(v[0], v[1]);
+    return i == 0 ? lo : hi;
+  };
+  const size_t points = pr.count();
+  std::vector<uint32_t> start(points + 1, 0);
+  for (size_t t = 0; t < tets; ++t) ++start[key(t, 0) + 1];
+  for (size_t q = 0; q < points; ++q) start[q + 1] += start[q];
+  std::vector<uint32_t> order(tets);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t t = 0; t < tets; ++t) order[fill[key(t, 0)]++] = uint32_t(t);
+  }
+  for (size_t q = 0; q < points; ++q) {
+    uint32_t* first = order.data() + start[q];
+    uint32_t* last = order.data() + start[q + 1];
+    std::sort(first, last, [&key](uint32_t x, uint32_t y) {
+      for (int i = 1; i < 4; ++i) {
+        const uint32_t kx = key(x, i), ky = key(y, i);
+        if (kx != ky) return kx < ky;
+      }
+      return x < y;
+    });
+  }
+  std::vector<uint32_t>().swap(start);
+  std::vector<uint32_t> rank(tets);
+  for (size_t r = 0; r < tets; ++r) rank[order[r]] = uint32_t(r);
+  std::vector<uint32_t> ntv(4 * tets), ntn(4 * tets);
+  for (size_t r = 0; r < tets; ++r) {
+    const size_t t = order[r];
+    for (int i = 0; i < 4; ++i) {
+      ntv[4 * r + i] = tv[4 * t + i];
+      const uint32_t u = tn[4 * t + i];
+      ntn[4 * r + i] = (u == kNoIndex || u == kOmittedTet) ? u : rank[u];
+    }
+  }
+  tv.swap(ntv);
+  tn.swap(ntn);
+}
+
 // Blocks disagreed or one could not be triangulated: a recoverable rounding case.
 struct Disagreement {};
 
-Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double margin,
+Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automatic, double margin,
                   const Execution& exec, Tetrahedralization* out, DelaunayStats* stats,
                   bool* fall_back) {
   *fall_back = false;
@@ -754,37 +882,47 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
   double extent = 0;
   for (int a = 0; a < 3; ++a) extent = std::fmax(extent, pr.hi[a] - pr.lo[a]);
   perturb(xyz, &pr, 2e-8 * extent);
-  KdSplit kd;
-  kd.build(pr.pts.data(), n, blocks_wanted);
-  const size_t blocks = kd.block_count();
   // Every point within the margin of a block's box (a little more, against rounding).
   const double gather = margin * (1 + 1e-9) + 1e-9 * extent;
-  std::vector<std::vector<uint32_t>> ids(blocks);
-  size_t max_points = 0, total_points = 0;
-  for (size_t b = 0; b < blocks; ++b) {
-    const KdSplit::Box& box = kd.box(b);
-    for (size_t q = 0; q < n; ++q) {
-      const double* p = &pr.pts[3 * q];
-      if (p[0] >= box.lo[0] - gather && p[0] <= box.hi[0] + gather && p[1] >= box.lo[1] - gather &&
-          p[1] <= box.hi[1] + gather && p[2] >= box.lo[2] - gather && p[2] <= box.hi[2] + gather)
-        ids[b].push_back(uint32_t(q));
+  KdSplit kd;
+  std::vector<std::vector<uint32_t>> ids;
+  size_t blocks = 0, max_points = 0, total_points = 0;
+  int threads = 1;
+  for (int wanted = blocks_wanted;; wanted *= 2) {
+    kd = KdSplit();
+    kd.build(pr.pts.data(), n, wanted, gather);
+    blocks = kd.block_count();
+    ids.assign(blocks, std::vector<uint32_t>());
+    max_points = total_points = 0;
+    for (size_t b = 0; b < blocks; ++b) {
+      const KdSplit::Box& box = kd.box(b);
+      for (size_t q = 0; q < n; ++q) {
+        const double* p = &pr.pts[3 * q];
+        if (p[0] >= box.lo[0] - gather && p[0] <= box.hi[0] + gather &&
+            p[1] >= box.lo[1] - gather && p[1] <= box.hi[1] + gather &&
+            p[2] >= box.lo[2] - gather && p[2] <= box.hi[2] + gather)
+          ids[b].push_back(uint32_t(q));
+      }
+      max_points = std::max(max_points, ids[b].size());
+      total_points += ids[b].size();
     }
-    max_points = std::max(max_points, ids[b].size());
-    total_points += ids[b].size();
+    // Threads, and blocks in flight within the memory limit (Qhull: 2.4 KB per point measured
+    // on LIDC-IDRI-0001; 2.5 KB are charged).
+    threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
+    if (exec.memory_limit_bytes == 0) break;
+    const uint64_t per_block = kDelaunayBytesPerBlockPoint * uint64_t(max_points) + 1;
+    const int fit = int(std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block));
+    // The automatic count splits further while the limit would hold back a thread (or even one
+    // block), as long as the blocks stay large against their margins.
+    if (fit >= threads || !automatic || wanted >= 256 || max_points < kDelaunayBlockPoints) {
+      threads = std::max(1, fit);
+      break;
+    }
   }
   if (stats) {
     stats->blocks = blocks;
     stats->max_block_points = max_points;
     stats->total_block_points = total_points;
-  }
-
-  // Threads, and blocks in flight within the memory limit (Qhull: 2.4 KB per point measured on
-  // LIDC-IDRI-0001; 2.5 KB are charged).
-  int threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
-  if (exec.memory_limit_bytes > 0) {
-    const uint64_t per_block = 2560 * uint64_t(max_points) + 1;
-    threads = int(std::max<uint64_t>(
-        1, std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block)));
   }
   if (stats) stats->blocks_in_flight = size_t(threads);
   const uint64_t total = 4 * uint64_t(total_points);
@@ -951,6 +1089,7 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
     *fall_back = true;
     return Status::Ok();
   }
+  canonical_order(pr, &tv, &tn);
   for (uint32_t& v : tv) v = pr.original[v];
   out->omitted_radius_mm = omitted > 0 ? margin : 0;
   if (stats) stats->omitted_faces = omitted;
@@ -958,9 +1097,21 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, double marg
   return Status::Ok();
 }
 
-int auto_block_count(size_t points) {
+// Below 2 * kDelaunayBlockPoints one plain call; above, a multiple of the thread count (at most
+// the hardware threads) with at
+// most about kDelaunayBlockTarget own points per block: Qhull's cost per point grows with the
+// point count (one call on the 105 M-voxel phantom's 563 k points: 33 CPU s; two blocks of
+// 304 k and 284 k points with margins: 25.7 s), while every extra block adds a margin (seven
+// blocks of 80 k there triangulated 1.55 M points: 64.9 s). The tetrahedra do not depend on it.
+int auto_block_count(size_t points, int threads) {
   if (points < 2 * kDelaunayBlockPoints) return 1;
-  return int(std::min<size_t>(4096, (points + kDelaunayBlockPoints / 2) / kDelaunayBlockPoints));
+  // Threads beyond the cores only add margins (4 blocks on 2 cores: 36.6 CPU s against 25.7 s).
+  const int cores = int(std::thread::hardware_concurrency());
+  if (cores > 0) threads = std::min(threads, cores);
+  const size_t t = size_t(std::max(1, std::min(threads, 256)));
+  const size_t per_round = t * kDelaunayBlockTarget;
+  return int(t *
+             std::max<size_t>(1, std::min<size_t>(4096 / t, (points + per_round - 1) / per_round)));
 }
 
 Status run(const float* xyz, size_t count, const double scale[3], const DelaunayParams& params,
@@ -978,10 +1129,14 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
   AIRTREE_TRY(prepare(xyz, count, scale, &pr));
   // An explicit block count (even 1: one Qhull call on the moved points, narrow tetrahedra
   // only) takes the block path; the automatic count takes it from two blocks on.
-  const int blocks = params.block_count > 0 ? params.block_count : auto_block_count(pr.count());
-  if (margin > 0 && (params.block_count > 0 || blocks > 1)) {
+  const int blocks = params.block_count > 0 ? params.block_count
+                                            : auto_block_count(pr.count(), exec.thread_count());
+  // The block path depends on the point count only (never on the threads): from
+  // 2 * kDelaunayBlockPoints distinct points on, whatever the block count.
+  if (margin > 0 && (params.block_count > 0 || pr.count() >= 2 * kDelaunayBlockPoints)) {
     bool fall_back = false;
-    AIRTREE_TRY(run_blocks(xyz, pr, blocks, margin, exec, out, stats, &fall_back));
+    AIRTREE_TRY(
+        run_blocks(xyz, pr, blocks, params.block_count <= 0, margin, exec, out, stats, &fall_back));
     if (!fall_back) return Status::Ok();
     out->tet_v.clear();
     out->tet_n.clear();

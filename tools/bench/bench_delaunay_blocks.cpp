@@ -1,5 +1,9 @@
 // Benchmark and exactness check of the block-parallel Delaunay (issue 12; measures, never asserts).
 // Usage: bench_delaunay_blocks VOLUME [--threads 1,2,4,8] [--blocks 2,4,8,16] [--runs N] [--only-blocks]
+//        [--cache FILE]  (the decimated points, seeds and geometry: written once, then read
+//                         instead of running reconstruct() to the decimation again)
+//        [--margin MM]   (block margin; default CarveParams::max_tet_radius_mm)
+//        [--no-carve]    (times and DelaunayStats only: no one-call reference, no carving)
 //        [--cancel-latency]   (progress gaps and cancel-to-return time on the volume's points)
 //        bench_delaunay_blocks --random N[,N...]   (uniform points in a 300 mm cube: scaling)
 // On a volume: runs reconstruct() to the decimated wall points, then the Delaunay of
@@ -172,6 +176,40 @@ int random_scaling(const std::vector<int>& sizes, const std::vector<int>& thread
   return 0;
 }
 
+// The cache: "ATDC1", geometry, point and seed counts, then the floats.
+bool load_cache(const char* path, VolumeGeometry* g, std::vector<float>* xyz,
+                std::vector<float>* seeds) {
+  if (!path) return false;
+  FILE* f = std::fopen(path, "rb");
+  if (!f) return false;
+  char magic[5];
+  uint64_t n = 0, m = 0;
+  bool ok = std::fread(magic, 1, 5, f) == 5 && std::memcmp(magic, "ATDC1", 5) == 0 &&
+            std::fread(g, sizeof *g, 1, f) == 1 && std::fread(&n, 8, 1, f) == 1 &&
+            std::fread(&m, 8, 1, f) == 1;
+  if (ok) {
+    xyz->resize(n);
+    seeds->resize(m);
+    ok = std::fread(xyz->data(), 4, n, f) == n && std::fread(seeds->data(), 4, m, f) == m;
+  }
+  std::fclose(f);
+  if (ok) std::printf("points from the cache %s\n", path);
+  return ok;
+}
+void save_cache(const char* path, const VolumeGeometry& g, const std::vector<float>& xyz,
+                const std::vector<float>& seeds) {
+  FILE* f = std::fopen(path, "wb");
+  if (!f) return;
+  const uint64_t n = xyz.size(), m = seeds.size();
+  std::fwrite("ATDC1", 1, 5, f);
+  std::fwrite(&g, sizeof g, 1, f);
+  std::fwrite(&n, 8, 1, f);
+  std::fwrite(&m, 8, 1, f);
+  std::fwrite(xyz.data(), 4, n, f);
+  std::fwrite(seeds.data(), 4, m, f);
+  std::fclose(f);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -180,8 +218,22 @@ int main(int argc, char** argv) {
   const char* volume = nullptr;
   std::vector<int> random_sizes;
   bool only_blocks = false;  // no one-call reference: the peak RSS is then the blocks' own
-  bool cancel_latency = false;
+  bool cancel_latency = false, no_carve = false;
+  const char* cache = nullptr;
+  double margin_arg = 0;
   for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--no-carve")) {
+      no_carve = true;
+      continue;
+    }
+    if (!std::strcmp(argv[a], "--cache") && a + 1 < argc) {
+      cache = argv[++a];
+      continue;
+    }
+    if (!std::strcmp(argv[a], "--margin") && a + 1 < argc) {
+      margin_arg = std::strtod(argv[++a], nullptr);
+      continue;
+    }
     if (!std::strcmp(argv[a], "--cancel-latency")) {
       cancel_latency = true;
       continue;
@@ -208,30 +260,37 @@ int main(int argc, char** argv) {
                  "--random N,...\n");
     return 2;
   }
-  io::VolumeFile file;
-  Status s = io::open_volume(volume, io::ReadOptions{}, &file);
-  if (!s.ok()) {
-    std::fprintf(stderr, "%s\n", s.detail.c_str());
-    return 1;
+  VolumeGeometry g;
+  std::vector<float> xyz, seeds_ijk;
+  if (!load_cache(cache, &g, &xyz, &seeds_ijk)) {
+    io::VolumeFile file;
+    Status s = io::open_volume(volume, io::ReadOptions{}, &file);
+    if (!s.ok()) {
+      std::fprintf(stderr, "%s\n", s.detail.c_str());
+      return 1;
+    }
+    g = file.view().geometry;
+    ReconstructParams params;
+    params.last_stage = Stage::kDecimate;
+    ReconstructResult r;
+    Execution exec;
+    exec.threads = 2;
+    s = reconstruct(file.view(), params, exec, &r);
+    if (!s.ok()) {
+      std::fprintf(stderr, "%s\n", s.detail.c_str());
+      return 1;
+    }
+    delaunay_input_points(r.decimated_points, g, &xyz);
+    seeds_ijk = r.seeds_ijk;
+    if (cache) save_cache(cache, g, xyz, seeds_ijk);
   }
-  const VolumeGeometry& g = file.view().geometry;
-  ReconstructParams params;
-  params.last_stage = Stage::kDecimate;
-  ReconstructResult r;
-  s = reconstruct(file.view(), params, Execution{}, &r);
-  if (!s.ok()) {
-    std::fprintf(stderr, "%s\n", s.detail.c_str());
-    return 1;
-  }
-  std::vector<float> xyz;
-  delaunay_input_points(r.decimated_points, g, &xyz);
   const CarveParams carve;
-  const double margin = carve.max_tet_radius_mm;
+  const double margin = margin_arg > 0 ? margin_arg : carve.max_tet_radius_mm;
   std::printf("%s: %zu Delaunay points, margin %.1f mm\n\n", volume, xyz.size() / 3, margin);
   auto carve_it = [&](const Tetrahedralization& t, TriMesh* m) {
     CarveStats st;
     Status cs =
-        carve_surface(xyz.data(), xyz.size() / 3, t, r.seeds_ijk, g, carve, Execution{}, m, &st);
+        carve_surface(xyz.data(), xyz.size() / 3, t, seeds_ijk, g, carve, Execution{}, m, &st);
     if (!cs.ok()) std::printf("carve: %s\n", cs.detail.c_str());
   };
   if (cancel_latency) {
@@ -269,6 +328,33 @@ int main(int argc, char** argv) {
           end - probe.start, probe.cancel_at > 0 ? end - probe.cancel_at : -1.0, probe.calls,
           probe.max_gap);
     }
+    return 0;
+  }
+  if (no_carve) {
+    std::printf(
+        "| threads | blocks | in flight | block points (max / total) | tets | omitted faces | "
+        "fell back | wall s | CPU s |\n|---|---|---|---|---|---|---|---|---|\n");
+    std::vector<std::pair<int, int>> plan;  // (blocks, threads)
+    for (int b : blocks)
+      for (int t : threads) plan.push_back({b, t});
+    for (const auto& bt : plan) {
+      Timed b =
+          run(xyz, g.spacing, bt.first < 0 ? 0 : margin, std::max(0, bt.first), bt.second, runs);
+      if (!b.status.ok()) {
+        std::printf("error: %s\n", b.status.detail.c_str());
+        continue;
+      }
+      std::printf("| %d | %zu%s | %zu | %zu / %zu | %zu | %zu | %s | %.2f | %.2f |\n", bt.second,
+                  b.stats.blocks,
+                  bt.first == 0  ? " (auto)"
+                  : bt.first < 0 ? " (one call)"
+                                 : "",
+                  b.stats.blocks_in_flight, b.stats.max_block_points, b.stats.total_block_points,
+                  b.tets.tet_count(), b.stats.omitted_faces, b.stats.fell_back ? "yes" : "no",
+                  b.wall, b.cpu);
+      std::fflush(stdout);
+    }
+    std::printf("\npeak RSS %ld MB\n", peak_rss_mb());
     return 0;
   }
   if (only_blocks) {

@@ -42,14 +42,19 @@ struct DelaunayParams {
   // those of one Qhull call on the moved points whose circumradius is at most the margin.
   // 0 = one Qhull call on the unmoved points (complete, the default).
   double block_margin_mm = 0;
-  // Number of blocks; 0 = from the point count (below 2 * kDelaunayBlockPoints distinct points
-  // one plain Qhull call on the unmoved points, complete, as with block_margin_mm = 0). An
-  // explicit 1 is one Qhull call on the moved points, narrow tetrahedra only: the reference the
-  // blocks equal. The tetrahedra never depend on the thread count, nor on the block count
-  // (only their order does).
+  // Number of blocks; 0 = automatic: below 2 * kDelaunayBlockPoints distinct points one plain
+  // Qhull call on the unmoved points (complete, as with block_margin_mm = 0); from there on the
+  // block path with a multiple of exec.thread_count() blocks of at most about
+  // kDelaunayBlockTarget own points each, split further while exec.memory_limit_bytes would
+  // hold back a thread. An explicit 1 is one Qhull call on the moved points, narrow tetrahedra
+  // only: the reference the blocks equal. On the block path the output (tetrahedra, their
+  // order, vertex order and neighbours) is the same bit for bit for every block count, thread
+  // count and memory limit: the sewn tetrahedra are put in a canonical order.
   int block_count = 0;
 };
 constexpr size_t kDelaunayBlockPoints = 80000;
+constexpr size_t kDelaunayBlockTarget = 300000;
+constexpr uint64_t kDelaunayBytesPerBlockPoint = 2560;  // charged per point of a block in flight
 
 struct DelaunayStats {
   size_t blocks = 0;              // Qhull calls made
