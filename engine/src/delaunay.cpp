@@ -50,6 +50,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -677,6 +678,7 @@ struct BlockResult {
   std::vector<CrossFace> cross;
   std::vector<uint32_t> hull_vertices;  // vertices of the block's hull faces
   Status status;
+  double cpu_seconds = 0;  // the block's thread CPU time
 };
 
 // One block: Qhull on its points (own and margin), then the tetrahedra it can vouch for and owns.
@@ -871,6 +873,12 @@ void canonical_order(const Prepared& pr, std::vector<uint32_t>* tv_io,
   tn.swap(ntn);
 }
 
+double thread_cpu_seconds() {
+  timespec ts;
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0) return 0;
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 // Blocks disagreed or one could not be triangulated: a recoverable rounding case.
 struct Disagreement {};
 
@@ -956,11 +964,13 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
       hook.cancel = &cancel;
       hook.vertices = &vertices[b];
       if (caller) hook.poll = poll;
+      const double cpu0 = thread_cpu_seconds();
       try {
         results[b].status = run_block(pr, kd, int(b), ids[b], margin, hook, &results[b]);
       } catch (const std::bad_alloc&) {
         results[b].status = Status::Error(StatusCode::kLimitExceeded, "delaunay: out of memory");
       }
+      results[b].cpu_seconds = thread_cpu_seconds() - cpu0;
       if (!results[b].status.ok()) failed.store(true);
       done_points.fetch_add(ids[b].size());
       vertices[b].store(0);
@@ -1001,6 +1011,11 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
       return Status::Ok();
     }
   std::vector<std::vector<uint32_t>>().swap(ids);
+  if (stats)
+    for (const BlockResult& r : results) {
+      stats->blocks_cpu_seconds += r.cpu_seconds;
+      stats->largest_block_cpu_seconds = std::max(stats->largest_block_cpu_seconds, r.cpu_seconds);
+    }
 
   // Merge: concatenate the kept tetrahedra in block order, link the faces between blocks by
   // their vertex triples, then tell hull faces from faces toward left-out tetrahedra.

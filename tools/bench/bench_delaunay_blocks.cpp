@@ -4,6 +4,8 @@
 //                         instead of running reconstruct() to the decimation again)
 //        [--margin MM]   (block margin; default CarveParams::max_tet_radius_mm)
 //        [--no-carve]    (times and DelaunayStats only: no one-call reference, no carving)
+//        bench_delaunay_blocks VOLUME --rules   (the points each thin-slice rule adds: core,
+//                         filtered, wall and decimated counts with one rule off at a time)
 //        [--cancel-latency]   (progress gaps and cancel-to-return time on the volume's points)
 //        bench_delaunay_blocks --random N[,N...]   (uniform points in a 300 mm cube: scaling)
 // On a volume: runs reconstruct() to the decimated wall points, then the Delaunay of
@@ -176,6 +178,52 @@ int random_scaling(const std::vector<int>& sizes, const std::vector<int>& thread
   return 0;
 }
 
+// Points per stage with each thin-slice rule off in turn (default parameters otherwise).
+int rule_counts(const char* volume) {
+  io::VolumeFile file;
+  Status s = io::open_volume(volume, io::ReadOptions{}, &file);
+  if (!s.ok()) {
+    std::fprintf(stderr, "%s\n", s.detail.c_str());
+    return 1;
+  }
+  struct Variant {
+    const char* name;
+    void (*apply)(ReconstructParams*);
+  };
+  const Variant variants[] = {
+      {"defaults", [](ReconstructParams*) {}},
+      {"ridge_shift 0", [](ReconstructParams* p) { p->wall.ridge_shift = 0; }},
+      {"min_component_area_mm2 0",
+       [](ReconstructParams* p) { p->core.min_component_area_mm2 = 0; }},
+      {"feature_fraction 0", [](ReconstructParams* p) { p->decimate.feature_fraction = 0; }},
+      {"feature_fraction 0.15", [](ReconstructParams* p) { p->decimate.feature_fraction = 0.15; }},
+      {"feature_fraction 0.2", [](ReconstructParams* p) { p->decimate.feature_fraction = 0.2; }},
+      {"decimate_radius 0.5", [](ReconstructParams* p) { p->decimate.decimate_radius = 0.5; }},
+  };
+  std::printf("| variant | core points | filtered | wall points | decimated | CPU s |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|\n");
+  for (const Variant& v : variants) {
+    ReconstructParams params;
+    params.last_stage = Stage::kDecimate;
+    v.apply(&params);
+    ReconstructResult r;
+    Execution exec;
+    exec.threads = 2;
+    const double c0 = cpu_now();
+    s = reconstruct(file.view(), params, exec, &r);
+    if (!s.ok()) {
+      std::printf("| %s | error: %s |\n", v.name, s.detail.c_str());
+      continue;
+    }
+    auto out = [&r](Stage st) { return (unsigned long long)r.stages[int(st)].items_out; };
+    std::printf("| %s | %llu | %llu | %llu | %llu | %.1f |\n", v.name, out(Stage::kCorePoints),
+                out(Stage::kFilter), out(Stage::kWallPoints), out(Stage::kDecimate),
+                cpu_now() - c0);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
 // The cache: "ATDC1", geometry, point and seed counts, then the floats.
 bool load_cache(const char* path, VolumeGeometry* g, std::vector<float>* xyz,
                 std::vector<float>* seeds) {
@@ -218,10 +266,14 @@ int main(int argc, char** argv) {
   const char* volume = nullptr;
   std::vector<int> random_sizes;
   bool only_blocks = false;  // no one-call reference: the peak RSS is then the blocks' own
-  bool cancel_latency = false, no_carve = false;
+  bool cancel_latency = false, no_carve = false, rules = false;
   const char* cache = nullptr;
   double margin_arg = 0;
   for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--rules")) {
+      rules = true;
+      continue;
+    }
     if (!std::strcmp(argv[a], "--no-carve")) {
       no_carve = true;
       continue;
@@ -254,6 +306,7 @@ int main(int argc, char** argv) {
       volume = argv[a];
   }
   if (!random_sizes.empty()) return random_scaling(random_sizes, threads, runs);
+  if (rules && volume) return rule_counts(volume);
   if (!volume) {
     std::fprintf(stderr,
                  "usage: bench_delaunay_blocks VOLUME [--threads L] [--blocks L] [--runs N] | "
@@ -333,7 +386,8 @@ int main(int argc, char** argv) {
   if (no_carve) {
     std::printf(
         "| threads | blocks | in flight | block points (max / total) | tets | omitted faces | "
-        "fell back | wall s | CPU s |\n|---|---|---|---|---|---|---|---|---|\n");
+        "fell back | wall s | CPU s | blocks' CPU s (sum / largest) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n");
     std::vector<std::pair<int, int>> plan;  // (blocks, threads)
     for (int b : blocks)
       for (int t : threads) plan.push_back({b, t});
@@ -344,14 +398,14 @@ int main(int argc, char** argv) {
         std::printf("error: %s\n", b.status.detail.c_str());
         continue;
       }
-      std::printf("| %d | %zu%s | %zu | %zu / %zu | %zu | %zu | %s | %.2f | %.2f |\n", bt.second,
-                  b.stats.blocks,
+      std::printf("| %d | %zu%s | %zu | %zu / %zu | %zu | %zu | %s | %.2f | %.2f | %.2f / %.2f |\n",
+                  bt.second, b.stats.blocks,
                   bt.first == 0  ? " (auto)"
                   : bt.first < 0 ? " (one call)"
                                  : "",
                   b.stats.blocks_in_flight, b.stats.max_block_points, b.stats.total_block_points,
                   b.tets.tet_count(), b.stats.omitted_faces, b.stats.fell_back ? "yes" : "no",
-                  b.wall, b.cpu);
+                  b.wall, b.cpu, b.stats.blocks_cpu_seconds, b.stats.largest_block_cpu_seconds);
       std::fflush(stdout);
     }
     std::printf("\npeak RSS %ld MB\n", peak_rss_mb());

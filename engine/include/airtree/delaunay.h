@@ -63,6 +63,11 @@ struct DelaunayStats {
   size_t omitted_faces = 0;       // faces with tet_n = kOmittedTet
   size_t blocks_in_flight = 0;    // blocks run at once (threads, bounded by the memory limit)
   bool fell_back = false;         // blocks disagreed (rounding), one plain Qhull call was made
+  // Thread CPU time of the blocks (their Qhull and keep rule; not the split, the sewing or the
+  // canonical order): all of them, and the largest one, which bounds the stage's wall time
+  // on as many free cores as blocks.
+  double blocks_cpu_seconds = 0;
+  double largest_block_cpu_seconds = 0;
 };
 
 // As above, with blocks when params.block_margin_mm > 0 (and more than one block). Progress:
