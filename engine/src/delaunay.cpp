@@ -34,8 +34,10 @@
 // each block triangulated by its own qhT on its points plus a ghost margin, on worker threads;
 // a block keeps the tetrahedra of radius <= margin whose circumcentre it owns (exactly the global
 // ones), and run_blocks sews them by face triples, telling hull faces (one small convex hull of
-// the blocks' hull vertices) from faces toward the left-out wide tetrahedra (kOmittedTet). Any
-// disagreement between blocks falls back to the one call. Qhull's progress lines ('TF', through
+// the blocks' hull vertices) from faces toward the left-out wide tetrahedra (kOmittedTet), and
+// puts them in a canonical order (the same arrays for any block count). The cuts balance the
+// points with margins and the count follows the threads (auto_block_count). Any disagreement
+// between blocks falls back to the one call. Qhull's progress lines ('TF', through
 // an fopencookie stream) carry progress and cancel (qh->STOPadd) into every Qhull run.
 //
 // Duplicates: exact duplicate input points are removed before Qhull (the lowest index is kept,
@@ -917,12 +919,16 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
     // Threads, and blocks in flight within the memory limit (Qhull: 2.4 KB per point measured
     // on LIDC-IDRI-0001; 2.5 KB are charged).
     threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
-    if (exec.memory_limit_bytes == 0) break;
-    const uint64_t per_block = kDelaunayBytesPerBlockPoint * uint64_t(max_points) + 1;
-    const int fit = int(std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block));
-    // The automatic count splits further while the limit would hold back a thread (or even one
-    // block), as long as the blocks stay large against their margins.
-    if (fit >= threads || !automatic || wanted >= 256 || max_points < kDelaunayBlockPoints) {
+    int fit = threads;
+    if (exec.memory_limit_bytes != 0) {
+      const uint64_t per_block = kDelaunayBytesPerBlockPoint * uint64_t(max_points) + 1;
+      fit = int(std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block));
+    }
+    // The automatic count splits further while the margins make a block much larger than
+    // kDelaunayBlockTarget (space-filling points) or the limit would hold back a thread (or even
+    // one block), as long as the blocks stay large against their margins.
+    const bool fine = fit >= threads && 4 * max_points <= 5 * kDelaunayBlockTarget;
+    if (fine || !automatic || wanted >= 256 || max_points < kDelaunayBlockPoints) {
       threads = std::max(1, fit);
       break;
     }

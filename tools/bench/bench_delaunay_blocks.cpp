@@ -4,6 +4,7 @@
 //                         instead of running reconstruct() to the decimation again)
 //        [--margin MM]   (block margin; default CarveParams::max_tet_radius_mm)
 //        [--no-carve]    (times and DelaunayStats only: no one-call reference, no carving)
+//        [--memory-mb N] (Execution::memory_limit_bytes of the Delaunay calls)
 //        bench_delaunay_blocks VOLUME --rules   (the points each thin-slice rule adds: core,
 //                         filtered, wall and decimated counts with one rule off at a time)
 //        [--cancel-latency]   (progress gaps and cancel-to-return time on the volume's points)
@@ -72,6 +73,8 @@ struct Timed {
   Status status;
 };
 
+uint64_t g_memory_limit = 0;  // --memory-mb
+
 Timed run(const std::vector<float>& xyz, const double s[3], double margin, int blocks, int threads,
           int runs) {
   std::vector<double> w, c;
@@ -82,6 +85,7 @@ Timed run(const std::vector<float>& xyz, const double s[3], double margin, int b
     p.block_count = blocks;
     Execution exec;
     exec.threads = threads;
+    exec.memory_limit_bytes = g_memory_limit;
     const double w0 = wall_now(), c0 = cpu_now();
     t.status = delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &t.tets, &t.stats);
     w.push_back(wall_now() - w0);
@@ -270,6 +274,10 @@ int main(int argc, char** argv) {
   const char* cache = nullptr;
   double margin_arg = 0;
   for (int a = 1; a < argc; ++a) {
+    if (!std::strcmp(argv[a], "--memory-mb") && a + 1 < argc) {
+      g_memory_limit = uint64_t(std::strtoull(argv[++a], nullptr, 10)) << 20;
+      continue;
+    }
     if (!std::strcmp(argv[a], "--rules")) {
       rules = true;
       continue;
