@@ -26,6 +26,7 @@
 #include "airtree/carve.h"
 #include "disjoint_set.h"
 #include "kdtree.h"
+#include "spacing.h"
 #include "stage_ticker.h"
 
 namespace airtree {
@@ -81,7 +82,11 @@ class Carver {
  public:
   Carver(const float* xyz, size_t count, const Tetrahedralization& tets,
          const VolumeGeometry& geometry)
-      : xyz_(xyz), count_(count), tets_(tets), tet_count_(tets.tet_count()) {
+      : xyz_(xyz),
+        count_(count),
+        tets_(tets),
+        tet_count_(tets.tet_count()),
+        max_spacing_(detail::max_spacing(geometry)) {
     for (int a = 0; a < 3; ++a) scale_[a] = geometry.spacing[a];
   }
 
@@ -293,8 +298,7 @@ class Carver {
     AIRTREE_FAIL_IF(lumen->ijk.size() != 3 * lumen->radius_mm.size(), StatusCode::kInvalidArgument,
                     "carve: lumen points and radii differ in count");
     const double factor = params.lumen_seed_factor;
-    const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
-    if (!(factor > 0) || max_spacing > params.lumen_seed_max_spacing_mm) return Status::Ok();
+    if (!(factor > 0) || max_spacing_ > params.lumen_seed_max_spacing_mm) return Status::Ok();
     std::vector<uint32_t> incident(count_, kNoIndex);
     for (size_t t = 0; t < tet_count_; ++t)
       for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
@@ -384,9 +388,8 @@ class Carver {
         ticker, 2 * uint64_t(tet_count_), total_));
     AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
     const uint32_t limit = params.size_limit;
-    const double max_spacing = std::max(scale_[0], std::max(scale_[1], scale_[2]));
     const double limit_radius =
-        params.limit_radius_mm > 0 && max_spacing <= params.limit_max_spacing_mm
+        params.limit_radius_mm > 0 && max_spacing_ <= params.limit_max_spacing_mm
             ? params.limit_radius_mm
             : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
@@ -514,6 +517,7 @@ class Carver {
   const Tetrahedralization& tets_;
   size_t tet_count_;
   double scale_[3];
+  double max_spacing_;        // detail::max_spacing of the geometry
   uint64_t total_ = 1;        // progress units of the whole carving
   std::vector<uint8_t> cls_;  // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;

@@ -21,6 +21,7 @@
 #include <tuple>
 
 #include "slice_topology.h"
+#include "spacing.h"
 #include "stage_ticker.h"
 #include "voxel_decode.h"
 
@@ -243,10 +244,8 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
   for (int o = 0; o < 3; ++o) {
     const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] *
                               vol.geometry.spacing[2] / vol.geometry.spacing[o];
-    const double max_spacing = std::max(vol.geometry.spacing[0],
-                                        std::max(vol.geometry.spacing[1], vol.geometry.spacing[2]));
     if (params.min_component_area_mm2 > 0 && pixel_area > 0 &&
-        max_spacing <= params.min_area_max_spacing_mm)
+        detail::max_spacing(vol.geometry) <= params.min_area_max_spacing_mm)
       min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
   }
   if (params.max_component_area_mm2 > 0)

@@ -3,6 +3,7 @@
 // calls.
 #include "airtree/pipeline.h"
 
+#include "spacing.h"
 #include "stage_ticker.h"
 
 #include <algorithm>
@@ -258,7 +259,7 @@ class Pipeline {
                         double* unsmoothed_volume_ml) {
     if (p_.carve.manifold) AIRTREE_TRY(make_manifold(mesh, manifold));
     if (p_.carve.surface_offset_mm != 0 &&
-        std::max({g_.spacing[0], g_.spacing[1], g_.spacing[2]}) <= p_.carve.offset_max_spacing_mm)
+        detail::max_spacing(g_) <= p_.carve.offset_max_spacing_mm)
       offset_surface(mesh, g_, p_.carve.surface_offset_mm);
     if (p_.smooth.smooth_iterations > 0) {
       *unsmoothed_volume_ml = mesh_stats(*mesh, g_).volume_ml;

@@ -10,6 +10,7 @@
 
 #include "airtree/mesh_stats.h"
 #include "airtree/rasterize.h"
+#include "spacing.h"
 #include "stage_ticker.h"
 
 namespace airtree {
@@ -113,7 +114,7 @@ Status self_check(const TriMesh& mesh, const IntensityClasses& classes, const Vo
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "self-check: out is null");
   *out = SelfCheck{};
   out->ran = true;
-  out->slice_spacing_mm = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
+  out->slice_spacing_mm = detail::max_spacing(g);
   const MeshStats ms = mesh_stats(mesh, g);
   out->volume_ml = ms.volume_ml;
   out->area_mm2 = ms.area_mm2;
