@@ -260,6 +260,10 @@ TEST_CASE("wall points reject bad parameters") {
   p.edge_window = -1;
   CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
         StatusCode::kInvalidArgument);
+  p = paper_params();
+  p.ray_fine_anisotropy = -1;
+  CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
+        StatusCode::kInvalidArgument);
   p.edge_window = NAN;
   CHECK(compute_wall_points(ph.view, cores, p, Execution{}, &out).code ==
         StatusCode::kInvalidArgument);
@@ -552,4 +556,60 @@ TEST_CASE("the ridge shift moves half-maximum points toward a thin wall's crest,
   REQUIRE(compute_wall_points(ph.view, cores, ridge, Execution{}, &d).ok());
   REQUIRE(d.size() == a.size());
   for (size_t i = 0; i < a.size(); ++i) CHECK(d[i].x == a[i].x);
+}
+
+TEST_CASE("on thick slices rays march in the smallest spacing and stop at a one-pixel wall") {
+  // 0.5 x 0.5 x 5 mm (anisotropy 10): a dark cylinder (in-plane radius 4 mm) in a bright wall
+  // one in-plane pixel thick (4 to 4.5 mm), dark again outside. In mean spacings (2 mm) the
+  // 1 mm step jumps the 0.5 mm wall; in the smallest spacing (0.25 mm steps) it cannot.
+  const int64_t n[3] = {41, 41, 9};
+  std::vector<float> vox(size_t(n[0] * n[1] * n[2]));
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i) {
+        const double r = 0.5 * std::hypot(double(i - 20), double(j - 20));
+        vox[size_t((k * n[1] + j) * n[0] + i)] = (r >= 4.0 && r < 4.5) ? 1000.0f : -1000.0f;
+      }
+  std::vector<const unsigned char*> slices;
+  for (int64_t k = 0; k < n[2]; ++k)
+    slices.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n[1] * n[0])]));
+  VolumeView v;
+  for (int a = 0; a < 3; ++a) v.geometry.dims[a] = n[a];
+  v.geometry.spacing[0] = v.geometry.spacing[1] = 0.5;
+  v.geometry.spacing[2] = 5.0;
+  v.type = VoxelType::kF32;
+  v.slices = slices.data();
+  const double c[3] = {20, 20, 4};
+  const std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
+  // Rays that do not leave through the top or bottom face, and of those the ones whose point
+  // lies beyond the wall (the ray jumped it).
+  auto passed = [&](const WallPointParams& p, int* reached) {
+    std::vector<WallPoint> out;
+    REQUIRE(compute_wall_points(v, cores, p, Execution{}, &out).ok());
+    REQUIRE(out.size() == 200);
+    int beyond = 0;
+    *reached = 0;
+    for (const WallPoint& w : out) {
+      const double r = 0.5 * std::hypot(double(w.x) - 20, double(w.y) - 20);
+      if (w.z < 1e-3f || w.z > 8 - 1e-3f) continue;  // left through the top or bottom face
+      ++*reached;
+      beyond += r > 4.6;
+    }
+    return beyond;
+  };
+  WallPointParams fine = paper_params();  // ray_fine_anisotropy 4 (the default)
+  WallPointParams mean = paper_params();
+  mean.ray_fine_anisotropy = 0;  // the paper: mean spacings
+  int reached_fine = 0, reached_mean = 0;
+  const int beyond_fine = passed(fine, &reached_fine), beyond_mean = passed(mean, &reached_mean);
+  MESSAGE("rays beyond the wall: smallest-spacing steps " << beyond_fine << " of " << reached_fine
+                                                          << ", mean-spacing steps " << beyond_mean
+                                                          << " of " << reached_mean);
+  REQUIRE(reached_fine >= 50);
+  CHECK(beyond_fine == 0);
+  CHECK(beyond_mean * 20 >= reached_mean);  // measured 24 of 195 jump the wall
+  // Below the anisotropy bound the unit is the mean spacing: the same as the paper's.
+  fine.ray_fine_anisotropy = 11;
+  int reached_off = 0;
+  CHECK(passed(fine, &reached_off) == beyond_mean);
 }

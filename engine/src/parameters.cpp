@@ -81,6 +81,11 @@ const Row kRows[] = {
                   "spacings", nullptr, "bisection tolerance of a ray's threshold crossing", double),
     AIRTREE_PARAM("edge_window", wall.edge_window, "wall_points", kReal, 0, 100, false, "spacings",
                   "0", "window past the crossing searched for the half-maximum edge", double),
+    AIRTREE_PARAM("ray_fine_anisotropy", wall.ray_fine_anisotropy, "wall_points", kReal, 0, 1e3,
+                  false, "", "0",
+                  "above this largest/smallest spacing ratio, ray_step and edge_window are in "
+                  "smallest spacings (thick slices)",
+                  double),
     AIRTREE_PARAM(
         "ridge_shift", wall.ridge_shift, "wall_points", kReal, 0, 1, false, "", "0",
         "share of the way from the half maximum to a thin wall's crest (thin-slice scans)", double),
@@ -112,6 +117,11 @@ const Row kRows[] = {
                   "an unclassified set larger than this never joins the boundary set", uint32_t),
     AIRTREE_PARAM("max_tet_radius_mm", carve.max_tet_radius_mm, "carve", kReal, 0, 1e6, false, "mm",
                   "0", "a tetrahedron with a wider circumsphere starts in the boundary set",
+                  double),
+    AIRTREE_PARAM("thick_cavity_ratio", carve.thick_cavity_ratio, "carve", kReal, 0, 1e6, false, "",
+                  "0", "cavity_ratio on thick-slice grids (see thick_anisotropy)", double),
+    AIRTREE_PARAM("thick_anisotropy", carve.thick_anisotropy, "carve", kReal, 0, 1e3, false, "",
+                  nullptr, "largest/smallest spacing ratio above which thick_cavity_ratio applies",
                   double),
     AIRTREE_PARAM("cavity_ratio", carve.cavity_ratio, "carve", kReal, 0, 1e6, false, "", "0",
                   "a large set meeting the airway through a triangle this much narrower joins B",

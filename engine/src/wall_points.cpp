@@ -53,6 +53,9 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
                   "wall points: ray_length_factor = " + std::to_string(p.ray_length_factor));
   AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
                   "wall points: edge_window = " + std::to_string(p.edge_window));
+  AIRTREE_FAIL_IF(!(p.ray_fine_anisotropy >= 0 && p.ray_fine_anisotropy <= 1e3),
+                  StatusCode::kInvalidArgument,
+                  "wall points: ray_fine_anisotropy = " + std::to_string(p.ray_fine_anisotropy));
   AIRTREE_FAIL_IF(
       !(p.min_ray_length_factor >= 0 && p.min_ray_length_factor <= 100),
       StatusCode::kInvalidArgument,
@@ -280,10 +283,15 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const bool skip = p.space_skipping != 0;
   const BlockGrid<detail::TrilinearSampler<T>> grid(v, g.dims);
   const double unit = g.mean_spacing();
-  const double step = p.ray_step * unit, tol = p.ray_tolerance * unit;
+  // The marching unit: the smallest spacing on strongly anisotropic grids (ray_fine_anisotropy).
+  const double fine = detail::min_spacing(g);
+  const bool fine_rays =
+      p.ray_fine_anisotropy > 0 && detail::max_spacing(g) > p.ray_fine_anisotropy * fine;
+  const double march_unit = fine_rays ? fine : unit;
+  const double step = p.ray_step * march_unit, tol = p.ray_tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
   const size_t rays = size_t(p.rays);
-  const double edge_window = p.edge_window * unit;
+  const double edge_window = p.edge_window * march_unit;
   // The ridge shift is for thin-slice scans only (see WallPointParams::ridge_max_spacing_mm).
   const double ridge_shift = detail::max_spacing(g) <= p.ridge_max_spacing_mm ? p.ridge_shift : 0.0;
   std::vector<WallPoint> slots(cores.size() * rays);

@@ -32,6 +32,15 @@ struct WallPointParams {
   // half-maximum of the ray's own lumen-to-wall rise, searched up to edge_window mean spacings
   // past the crossing (see cast_ray in wall_points.cpp). 0 = the paper's threshold crossing.
   double edge_window = 2.0;
+  // Ours, beyond the paper (issue 17): on a grid whose largest spacing exceeds ray_fine_anisotropy
+  // x its smallest (thick slices: 0.7 x 0.7 x 5 mm is 7.1), ray_step and edge_window are in units
+  // of the smallest spacing instead of the mean, so a ray samples the fine in-plane structure at
+  // the same density as on a thin-slice scan. In mean spacings (2.1 mm at 5 mm) the 1.1 mm step
+  // and the 4.3 mm window skipped over the in-plane walls of the oblique left main bronchus of
+  // LIDC-IDRI-0001 averaged to 5 mm, whose lumen then filled with wall points and was lost.
+  // Every thin-slice scan here is below 4 (LIDC-IDRI-0001 at 2.5 mm: 3.6). 0 = always the mean
+  // spacing (the paper).
+  double ray_fine_anisotropy = 4.0;
   // Ours, beyond the paper: where the ray's rise is a ridge (the intensity falls clearly after
   // its first maximum: a thin wall with lung beyond), move the half-maximum point this share of
   // the way to the ridge's crest, since blur puts the half maximum of a wall thinner than the
