@@ -342,39 +342,6 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   CHECK(signed_volume(leak.mesh, g.spacing) > 2 * union_volume(wide, 3.5));
 }
 
-TEST_CASE("on a thick-slice grid the cavity rule uses thick_cavity_ratio") {
-  // The narrow-channel chambers above, the same points in mm, given on a 1 x 1 x 5 mm grid
-  // (anisotropy 5 > thick_anisotropy 4): the circumradii are physical, so with the ratio of thin
-  // slices (thick_cavity_ratio = cavity_ratio) the second sphere is a cavity again, with
-  // thick_cavity_ratio 0 the rule is off there and both spheres are carved, and with
-  // thick_anisotropy above 5 the grid counts as thin and cavity_ratio applies.
-  VolumeGeometry g = unit_geometry();
-  g.spacing[2] = 5.0;
-  const Chambers narrow(1.0);
-  std::vector<float> xyz = narrow.xyz;
-  for (size_t i = 2; i < xyz.size(); i += 3) xyz[i] /= 5.0f;
-  const std::vector<float> seed = {20.f, 30.f, 6.f};
-  const double ball = 4.0 / 3.0 * kPi * narrow.ra * narrow.ra * narrow.ra;
-  CarveParams same;
-  same.thick_cavity_ratio = same.cavity_ratio;
-  Result thin_rule = carve(xyz, seed, g, same);
-  REQUIRE_MESSAGE(thin_rule.status.ok(), thin_rule.status.detail);
-  CHECK(thin_rule.stats.cavities >= 1);
-  CHECK(signed_volume(thin_rule.mesh, g.spacing) == doctest::Approx(ball).epsilon(0.02));
-  CarveParams off;
-  off.thick_cavity_ratio = 0;
-  Result both = carve(xyz, seed, g, off);
-  REQUIRE(both.status.ok());
-  CHECK(both.stats.cavities == 0);
-  CHECK(signed_volume(both.mesh, g.spacing) > 1.2 * ball);
-  off.thick_anisotropy = 5.5;  // 5 is no longer thick: cavity_ratio (3.5) again
-  Result thin_again = carve(xyz, seed, g, off);
-  REQUIRE(thin_again.status.ok());
-  CHECK(thin_again.stats.cavities == thin_rule.stats.cavities);
-  CHECK(signed_volume(thin_again.mesh, g.spacing) ==
-        doctest::Approx(signed_volume(thin_rule.mesh, g.spacing)));
-}
-
 TEST_CASE("a closed tube is carved with its cylinder volume, anisotropic spacing included") {
   // Cylinder of radius 5 mm, length 30 mm along k, with flat caps; spacing 0.8 x 0.8 x 1.5 mm.
   VolumeGeometry g = unit_geometry();

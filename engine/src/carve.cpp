@@ -86,8 +86,7 @@ class Carver {
         count_(count),
         tets_(tets),
         tet_count_(tets.tet_count()),
-        max_spacing_(detail::max_spacing(geometry)),
-        min_spacing_(detail::min_spacing(geometry)) {
+        max_spacing_(detail::max_spacing(geometry)) {
     for (int a = 0; a < 3; ++a) scale_[a] = geometry.spacing[a];
   }
 
@@ -396,10 +395,7 @@ class Carver {
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
-    const double cavity_ratio =
-        params.thick_anisotropy > 0 && max_spacing_ > params.thick_anisotropy * min_spacing_
-            ? params.thick_cavity_ratio
-            : params.cavity_ratio;
+    const double cavity_ratio = params.cavity_ratio;
     const bool cavity_rule = cavity_ratio > 0;  // false for NaN too
     std::vector<double> widest(cavity_rule ? tet_count_ + 1 : 0, 0.0);
     for (size_t fi = 0; fi < faces.size(); ++fi) {
@@ -522,7 +518,6 @@ class Carver {
   size_t tet_count_;
   double scale_[3];
   double max_spacing_;        // detail::max_spacing of the geometry
-  double min_spacing_;        // detail::min_spacing of the geometry
   uint64_t total_ = 1;        // progress units of the whole carving
   std::vector<uint8_t> cls_;  // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;

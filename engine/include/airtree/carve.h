@@ -34,14 +34,6 @@ struct CarveParams {
   // LIDC-IDRI-0001, the parenchyma pockets 4.1 to 9.0 (phantom) and 6.9, 8.5 (the two blobs
   // beside LIDC-IDRI-0001's left main bronchus). 0 = off (the paper).
   double cavity_ratio = 3.5;
-  // Ours, beyond the paper (issue 17): on a thick-slice grid, whose largest spacing exceeds
-  // thick_anisotropy x its smallest (0.7 x 0.7 x 5 mm: 7.1; every thin-slice scan here is below
-  // 4), the cavity rule uses thick_cavity_ratio instead. There the openings between a bronchus
-  // and its parent are cut by the slabs: the left main bronchus of LIDC-IDRI-0001 averaged to
-  // 7.5 mm met the trachea's set at a ratio of 4.1 and was walled off as a cavity at 3.5. 0 = the
-  // rule off on such grids (the paper).
-  double thick_cavity_ratio = 4.5;
-  double thick_anisotropy = 4.0;
   // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
   // output is a manifold (manifold.h). false = the carving's surface as it is.
   bool manifold = true;
