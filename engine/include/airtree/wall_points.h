@@ -13,7 +13,7 @@ namespace airtree {
 
 struct WallPointParams {
   int rays = 200;         // R random unit directions per core point (uniform in physical space)
-  double ray_step = 0.5;  // marching step, in units of the mean voxel spacing
+  double ray_step = 0.5;  // marching step, in mean spacings (see ray_fine_anisotropy)
   double ray_tolerance = 1e-3;  // bisection stops below this length (mean-spacing units)
   // Ours, beyond the paper: how the R directions of one core point are drawn. 0 = independent
   // uniform random directions (the paper). 1 = stratified: the R points of the spherical
@@ -30,7 +30,8 @@ struct WallPointParams {
   int space_skipping = 0;
   // Ours, beyond the paper: after the threshold crossing, move the wall point out to the
   // half-maximum of the ray's own lumen-to-wall rise, searched up to edge_window mean spacings
-  // past the crossing (see cast_ray in wall_points.cpp). 0 = the paper's threshold crossing.
+  // past the crossing (see cast_ray in wall_points.cpp; the unit as for ray_step). 0 = the
+  // paper's threshold crossing.
   double edge_window = 2.0;
   // Ours, beyond the paper (issue 17): on a grid whose largest spacing exceeds ray_fine_anisotropy
   // x its smallest (thick slices: 0.7 x 0.7 x 5 mm is 7.1), ray_step and edge_window are in units
