@@ -81,6 +81,11 @@ const Row kRows[] = {
                   "spacings", nullptr, "bisection tolerance of a ray's threshold crossing", double),
     AIRTREE_PARAM("edge_window", wall.edge_window, "wall_points", kReal, 0, 100, false, "spacings",
                   "0", "window past the crossing searched for the half-maximum edge", double),
+    AIRTREE_PARAM("ray_fine_anisotropy", wall.ray_fine_anisotropy, "wall_points", kReal, 0, 1e3,
+                  false, "", "0",
+                  "above this largest/smallest spacing ratio, ray_step and edge_window are in "
+                  "smallest spacings (thick slices)",
+                  double),
     AIRTREE_PARAM(
         "ridge_shift", wall.ridge_shift, "wall_points", kReal, 0, 1, false, "", "0",
         "share of the way from the half maximum to a thin wall's crest (thin-slice scans)", double),

@@ -13,7 +13,7 @@ namespace airtree {
 
 struct WallPointParams {
   int rays = 200;         // R random unit directions per core point (uniform in physical space)
-  double ray_step = 0.5;  // marching step, in units of the mean voxel spacing
+  double ray_step = 0.5;  // marching step, in mean spacings (see ray_fine_anisotropy)
   double ray_tolerance = 1e-3;  // bisection stops below this length (mean-spacing units)
   // Ours, beyond the paper: how the R directions of one core point are drawn. 0 = independent
   // uniform random directions (the paper). 1 = stratified: the R points of the spherical
@@ -30,8 +30,18 @@ struct WallPointParams {
   int space_skipping = 0;
   // Ours, beyond the paper: after the threshold crossing, move the wall point out to the
   // half-maximum of the ray's own lumen-to-wall rise, searched up to edge_window mean spacings
-  // past the crossing (see cast_ray in wall_points.cpp). 0 = the paper's threshold crossing.
+  // past the crossing (see cast_ray in wall_points.cpp; the unit as for ray_step). 0 = the
+  // paper's threshold crossing.
   double edge_window = 2.0;
+  // Ours, beyond the paper (issue 17): on a grid whose largest spacing exceeds ray_fine_anisotropy
+  // x its smallest (thick slices: 0.7 x 0.7 x 5 mm is 7.1), ray_step and edge_window are in units
+  // of the smallest spacing instead of the mean, so a ray samples the fine in-plane structure at
+  // the same density as on a thin-slice scan. In mean spacings (2.1 mm at 5 mm) the 1.1 mm step
+  // and the 4.3 mm window skipped over the in-plane walls of the oblique left main bronchus of
+  // LIDC-IDRI-0001 averaged to 5 mm, whose lumen then filled with wall points and was lost.
+  // Every thin-slice scan here is below 4 (LIDC-IDRI-0001 at 2.5 mm: 3.6). 0 = always the mean
+  // spacing (the paper).
+  double ray_fine_anisotropy = 4.0;
   // Ours, beyond the paper: where the ray's rise is a ridge (the intensity falls clearly after
   // its first maximum: a thin wall with lung beyond), move the half-maximum point this share of
   // the way to the ridge's crest, since blur puts the half maximum of a wall thinner than the
