@@ -131,6 +131,25 @@ TEST_CASE("a closed pocket far from every edge of the field is refused") {
   CHECK(small.reason.find("encloses") != std::string::npos);
 }
 
+TEST_CASE("a pocket 8 mm from the field's nearest face is refused: 5 mm and one slice at most") {
+  // The ball of the test above, moved down so that it comes 8 mm from the bottom face (k = 0):
+  // 1 mm slices allow 5 + 1 mm. The former 15 mm let such a pocket pass (a 5 mm LIDC result of
+  // 17.5 mL without the trachea, 11.7 mm from the edge, passed it).
+  const auto v = make_volume([](int i, int j, int k) {
+    return (i - 30) * (i - 30) + (j - 30) * (j - 30) + (k - 17.5) * (k - 17.5) < 100;
+  });
+  const double c0[3] = {30, 30, 17.5};
+  const TriMesh ball = airtree_test::sphere_mesh(c0, 9.5, 16, 24);
+  const SelfCheck c = run_check(v, ball);
+  CHECK(c.edge_gap_mm == doctest::Approx(8.0).epsilon(0.02));  // 17.5 - 9.5
+  CHECK_FALSE(c.passed);
+  CAPTURE(c.reason);
+  CHECK(c.reason.find("at most 6.0 mm") != std::string::npos);
+  SelfCheckParams p;
+  p.max_edge_gap_mm = 7.5;  // 7.5 + 1 mm: the same pocket passes
+  CHECK(run_check(v, ball, p).passed);
+}
+
 TEST_CASE("a compact blob is refused by its surface-to-volume ratio, and thick slices are named") {
   const auto v = make_volume([](int, int, int) { return true; });  // all air
   const float lo[3] = {0, 0, 0}, hi[3] = {59, 59, 59};

@@ -177,10 +177,12 @@ const Row kRows[] = {
                   nullptr, "least share of air inside the surface (0: rule off)", double),
     AIRTREE_PARAM("check_max_bright_share", check.max_bright_share, "check", kReal, 0, 1, false, "",
                   nullptr, "largest share of tissue inside the surface (0: rule off)", double),
-    AIRTREE_PARAM("check_max_edge_gap_mm", check.max_edge_gap_mm, "check", kReal, 0, 1e6, false,
-                  "mm", nullptr,
-                  "the surface must come this close to an edge of the field of view (0: rule off)",
-                  double),
+    AIRTREE_PARAM(
+        "check_max_edge_gap_mm", check.max_edge_gap_mm, "check", kReal, 0, 1e6, false, "mm",
+        nullptr,
+        "the surface must come this close to an edge of the field of view, plus one slice "
+        "(the largest spacing; 0: rule off)",
+        double),
     AIRTREE_PARAM("check_min_volume_ml", check.min_volume_ml, "check", kReal, 0, 1e6, false, "mL",
                   nullptr, "least enclosed volume (0: rule off)", double),
     AIRTREE_PARAM("check_max_volume_ml", check.max_volume_ml, "check", kReal, 0, 1e6, false, "mL",

@@ -42,9 +42,11 @@ std::string failed_rule(const SelfCheck& c, const SelfCheckParams& p) {
     return "only " + percent(c.lumen_share) + " of the reconstruction is darker than " +
            number(p.lumen_hu, "%.0f") + " HU (at least " + percent(p.min_lumen_share) +
            "): it is lung parenchyma, not airway lumen";
-  if (p.max_edge_gap_mm > 0 && c.edge_gap_mm > p.max_edge_gap_mm)
+  // One slice more than max_edge_gap_mm: a thick-slice tree may end one slab short of the face.
+  if (p.max_edge_gap_mm > 0 && c.edge_gap_mm > p.max_edge_gap_mm + c.slice_spacing_mm)
     return "the reconstruction stays " + number(c.edge_gap_mm) +
-           " mm from every edge of the field of view (at most " + number(p.max_edge_gap_mm) +
+           " mm from every edge of the field of view (at most " +
+           number(p.max_edge_gap_mm + c.slice_spacing_mm) +
            " mm): a closed pocket, not a tree entering the scan";
   if (p.min_volume_ml > 0 && c.volume_ml < p.min_volume_ml)
     return "the reconstruction encloses " + number(c.volume_ml, "%.2f") + " mL (at least " +

@@ -33,12 +33,13 @@ struct SelfCheckParams {
   float bright_hu = -300.0f;  // "tissue": airway wall, vessels, mediastinum
   float lumen_hu = -900.0f;   // "lumen": darker than inflated parenchyma (about -850 HU)
   // The rules (0 turns a rule off). Thresholds and their measurements: README, "Self-check".
-  double min_dark_share = 0.6;          // share of enclosed voxels darker than dark_hu
-  double min_lumen_share = 0.35;        // share of enclosed voxels darker than lumen_hu
-  double max_bright_share = 0.10;       // share of enclosed voxels brighter than bright_hu
-  double max_edge_gap_mm = 15.0;        // the surface must come this close to a face of the field
-  double min_volume_ml = 1.0;           // plausible adult airway lumen, from a trachea stub ...
-  double max_volume_ml = 150.0;         // ... to the whole conducting tree (anatomic dead space)
+  double min_dark_share = 0.6;     // share of enclosed voxels darker than dark_hu
+  double min_lumen_share = 0.35;   // share of enclosed voxels darker than lumen_hu
+  double max_bright_share = 0.10;  // share of enclosed voxels brighter than bright_hu
+  double max_edge_gap_mm = 5.0;    // the surface must come this close to a face of the field, plus
+                                   // one slice (the largest spacing)
+  double min_volume_ml = 1.0;      // plausible adult airway lumen, from a trachea stub ...
+  double max_volume_ml = 150.0;    // ... to the whole conducting tree (anatomic dead space)
   double min_surface_to_volume = 0.10;  // 1/mm: area / volume; a tube of radius 20 mm has 0.1
 };
 
