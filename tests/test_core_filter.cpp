@@ -193,6 +193,69 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_t[i]));
 }
 
+// The size-band quota (CoreFilterParams::band_share), by an independent greedy: bands by log2.
+static std::vector<CorePoint> brute_quota(const std::vector<CorePoint>& in, size_t k,
+                                          double share) {
+  std::vector<CorePoint> sorted = in;
+  std::sort(sorted.begin(), sorted.end(),
+            [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
+  const double quota = std::ceil(share * double(k));
+  std::vector<double> used(64, 0);
+  std::vector<CorePoint> out;
+  for (const CorePoint& c : sorted) {
+    if (out.size() == k) break;
+    const int band = c.size <= 1 ? 0 : int(std::floor(std::log2(double(c.size))));
+    if (used[size_t(band)] >= quota) continue;
+    used[size_t(band)] += 1;
+    out.push_back(c);
+  }
+  return out;
+}
+
+TEST_CASE("band_share: no component-size band takes more than its share of K") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  Tube t = make_tube(3, 600, g);
+  // Sizes skewed to one pixel (like the lung's noise minima), a few large; distinct uncertainties.
+  Rng rng(5, 0);
+  for (CorePoint& c : t.points) {
+    const double u = rng.uniform();
+    c.size = u < 0.6   ? 1
+             : u < 0.8 ? 2 + uint32_t(rng.uniform() * 2)
+                       : 4 + uint32_t(rng.uniform() * 400);
+  }
+  CoreFilterParams p;
+  p.selected_count = 300;
+  p.directions = 40;
+  p.streak_refine = 0;
+  const Execution ex = airtree_test::exec_with(0, 77);
+  for (double share : {0.0, 0.1, 0.25, 0.5, 1.0}) {
+    CAPTURE(share);
+    p.band_share = share;
+    std::vector<uint32_t> order;
+    REQUIRE(select_core_points(t.points, g, p, &order).ok());
+    const std::vector<CorePoint> want =
+        brute_quota(t.points, size_t(p.selected_count), share == 0 ? 1.0 : share);
+    REQUIRE(order.size() == want.size());
+    for (size_t i = 0; i < order.size(); ++i) CHECK(same(t.points[order[i]], want[i]));
+    // The filter runs the paper's procedure on exactly that selection.
+    std::vector<CorePoint> out;
+    REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
+    CoreFilterParams q = p;
+    q.selected_count = int64_t(want.size());
+    const std::vector<CorePoint> want_f = brute_filter(77, want, g, q);
+    REQUIRE(out.size() == want_f.size());
+    for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_f[i]));
+  }
+  // A small share with few bands selects fewer than K (every band full).
+  p.band_share = 0.1;
+  std::vector<uint32_t> order;
+  REQUIRE(select_core_points(t.points, g, p, &order).ok());
+  CHECK(order.size() < size_t(p.selected_count));
+  p.band_share = 1.5;
+  CHECK(select_core_points(t.points, g, p, &order).code == StatusCode::kInvalidArgument);
+}
+
 TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices slices") {
   // One core point per 5 mm slice along a trachea-like line, as thick axial slices give it, and
   // scattered outliers: with 10 mean spacings (21 mm) a segment holds at most 5 of the line's

@@ -88,6 +88,41 @@ struct ByUncertainty {
   }
 };
 
+// Size band of a component (CoreFilterParams::band_share): floor(log2(size)), 0 for size <= 1.
+int size_band(uint32_t size) noexcept {
+  int b = 0;
+  while (b < 31 && (uint32_t(2) << b) <= size) ++b;
+  return b;
+}
+
+// The first k of `in` by ByUncertainty; with 0 < share < 1 a band already holding
+// ceil(share x k) selected points is skipped (fewer than k when the bands run out).
+void select_order(const std::vector<CorePoint>& in, size_t k, double share,
+                  std::vector<uint32_t>* order) {
+  order->resize(in.size());
+  std::iota(order->begin(), order->end(), 0u);
+  if (share > 0 && share < 1 && k < in.size()) {
+    std::sort(order->begin(), order->end(), ByUncertainty{&in});
+    const size_t quota = size_t(std::ceil(share * double(k)));
+    size_t used[32] = {};
+    size_t n = 0;
+    for (size_t s = 0; s < order->size() && n < k; ++s) {
+      const uint32_t i = (*order)[s];
+      size_t& u = used[size_band(in[i].size)];
+      if (u >= quota) continue;
+      ++u;
+      (*order)[n++] = i;
+    }
+    order->resize(n);
+  } else if (k < order->size()) {
+    std::partial_sort(order->begin(), order->begin() + std::ptrdiff_t(k), order->end(),
+                      ByUncertainty{&in});
+    order->resize(k);
+  } else {
+    std::sort(order->begin(), order->end(), ByUncertainty{&in});
+  }
+}
+
 Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                 const CoreFilterParams& p) {
   for (int a = 0; a < 3; ++a)
@@ -107,6 +142,8 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   AIRTREE_FAIL_IF(!(std::isfinite(p.streak_slices) && p.streak_slices >= 0),
                   StatusCode::kInvalidArgument,
                   "core filter: streak_slices = " + std::to_string(p.streak_slices));
+  AIRTREE_FAIL_IF(!(p.band_share >= 0 && p.band_share <= 1), StatusCode::kInvalidArgument,
+                  "core filter: band_share = " + std::to_string(p.band_share));
   AIRTREE_FAIL_IF(p.continue_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: continue_min_count = " + std::to_string(p.continue_min_count));
   AIRTREE_FAIL_IF(
@@ -129,17 +166,11 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   out->clear();
   const int64_t k_want =
       p.selected_count > 0 ? p.selected_count : default_selected_count(g.voxel_count());
-  const size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
+  size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
 
-  std::vector<uint32_t> order(in.size());
-  std::iota(order.begin(), order.end(), 0u);
-  if (k < order.size()) {
-    std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(k), order.end(),
-                      ByUncertainty{&in});
-    order.resize(k);
-  } else {
-    std::sort(order.begin(), order.end(), ByUncertainty{&in});
-  }
+  std::vector<uint32_t> order;
+  select_order(in, k, p.band_share, &order);
+  k = order.size();
   // C in physical ijk; position s of C is the point's rank, which also seeds its generator.
   std::vector<float> xyz(3 * k);
   for (size_t s = 0; s < k; ++s) {
@@ -276,6 +307,25 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
 }
 
 }  // namespace
+
+Status select_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
+                          const CoreFilterParams& params, std::vector<uint32_t>* order) {
+  if (order == nullptr)
+    return Status::Error(StatusCode::kInvalidArgument, "core filter: order is null");
+  try {
+    order->clear();
+    AIRTREE_TRY(validate(in, geometry, params));
+    const int64_t k_want = params.selected_count > 0
+                               ? params.selected_count
+                               : default_selected_count(geometry.voxel_count());
+    select_order(in, size_t(std::min<int64_t>(k_want, int64_t(in.size()))), params.band_share,
+                 order);
+    return Status::Ok();
+  } catch (const std::bad_alloc&) {
+    order->clear();
+    return Status::Error(StatusCode::kLimitExceeded, "core filter: out of memory");
+  }
+}
 
 Status filter_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
                           const CoreFilterParams& params, const Execution& exec,

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "airtree/core_filter.h"
 #include "airtree/parameters.h"
 #include "airtree/pipeline.h"
 #include "airtree/rasterize.h"
@@ -106,15 +107,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "airtree-diagnose: reconstruct: %s\n", s.detail.c_str());
     return 1;
   }
-  // The filter's input: the K lowest-uncertainty core points (its own order, uncertainty first).
-  const int64_t k = rp.filter.selected_count > 0 ? rp.filter.selected_count
-                                                 : default_selected_count(g.voxel_count());
+  // The filter's input: its selection C (the K lowest-uncertainty, with the size-band quota).
+  std::vector<uint32_t> order;
+  s = select_core_points(r.core_points, g, rp.filter, &order);
+  if (!s.ok()) {
+    std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
+    return 1;
+  }
   std::vector<CorePoint> selected;
-  for (const CorePoint& c : r.core_points) selected.push_back(c);
-  std::stable_sort(selected.begin(), selected.end(), [](const CorePoint& a, const CorePoint& b) {
-    return a.uncertainty < b.uncertainty;
-  });
-  if (int64_t(selected.size()) > k) selected.resize(size_t(k));
+  for (uint32_t i : order) selected.push_back(r.core_points[i]);
   std::vector<uint8_t> mask;
   s = rasterize_mesh(r.mesh, g, &mask);
   if (!s.ok()) {
