@@ -201,14 +201,20 @@ static std::vector<CorePoint> brute_quota(const std::vector<CorePoint>& in, size
             [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
   const double quota = std::ceil(share * double(k));
   std::vector<double> used(64, 0);
-  std::vector<CorePoint> out;
-  for (const CorePoint& c : sorted) {
-    if (out.size() == k) break;
-    const int band = c.size <= 1 ? 0 : int(std::floor(std::log2(double(c.size))));
+  std::vector<uint8_t> taken(sorted.size(), 0);
+  size_t n = 0;
+  for (size_t i = 0; i < sorted.size() && n < k; ++i) {
+    const uint32_t size = sorted[i].size;
+    const int band = size <= 1 ? 0 : int(std::floor(std::log2(double(size))));
     if (used[size_t(band)] >= quota) continue;
     used[size_t(band)] += 1;
-    out.push_back(c);
+    taken[i] = 1, ++n;
   }
+  for (size_t i = 0; i < sorted.size() && n < k; ++i)
+    if (!taken[i]) taken[i] = 1, ++n;  // every band full: the rest by uncertainty
+  std::vector<CorePoint> out;
+  for (size_t i = 0; i < sorted.size(); ++i)
+    if (taken[i]) out.push_back(sorted[i]);
   return out;
 }
 
@@ -247,11 +253,22 @@ TEST_CASE("band_share: no component-size band takes more than its share of K") {
     REQUIRE(out.size() == want_f.size());
     for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_f[i]));
   }
-  // A small share with few bands selects fewer than K (every band full).
-  p.band_share = 0.1;
+  // The one-pixel band holds 60 % of the points, so the quota changed the selection.
+  std::vector<uint32_t> lowest, banded;
+  p.band_share = 0;
+  REQUIRE(select_core_points(t.points, g, p, &lowest).ok());
+  p.band_share = 0.25;
+  REQUIRE(select_core_points(t.points, g, p, &banded).ok());
+  size_t ones = 0;
+  for (uint32_t i : banded) ones += t.points[i].size == 1;
+  CHECK(ones == 75);  // ceil(0.25 x 300)
+  CHECK(lowest != banded);
+  // Coarse scans (largest spacing above band_max_spacing_mm) keep the K lowest.
+  VolumeGeometry coarse = g;
+  coarse.spacing[2] = 2.5;
+  CHECK(band_share(coarse, p) == 0);
+  CHECK(band_share(g, p) == 0.25);
   std::vector<uint32_t> order;
-  REQUIRE(select_core_points(t.points, g, p, &order).ok());
-  CHECK(order.size() < size_t(p.selected_count));
   p.band_share = 1.5;
   CHECK(select_core_points(t.points, g, p, &order).code == StatusCode::kInvalidArgument);
 }

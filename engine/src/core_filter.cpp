@@ -96,7 +96,8 @@ int size_band(uint32_t size) noexcept {
 }
 
 // The first k of `in` by ByUncertainty; with 0 < share < 1 a band already holding
-// ceil(share x k) selected points is skipped (fewer than k when the bands run out).
+// ceil(share x k) selected points is skipped, and when every band is full the skipped ones fill
+// k in uncertainty order. The result is in ByUncertainty order.
 void select_order(const std::vector<CorePoint>& in, size_t k, double share,
                   std::vector<uint32_t>* order) {
   order->resize(in.size());
@@ -105,15 +106,22 @@ void select_order(const std::vector<CorePoint>& in, size_t k, double share,
     std::sort(order->begin(), order->end(), ByUncertainty{&in});
     const size_t quota = size_t(std::ceil(share * double(k)));
     size_t used[32] = {};
-    size_t n = 0;
-    for (size_t s = 0; s < order->size() && n < k; ++s) {
+    std::vector<uint32_t> chosen, skipped;
+    chosen.reserve(k);
+    for (size_t s = 0; s < order->size() && chosen.size() < k; ++s) {
       const uint32_t i = (*order)[s];
       size_t& u = used[size_band(in[i].size)];
-      if (u >= quota) continue;
+      if (u >= quota) {
+        if (skipped.size() < k) skipped.push_back(i);
+        continue;
+      }
       ++u;
-      (*order)[n++] = i;
+      chosen.push_back(i);
     }
-    order->resize(n);
+    // Every band full before K: the skipped points fill K in uncertainty order.
+    for (size_t s = 0; s < skipped.size() && chosen.size() < k; ++s) chosen.push_back(skipped[s]);
+    std::sort(chosen.begin(), chosen.end(), ByUncertainty{&in});
+    order->swap(chosen);
   } else if (k < order->size()) {
     std::partial_sort(order->begin(), order->begin() + std::ptrdiff_t(k), order->end(),
                       ByUncertainty{&in});
@@ -122,6 +130,15 @@ void select_order(const std::vector<CorePoint>& in, size_t k, double share,
     std::sort(order->begin(), order->end(), ByUncertainty{&in});
   }
 }
+
+}  // namespace
+
+double band_share(const VolumeGeometry& g, const CoreFilterParams& p) noexcept {
+  const bool thin = std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) <= p.band_max_spacing_mm;
+  return thin && p.band_share > 0 && p.band_share < 1 ? p.band_share : 0.0;
+}
+
+namespace {
 
 Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                 const CoreFilterParams& p) {
@@ -144,6 +161,8 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                   "core filter: streak_slices = " + std::to_string(p.streak_slices));
   AIRTREE_FAIL_IF(!(p.band_share >= 0 && p.band_share <= 1), StatusCode::kInvalidArgument,
                   "core filter: band_share = " + std::to_string(p.band_share));
+  AIRTREE_FAIL_IF(!(p.band_max_spacing_mm >= 0), StatusCode::kInvalidArgument,
+                  "core filter: band_max_spacing_mm = " + std::to_string(p.band_max_spacing_mm));
   AIRTREE_FAIL_IF(p.continue_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: continue_min_count = " + std::to_string(p.continue_min_count));
   AIRTREE_FAIL_IF(
@@ -169,7 +188,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   size_t k = size_t(std::min<int64_t>(k_want, int64_t(in.size())));
 
   std::vector<uint32_t> order;
-  select_order(in, k, p.band_share, &order);
+  select_order(in, k, band_share(g, p), &order);
   k = order.size();
   // C in physical ijk; position s of C is the point's rank, which also seeds its generator.
   std::vector<float> xyz(3 * k);
@@ -318,8 +337,8 @@ Status select_core_points(const std::vector<CorePoint>& in, const VolumeGeometry
     const int64_t k_want = params.selected_count > 0
                                ? params.selected_count
                                : default_selected_count(geometry.voxel_count());
-    select_order(in, size_t(std::min<int64_t>(k_want, int64_t(in.size()))), params.band_share,
-                 order);
+    select_order(in, size_t(std::min<int64_t>(k_want, int64_t(in.size()))),
+                 band_share(geometry, params), order);
     return Status::Ok();
   } catch (const std::bad_alloc&) {
     order->clear();

@@ -72,7 +72,10 @@ const Row kRows[] = {
                   "continue_min_count applies when the largest spacing is at most this", double),
     AIRTREE_PARAM("band_share", filter.band_share, "filter", kReal, 0, 1, false, "", "0",
                   "no component-size band (1, 2-3, 4-7, ... pixels) takes more than this share of "
-                  "the K selected",
+                  "the K selected (thin-slice scans)",
+                  double),
+    AIRTREE_PARAM("band_max_spacing_mm", filter.band_max_spacing_mm, "filter", kReal, 0, 1e3, false,
+                  "mm", nullptr, "band_share applies when the largest spacing is at most this",
                   double),
     AIRTREE_PARAM("rays", wall.rays, "wall_points", kInteger, 1, 1e5, false, "", nullptr,
                   "R rays cast from each filtered core point", int),

@@ -133,7 +133,7 @@ class Pipeline {
           std::min<uint64_t>(cp.memory_budget_bytes, exec_.memory_limit_bytes / 4);
     AIRTREE_TRY(check_limit(exec_, cp.memory_budget_bytes, "core points"));
     // The size-band quota (CoreFilterParams::band_share) may reach past the K lowest.
-    const bool quota = p_.filter.band_share > 0 && p_.filter.band_share < 1;
+    const bool quota = band_share(g_, p_.filter) > 0;
     if (cp.max_points == 0 && !keep(Stage::kCorePoints) && !quota)
       cp.max_points =
           uint64_t(p_.filter.selected_count > 0 ? p_.filter.selected_count
@@ -383,8 +383,7 @@ uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructP
       p.filter.selected_count > 0 ? p.filter.selected_count : default_selected_count(voxels);
   // Core points are bounded by K (at most 2K per thread before each trim), unless all are kept.
   const uint64_t threads = uint64_t(exec.thread_count());
-  const bool all_core =
-      p.keep_intermediates || (p.filter.band_share > 0 && p.filter.band_share < 1);
+  const bool all_core = p.keep_intermediates || band_share(g, p.filter) > 0;
   const uint64_t core = all_core ? voxels / kCoreFractionOfVoxels * kCoreBytes
                                  : (2 * threads + 1) * uint64_t(k) * sizeof(CorePoint);
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;

@@ -51,20 +51,27 @@ struct CoreFilterParams {
   // Ours, beyond the paper (issue 10): a scale-aware selection. The K points are still taken by
   // increasing uncertainty, but no size band (floor(log2 of the component size in pixels): 1,
   // 2-3, 4-7, ... pixels) takes more than ceil(band_share x K) of them; a point of a full band is
-  // skipped and the next one taken. On thin-slice scans the smallest band (noise minima of the
+  // skipped and the next one taken (when every band is full, the skipped points fill K in
+  // uncertainty order, so C still holds K points). On thin-slice scans the smallest band (noise minima of the
   // lung, 1 pixel at 1 mm, 2-3 pixels at 0.65 mm once min_component_area_mm2 drops single
   // pixels) held 45-70 % of K. Needs every core point, not only the K lowest (reconstruct() then
   // keeps them all). 0 = off (the paper: the K lowest); 1 = the same.
-  double band_share = 0.0;
+  double band_share = 0.4;
+  // The quota applies only to thin-slice scans, whose largest spacing is at most this (mm).
+  double band_max_spacing_mm = 1.25;
 };
 
 // K used for a volume of voxel_count voxels when selected_count == 0:
 // round(15000 * cbrt(voxel_count / 80e6)), at least 100 (so that small volumes keep a usable C).
 int64_t default_selected_count(uint64_t voxel_count) noexcept;
 
+// The size-band share in effect on this grid: params.band_share on thin-slice scans (largest
+// spacing <= band_max_spacing_mm) when it is in (0, 1), else 0 (the K lowest).
+double band_share(const VolumeGeometry& geometry, const CoreFilterParams& params) noexcept;
+
 // The selection C of filter_core_points: indices into `in` in selection order (increasing
-// uncertainty, then the canonical order), the K lowest, with CoreFilterParams::band_share the
-// per-band quota. *order is replaced. Returns kOk, kInvalidArgument (as filter_core_points),
+// uncertainty, then the canonical order): the K lowest, or with band_share (band_share()) the
+// per-band quota, min(K, in.size()) points either way. *order is replaced. Returns kOk, kInvalidArgument (as filter_core_points),
 // kLimitExceeded (out of memory).
 Status select_core_points(const std::vector<CorePoint>& in, const VolumeGeometry& geometry,
                           const CoreFilterParams& params, std::vector<uint32_t>* order);
