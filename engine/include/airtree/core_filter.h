@@ -56,7 +56,7 @@ struct CoreFilterParams {
   // lung, 1 pixel at 1 mm, 2-3 pixels at 0.65 mm once min_component_area_mm2 drops single
   // pixels) held 45-70 % of K. Needs every core point, not only the K lowest (reconstruct() then
   // keeps them all). 0 = off (the paper: the K lowest); 1 = the same.
-  double band_share = 0.4;
+  double band_share = 0.0;
   // The quota applies only to thin-slice scans, whose largest spacing is at most this (mm).
   double band_max_spacing_mm = 1.25;
 };
