@@ -193,6 +193,86 @@ TEST_CASE("the filter marks the same points as a brute-force implementation") {
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_t[i]));
 }
 
+// The size-band quota (CoreFilterParams::band_share), by an independent greedy: bands by log2.
+static std::vector<CorePoint> brute_quota(const std::vector<CorePoint>& in, size_t k,
+                                          double share) {
+  std::vector<CorePoint> sorted = in;
+  std::sort(sorted.begin(), sorted.end(),
+            [](const CorePoint& a, const CorePoint& b) { return a.uncertainty < b.uncertainty; });
+  const double quota = std::ceil(share * double(k));
+  std::vector<double> used(64, 0);
+  std::vector<uint8_t> taken(sorted.size(), 0);
+  size_t n = 0;
+  for (size_t i = 0; i < sorted.size() && n < k; ++i) {
+    const uint32_t size = sorted[i].size;
+    const int band = size <= 1 ? 0 : int(std::floor(std::log2(double(size))));
+    if (used[size_t(band)] >= quota) continue;
+    used[size_t(band)] += 1;
+    taken[i] = 1, ++n;
+  }
+  for (size_t i = 0; i < sorted.size() && n < k; ++i)
+    if (!taken[i]) taken[i] = 1, ++n;  // every band full: the rest by uncertainty
+  std::vector<CorePoint> out;
+  for (size_t i = 0; i < sorted.size(); ++i)
+    if (taken[i]) out.push_back(sorted[i]);
+  return out;
+}
+
+TEST_CASE("band_share: no component-size band takes more than its share of K") {
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  Tube t = make_tube(3, 600, g);
+  // Sizes skewed to one pixel (like the lung's noise minima), a few large; distinct uncertainties.
+  Rng rng(5, 0);
+  for (CorePoint& c : t.points) {
+    const double u = rng.uniform();
+    c.size = u < 0.6   ? 1
+             : u < 0.8 ? 2 + uint32_t(rng.uniform() * 2)
+                       : 4 + uint32_t(rng.uniform() * 400);
+  }
+  CoreFilterParams p;
+  p.selected_count = 300;
+  p.directions = 40;
+  p.streak_refine = 0;
+  const Execution ex = airtree_test::exec_with(0, 77);
+  for (double share : {0.0, 0.1, 0.25, 0.5, 1.0}) {
+    CAPTURE(share);
+    p.band_share = share;
+    std::vector<uint32_t> order;
+    REQUIRE(select_core_points(t.points, g, p, &order).ok());
+    const std::vector<CorePoint> want =
+        brute_quota(t.points, size_t(p.selected_count), share == 0 ? 1.0 : share);
+    REQUIRE(order.size() == want.size());
+    for (size_t i = 0; i < order.size(); ++i) CHECK(same(t.points[order[i]], want[i]));
+    // The filter runs the paper's procedure on exactly that selection.
+    std::vector<CorePoint> out;
+    REQUIRE(filter_core_points(t.points, g, p, ex, &out).ok());
+    CoreFilterParams q = p;
+    q.selected_count = int64_t(want.size());
+    const std::vector<CorePoint> want_f = brute_filter(77, want, g, q);
+    REQUIRE(out.size() == want_f.size());
+    for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want_f[i]));
+  }
+  // The one-pixel band holds 60 % of the points, so the quota changed the selection.
+  std::vector<uint32_t> lowest, banded;
+  p.band_share = 0;
+  REQUIRE(select_core_points(t.points, g, p, &lowest).ok());
+  p.band_share = 0.25;
+  REQUIRE(select_core_points(t.points, g, p, &banded).ok());
+  size_t ones = 0;
+  for (uint32_t i : banded) ones += t.points[i].size == 1;
+  CHECK(ones == 75);  // ceil(0.25 x 300)
+  CHECK(lowest != banded);
+  // Coarse scans (largest spacing above band_max_spacing_mm) keep the K lowest.
+  VolumeGeometry coarse = g;
+  coarse.spacing[2] = 2.5;
+  CHECK(band_share(coarse, p) == 0);
+  CHECK(band_share(g, p) == 0.25);
+  std::vector<uint32_t> order;
+  p.band_share = 1.5;
+  CHECK(select_core_points(t.points, g, p, &order).code == StatusCode::kInvalidArgument);
+}
+
 TEST_CASE("on 5 mm slices a streak along the slice normal needs streak_slices slices") {
   // One core point per 5 mm slice along a trachea-like line, as thick axial slices give it, and
   // scattered outliers: with 10 mean spacings (21 mm) a segment holds at most 5 of the line's
