@@ -134,7 +134,7 @@ void select_order(const std::vector<CorePoint>& in, size_t k, double share,
 }  // namespace
 
 double band_share(const VolumeGeometry& g, const CoreFilterParams& p) noexcept {
-  const bool thin = std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) <= p.band_max_spacing_mm;
+  const bool thin = detail::max_spacing(g) <= p.band_max_spacing_mm;
   return thin && p.band_share > 0 && p.band_share < 1 ? p.band_share : 0.0;
 }
 
