@@ -217,63 +217,56 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   // with the same distance function as KdTree::count_near_segment, hence the same counts.
   const uint64_t seed = derive_stage_seed(exec.seed, 1);
   const float reach = (lambda + eps) * (1.0f + 1e-5f) + 1e-6f;
-  AIRTREE_TRY(detail::parallel_chunks(
-      k, exec.thread_count(), Stage::kFilter, exec.progress, "core filter",
-      [&](size_t b, size_t e) {
-        std::vector<uint32_t> cand;
-        std::vector<float> cxyz;
-        for (size_t s = b; s < e; ++s) {
-          Rng rng(seed, s);
-          const float* q = &xyz[3 * s];
-          cand.clear();
-          tree.radius_search(q, reach * reach, &cand);
-          cxyz.resize(3 * cand.size());
-          for (size_t c = 0; c < cand.size(); ++c)
-            for (int a = 0; a < 3; ++a) cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
-          size_t best = 0;
-          float end[3] = {q[0], q[1], q[2]};
-          for (int t = 0; t < p.directions; ++t) {
-            double d[3];
-            rng.unit_vector(d);
-            const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
-                                  float(q[2] + lambda * d[2])};
-            const detail::SegmentRef seg(q, tip);
-            size_t count = 0;
-            for (size_t c = 0; c < cand.size(); ++c)
-              count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
-            if (count > best) {  // first best direction wins ties
-              best = count;
-              end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
-            }
-          }
-          if (refine) {
-            auto try_dir = [&](const double* d) {
-              const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
-                                    float(q[2] + lambda * d[2])};
-              const detail::SegmentRef seg(q, tip);
-              size_t count = 0;
-              for (size_t c = 0; c < cand.size(); ++c)
-                count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
-              if (count > best) {
-                best = count;
-                end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
-              }
-            };
-            double axis[3];
-            if (principal_axis(q, cxyz, nullptr, 0.0f, axis)) {
-              try_dir(axis);
-              const double back[3] = {-axis[0], -axis[1], -axis[2]};
-              try_dir(back);
-            }
-            for (int round = 0; round < 2 && best > 0; ++round) {
-              const float tip[3] = {end[0], end[1], end[2]};
-              if (principal_axis(q, cxyz, tip, eps2, axis)) try_dir(axis);
-            }
-          }
-          best_count[s] = uint32_t(best);
-          for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
-        }
-      }));
+  // The best streak of C's point s: the direction with the most candidates within epsilon of
+  // its segment, over the random directions (and the principal axes when refining); the first
+  // best direction wins ties.
+  auto best_streak = [&](size_t s, std::vector<uint32_t>& cand, std::vector<float>& cxyz) {
+    Rng rng(seed, s);
+    const float* q = &xyz[3 * s];
+    cand.clear();
+    tree.radius_search(q, reach * reach, &cand);
+    cxyz.resize(3 * cand.size());
+    for (size_t c = 0; c < cand.size(); ++c)
+      for (int a = 0; a < 3; ++a) cxyz[3 * c + a] = xyz[3 * size_t(cand[c]) + a];
+    size_t best = 0;
+    float end[3] = {q[0], q[1], q[2]};
+    auto try_dir = [&](const double* d) {
+      const float tip[3] = {float(q[0] + lambda * d[0]), float(q[1] + lambda * d[1]),
+                            float(q[2] + lambda * d[2])};
+      const detail::SegmentRef seg(q, tip);
+      size_t count = 0;
+      for (size_t c = 0; c < cand.size(); ++c) count += seg.dist2(&cxyz[3 * c]) <= eps2 ? 1 : 0;
+      if (count > best) {
+        best = count;
+        end[0] = tip[0], end[1] = tip[1], end[2] = tip[2];
+      }
+    };
+    for (int t = 0; t < p.directions; ++t) {
+      double d[3];
+      rng.unit_vector(d);
+      try_dir(d);
+    }
+    if (refine) {
+      double axis[3];
+      if (principal_axis(q, cxyz, nullptr, 0.0f, axis)) {
+        try_dir(axis);
+        const double back[3] = {-axis[0], -axis[1], -axis[2]};
+        try_dir(back);
+      }
+      for (int round = 0; round < 2 && best > 0; ++round) {
+        const float tip[3] = {end[0], end[1], end[2]};
+        if (principal_axis(q, cxyz, tip, eps2, axis)) try_dir(axis);
+      }
+    }
+    best_count[s] = uint32_t(best);
+    for (int a = 0; a < 3; ++a) best_end[3 * s + a] = end[a];
+  };
+  AIRTREE_TRY(detail::parallel_chunks(k, exec.thread_count(), Stage::kFilter, exec.progress,
+                                      "core filter", [&](size_t b, size_t e) {
+                                        std::vector<uint32_t> cand;
+                                        std::vector<float> cxyz;
+                                        for (size_t s = b; s < e; ++s) best_streak(s, cand, cxyz);
+                                      }));
 
   // Marking is cheap (one query per accepted point) and done serially, so no shared writes.
   std::vector<uint8_t> marked(k, 0);
