@@ -11,6 +11,7 @@
 #include "airtree/io/volume_file.h"
 #include "airtree/pipeline.h"
 #include "airtree/rasterize.h"
+#include "e2e_util.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -69,18 +70,8 @@ TEST_CASE(
     allowed[v] = lab[v] == kTrachea || is_lung(lab[v]);
     if (lab[v] == kTrachea) k_top = std::max<int64_t>(k_top, int64_t(v / size_t(nx * ny)));
   }
-  auto dilate = [&](int axis, int64_t r) {  // separable box dilation along one axis
-    const int64_t n[3] = {nx, ny, nz};
-    const int64_t stride[3] = {1, nx, nx * ny};
-    std::vector<uint8_t> out(allowed.size(), 0);
-    for (size_t v = 0; v < allowed.size(); ++v) {
-      if (!allowed[v]) continue;
-      const int64_t c = (int64_t(v) / stride[axis]) % n[axis];
-      for (int64_t d = std::max<int64_t>(-r, -c); d <= std::min<int64_t>(r, n[axis] - 1 - c); ++d)
-        out[size_t(int64_t(v) + d * stride[axis])] = 1;
-    }
-    allowed.swap(out);
-  };
+  const int64_t dims[3] = {nx, ny, nz};
+  auto dilate = [&](int axis, int64_t r) { airtree_test::dilate_axis(&allowed, dims, axis, r); };
   dilate(0, 6);
   dilate(1, 6);
   dilate(2, 2);

@@ -60,17 +60,8 @@ LidcFigures lidc_figures(const std::vector<uint8_t>& mask, const VolumeView& lab
         allowed[v] = lab[v] == kTrachea || (lab[v] >= 10 && lab[v] <= 14);
         if (lab[v] == kTrachea) k_top = std::max(k_top, k);
       }
-  auto dilate = [&](int axis, int64_t r) {
-    const int64_t n[3] = {nx, ny, nz}, stride[3] = {1, nx, nx * ny};
-    std::vector<uint8_t> out(allowed.size(), 0);
-    for (size_t v = 0; v < allowed.size(); ++v) {
-      if (!allowed[v]) continue;
-      const int64_t c = (int64_t(v) / stride[axis]) % n[axis];
-      for (int64_t d = std::max<int64_t>(-r, -c); d <= std::min<int64_t>(r, n[axis] - 1 - c); ++d)
-        out[size_t(int64_t(v) + d * stride[axis])] = 1;
-    }
-    allowed.swap(out);
-  };
+  const int64_t dims[3] = {nx, ny, nz};
+  auto dilate = [&](int axis, int64_t r) { airtree_test::dilate_axis(&allowed, dims, axis, r); };
   for (int a = 0; a < 3; ++a)
     dilate(a, std::max<int64_t>(1, std::llround((a < 2 ? 4.2 : 5.0) / g.spacing[a])));
   LidcFigures f;
