@@ -217,6 +217,11 @@ InputIdentity input_identity(const std::string& path, const io::VolumeFile& file
                              const io::ReadOptions& options);
 // Now as ISO 8601 UTC, e.g. "2026-12-16T15:38:02Z".
 std::string utc_timestamp();
+class JsonWriter;
+// The fields "slice_spacing_mm" (the largest spacing, as the self-check uses it) and
+// "slice_thickness_mm" (DICOM Slice Thickness; null when the file states none), shared by the
+// report's input object and `info --json`.
+void slice_fields_json(JsonWriter& w, const io::VolumeFile& file);
 // Reads a mesh file by its extension (.stl, .obj, .vtk, .vtp; PLY otherwise).
 Status read_any_mesh(const std::string& path, TriMesh* mesh);
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).

@@ -84,12 +84,7 @@ int cmd_info(Args& args) {
         .value(stats.infinite_count)
         .end_object();
     w.key("voxels").value(g.voxel_count());
-    w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
-    w.key("slice_thickness_mm");
-    if (file.slice_thickness_mm() > 0)
-      w.value(file.slice_thickness_mm());
-    else
-      w.null();
+    slice_fields_json(w, file);
     if (chosen) {
       w.key("dicom")
           .begin_object()

@@ -230,14 +230,7 @@ void geometry_json(JsonWriter& w, const io::VolumeFile& file, const std::string&
   w.key("spacing").array(g.spacing, 3);
   w.key("origin").array(g.origin, 3);
   w.key("direction").array(g.direction, 9);
-  // Issue 17: the slice spacing (the largest spacing, as the self-check and `info` use it) and
-  // the slice thickness the file states (DICOM Slice Thickness; null when unknown).
-  w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
-  w.key("slice_thickness_mm");
-  if (file.slice_thickness_mm() > 0)
-    w.value(file.slice_thickness_mm());
-  else
-    w.null();
+  slice_fields_json(w, file);  // issue 17: slice spacing and thickness
   w.key("type").value(voxel_type_name(v.type));
   w.key("rescale")
       .begin_object()

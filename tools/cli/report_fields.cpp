@@ -2,13 +2,25 @@
 #include <dirent.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <ctime>
 #include <string>
 
 #include "airtree/io/dicom.h"
 #include "cli.h"
+#include "json_writer.h"
 
 namespace airtree::cli {
+
+void slice_fields_json(JsonWriter& w, const io::VolumeFile& file) {
+  const VolumeGeometry& g = file.view().geometry;
+  w.key("slice_spacing_mm").value(std::max({g.spacing[0], g.spacing[1], g.spacing[2]}));
+  w.key("slice_thickness_mm");
+  if (file.slice_thickness_mm() > 0)
+    w.value(file.slice_thickness_mm());
+  else
+    w.null();
+}
 
 std::string utc_timestamp() {
   const std::time_t now = std::time(nullptr);
