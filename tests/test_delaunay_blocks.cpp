@@ -14,11 +14,15 @@
 #include "airtree/carve.h"
 #include "airtree/delaunay.h"
 
+using airtree::delaunay_memory_floor;
 using airtree::DelaunayParams;
 using airtree::DelaunayStats;
 using airtree::Execution;
+using airtree::kDelaunayBytesPerBlockPoint;
+using airtree::kDelaunayBytesPerPoint;
 using airtree::kNoIndex;
 using airtree::kOmittedTet;
+using airtree::Status;
 using airtree::StatusCode;
 using airtree::Tetrahedralization;
 
@@ -247,22 +251,56 @@ TEST_CASE("on lattice shells every block count and thread count gives the same t
       CHECK(t.tet_n == t1.tet_n);
     }
   }
-  // A memory limit below two blocks runs one block at a time, with the same result.
+  // A memory limit that holds the output and one block (not two) runs one block at a time,
+  // with the same result; two blocks' worth runs two; less than one block fails at once.
   DelaunayParams p;
   p.block_margin_mm = margin;
   p.block_count = 8;
   Execution exec;
   exec.threads = 8;
-  exec.memory_limit_bytes = 1;
-  Tetrahedralization limited;
-  DelaunayStats stats;
-  REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, s, p, exec, &limited, &stats)
-              .ok());
-  CHECK(stats.blocks_in_flight == 1);
-  CHECK(tet_set(limited) == reference);
-  const Tetrahedralization eight = tetrahedralize(xyz, s, margin, 8, 8);
-  CHECK(limited.tet_v == eight.tet_v);
-  CHECK(limited.tet_n == eight.tet_n);
+  DelaunayStats free_stats;
+  const Tetrahedralization eight = tetrahedralize(xyz, s, margin, 8, 8, &free_stats);
+  const size_t n = xyz.size() / 3;
+  const uint64_t block = kDelaunayBytesPerBlockPoint * free_stats.max_block_points;
+  const uint64_t output = kDelaunayBytesPerPoint * n;
+  for (int in_flight : {1, 2}) {
+    CAPTURE(in_flight);
+    exec.memory_limit_bytes = output + uint64_t(in_flight) * block + block / 2;
+    Tetrahedralization limited;
+    DelaunayStats stats;
+    REQUIRE(airtree::delaunay_tetrahedralize(xyz.data(), n, s, p, exec, &limited, &stats).ok());
+    CHECK(stats.blocks_in_flight == size_t(in_flight));
+    CHECK(tet_set(limited) == reference);
+    CHECK(limited.tet_v == eight.tet_v);
+    CHECK(limited.tet_n == eight.tet_n);
+  }
+  exec.memory_limit_bytes = output + block - 1;
+  Tetrahedralization refused;
+  const Status st = airtree::delaunay_tetrahedralize(xyz.data(), n, s, p, exec, &refused, nullptr);
+  CHECK(st.code == StatusCode::kLimitExceeded);
+  CHECK(st.detail.find("over the memory limit") != std::string::npos);
+  CHECK(refused.tet_count() == 0);
+  // The floor the pipeline checks first: the output and one eighth of the points in flight.
+  CHECK(delaunay_memory_floor(n, p) == output + kDelaunayBytesPerBlockPoint * ((n + 7) / 8));
+  CHECK(delaunay_memory_floor(n, p) <= output + block);
+}
+
+TEST_CASE("the one-call path refuses a memory limit below its need, and meets one above") {
+  const std::vector<float> xyz = lattice_shells();
+  const size_t n = xyz.size() / 3;
+  const double s[3] = {1.0, 1.0, 1.0};
+  const DelaunayParams one_call;  // no margin: one Qhull call on the unmoved points
+  const uint64_t need = delaunay_memory_floor(n, one_call);
+  CHECK(need == (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n);
+  Execution exec;
+  exec.memory_limit_bytes = need - 1;
+  Tetrahedralization t;
+  const Status st = airtree::delaunay_tetrahedralize(xyz.data(), n, s, one_call, exec, &t, nullptr);
+  CHECK(st.code == StatusCode::kLimitExceeded);
+  CHECK(st.detail.find("one Qhull call on") != std::string::npos);
+  exec.memory_limit_bytes = need;
+  CHECK(airtree::delaunay_tetrahedralize(xyz.data(), n, s, one_call, exec, &t, nullptr).ok());
+  CHECK(t.tet_count() > 0);
 }
 
 namespace {

@@ -921,15 +921,25 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
     threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
     int fit = threads;
     if (exec.memory_limit_bytes != 0) {
+      const uint64_t held = kDelaunayBytesPerPoint * uint64_t(n);
+      const uint64_t room = exec.memory_limit_bytes > held ? exec.memory_limit_bytes - held : 0;
       const uint64_t per_block = kDelaunayBytesPerBlockPoint * uint64_t(max_points) + 1;
-      fit = int(std::min<uint64_t>(uint64_t(threads), exec.memory_limit_bytes / per_block));
+      fit = int(std::min<uint64_t>(uint64_t(threads), room / per_block));
     }
     // The automatic count splits further while the margins make a block much larger than
     // kDelaunayBlockTarget (space-filling points) or the limit would hold back a thread (or even
     // one block), as long as the blocks stay large against their margins.
     const bool fine = fit >= threads && 4 * max_points <= 5 * kDelaunayBlockTarget;
     if (fine || !automatic || wanted >= 256 || max_points < kDelaunayBlockPoints) {
-      threads = std::max(1, fit);
+      AIRTREE_FAIL_IF(fit < 1, StatusCode::kLimitExceeded,
+                      "delaunay: a block of " + std::to_string(max_points) + " of " +
+                          std::to_string(n) + " points needs about " +
+                          std::to_string((kDelaunayBytesPerBlockPoint * uint64_t(max_points) +
+                                          kDelaunayBytesPerPoint * uint64_t(n)) >>
+                                         20) +
+                          " MB, over the memory limit of " +
+                          std::to_string(exec.memory_limit_bytes >> 20) + " MB");
+      threads = fit;
       break;
     }
   }
@@ -1135,6 +1145,12 @@ int auto_block_count(size_t points, int threads) {
              std::max<size_t>(1, std::min<size_t>(4096 / t, (points + per_round - 1) / per_round)));
 }
 
+// True when run() takes the block path for `count` distinct points.
+bool block_path(size_t count, const DelaunayParams& params) {
+  return params.block_margin_mm > 0 &&
+         (params.block_count > 0 || count >= 2 * kDelaunayBlockPoints);
+}
+
 Status run(const float* xyz, size_t count, const double scale[3], const DelaunayParams& params,
            const Execution& exec, Tetrahedralization* out, DelaunayStats* stats) {
   AIRTREE_FAIL_IF(out == nullptr, StatusCode::kInvalidArgument, "delaunay: null output");
@@ -1154,7 +1170,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
                                             : auto_block_count(pr.count(), exec.thread_count());
   // The block path depends on the point count only (never on the threads): from
   // 2 * kDelaunayBlockPoints distinct points on, whatever the block count.
-  if (margin > 0 && (params.block_count > 0 || pr.count() >= 2 * kDelaunayBlockPoints)) {
+  if (block_path(pr.count(), params)) {
     bool fall_back = false;
     AIRTREE_TRY(
         run_blocks(xyz, pr, blocks, params.block_count <= 0, margin, exec, out, stats, &fall_back));
@@ -1169,10 +1185,27 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
     stats->max_block_points = stats->total_block_points = pr.count();
     stats->blocks_in_flight = 1;
   }
+  const uint64_t need =
+      (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * uint64_t(pr.count());
+  AIRTREE_FAIL_IF(
+      exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes, StatusCode::kLimitExceeded,
+      "delaunay: one Qhull call on " + std::to_string(pr.count()) + " points needs about " +
+          std::to_string(need >> 20) + " MB, over the memory limit of " +
+          std::to_string(exec.memory_limit_bytes >> 20) + " MB");
   return run_single(pr, exec.progress, out);
 }
 
 }  // namespace
+
+uint64_t delaunay_memory_floor(size_t count, const DelaunayParams& params) {
+  const uint64_t n = uint64_t(count);
+  if (!block_path(count, params)) return (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n;
+  // The smallest block: the explicit count's share, or the finest automatic split's.
+  const uint64_t block = params.block_count > 0
+                             ? (n + uint64_t(params.block_count) - 1) / uint64_t(params.block_count)
+                             : std::min<uint64_t>(n, kDelaunayBlockPoints);
+  return kDelaunayBytesPerPoint * n + kDelaunayBytesPerBlockPoint * block;
+}
 
 Status delaunay_input_points(const std::vector<WallPoint>& wall, const VolumeGeometry& g,
                              std::vector<float>* xyz) {

@@ -20,8 +20,10 @@ namespace {
 // Bytes per item, measured on the bundled CT and phantoms (rounded up): the estimate errs high.
 constexpr uint64_t kCoreBytes = sizeof(CorePoint) * 2;  // vector growth
 constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
-constexpr uint64_t kDelaunayBytesPerPoint =
-    2300;  // Qhull facets + our tets + carving (measured ~2.1 KB)
+// The carving per tetrahedron: the tetrahedra themselves (32), the scanned faces (2 x 16), the
+// disjoint set (8), the classes and the cavity rule's widths (9), rounded up.
+constexpr uint64_t kCarveBytesPerTet = 96;
+constexpr uint64_t kTetsPerPoint = 7;  // 6.3 on the scans and phantoms (Delaunay of wall points)
 constexpr uint64_t kCoreFractionOfVoxels = 40;  // at most 1 core point / 40 voxels
 
 Status check_limit(const Execution& exec, uint64_t need, const char* stage) {
@@ -214,16 +216,24 @@ class Pipeline {
 
   // [III-D] Delaunay of the decimated wall points and the frame.
   Status delaunay() {
-    AIRTREE_TRY(
-        check_limit(exec_, uint64_t(decimated_.size()) * kDelaunayBytesPerPoint, "delaunay"));
-    const auto t0 = Clock::now();
-    AIRTREE_TRY(delaunay_input_points(decimated_, g_, &xyz_));
     // Blocks in parallel (issue 12): a margin of max_tet_radius_mm keeps every tetrahedron the
     // carving does not put in B as oversized, so the carved surface is the one of a single call.
     DelaunayParams dp;
     dp.block_margin_mm = p_.carve.max_tet_radius_mm;
-    AIRTREE_TRY(delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, dp, exec_, &tets_,
-                                        nullptr));
+    const size_t points = decimated_.size() + kFramePointCount;
+    // What stays alive through the stage (the points twice, the self-check's classes) is held
+    // back from the limit the stage plans its blocks in; the carving after it is checked too.
+    const uint64_t held = uint64_t(points) * (sizeof(WallPoint) + 3 * sizeof(float)) +
+                          classes_.bits.size() + lumen_bytes();
+    AIRTREE_TRY(check_limit(exec_, held + delaunay_memory_floor(points, dp), "delaunay"));
+    AIRTREE_TRY(
+        check_limit(exec_, held + uint64_t(points) * kTetsPerPoint * kCarveBytesPerTet, "carve"));
+    const auto t0 = Clock::now();
+    AIRTREE_TRY(delaunay_input_points(decimated_, g_, &xyz_));
+    Execution de = exec_;
+    if (de.memory_limit_bytes != 0) de.memory_limit_bytes -= held;
+    AIRTREE_TRY(
+        delaunay_tetrahedralize(xyz_.data(), xyz_.size() / 3, g_.spacing, dp, de, &tets_, nullptr));
     r_->tet_count = tets_.tet_count();
     record(Stage::kDelaunay, t0, decimated_.size(), tets_.tet_count());
     if (keep(Stage::kDecimate)) r_->decimated_points = std::move(decimated_);
@@ -237,6 +247,10 @@ class Pipeline {
 
   // [III-D] carving.
   Status carve() {
+    AIRTREE_TRY(check_limit(exec_,
+                            uint64_t(tets_.tet_count()) * kCarveBytesPerTet +
+                                xyz_.size() * sizeof(float) + classes_.bits.size() + lumen_bytes(),
+                            "carve"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_, g_,
                               p_.carve, exec_, &r_->mesh, &r_->carve_stats));
@@ -344,6 +358,9 @@ class Pipeline {
 
   // An upper bound of classify_intensities' allocation (the whole grid at 2 bits per voxel).
   uint64_t classes_bytes() const { return g_.voxel_count() / 4 + 1; }
+  uint64_t lumen_bytes() const {
+    return (lumen_.ijk.capacity() + lumen_.radius_mm.capacity()) * sizeof(float);
+  }
 
   const ReconstructParams& p_;
   Execution exec_;
@@ -389,9 +406,18 @@ uint64_t estimate_reconstruct_memory(const VolumeGeometry& g, const ReconstructP
                                  : (2 * threads + 1) * uint64_t(k) * sizeof(CorePoint);
   const uint64_t wall = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) * kWallBytes;
   // Decimation kept 15 % of K x rays on the phantoms (25-105 M voxels) and on LIDC-IDRI-0001;
-  // a sixth errs high.
+  // a sixth errs high. The Delaunay runs as many blocks at once as the threads (at most
+  // kDelaunayBlockTarget points each), or under a memory limit as few as its floor.
+  const uint64_t points = uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6;
+  DelaunayParams dp;
+  dp.block_margin_mm = p.carve.max_tet_radius_mm;
+  const uint64_t in_flight =
+      std::min<uint64_t>(points, threads * uint64_t(kDelaunayBlockTarget) * 5 / 4);
   const uint64_t delaunay =
-      uint64_t(k) * uint64_t(std::max(0, p.wall.rays)) / 6 * kDelaunayBytesPerPoint;
+      std::max(exec.memory_limit_bytes != 0
+                   ? delaunay_memory_floor(size_t(points), dp)
+                   : kDelaunayBytesPerPoint * points + kDelaunayBytesPerBlockPoint * in_flight,
+               points * kTetsPerPoint * kCarveBytesPerTet);
   const uint64_t check = p.check.enabled ? voxels / 4 : 0;  // self-check classes (2 bits per voxel)
   return p.core.memory_budget_bytes + core + std::max(wall, delaunay) + check;
 }

@@ -54,7 +54,18 @@ struct DelaunayParams {
 };
 constexpr size_t kDelaunayBlockPoints = 80000;
 constexpr size_t kDelaunayBlockTarget = 300000;
-constexpr uint64_t kDelaunayBytesPerBlockPoint = 2560;  // charged per point of a block in flight
+constexpr uint64_t kDelaunayBytesPerBlockPoint = 2560;  // charged per point of a Qhull in flight
+// Charged per input point for what the block path holds besides its Qhull calls: the kept
+// tetrahedra, then their canonical order (about 6.3 tetrahedra per point on the scans, 72 bytes
+// each while they are renumbered).
+constexpr uint64_t kDelaunayBytesPerPoint = 512;
+
+// The least memory (bytes) delaunay_tetrahedralize needs for `count` points with these params:
+// the output and one Qhull in flight, of all the points (one call) or of one block of the
+// finest automatic split (kDelaunayBlockPoints). Below it a memory limit fails at once; above
+// it the call plans its blocks within the limit (and still fails, kLimitExceeded, when even
+// its smallest block does not fit).
+uint64_t delaunay_memory_floor(size_t count, const DelaunayParams& params);
 
 struct DelaunayStats {
   size_t blocks = 0;              // Qhull calls made
@@ -74,8 +85,11 @@ struct DelaunayStats {
 // Stage::kDelaunay at least every 0.1 s of Qhull work on the calling thread (Qhull reports its
 // own progress through its message stream), and a cancel stops every running Qhull within
 // about that time (Qhull's 'TA' stop, checked before each point it adds); then kCancelled.
-// Memory: at most as many blocks run at once as exec.memory_limit_bytes allows (2.5 KB per
-// point of the largest block), at least one. stats may be null.
+// Memory: with exec.memory_limit_bytes, the one call needs kDelaunayBytesPerBlockPoint +
+// kDelaunayBytesPerPoint per point, and the block path runs at once as many blocks as the limit
+// holds after kDelaunayBytesPerPoint per point (kDelaunayBytesPerBlockPoint per point of the
+// largest block each), splitting finer (automatic count) until one fits; kLimitExceeded when
+// none does. stats may be null.
 Status delaunay_tetrahedralize(const float* xyz, size_t count, const double scale[3],
                                const DelaunayParams& params, const Execution& exec,
                                Tetrahedralization* out, DelaunayStats* stats);

@@ -94,10 +94,10 @@ struct ReconstructResult {
   TriMesh mesh;  // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
-  ManifoldStats manifold_stats;  // what make_manifold split (carve.manifold)
-  SmoothStats smooth_stats;      // smooth_mesh's passes (smooth.smooth_iterations)
+  ManifoldStats manifold_stats;     // what make_manifold split (carve.manifold)
+  SmoothStats smooth_stats;         // smooth_mesh's passes (smooth.smooth_iterations)
   double unsmoothed_volume_ml = 0;  // enclosed volume before smoothing (when it ran)
-  SelfCheck check;               // the self-check's measurements and verdict (check.ran)
+  SelfCheck check;                  // the self-check's measurements and verdict (check.ran)
   StageRecord stages[int(Stage::kCount_)];
   size_t tet_count = 0;
   std::vector<float> slice_gains;  // per k slice (all 1 when equalization is off)
@@ -138,7 +138,9 @@ Status reconstruct(const VolumeView& volume, const ReconstructParams& params, co
                    ReconstructResult* result);
 
 // A rough upper estimate of the engine's peak allocations for reconstruct() on this geometry
-// (bytes, excluding the mapped volume); used for `airtree info` and the memory limit.
+// (bytes, excluding the mapped volume); used for `airtree info` and the memory limit. Under a
+// memory limit (exec.memory_limit_bytes) the Delaunay's term is its floor
+// (delaunay_memory_floor), since it then plans its blocks within the limit.
 uint64_t estimate_reconstruct_memory(const VolumeGeometry& geometry,
                                      const ReconstructParams& params, const Execution& exec);
 
