@@ -70,54 +70,6 @@ constexpr RingTable kRing = make_ring_table();
 // while t == va == vb, where the expansion measure is skipped, so any finite value works.
 inline double inv_gap(double d) noexcept { return d > 0 ? 1.0 / d : 0.0; }
 
-// One F vertex a with cycle neighbours b, d (not in F): triangle of legs s_b, s_d, both
-// (t - va) k; the segment has a fixed direction, so its length is exactly linear in t.
-inline ContourSums single_vertex(double va, double vb, double vd) noexcept {
-  const double kb = inv_gap(vb - va), kd = inv_gap(vd - va), kk = kb * kd;
-  const double s = std::sqrt(kb * kb + kd * kd);
-  ContourSums c;
-  c.a2 = 0.5 * kk;
-  c.a1 = -va * kk;
-  c.a0 = 0.5 * va * va * kk;
-  c.p1 = s;
-  c.p0 = -va * s;
-  return c;
-}
-
-// Non-F vertex c whose cycle neighbours b, d are in F: the cut-off triangle (legs (vc - t) k)
-// is subtracted from the square's area (sign -1) and its hypotenuse added to the perimeter.
-inline void cut_corner(double vc, double vb, double vd, ContourSums* c) noexcept {
-  const double kb = inv_gap(vc - vb), kd = inv_gap(vc - vd), kk = kb * kd;
-  const double s = std::sqrt(kb * kb + kd * kd);
-  c->a2 -= 0.5 * kk;
-  c->a1 += vc * kk;
-  c->a0 -= 0.5 * vc * vc * kk;
-  c->p1 -= s;
-  c->p0 += vc * s;
-}
-
-// F edge a-b; d is the other neighbour of a, c that of b. Area (s1 + s2) / 2 is linear; the
-// segment (0, s1)-(1, s2) has length sqrt(1 + (s2 - s1)^2), replaced by its chord over the
-// square's lifetime [max(va, vb), min(vc, vd)] (the only approximation of P).
-inline ContourSums adjacent_pair(double va, double vb, double vc, double vd) noexcept {
-  const double k1 = inv_gap(vd - va), k2 = inv_gap(vc - vb);
-  ContourSums c;
-  c.a1 = 0.5 * (k1 + k2);
-  c.a0 = -0.5 * (k1 * va + k2 * vb);
-  const double ts = std::max(va, vb), te = std::min(vc, vd);
-  const double ds = k2 * (ts - vb) - k1 * (ts - va);
-  const double ls = std::sqrt(1.0 + ds * ds);
-  if (te > ts) {
-    const double de = k2 * (te - vb) - k1 * (te - va);
-    const double le = std::sqrt(1.0 + de * de);
-    c.p1 = (le - ls) / (te - ts);
-    c.p0 = ls - c.p1 * ts;
-  } else {
-    c.p0 = ls;
-  }
-  return c;
-}
-
 inline void add(ContourSums* a, const ContourSums& b, double sign) noexcept {
   a->a0 += sign * b.a0;
   a->a1 += sign * b.a1;
@@ -149,77 +101,17 @@ namespace {
 #define AIRTREE_ALWAYS_INLINE inline
 #endif
 
-AIRTREE_ALWAYS_INLINE ContourSums contribution(double q0, double q1, double q2, double q3,
-                                               unsigned m) noexcept {
-  ContourSums c;
-  switch (m & 15u) {
-    case 0:
-      break;
-    case 15:
-      c.a0 = 1;
-      break;
-    case 1:
-      c = single_vertex(q0, q1, q3);
-      break;
-    case 2:
-      c = single_vertex(q1, q2, q0);
-      break;
-    case 4:
-      c = single_vertex(q2, q3, q1);
-      break;
-    case 8:
-      c = single_vertex(q3, q0, q2);
-      break;
-    case 14:
-      c.a0 = 1;
-      cut_corner(q0, q1, q3, &c);
-      break;
-    case 13:
-      c.a0 = 1;
-      cut_corner(q1, q2, q0, &c);
-      break;
-    case 11:
-      c.a0 = 1;
-      cut_corner(q2, q3, q1, &c);
-      break;
-    case 7:
-      c.a0 = 1;
-      cut_corner(q3, q0, q2, &c);
-      break;
-    case 3:
-      c = adjacent_pair(q0, q1, q2, q3);
-      break;
-    case 6:
-      c = adjacent_pair(q1, q2, q3, q0);
-      break;
-    case 12:
-      c = adjacent_pair(q2, q3, q0, q1);
-      break;
-    case 9:
-      c = adjacent_pair(q3, q0, q1, q2);
-      break;
-    // Saddles: F connected through the centre (8-connectivity), so both non-F corners are cut.
-    case 5:
-      c.a0 = 1;
-      cut_corner(q1, q0, q2, &c);
-      cut_corner(q3, q2, q0, &c);
-      break;
-    case 10:
-      c.a0 = 1;
-      cut_corner(q0, q1, q3, &c);
-      cut_corner(q2, q1, q3, &c);
-      break;
-  }
-  return c;
-}
-
 }  // namespace
 
-// contribution() with the inverse gaps of the square's edges given: e_i is inv_gap(v_nonF - v_F)
-// of the edge q_i - q_(i+1 mod 4), meaningful only where that edge joins an F and a non-F vertex
-// (the only edges a configuration uses). The arithmetic is contribution()'s, operation for
-// operation, so the sums are bit-identical; update_squares() computes each edge's gap once for
-// the (up to) two squares and two configurations that use it.
+// A square's contribution to the contour sums (area and perimeter as functions of the level t)
+// in configuration m (bit i: corner q_i in F), from its corner values q_i and the inverse gaps
+// of its edges: e_i is inv_gap(v_nonF - v_F) of the edge q_i - q_(i+1 mod 4), meaningful only
+// where that edge joins an F and a non-F vertex (the only edges a configuration uses).
+// update_squares() computes each edge's gap once for the (up to) two squares and two
+// configurations that use it; contribution() computes them for one square.
+
+// One F vertex a with cycle neighbours b, d (not in F): triangle of legs s_b, s_d, both
+// (t - va) k; the segment has a fixed direction, so its length is exactly linear in t.
 AIRTREE_ALWAYS_INLINE void single_vertex_k(double va, double kb, double kd,
                                            ContourSums* c) noexcept {
   const double kk = kb * kd;
@@ -231,6 +123,8 @@ AIRTREE_ALWAYS_INLINE void single_vertex_k(double va, double kb, double kd,
   c->p0 = -va * s;
 }
 
+// Non-F vertex c whose cycle neighbours b, d are in F: the cut-off triangle (legs (vc - t) k)
+// is subtracted from the square's area (sign -1) and its hypotenuse added to the perimeter.
 AIRTREE_ALWAYS_INLINE void cut_corner_k(double vc, double kb, double kd, ContourSums* c) noexcept {
   const double kk = kb * kd;
   const double s = std::sqrt(kb * kb + kd * kd);
@@ -241,6 +135,9 @@ AIRTREE_ALWAYS_INLINE void cut_corner_k(double vc, double kb, double kd, Contour
   c->p0 += vc * s;
 }
 
+// F edge a-b; d is the other neighbour of a, c that of b. Area (s1 + s2) / 2 is linear; the
+// segment (0, s1)-(1, s2) has length sqrt(1 + (s2 - s1)^2), replaced by its chord over the
+// square's lifetime [max(va, vb), min(vc, vd)] (the only approximation of P).
 AIRTREE_ALWAYS_INLINE void adjacent_pair_k(double va, double vb, double vc, double vd, double k1,
                                            double k2, ContourSums* c) noexcept {
   c->a1 = 0.5 * (k1 + k2);
@@ -320,6 +217,19 @@ AIRTREE_ALWAYS_INLINE ContourSums contribution_k(double q0, double q1, double q2
       break;
   }
   return c;
+}
+
+// The inverse gap of edge q_a - q_b in configuration m (bits ia, ib: a, b in F), 0 where the
+// edge does not join an F and a non-F vertex.
+AIRTREE_ALWAYS_INLINE double edge_gap(double qa, double qb, unsigned m, int ia, int ib) noexcept {
+  const bool fa = (m >> ia) & 1u, fb = (m >> ib) & 1u;
+  return fa == fb ? 0.0 : fa ? inv_gap(qb - qa) : inv_gap(qa - qb);
+}
+
+AIRTREE_ALWAYS_INLINE ContourSums contribution(double q0, double q1, double q2, double q3,
+                                               unsigned m) noexcept {
+  return contribution_k(q0, q1, q2, q3, edge_gap(q0, q1, m, 0, 1), edge_gap(q1, q2, m, 1, 2),
+                        edge_gap(q2, q3, m, 2, 3), edge_gap(q3, q0, m, 3, 0), m);
 }
 
 // s -= the old configuration's contribution (if any), s += the new one's: the order of
