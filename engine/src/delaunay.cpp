@@ -1185,8 +1185,8 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
     stats->max_block_points = stats->total_block_points = pr.count();
     stats->blocks_in_flight = 1;
   }
-  const uint64_t need =
-      (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * uint64_t(pr.count());
+  // One call: Qhull and the tetrahedra made from its facets (2.1 KB per point measured).
+  const uint64_t need = kDelaunayBytesPerBlockPoint * uint64_t(pr.count());
   AIRTREE_FAIL_IF(
       exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes, StatusCode::kLimitExceeded,
       "delaunay: one Qhull call on " + std::to_string(pr.count()) + " points needs about " +
@@ -1199,7 +1199,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
 
 uint64_t delaunay_memory_floor(size_t count, const DelaunayParams& params) {
   const uint64_t n = uint64_t(count);
-  if (!block_path(count, params)) return (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n;
+  if (!block_path(count, params)) return kDelaunayBytesPerBlockPoint * n;
   // The smallest block: the explicit count's share, or the finest automatic split's.
   const uint64_t block = params.block_count > 0
                              ? (n + uint64_t(params.block_count) - 1) / uint64_t(params.block_count)

@@ -85,8 +85,8 @@ struct DelaunayStats {
 // Stage::kDelaunay at least every 0.1 s of Qhull work on the calling thread (Qhull reports its
 // own progress through its message stream), and a cancel stops every running Qhull within
 // about that time (Qhull's 'TA' stop, checked before each point it adds); then kCancelled.
-// Memory: with exec.memory_limit_bytes, the one call needs kDelaunayBytesPerBlockPoint +
-// kDelaunayBytesPerPoint per point, and the block path runs at once as many blocks as the limit
+// Memory: with exec.memory_limit_bytes, the one call needs kDelaunayBytesPerBlockPoint per
+// point (Qhull and the tetrahedra made from it), and the block path runs at once as many blocks as the limit
 // holds after kDelaunayBytesPerPoint per point (kDelaunayBytesPerBlockPoint per point of the
 // largest block each), splitting finer (automatic count) until one fits; kLimitExceeded when
 // none does. stats may be null.
