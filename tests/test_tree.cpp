@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <string>
 #include <vector>
 
 #include "airtree/mesh.h"
@@ -188,6 +189,69 @@ TEST_CASE(
     e += (t.points_mm.back()[size_t(a)] - bp[a]) * (t.points_mm.back()[size_t(a)] - bp[a]);
   MESSAGE("branch point error " << std::sqrt(e) << " mm");
   CHECK(std::sqrt(e) <= 1.5);
+}
+
+namespace {
+
+double dist3(const std::array<double, 3>& a, const double b[3]) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+}  // namespace
+
+TEST_CASE(
+    "a segment shorter than its parent's radius between two splits is no generation: the "
+    "children of both splits are siblings") {
+  // Trunk of radius 6 along -z to A = (40, 30, 48); one child (radius 4) leaves A 40 degrees
+  // towards +x; the trunk runs on 3.5 mm (radius 5) to B, where two children (radius 4) leave 40
+  // degrees towards +y and -y. A-B is shorter than the trunk's radius: the three children share
+  // generation 1 and hang from the trachea (without the rule on the final centrelines the two
+  // children at B came out at generation 2 below a 1-2 mm middle branch).
+  const int64_t d[3] = {90, 90, 84};
+  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
+  const double kDeg = 3.14159265358979 / 180;
+  const double top[3] = {40, 45, 83.4}, A[3] = {40, 45, 48}, B[3] = {40, 45, 42};
+  const double L = 28, s = std::sin(40 * kDeg), c = std::cos(40 * kDeg);
+  const double e1[3] = {A[0] + L * s, A[1], A[2] - L * c},
+               e2[3] = {B[0], B[1] + L * s, B[2] - L * c},
+               e3[3] = {B[0], B[1] - L * s, B[2] - L * c};
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j)
+      for (int64_t i = 0; i < d[0]; ++i) {
+        const double p[3] = {double(i), double(j), double(k)};
+        if (seg_dist(p, top, A) <= 7 || seg_dist(p, A, B) <= 6 || seg_dist(p, A, e1) <= 4 ||
+            seg_dist(p, B, e2) <= 4 || seg_dist(p, B, e3) <= 4)
+          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
+      }
+  const TriMesh mesh = cuberille(m, d);
+  VolumeGeometry g;
+  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
+  // merge_short() (the geodesic length against the segment's own radius) is off, so that the
+  // rule on the fitted centrelines is tested alone.
+  TreeParams tp;
+  tp.merge_factor = 0;
+  AirwayTree tree;
+  Status st = analyze_tree(mesh, g, tp, &tree);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  std::string got;
+  for (const TreeBranch& b : tree.branches)
+    got += b.label + " gen " + std::to_string(b.generation) + " " + std::to_string(b.length_mm) +
+           " mm; ";
+  MESSAGE(got << "merged " << tree.segments_merged);
+  REQUIRE(tree.branches.size() == 4);
+  CHECK(tree.generation_counts == std::vector<int32_t>{1, 3});
+  const double* ends[3] = {e1, e2, e3};
+  for (int32_t id : tree.branches[0].children) {
+    const TreeBranch& b = tree.branches[size_t(id)];
+    CHECK(b.parent == 0);
+    CHECK(b.terminal);
+    // Each child is one of the three true ones: its last point within 3 mm of a true end (the
+    // centreline ends where the cap's slabs narrow).
+    double best = 1e300;
+    for (const double* e : ends) best = std::fmin(best, dist3(b.points_mm.back(), e));
+    CHECK(best <= 3.0);
+  }
 }
 
 TEST_CASE("bad input to the tree analysis gives one clear status, never a crash") {

@@ -298,6 +298,7 @@ class Analyzer {
       centrelines();
       if (round == 4 || !prune_short_centrelines(out)) break;
     }
+    if (fold_short_segments(out)) centrelines();
     AIRTREE_FAIL_IF(chains_[0].children.empty(), StatusCode::kNoAirway,
                     "no branch point: the mesh is a blob or a single tube, not a tree");
     measure();
@@ -721,6 +722,34 @@ class Analyzer {
     build_chains();
     merge_short(out);
     return true;
+  }
+
+  // A middle branch whose centreline (fitted branch point to fitted branch point) is shorter than
+  // spur_factor x its parent's radius (at least two grid spacings) is no bifurcation level: it
+  // folds into its parent's branch point and its children become siblings of its siblings, as
+  // merge_short() does on the geodesic length. On the phantom such segments are 1-2 mm pieces
+  // between two splits the level sets resolved apart (seed 3: 1.2 mm between a bump and the true
+  // split, which put the two children below it one generation too deep). Returns whether any
+  // segment was folded.
+  bool fold_short_segments(AirwayTree* out) {
+    bool any = false;
+    for (size_t c = 1; c < chains_.size(); ++c) {
+      if (chains_[c].merged || chains_[c].children.empty()) continue;
+      std::vector<uint32_t> kids;
+      eff_children(uint32_t(c), &kids);
+      if (kids.empty()) continue;
+      const uint32_t p = eff_parent(uint32_t(c));
+      if (p == kNone) continue;
+      double l = 0;
+      for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
+      const double limit = p_.spur_factor * std::max(chains_[p].radius_mm, 2 * g_.mean_spacing());
+      if (l < limit) {
+        chains_[c].merged = true;
+        ++out->segments_merged;
+        any = true;
+      }
+    }
+    return any;
   }
 
   // The effective parent (skipping merged chains) and children (through merged chains).
