@@ -105,6 +105,12 @@ struct Chain {
 constexpr double kParentAxisFrom = 6.0;
 constexpr double kParentAxisTo = 1.5;
 constexpr double kChildAxisTo = 4.0;
+// The parent's axis counts kParentAxisWeight times each child's in the least-squares branch point:
+// it is fitted over 4.5 radii of the widest lumen at the split, a child's over at most 3 of its
+// own, often fewer (a short child, a cap, a child running on through a bend). With equal weights
+// the point left the parent's axis by a median 0.19 parent radii on the phantom (seeds 1-3),
+// with 3 by 0.12, and 110 -> 114 of 146 branch points fell within 1.5 mm (docs/tree.md).
+constexpr double kParentAxisWeight = 3.0;
 
 // Least-squares line through points: centroid and principal direction (power iteration).
 bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
@@ -868,7 +874,8 @@ class Analyzer {
           d_split - kParentAxisTo * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
-      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
+      if (fit_line(pp, &lc, &lu))
+        cs.push_back(lc), us.push_back(lu), ws.push_back(kParentAxisWeight);
       for (uint32_t k : kids) {
         // Child: from one radius after the split to kChildAxisTo radii after it, and at most to
         // two radii before its own split or one before its tip.
