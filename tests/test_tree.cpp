@@ -254,6 +254,57 @@ TEST_CASE(
   }
 }
 
+TEST_CASE("a channel far narrower than its parent is no branch; a narrow real side branch stays") {
+  // The Y tube (trachea radius 6, children 4.5 mm) with a side tube leaving the trachea 12 mm
+  // above the branch point at right angles (+y, 16 mm long): of radius 1 (a leak through the wall,
+  // below 0.25 x the trachea) it is removed with the rule, of radius 2.2 (0.37 x, an airway
+  // child as narrow as the narrowest on LIDC-IDRI-0001) it stays a branch of generation 1.
+  for (const double side_r : {1.0, 2.2}) {
+    CAPTURE(side_r);
+    const int64_t d[3] = {80, 60, 80};
+    std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
+    const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
+    const double s = std::sin(35 * 3.14159265358979 / 180),
+                 c = std::cos(35 * 3.14159265358979 / 180);
+    const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c},
+                 right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
+    const double s0[3] = {40, 30, 57}, s1[3] = {40, 52, 57};
+    for (int64_t k = 0; k < d[2]; ++k)
+      for (int64_t j = 0; j < d[1]; ++j)
+        for (int64_t i = 0; i < d[0]; ++i) {
+          const double p[3] = {double(i), double(j), double(k)};
+          if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 ||
+              seg_dist(p, bp, right) <= 4.5 || seg_dist(p, s0, s1) <= side_r)
+            m[size_t(i + d[0] * (j + d[1] * k))] = 1;
+        }
+    const TriMesh mesh = cuberille(m, d);
+    VolumeGeometry g;
+    for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
+    AirwayTree tree;
+    Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
+    REQUIRE_MESSAGE(st.ok(), st.detail);
+    std::string got;
+    for (const TreeBranch& b : tree.branches)
+      got += b.label + " gen " + std::to_string(b.generation) + " d " +
+             std::to_string(b.mean_diameter_mm) + "; ";
+    MESSAGE(got);
+    if (side_r < 1.5) {
+      // The trachea runs on to the true branch point; its children are the two bronchi.
+      REQUIRE(tree.branches.size() == 3);
+      CHECK(dist3(tree.branches[0].points_mm.back(), bp) <= 1.5);
+    } else {
+      REQUIRE(tree.branches.size() == 5);  // T, the side branch, the trachea's continuation, L, R
+      int side = 0;
+      for (const TreeBranch& b : tree.branches)
+        if (b.terminal && b.points_mm.back()[1] > 45) {
+          ++side;
+          CHECK(b.generation == 1);
+        }
+      CHECK(side == 1);
+    }
+  }
+}
+
 TEST_CASE("bad input to the tree analysis gives one clear status, never a crash") {
   VolumeGeometry g;
   g.dims[0] = g.dims[1] = g.dims[2] = 64;

@@ -111,6 +111,13 @@ constexpr double kChildAxisTo = 4.0;
 // the point left the parent's axis by a median 0.19 parent radii on the phantom (seeds 1-3),
 // with 3 by 0.12, and 110 -> 114 of 146 branch points fell within 1.5 mm (docs/tree.md).
 constexpr double kParentAxisWeight = 3.0;
+// A child whose median slab radius is below kChannelRatio x its parent's, next to a sibling that
+// is not, is removed with its subtree (prune()). Airway children are rarely narrower than 0.4 of
+// their parent (0.38 the smallest on LIDC-IDRI-0001, 0.65 by construction on the phantom, about
+// 0.4 there as detected); on the phantom's seed 1 a 2 mm channel out of the 12.5 mm right main
+// bronchus towards a separate shell of the mesh (0.16) came out as a branch with two false
+// children.
+constexpr double kChannelRatio = 0.25;
 
 // Least-squares line through points: centroid and principal direction (power iteration).
 bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
@@ -651,6 +658,19 @@ class Analyzer {
         if (ch.children.empty()) continue;
         const float d_split = slabs_[ch.slabs.back()].dmax;
         const double limit = p_.spur_factor * ch.radius_mm;
+        // Channels: a child (with its subtree) narrower than kChannelRatio x the parent, beside a
+        // sibling that is not, is a leak through the wall or a carving artefact, not a bronchus.
+        std::vector<uint32_t> channels;
+        for (uint32_t k : ch.children)
+          if (chains_[k].radius_mm < kChannelRatio * ch.radius_mm) channels.push_back(k);
+        if (!channels.empty() && channels.size() < ch.children.size()) {
+          for (uint32_t k : channels) {
+            kill(chains_[k].slabs.front());
+            ++out->spurs_pruned;
+          }
+          changed = true;
+          continue;
+        }
         std::vector<std::pair<float, uint32_t>> terminal;  // (length, chain)
         size_t kept = 0;
         for (uint32_t k : ch.children) {
