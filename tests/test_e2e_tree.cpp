@@ -62,12 +62,14 @@ TEST_CASE(
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
   // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured
-  // with the merged engine (surface offset 0.1 mm, streak refinement) and the local axes of the
-  // branch points: branch points 37/42 within 1.5 mm (26/42 with whole-chain axes; not met: late
-  // splits where the mesh fuses a crotch, see docs/tree.md); generation right 98/101 (97 %);
-  // median diameter error +0.08 mm, |error| 0.16 mm at generations 0-5 (met; the bias is positive
-  // since the surface offset); lengths 15/24 (not met); no spur (met); 2 false branches. Unmet
-  // targets are WARN; the CHECKs are floors just below the measurement, so that a regression fails.
+  // with the merged engine (surface offset 0.1 mm, streak refinement), the local axes of the
+  // branch points (parent axis weighted 3 x), channels pruned and short middle segments folded:
+  // branch points 37/42 within 1.5 mm (26/42 with whole-chain axes; not met: late splits where
+  // the mesh fuses a crotch, see docs/tree.md); generation right 98/101 (97 %); median diameter
+  // error +0.10 mm, |error| 0.14 mm at generations 0-5 (met; the bias is positive since the
+  // surface offset); lengths 15/24 (not met); no spur (met); 2 false branches. Unmet targets are
+  // WARN; the CHECKs are floors below the measurement with room for seeds 2 and 3 (CLI meshes:
+  // branch points 74-76 %, generations 76-92 %), so that a regression fails.
   CHECK(ts.bifurcations > 0);
   WARN(ts.bifurcations_found == ts.bifurcations);
   CHECK(double(ts.bifurcations_found) >= 0.80 * double(ts.bifurcations));

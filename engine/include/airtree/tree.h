@@ -5,7 +5,8 @@
 //     ─▶ geodesic distance from the root inside the lumen (Dijkstra, 26 neighbours, mm)
 //     ─▶ level sets of that distance (bins of TreeParams::bin_mm), split into connected pieces:
 //        a tree of cross-sectional slabs whose splits are the bifurcations
-//     ─▶ chains of slabs = branches; spurs and short middle segments removed
+//     ─▶ chains of slabs = branches; channels (children far narrower than their parent), spurs
+//        and short middle segments removed
 //     ─▶ branch points = least-squares meeting point of the parent's and children's axes
 //     ─▶ per centreline sample: lumen cross-section of the mesh in the plane normal to the
 //        centreline (area, equivalent-circle radius)
@@ -42,7 +43,9 @@ struct TreeParams {
   double bin_mm = 0;
   // A terminal branch shorter (geodesic distance from its branch point to its tip) than
   // spur_factor x the parent's lumen radius at the branch point is a spur: a bump of the wall,
-  // not a branch. It is removed and the parent continues through.
+  // not a branch. It is removed and the parent continues through. A middle branch whose final
+  // centreline (branch point to branch point) is shorter than spur_factor x its parent's radius
+  // is no bifurcation level: it folds into its parent's split (a multifurcation).
   double spur_factor = 1.0;
   // An internal branch shorter than merge_factor x its own lumen radius (the median slab radius,
   // inflated near splits: 1.0 merged the 9 mm right upper lobe bronchus of LIDC-IDRI-0001) joins its two branch
