@@ -105,6 +105,19 @@ struct Chain {
 constexpr double kParentAxisFrom = 6.0;
 constexpr double kParentAxisTo = 1.5;
 constexpr double kChildAxisTo = 4.0;
+// The parent's axis counts kParentAxisWeight times each child's in the least-squares branch point:
+// it is fitted over 4.5 radii of the widest lumen at the split, a child's over at most 3 of its
+// own, often fewer (a short child, a cap, a child running on through a bend). With equal weights
+// the point left the parent's axis by a median 0.19 parent radii on the phantom (seeds 1-3),
+// with 3 by 0.12, and 110 -> 114 of 146 branch points fell within 1.5 mm (docs/tree.md).
+constexpr double kParentAxisWeight = 3.0;
+// A child whose median slab radius is below kChannelRatio x its parent's, next to a sibling that
+// is not, is removed with its subtree (prune()). Airway children are rarely narrower than 0.4 of
+// their parent (0.38 the smallest on LIDC-IDRI-0001, 0.65 by construction on the phantom, about
+// 0.4 there as detected); on the phantom's seed 1 a 2 mm channel out of the 12.5 mm right main
+// bronchus towards a separate shell of the mesh (0.16) came out as a branch with two false
+// children.
+constexpr double kChannelRatio = 0.25;
 
 // Least-squares line through points: centroid and principal direction (power iteration).
 bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
@@ -298,6 +311,7 @@ class Analyzer {
       centrelines();
       if (round == 4 || !prune_short_centrelines(out)) break;
     }
+    if (fold_short_segments(out)) centrelines();
     AIRTREE_FAIL_IF(chains_[0].children.empty(), StatusCode::kNoAirway,
                     "no branch point: the mesh is a blob or a single tube, not a tree");
     measure();
@@ -644,6 +658,19 @@ class Analyzer {
         if (ch.children.empty()) continue;
         const float d_split = slabs_[ch.slabs.back()].dmax;
         const double limit = p_.spur_factor * ch.radius_mm;
+        // Channels: a child (with its subtree) narrower than kChannelRatio x the parent, beside a
+        // sibling that is not, is a leak through the wall or a carving artefact, not a bronchus.
+        std::vector<uint32_t> channels;
+        for (uint32_t k : ch.children)
+          if (chains_[k].radius_mm < kChannelRatio * ch.radius_mm) channels.push_back(k);
+        if (!channels.empty() && channels.size() < ch.children.size()) {
+          for (uint32_t k : channels) {
+            kill(chains_[k].slabs.front());
+            ++out->spurs_pruned;
+          }
+          changed = true;
+          continue;
+        }
         std::vector<std::pair<float, uint32_t>> terminal;  // (length, chain)
         size_t kept = 0;
         for (uint32_t k : ch.children) {
@@ -721,6 +748,34 @@ class Analyzer {
     build_chains();
     merge_short(out);
     return true;
+  }
+
+  // A middle branch whose centreline (fitted branch point to fitted branch point) is shorter than
+  // spur_factor x its parent's radius (at least two grid spacings) is no bifurcation level: it
+  // folds into its parent's branch point and its children become siblings of its siblings, as
+  // merge_short() does on the geodesic length. On the phantom such segments are 1-2 mm pieces
+  // between two splits the level sets resolved apart (seed 3: 1.2 mm between a bump and the true
+  // split, which put the two children below it one generation too deep). Returns whether any
+  // segment was folded.
+  bool fold_short_segments(AirwayTree* out) {
+    bool any = false;
+    for (size_t c = 1; c < chains_.size(); ++c) {
+      if (chains_[c].merged || chains_[c].children.empty()) continue;
+      std::vector<uint32_t> kids;
+      eff_children(uint32_t(c), &kids);
+      if (kids.empty()) continue;
+      const uint32_t p = eff_parent(uint32_t(c));
+      if (p == kNone) continue;
+      double l = 0;
+      for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
+      const double limit = p_.spur_factor * std::max(chains_[p].radius_mm, 2 * g_.mean_spacing());
+      if (l < limit) {
+        chains_[c].merged = true;
+        ++out->segments_merged;
+        any = true;
+      }
+    }
+    return any;
   }
 
   // The effective parent (skipping merged chains) and children (through merged chains).
@@ -839,7 +894,8 @@ class Analyzer {
           d_split - kParentAxisTo * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), d_split - 4 * rp, d_split - 0.5 * rp);
       if (pp.size() < 3) pp = chain_points(uint32_t(c), -1, d_split);
-      if (fit_line(pp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
+      if (fit_line(pp, &lc, &lu))
+        cs.push_back(lc), us.push_back(lu), ws.push_back(kParentAxisWeight);
       for (uint32_t k : kids) {
         // Child: from one radius after the split to kChildAxisTo radii after it, and at most to
         // two radii before its own split or one before its tip.
