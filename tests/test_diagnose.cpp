@@ -115,6 +115,66 @@ TEST_CASE(
   CHECK(g1.radius_branch_count == 0);
   // All selected points lie on the airway.
   CHECK(d.selected_outside_share == 0.0);
+  // One branch per generation: each branch's shares are its generation's.
+  REQUIRE(d.per_branch.size() == 2);
+  for (int b = 0; b < 2; ++b) {
+    const BranchDiagnosis& x = d.per_branch[size_t(b)];
+    const GenerationDiagnosis& gd = d.per_generation[size_t(b)];
+    CHECK(x.generation == b);
+    CHECK(x.radius_mm == c.truth.branches[size_t(b)].radius_mm);
+    CHECK(x.length_mm == doctest::Approx(gd.length_mm));
+    CHECK(x.core == doctest::Approx(gd.core));
+    CHECK(x.selected == doctest::Approx(gd.selected));
+    CHECK(x.filtered == doctest::Approx(gd.filtered));
+    CHECK(x.walled == doctest::Approx(gd.walled));
+    CHECK(x.carved == doctest::Approx(gd.carved));
+    CHECK(x.detected == (gd.branches_detected_count == 1));
+  }
+}
+
+TEST_CASE("the per-branch shares of two branches of one generation add up to the generation's") {
+  // Branch 1 of the case split at x = 5 mm into two generation-1 branches; wall points on a ring
+  // of radius 2 mm around the second one only, the mask its lumen only.
+  Case c;
+  PhantomBranch b1 = c.truth.branches[1], b2 = b1;
+  b1.centreline_mm = {{0, 0, -20}, {5, 0, -20}};
+  b2.id = 2;
+  b2.centreline_mm = {{5, 0, -20}, {20, 0, -20}};
+  c.truth.branches = {c.truth.branches[0], b1, b2};
+  std::vector<WallPoint> wall;
+  for (double x = 5; x <= 20; x += 0.5)
+    for (int a = 0; a < 16; ++a) {
+      const auto p = c.ijk(x, 2 * std::cos(2 * kPi * a / 16), -20 + 2 * std::sin(2 * kPi * a / 16));
+      WallPoint w;
+      w.x = float(p[0]), w.y = float(p[1]), w.z = float(p[2]);
+      wall.push_back(w);
+    }
+  PhantomTruth only2 = c.truth;
+  only2.branches = {b2};
+  only2.branches[0].id = 0, only2.branches[0].parent = -1;
+  std::vector<uint8_t> mask;
+  REQUIRE(phantom_lumen_mask(only2, c.g, &mask).ok());
+  DiagnoseInputs in;
+  in.wall = &wall;
+  in.mask = mask.data();
+  Diagnosis d;
+  REQUIRE(diagnose_reconstruction(c.truth, c.g, in, ScoreParams{}, &d).ok());
+  REQUIRE(d.per_branch.size() == 3);
+  const BranchDiagnosis &x1 = d.per_branch[1], &x2 = d.per_branch[2];
+  const GenerationDiagnosis& g1 = d.per_generation[1];
+  CHECK(x1.length_mm + x2.length_mm == doctest::Approx(g1.length_mm));
+  CHECK((x1.walled * x1.length_mm + x2.walled * x2.length_mm) / g1.length_mm ==
+        doctest::Approx(g1.walled));
+  CHECK((x1.carved * x1.length_mm + x2.carved * x2.length_mm) / g1.length_mm ==
+        doctest::Approx(g1.carved).epsilon(0.02));
+  // The second is walled and carved along its length, the first (5 mm, inside branch 0's wall
+  // ring at its start, no ring of its own) is neither detected nor walled as a whole.
+  CHECK(x2.walled > 0.9);
+  CHECK(x2.carved > 0.9);
+  CHECK(x2.detected);
+  CHECK(!x1.detected);
+  CHECK(x1.walled < 0.9);
+  CHECK(g1.branches_detected_count == 1);
 }
 
 TEST_CASE("a mask one voxel too wide shows as a positive radius bias of about a voxel") {

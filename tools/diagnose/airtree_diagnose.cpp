@@ -1,7 +1,8 @@
 // airtree-diagnose: per-generation, per-stage diagnosis of the pipeline on the phantom (issue 10).
 //
 //   airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU] [--threads N]
-//                    [--run-seed N] [--set NAME=VALUE]...  (--run-seed: the pipeline's seed)
+//                    [--run-seed N] [--set NAME=VALUE]... [--branches G]
+//   (--run-seed: the pipeline's seed; --branches G: also list generation G branch by branch)
 //
 // Generates the phantom (default: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10), runs the
 // whole pipeline keeping every intermediate point set, scan-converts the mesh and prints the table
@@ -40,7 +41,7 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
 int usage() {
   std::fputs(
       "usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
-      "                        [--threads N] [--run-seed N] [--set NAME=VALUE]...\n",
+      "                        [--threads N] [--run-seed N] [--set NAME=VALUE]... [--branches G]\n",
       stderr);
   return 2;
 }
@@ -54,6 +55,7 @@ int main(int argc, char** argv) {
   Execution exec;
   exec.threads = 1;
   double spacing[3] = {pp.spacing[0], pp.spacing[1], pp.spacing[2]};
+  int list_generation = -1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage();
@@ -68,6 +70,8 @@ int main(int argc, char** argv) {
       pp.noise_hu = std::atof(v);
     else if (a == "--threads")
       exec.threads = std::atoi(v);
+    else if (a == "--branches")
+      list_generation = std::atoi(v);
     else if (a == "--run-seed")
       exec.seed = std::strtoull(v, nullptr, 10);
     else if (a == "--set") {
@@ -157,6 +161,19 @@ int main(int argc, char** argv) {
         x.generation, (long long)x.branch_count, x.core, x.selected, x.filtered, x.walled, x.carved,
         (long long)x.branches_detected_count, x.branches_detected, x.radius_bias_mm,
         x.wall_offset_mm, x.wall_inside);
+  if (list_generation >= 0) {
+    std::printf(
+        "\n| branch | gen | radius mm | length mm | (a) core | (b) selected | (c) filtered | "
+        "(d) walled | (e) carved | detected |\n");
+    std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    for (size_t b = 0; b < d.per_branch.size(); ++b) {
+      const BranchDiagnosis& x = d.per_branch[b];
+      if (x.generation != list_generation) continue;
+      std::printf("| %zu | %d | %.2f | %.1f | %.2f | %.2f | %.2f | %.2f | %.2f | %s |\n", b,
+                  x.generation, x.radius_mm, x.length_mm, x.core, x.selected, x.filtered, x.walled,
+                  x.carved, x.detected ? "yes" : "no");
+    }
+  }
   std::printf(
       "\ntree length %.3f, branches %.3f, leakage %.4f, Dice %.3f, mask %.1f mL of %.1f mL true "
       "lumen\n",

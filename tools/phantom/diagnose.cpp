@@ -173,8 +173,10 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
       gd.branches_detected = gs.branches_detected;
     }
     const double step_max = params.sample_step_vox * min_sp;
+    out.per_branch.resize(truth.branches.size());
     for (const PhantomBranch& b : truth.branches) {
       const size_t g = size_t(b.generation);
+      double bsum[4] = {0, 0, 0, 0}, blen = 0;
       const double tol = std::max(b.radius_mm, ms);
       for (size_t s = 0; s + 1 < b.centreline_mm.size(); ++s) {
         const V3 a = b.centreline_mm[s], e = b.centreline_mm[s + 1];
@@ -193,7 +195,7 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
           for (int k = 0; k < 3; ++k) {
             bool hit = false;
             sets[k]->query(p, tol, [&](const V3&) { return !(hit = true); });
-            if (hit) sum[k][g] += piece;
+            if (hit) sum[k][g] += piece, bsum[k] += piece;
           }
           int quadrants = 0;
           const double axial = std::max(ms, 0.5 * b.radius_mm);
@@ -204,9 +206,23 @@ Status diagnose_reconstruction(const PhantomTruth& truth, const VolumeGeometry& 
             quadrants |= 1 << ((u >= 0 ? 0 : 1) + (v >= 0 ? 0 : 2));
             return quadrants != 15;
           });
-          if (__builtin_popcount(unsigned(quadrants)) >= 3) sum[3][g] += piece;
+          if (__builtin_popcount(unsigned(quadrants)) >= 3) sum[3][g] += piece, bsum[3] += piece;
+          blen += piece;
         }
       }
+      const size_t bi = size_t(&b - truth.branches.data());
+      BranchDiagnosis& bd = out.per_branch[bi];
+      bd.generation = b.generation;
+      bd.radius_mm = b.radius_mm;
+      bd.length_mm = blen;
+      if (blen > 0) {
+        bd.core = bsum[0] / blen;
+        bd.selected = bsum[1] / blen;
+        bd.filtered = bsum[2] / blen;
+        bd.walled = bsum[3] / blen;
+      }
+      if (bi < out.score.branch_inside_share.size()) bd.carved = out.score.branch_inside_share[bi];
+      bd.detected = blen > 0 && bd.carved >= params.detect_share;
     }
     for (size_t g = 0; g < gens; ++g) {
       GenerationDiagnosis& gd = out.per_generation[g];

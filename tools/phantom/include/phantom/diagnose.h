@@ -63,9 +63,19 @@ struct GenerationDiagnosis {
   double wall_inside = 0;
 };
 
+// One branch's shares of its centreline (the columns of GenerationDiagnosis, for one branch).
+struct BranchDiagnosis {
+  int32_t generation = 0;
+  double radius_mm = 0;
+  double length_mm = 0;
+  double core = 0, selected = 0, filtered = 0, walled = 0, carved = 0;
+  bool detected = false;  // carved >= ScoreParams::detect_share
+};
+
 struct Diagnosis {
   std::vector<GenerationDiagnosis> per_generation;  // index = generation
-  AirwayScore score;                                // score_airway_mask on the mask
+  std::vector<BranchDiagnosis> per_branch;  // index in PhantomTruth::branches (the phantom's id)
+  AirwayScore score;                        // score_airway_mask on the mask
   double dice = 0;
   double mask_volume_ml = 0, lumen_volume_ml = 0;
   // Selected core points farther than 3 mean spacings from every true lumen (not airway).
