@@ -291,7 +291,7 @@ TEST_CASE("the one-call path refuses a memory limit below its need, and meets on
   const double s[3] = {1.0, 1.0, 1.0};
   const DelaunayParams one_call;  // no margin: one Qhull call on the unmoved points
   const uint64_t need = delaunay_memory_floor(n, one_call);
-  CHECK(need == kDelaunayBytesPerBlockPoint * n);
+  CHECK(need == (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n);
   Execution exec;
   exec.memory_limit_bytes = need - 1;
   Tetrahedralization t;

@@ -916,8 +916,8 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
       max_points = std::max(max_points, ids[b].size());
       total_points += ids[b].size();
     }
-    // Threads, and blocks in flight within the memory limit (Qhull: 2.4 KB per point measured
-    // on LIDC-IDRI-0001; 2.5 KB are charged).
+    // Threads, and blocks in flight within the memory limit (Qhull: 1.84 KB per block point
+    // measured on LIDC-IDRI-0001, 1.9 KB on random points; 2 KB charged, after the output's share).
     threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
     int fit = threads;
     if (exec.memory_limit_bytes != 0) {
@@ -1186,7 +1186,8 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
     stats->blocks_in_flight = 1;
   }
   // One call: Qhull and the tetrahedra made from its facets (2.1 KB per point measured).
-  const uint64_t need = kDelaunayBytesPerBlockPoint * uint64_t(pr.count());
+  const uint64_t need =
+      (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * uint64_t(pr.count());
   AIRTREE_FAIL_IF(
       exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes, StatusCode::kLimitExceeded,
       "delaunay: one Qhull call on " + std::to_string(pr.count()) + " points needs about " +
@@ -1199,7 +1200,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
 
 uint64_t delaunay_memory_floor(size_t count, const DelaunayParams& params) {
   const uint64_t n = uint64_t(count);
-  if (!block_path(count, params)) return kDelaunayBytesPerBlockPoint * n;
+  if (!block_path(count, params)) return (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n;
   // The smallest block: the explicit count's share, or the finest automatic split's.
   const uint64_t block = params.block_count > 0
                              ? (n + uint64_t(params.block_count) - 1) / uint64_t(params.block_count)

@@ -54,7 +54,9 @@ struct DelaunayParams {
 };
 constexpr size_t kDelaunayBlockPoints = 80000;
 constexpr size_t kDelaunayBlockTarget = 300000;
-constexpr uint64_t kDelaunayBytesPerBlockPoint = 2560;  // charged per point of a Qhull in flight
+// Charged per point of a Qhull in flight: 1.84-1.93 KB measured (LIDC-IDRI-0001's wall points,
+// uniform random points), 2 KB charged.
+constexpr uint64_t kDelaunayBytesPerBlockPoint = 2048;
 // Charged per input point for what the block path holds besides its Qhull calls: the kept
 // tetrahedra, then their canonical order (about 6.3 tetrahedra per point on the scans, 72 bytes
 // each while they are renumbered).
@@ -85,8 +87,8 @@ struct DelaunayStats {
 // Stage::kDelaunay at least every 0.1 s of Qhull work on the calling thread (Qhull reports its
 // own progress through its message stream), and a cancel stops every running Qhull within
 // about that time (Qhull's 'TA' stop, checked before each point it adds); then kCancelled.
-// Memory: with exec.memory_limit_bytes, the one call needs kDelaunayBytesPerBlockPoint per
-// point (Qhull and the tetrahedra made from it), and the block path runs at once as many blocks as the limit
+// Memory: with exec.memory_limit_bytes, the one call needs kDelaunayBytesPerBlockPoint +
+// kDelaunayBytesPerPoint per point (Qhull and the tetrahedra made from it), and the block path runs at once as many blocks as the limit
 // holds after kDelaunayBytesPerPoint per point (kDelaunayBytesPerBlockPoint per point of the
 // largest block each), splitting finer (automatic count) until one fits; kLimitExceeded when
 // none does. stats may be null.
