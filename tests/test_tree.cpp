@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <initializer_list>
 #include <map>
 #include <string>
 #include <vector>
@@ -74,6 +75,29 @@ double seg_dist(const double p[3], const double a[3], const double b[3]) {
   return std::sqrt(d);
 }
 
+// A tube of radius r (mm) around the segment a-b (points of the caller, used at once).
+struct Tube {
+  const double* a;
+  const double* b;
+  double r;
+};
+
+// The voxels of a 1 mm grid of dims d within some tube.
+std::vector<uint8_t> tube_mask(const int64_t d[3], std::initializer_list<Tube> tubes) {
+  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j)
+      for (int64_t i = 0; i < d[0]; ++i) {
+        const double p[3] = {double(i), double(j), double(k)};
+        for (const Tube& t : tubes)
+          if (seg_dist(p, t.a, t.b) <= t.r) {
+            m[size_t(i + d[0] * (j + d[1] * k))] = 1;
+            break;
+          }
+      }
+  return m;
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -82,19 +106,11 @@ TEST_CASE(
   // Grid of 1 mm voxels; trachea along -z from the top (z = 79) to the branch point (40, 30, 45);
   // children 35 degrees either side in the x-z plane, 30 mm long; radii 6 (trachea) and 4.5 mm.
   const int64_t d[3] = {80, 60, 80};
-  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
   const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
   const double s = std::sin(35 * 3.14159265358979 / 180), c = std::cos(35 * 3.14159265358979 / 180);
   const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c},
                right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
-  for (int64_t k = 0; k < d[2]; ++k)
-    for (int64_t j = 0; j < d[1]; ++j)
-      for (int64_t i = 0; i < d[0]; ++i) {
-        const double p[3] = {double(i), double(j), double(k)};
-        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 ||
-            seg_dist(p, bp, right) <= 4.5)
-          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
-      }
+  const std::vector<uint8_t> m = tube_mask(d, {{top, bp, 6}, {bp, left, 4.5}, {bp, right, 4.5}});
   const TriMesh mesh = cuberille(m, d);
   VolumeGeometry g;  // identity: ijk = world mm; +x is the patient's left, +z superior
   for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
@@ -160,7 +176,6 @@ TEST_CASE(
   // axes 0.9 mm. (With the knee 18 mm from the branch point, inside the child's window, both fail:
   // 8.0 and 10.2 mm.)
   const int64_t d[3] = {104, 60, 80};
-  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
   const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
   const double s = std::sin(35 * 3.14159265358979 / 180), c = std::cos(35 * 3.14159265358979 / 180);
   const double knee[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c};
@@ -168,14 +183,8 @@ TEST_CASE(
                c2 = std::cos(80 * 3.14159265358979 / 180);
   const double left[3] = {knee[0] + 25 * s2, 30, knee[2] - 25 * c2},
                right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
-  for (int64_t k = 0; k < d[2]; ++k)
-    for (int64_t j = 0; j < d[1]; ++j)
-      for (int64_t i = 0; i < d[0]; ++i) {
-        const double p[3] = {double(i), double(j), double(k)};
-        if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, knee) <= 4.5 ||
-            seg_dist(p, knee, left) <= 4.5 || seg_dist(p, bp, right) <= 4.5)
-          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
-      }
+  const std::vector<uint8_t> m =
+      tube_mask(d, {{top, bp, 6}, {bp, knee, 4.5}, {knee, left, 4.5}, {bp, right, 4.5}});
   const TriMesh mesh = cuberille(m, d);
   VolumeGeometry g;
   for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
@@ -209,21 +218,14 @@ TEST_CASE(
   // generation 1 and hang from the trachea (without the rule on the final centrelines the two
   // children at B came out at generation 2 below a 1-2 mm middle branch).
   const int64_t d[3] = {90, 90, 84};
-  std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
   const double kDeg = 3.14159265358979 / 180;
   const double top[3] = {40, 45, 83.4}, A[3] = {40, 45, 48}, B[3] = {40, 45, 42};
   const double L = 28, s = std::sin(40 * kDeg), c = std::cos(40 * kDeg);
   const double e1[3] = {A[0] + L * s, A[1], A[2] - L * c},
                e2[3] = {B[0], B[1] + L * s, B[2] - L * c},
                e3[3] = {B[0], B[1] - L * s, B[2] - L * c};
-  for (int64_t k = 0; k < d[2]; ++k)
-    for (int64_t j = 0; j < d[1]; ++j)
-      for (int64_t i = 0; i < d[0]; ++i) {
-        const double p[3] = {double(i), double(j), double(k)};
-        if (seg_dist(p, top, A) <= 7 || seg_dist(p, A, B) <= 6 || seg_dist(p, A, e1) <= 4 ||
-            seg_dist(p, B, e2) <= 4 || seg_dist(p, B, e3) <= 4)
-          m[size_t(i + d[0] * (j + d[1] * k))] = 1;
-      }
+  const std::vector<uint8_t> m =
+      tube_mask(d, {{top, A, 7}, {A, B, 6}, {A, e1, 4}, {B, e2, 4}, {B, e3, 4}});
   const TriMesh mesh = cuberille(m, d);
   VolumeGeometry g;
   for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
@@ -262,21 +264,14 @@ TEST_CASE("a channel far narrower than its parent is no branch; a narrow real si
   for (const double side_r : {1.0, 2.2}) {
     CAPTURE(side_r);
     const int64_t d[3] = {80, 60, 80};
-    std::vector<uint8_t> m(size_t(d[0] * d[1] * d[2]), 0);
     const double bp[3] = {40, 30, 45}, top[3] = {40, 30, 79.4};
     const double s = std::sin(35 * 3.14159265358979 / 180),
                  c = std::cos(35 * 3.14159265358979 / 180);
     const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c},
                  right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
     const double s0[3] = {40, 30, 57}, s1[3] = {40, 52, 57};
-    for (int64_t k = 0; k < d[2]; ++k)
-      for (int64_t j = 0; j < d[1]; ++j)
-        for (int64_t i = 0; i < d[0]; ++i) {
-          const double p[3] = {double(i), double(j), double(k)};
-          if (seg_dist(p, top, bp) <= 6 || seg_dist(p, bp, left) <= 4.5 ||
-              seg_dist(p, bp, right) <= 4.5 || seg_dist(p, s0, s1) <= side_r)
-            m[size_t(i + d[0] * (j + d[1] * k))] = 1;
-        }
+    const std::vector<uint8_t> m =
+        tube_mask(d, {{top, bp, 6}, {bp, left, 4.5}, {bp, right, 4.5}, {s0, s1, side_r}});
     const TriMesh mesh = cuberille(m, d);
     VolumeGeometry g;
     for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
