@@ -98,6 +98,20 @@ std::vector<uint8_t> tube_mask(const int64_t d[3], std::initializer_list<Tube> t
   return m;
 }
 
+// The tree of the voxels m of a 1 mm grid of dims d (identity geometry: ijk = world mm; +x is the
+// patient's left, +z superior), scan-converted by cuberille into a closed mesh.
+AirwayTree tree_of(const std::vector<uint8_t>& m, const int64_t d[3],
+                   const TreeParams& params = TreeParams{}) {
+  const TriMesh mesh = cuberille(m, d);
+  VolumeGeometry g;
+  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
+  REQUIRE(mesh_stats(mesh, g).closed);
+  AirwayTree tree;
+  const Status st = analyze_tree(mesh, g, params, &tree);
+  REQUIRE_MESSAGE(st.ok(), st.detail);
+  return tree;
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -111,13 +125,7 @@ TEST_CASE(
   const double left[3] = {bp[0] + 30 * s, 30, bp[2] - 30 * c},
                right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
   const std::vector<uint8_t> m = tube_mask(d, {{top, bp, 6}, {bp, left, 4.5}, {bp, right, 4.5}});
-  const TriMesh mesh = cuberille(m, d);
-  VolumeGeometry g;  // identity: ijk = world mm; +x is the patient's left, +z superior
-  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
-  REQUIRE(mesh_stats(mesh, g).closed);
-  AirwayTree tree;
-  Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
-  REQUIRE_MESSAGE(st.ok(), st.detail);
+  const AirwayTree tree = tree_of(m, d);
   REQUIRE(tree.branches.size() == 3);
   const TreeBranch& t = tree.branches[0];
   CHECK(t.label == "T");
@@ -185,12 +193,7 @@ TEST_CASE(
                right[3] = {bp[0] - 30 * s, 30, bp[2] - 30 * c};
   const std::vector<uint8_t> m =
       tube_mask(d, {{top, bp, 6}, {bp, knee, 4.5}, {knee, left, 4.5}, {bp, right, 4.5}});
-  const TriMesh mesh = cuberille(m, d);
-  VolumeGeometry g;
-  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
-  AirwayTree tree;
-  Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
-  REQUIRE_MESSAGE(st.ok(), st.detail);
+  const AirwayTree tree = tree_of(m, d);
   REQUIRE(tree.branches.size() == 3);
   const TreeBranch& t = tree.branches[0];
   double e = 0;
@@ -226,16 +229,11 @@ TEST_CASE(
                e3[3] = {B[0], B[1] - L * s, B[2] - L * c};
   const std::vector<uint8_t> m =
       tube_mask(d, {{top, A, 7}, {A, B, 6}, {A, e1, 4}, {B, e2, 4}, {B, e3, 4}});
-  const TriMesh mesh = cuberille(m, d);
-  VolumeGeometry g;
-  for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
   // merge_short() (the geodesic length against the segment's own radius) is off, so that the
   // rule on the fitted centrelines is tested alone.
   TreeParams tp;
   tp.merge_factor = 0;
-  AirwayTree tree;
-  Status st = analyze_tree(mesh, g, tp, &tree);
-  REQUIRE_MESSAGE(st.ok(), st.detail);
+  const AirwayTree tree = tree_of(m, d, tp);
   std::string got;
   for (const TreeBranch& b : tree.branches)
     got += b.label + " gen " + std::to_string(b.generation) + " " + std::to_string(b.length_mm) +
@@ -272,12 +270,7 @@ TEST_CASE("a channel far narrower than its parent is no branch; a narrow real si
     const double s0[3] = {40, 30, 57}, s1[3] = {40, 52, 57};
     const std::vector<uint8_t> m =
         tube_mask(d, {{top, bp, 6}, {bp, left, 4.5}, {bp, right, 4.5}, {s0, s1, side_r}});
-    const TriMesh mesh = cuberille(m, d);
-    VolumeGeometry g;
-    for (int a = 0; a < 3; ++a) g.dims[a] = d[a];
-    AirwayTree tree;
-    Status st = analyze_tree(mesh, g, TreeParams{}, &tree);
-    REQUIRE_MESSAGE(st.ok(), st.detail);
+    const AirwayTree tree = tree_of(m, d);
     std::string got;
     for (const TreeBranch& b : tree.branches)
       got += b.label + " gen " + std::to_string(b.generation) + " d " +
