@@ -546,6 +546,13 @@ __attribute__((noinline)) bool circumsphere(const coordT* pts, const uint32_t* v
   return std::isfinite(*r) && std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]);
 }
 
+// The memory charged for `points` points with `in_flight` of them in Qhull calls at once (one
+// call: all of them): the output's share of every point and Qhull's of those in flight.
+uint64_t charged_bytes(size_t points, size_t in_flight) {
+  return kDelaunayBytesPerPoint * uint64_t(points) +
+         kDelaunayBytesPerBlockPoint * uint64_t(in_flight);
+}
+
 // A k-d split of the points into blocks; each leaf is a block whose region is a box (half-open:
 // a coordinate equal to a split value belongs to the upper side; the outer boxes reach to
 // infinity), so every circumcentre has exactly one owner. Each cut is chosen for the points the
@@ -559,6 +566,12 @@ class KdSplit {
   struct Box {
     double lo[3], hi[3];
   };
+  // Whether p lies in box grown by g on every side (a point of that block with its margin).
+  static bool grown_contains(const Box& box, double g, const double* p) {
+    for (int a = 0; a < 3; ++a)
+      if (!(p[a] >= box.lo[a] - g && p[a] <= box.hi[a] + g)) return false;
+    return true;
+  }
   void build(const coordT* pts, size_t n, int blocks, double gather) {
     pts_ = pts;
     n_ = n;
@@ -597,10 +610,7 @@ class KdSplit {
     std::vector<double> grown[3];
     for (size_t q = 0; q < n_; ++q) {
       const double* p = &pts_[3 * q];
-      bool in = true;
-      for (int a = 0; a < 3 && in; ++a)
-        in = p[a] >= box.lo[a] - gather_ && p[a] <= box.hi[a] + gather_;
-      if (in)
+      if (grown_contains(box, gather_, p))
         for (int a = 0; a < 3; ++a) grown[a].push_back(p[a]);
     }
     std::vector<double> mine(own);
@@ -907,11 +917,7 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
     for (size_t b = 0; b < blocks; ++b) {
       const KdSplit::Box& box = kd.box(b);
       for (size_t q = 0; q < n; ++q) {
-        const double* p = &pr.pts[3 * q];
-        if (p[0] >= box.lo[0] - gather && p[0] <= box.hi[0] + gather &&
-            p[1] >= box.lo[1] - gather && p[1] <= box.hi[1] + gather &&
-            p[2] >= box.lo[2] - gather && p[2] <= box.hi[2] + gather)
-          ids[b].push_back(uint32_t(q));
+        if (KdSplit::grown_contains(box, gather, &pr.pts[3 * q])) ids[b].push_back(uint32_t(q));
       }
       max_points = std::max(max_points, ids[b].size());
       total_points += ids[b].size();
@@ -921,9 +927,9 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
     threads = std::max(1, std::min<int>(exec.thread_count(), int(blocks)));
     int fit = threads;
     if (exec.memory_limit_bytes != 0) {
-      const uint64_t held = kDelaunayBytesPerPoint * uint64_t(n);
+      const uint64_t held = charged_bytes(n, 0);
       const uint64_t room = exec.memory_limit_bytes > held ? exec.memory_limit_bytes - held : 0;
-      const uint64_t per_block = kDelaunayBytesPerBlockPoint * uint64_t(max_points) + 1;
+      const uint64_t per_block = charged_bytes(0, max_points) + 1;
       fit = int(std::min<uint64_t>(uint64_t(threads), room / per_block));
     }
     // The automatic count splits further while the margins make a block much larger than
@@ -934,9 +940,7 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
       AIRTREE_FAIL_IF(fit < 1, StatusCode::kLimitExceeded,
                       "delaunay: a block of " + std::to_string(max_points) + " of " +
                           std::to_string(n) + " points needs about " +
-                          std::to_string((kDelaunayBytesPerBlockPoint * uint64_t(max_points) +
-                                          kDelaunayBytesPerPoint * uint64_t(n)) >>
-                                         20) +
+                          std::to_string(charged_bytes(n, max_points) >> 20) +
                           " MB, over the memory limit of " +
                           std::to_string(exec.memory_limit_bytes >> 20) + " MB");
       threads = fit;
@@ -1186,8 +1190,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
     stats->blocks_in_flight = 1;
   }
   // One call: Qhull and the tetrahedra made from its facets (2.1 KB per point measured).
-  const uint64_t need =
-      (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * uint64_t(pr.count());
+  const uint64_t need = charged_bytes(pr.count(), pr.count());
   AIRTREE_FAIL_IF(
       exec.memory_limit_bytes != 0 && need > exec.memory_limit_bytes, StatusCode::kLimitExceeded,
       "delaunay: one Qhull call on " + std::to_string(pr.count()) + " points needs about " +
@@ -1200,12 +1203,12 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
 
 uint64_t delaunay_memory_floor(size_t count, const DelaunayParams& params) {
   const uint64_t n = uint64_t(count);
-  if (!block_path(count, params)) return (kDelaunayBytesPerBlockPoint + kDelaunayBytesPerPoint) * n;
+  if (!block_path(count, params)) return charged_bytes(count, count);
   // The smallest block: the explicit count's share, or the finest automatic split's.
   const uint64_t block = params.block_count > 0
                              ? (n + uint64_t(params.block_count) - 1) / uint64_t(params.block_count)
                              : std::min<uint64_t>(n, kDelaunayBlockPoints);
-  return kDelaunayBytesPerPoint * n + kDelaunayBytesPerBlockPoint * block;
+  return charged_bytes(count, size_t(block));
 }
 
 Status delaunay_input_points(const std::vector<WallPoint>& wall, const VolumeGeometry& g,
