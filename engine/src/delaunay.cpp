@@ -302,6 +302,38 @@ Status qhull_error(int exitcode, const QhullSink& sink) {
   }
 }
 
+// The element count of a Qhull set (qh_setsize without the call: the count, plus one, is stored
+// after the last slot unless the set is full).
+inline int set_size(const setT* set) {
+  if (set == nullptr) return 0;
+  const int stored = set->e[set->maxsize].i;
+  return stored ? stored - 1 : set->maxsize;
+}
+
+// Whether every neighbour tn[4t + i] (kNoIndex: none) holds the face of t opposite its vertex i:
+// the three other vertices of t and not vertex i.
+bool faces_match(const std::vector<uint32_t>& tv, const std::vector<uint32_t>& tn) {
+  const size_t count = tv.size() / 4;
+  for (size_t t = 0; t < count; ++t) {
+    const uint32_t* a = &tv[4 * t];
+    for (int i = 0; i < 4; ++i) {
+      const uint32_t u = tn[4 * t + i];
+      if (u == kNoIndex) continue;
+      if (u >= count) return false;
+      const uint32_t* b = &tv[4 * size_t(u)];
+      int shared = 0;
+      bool has_opposite = false;
+      for (int k = 0; k < 4; ++k) {
+        const uint32_t w = b[k];
+        if (w == a[i]) has_opposite = true;
+        shared += int(w == a[(i + 1) & 3]) + int(w == a[(i + 2) & 3]) + int(w == a[(i + 3) & 3]);
+      }
+      if (has_opposite || shared != 3) return false;
+    }
+  }
+  return true;
+}
+
 // One Qhull Delaunay of n distinct points (3n coordinates): tets over point ids 0..n-1,
 // positively oriented in pts, neighbours across the face opposite vertex i, kNoIndex on the
 // hull. Returns kCancelled when the hook stopped Qhull.
@@ -321,21 +353,21 @@ Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<
   if (err.cancelled()) return Status::Error(StatusCode::kCancelled, "delaunay: cancelled");
   if (exitcode != 0) return qhull_error(exitcode, err);
 
-  // Map Qhull facet ids to our tetrahedron indices (lower-Delaunay facets only).
-  const unsigned facet_id_bound = qh->facet_id;
-  std::vector<uint32_t> tet_of_facet(facet_id_bound, kNoIndex);
+  // Number the lower-Delaunay facets: each one's tetrahedron index goes into its visitid, which
+  // Qhull no longer needs (we make no Qhull call before freeing it); upper facets get kNoIndex.
   facetT* facet;
   size_t tet_count = 0;
   FORALLfacets {
-    if (facet->upperdelaunay) continue;
-    AIRTREE_FAIL_IF(!facet->simplicial || qh_setsize(qh, facet->vertices) != 4 ||
-                        qh_setsize(qh, facet->neighbors) != 4,
-                    StatusCode::kInternal, "delaunay: qhull returned a non-simplicial facet");
-    AIRTREE_FAIL_IF(facet->id >= facet_id_bound, StatusCode::kInternal,
-                    "delaunay: qhull facet id out of range");
+    if (facet->upperdelaunay) {
+      facet->visitid = kNoIndex;
+      continue;
+    }
+    AIRTREE_FAIL_IF(
+        !facet->simplicial || set_size(facet->vertices) != 4 || set_size(facet->neighbors) != 4,
+        StatusCode::kInternal, "delaunay: qhull returned a non-simplicial facet");
     AIRTREE_FAIL_IF(tet_count >= size_t(kNoIndex) - 1, StatusCode::kLimitExceeded,
                     "delaunay: more than 2^32-2 tetrahedra");
-    tet_of_facet[facet->id] = uint32_t(tet_count++);
+    facet->visitid = unsigned(tet_count++);
   }
   AIRTREE_FAIL_IF(tet_count == 0, StatusCode::kInvalidArgument,
                   "delaunay: no tetrahedra (degenerate input)");
@@ -347,43 +379,51 @@ Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<
   std::vector<uint8_t> toporient(tet_count, 0);
 
   // Qhull's point id is the offset of the (lifted) point in its own array; inlined qh_pointid.
+  // The neighbour across the face opposite vertex i is the facet's i-th neighbour: Qhull
+  // documents that order for simplicial facets. It is taken as given here and verified below on
+  // our own arrays (one compact read per neighbour instead of the neighbour's vertex set);
+  // upper-Delaunay neighbours mean the face lies on the convex hull (kNoIndex).
   const pointT* first_point = qh->first_point;
   const ptrdiff_t dim = qh->hull_dim;
   FORALLfacets {
     if (facet->upperdelaunay) continue;
-    const uint32_t t = tet_of_facet[facet->id];
+    const uint32_t t = facet->visitid;
     toporient[t] = facet->toporient ? 1 : 0;
-    vertexT* fv[4];
     for (int i = 0; i < 4; ++i) {
-      fv[i] = static_cast<vertexT*>(facet->vertices->e[i].p);
-      const ptrdiff_t off = fv[i]->point - first_point;
+      const vertexT* v = static_cast<vertexT*>(facet->vertices->e[i].p);
+      const ptrdiff_t off = v->point - first_point;
       AIRTREE_FAIL_IF(off < 0 || off % dim != 0 || size_t(off / dim) >= n, StatusCode::kInternal,
                       "delaunay: qhull vertex outside the input points");
       tv[4 * t + i] = uint32_t(off / dim);
+      tn[4 * t + i] = static_cast<const facetT*>(facet->neighbors->e[i].p)->visitid;
     }
-    // Neighbour across the face opposite vertex i: the neighbouring facet that lacks vertex i
-    // (for simplicial facets Qhull stores it at position i, but it is verified, not assumed).
-    // Upper-Delaunay neighbours mean the face lies on the convex hull (kNoIndex).
-    for (int nb = 0; nb < 4; ++nb) {
-      const facetT* neighbor = static_cast<facetT*>(facet->neighbors->e[nb].p);
-      // Qhull sets are NULL-terminated; a neighbour has at most a few vertices after 'Qt'.
-      void* const* nv = &neighbor->vertices->e[0].p;
-      int missing = -1, missing_count = 0;
-      for (int k = 0; k < 4; ++k) {
-        const int want = (nb + k) & 3;  // try vertex nb first: usually the missing one
-        bool found = false;
-        for (int m = 0; nv[m] != nullptr && !found; ++m) found = nv[m] == fv[want];
-        if (!found) {
-          missing = want;
-          if (++missing_count > 1) break;
-        }
+  }
+  if (!faces_match(tv, tn)) {
+    // Not Qhull's documented order: find each neighbour's missing vertex instead (slow path).
+    FORALLfacets {
+      if (facet->upperdelaunay) continue;
+      const uint32_t t = facet->visitid;
+      const vertexT* fv[4];
+      for (int i = 0; i < 4; ++i) {
+        fv[i] = static_cast<vertexT*>(facet->vertices->e[i].p);
+        tn[4 * t + i] = kNoIndex;
       }
-      AIRTREE_FAIL_IF(missing_count != 1, StatusCode::kInternal,
-                      "delaunay: qhull neighbour does not share a face");
-      if (!neighbor->upperdelaunay) {
-        AIRTREE_FAIL_IF(neighbor->id >= facet_id_bound, StatusCode::kInternal,
-                        "delaunay: qhull neighbour id out of range");
-        tn[4 * t + missing] = tet_of_facet[neighbor->id];
+      for (int nb = 0; nb < 4; ++nb) {
+        const facetT* neighbor = static_cast<facetT*>(facet->neighbors->e[nb].p);
+        // Qhull sets are NULL-terminated; a neighbour has at most a few vertices after 'Qt'.
+        void* const* nv = &neighbor->vertices->e[0].p;
+        int missing = -1, missing_count = 0;
+        for (int k = 0; k < 4; ++k) {
+          bool found = false;
+          for (int m = 0; nv[m] != nullptr && !found; ++m) found = nv[m] == fv[k];
+          if (!found) {
+            missing = k;
+            if (++missing_count > 1) break;
+          }
+        }
+        AIRTREE_FAIL_IF(missing_count != 1, StatusCode::kInternal,
+                        "delaunay: qhull neighbour does not share a face");
+        tn[4 * t + missing] = neighbor->visitid;
       }
     }
   }
