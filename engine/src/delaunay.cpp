@@ -467,19 +467,56 @@ Status qhull_delaunay(coordT* pts, size_t n, const QhullHook& hook, std::vector<
   return Status::Ok();
 }
 
-Status check_symmetric(const std::vector<uint32_t>& tn) {
-  // Adjacency must be symmetric; anything else is a Qhull/bookkeeping bug.
-  const size_t tet_count = tn.size() / 4;
-  for (size_t t = 0; t < tet_count; ++t) {
-    for (int i = 0; i < 4; ++i) {
-      const uint32_t u = tn[4 * t + i];
-      if (u == kNoIndex || u == kOmittedTet) continue;
-      AIRTREE_FAIL_IF(u >= tet_count, StatusCode::kInternal, "delaunay: neighbour out of range");
-      bool back = false;
-      for (int k = 0; k < 4; ++k) back |= tn[4 * size_t(u) + k] == uint32_t(t);
-      AIRTREE_FAIL_IF(!back, StatusCode::kInternal, "delaunay: asymmetric tetrahedron adjacency");
+// Runs fn(begin, end) over [0, count) cut into `threads` contiguous ranges, one per thread (the
+// caller's included; a range whose thread cannot start runs on the caller). fn must not throw.
+// Each range writes only its own slots, so the result does not depend on the thread count.
+template <typename Fn>
+void for_ranges(size_t count, int threads, Fn&& fn) {
+  const size_t parts = size_t(std::max(1, std::min<int>(threads, 64)));
+  if (parts == 1 || count < 4096) {
+    fn(size_t(0), count);
+    return;
+  }
+  std::vector<std::thread> pool;
+  std::vector<size_t> on_caller;
+  for (size_t p = 1; p < parts; ++p) {
+    const size_t b = count * p / parts, e = count * (p + 1) / parts;
+    try {
+      pool.emplace_back([&fn, b, e]() { fn(b, e); });
+    } catch (...) {
+      on_caller.push_back(p);
     }
   }
+  fn(size_t(0), count / parts);
+  for (size_t p : on_caller) fn(count * p / parts, count * (p + 1) / parts);
+  for (std::thread& t : pool) t.join();
+}
+
+Status check_symmetric(const std::vector<uint32_t>& tn, int threads) {
+  // Adjacency must be symmetric; anything else is a Qhull/bookkeeping bug.
+  const size_t tet_count = tn.size() / 4;
+  std::atomic<int> bad{0};  // 1: a neighbour out of range, 2: no way back
+  for_ranges(tet_count, threads, [&](size_t begin, size_t end) {
+    for (size_t t = begin; t < end; ++t) {
+      for (int i = 0; i < 4; ++i) {
+        const uint32_t u = tn[4 * t + i];
+        if (u == kNoIndex || u == kOmittedTet) continue;
+        if (u >= tet_count) {
+          bad.store(1);
+          return;
+        }
+        bool back = false;
+        for (int k = 0; k < 4; ++k) back |= tn[4 * size_t(u) + k] == uint32_t(t);
+        if (!back) {
+          bad.store(2);
+          return;
+        }
+      }
+    }
+  });
+  AIRTREE_FAIL_IF(bad.load() == 1, StatusCode::kInternal, "delaunay: neighbour out of range");
+  AIRTREE_FAIL_IF(bad.load() == 2, StatusCode::kInternal,
+                  "delaunay: asymmetric tetrahedron adjacency");
   return Status::Ok();
 }
 
@@ -522,7 +559,7 @@ Status run_single(Prepared& pr, const Progress& progress, Tetrahedralization* ou
   AIRTREE_TRY(qhull_delaunay(pr.pts.data(), unique, hook, &out->tet_v, &out->tet_n));
   AIRTREE_FAIL_IF(!poller.report(3 * uint64_t(unique), total), StatusCode::kCancelled,
                   "delaunay: cancelled");
-  AIRTREE_TRY(check_symmetric(out->tet_n));
+  AIRTREE_TRY(check_symmetric(out->tet_n, 1));
   for (uint32_t& v : out->tet_v) v = pr.original[v];
   out->omitted_radius_mm = 0;
   AIRTREE_FAIL_IF(!poller.report(total, total), StatusCode::kCancelled, "delaunay: cancelled");
@@ -844,44 +881,46 @@ Status qhull_hull_faces(const Prepared& pr, const std::vector<uint32_t>& ids,
 // tetrahedra sorted by their vertex ids (a counting sort on the first id), neighbours renumbered
 // and permuted with their vertices. Point ids (Morton ranks of the distinct input points) are
 // themselves independent of the blocks.
-void canonical_order(const Prepared& pr, std::vector<uint32_t>* tv_io,
+void canonical_order(const Prepared& pr, int threads, std::vector<uint32_t>* tv_io,
                      std::vector<uint32_t>* tn_io) {
   std::vector<uint32_t>& tv = *tv_io;
   std::vector<uint32_t>& tn = *tn_io;
   const size_t tets = tv.size() / 4;
-  for (size_t t = 0; t < tets; ++t) {
-    uint32_t* v = &tv[4 * t];
-    uint32_t* nb = &tn[4 * t];
-    // Insertion sort of the 4 vertices, carrying the neighbours; count the swaps' parity.
-    bool odd = false;
-    for (int i = 1; i < 4; ++i)
-      for (int j = i; j > 0 && v[j - 1] > v[j]; --j) {
-        std::swap(v[j - 1], v[j]);
-        std::swap(nb[j - 1], nb[j]);
-        odd = !odd;
+  for_ranges(tets, threads, [&](size_t begin, size_t end) {
+    for (size_t t = begin; t < end; ++t) {
+      uint32_t* v = &tv[4 * t];
+      uint32_t* nb = &tn[4 * t];
+      // Insertion sort of the 4 vertices, carrying the neighbours; count the swaps' parity.
+      bool odd = false;
+      for (int i = 1; i < 4; ++i)
+        for (int j = i; j > 0 && v[j - 1] > v[j]; --j) {
+          std::swap(v[j - 1], v[j]);
+          std::swap(nb[j - 1], nb[j]);
+          odd = !odd;
+        }
+      // The block's orientation was positive; after an odd permutation it is negative.
+      bool flip = odd;
+      const double* a = &pr.pts[3 * size_t(v[0])];
+      const double* b = &pr.pts[3 * size_t(v[1])];
+      const double* c = &pr.pts[3 * size_t(v[2])];
+      const double* d = &pr.pts[3 * size_t(v[3])];
+      const double vol = orient3d(a, b, c, d);
+      double longest = 0;
+      const double* q[4] = {a, b, c, d};
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          double e2 = 0;
+          for (int k = 0; k < 3; ++k) e2 += (q[i][k] - q[j][k]) * (q[i][k] - q[j][k]);
+          longest = std::fmax(longest, e2);
+        }
+      longest = std::sqrt(longest);
+      if (std::fabs(vol) > 1e-9 * longest * longest * longest) flip = vol < 0;
+      if (flip) {
+        std::swap(v[0], v[1]);
+        std::swap(nb[0], nb[1]);
       }
-    // The block's orientation was positive; after an odd permutation it is negative.
-    bool flip = odd;
-    const double* a = &pr.pts[3 * size_t(v[0])];
-    const double* b = &pr.pts[3 * size_t(v[1])];
-    const double* c = &pr.pts[3 * size_t(v[2])];
-    const double* d = &pr.pts[3 * size_t(v[3])];
-    const double vol = orient3d(a, b, c, d);
-    double longest = 0;
-    const double* q[4] = {a, b, c, d};
-    for (int i = 0; i < 4; ++i)
-      for (int j = i + 1; j < 4; ++j) {
-        double e2 = 0;
-        for (int k = 0; k < 3; ++k) e2 += (q[i][k] - q[j][k]) * (q[i][k] - q[j][k]);
-        longest = std::fmax(longest, e2);
-      }
-    longest = std::sqrt(longest);
-    if (std::fabs(vol) > 1e-9 * longest * longest * longest) flip = vol < 0;
-    if (flip) {
-      std::swap(v[0], v[1]);
-      std::swap(nb[0], nb[1]);
     }
-  }
+  });
   // Sort key: the sorted vertex ids (positions 0 and 1 may have been swapped back).
   auto key = [&tv](size_t t, int i) -> uint32_t {
     const uint32_t* v = &tv[4 * t];
@@ -898,29 +937,35 @@ void canonical_order(const Prepared& pr, std::vector<uint32_t>* tv_io,
     std::vector<uint32_t> fill(start.begin(), start.end() - 1);
     for (size_t t = 0; t < tets; ++t) order[fill[key(t, 0)]++] = uint32_t(t);
   }
-  for (size_t q = 0; q < points; ++q) {
-    uint32_t* first = order.data() + start[q];
-    uint32_t* last = order.data() + start[q + 1];
-    std::sort(first, last, [&key](uint32_t x, uint32_t y) {
-      for (int i = 1; i < 4; ++i) {
-        const uint32_t kx = key(x, i), ky = key(y, i);
-        if (kx != ky) return kx < ky;
-      }
-      return x < y;
-    });
-  }
+  for_ranges(points, threads, [&](size_t begin, size_t end) {
+    for (size_t q = begin; q < end; ++q) {
+      uint32_t* first = order.data() + start[q];
+      uint32_t* last = order.data() + start[q + 1];
+      std::sort(first, last, [&key](uint32_t x, uint32_t y) {
+        for (int i = 1; i < 4; ++i) {
+          const uint32_t kx = key(x, i), ky = key(y, i);
+          if (kx != ky) return kx < ky;
+        }
+        return x < y;
+      });
+    }
+  });
   std::vector<uint32_t>().swap(start);
   std::vector<uint32_t> rank(tets);
-  for (size_t r = 0; r < tets; ++r) rank[order[r]] = uint32_t(r);
+  for_ranges(tets, threads, [&](size_t begin, size_t end) {
+    for (size_t r = begin; r < end; ++r) rank[order[r]] = uint32_t(r);
+  });
   std::vector<uint32_t> ntv(4 * tets), ntn(4 * tets);
-  for (size_t r = 0; r < tets; ++r) {
-    const size_t t = order[r];
-    for (int i = 0; i < 4; ++i) {
-      ntv[4 * r + i] = tv[4 * t + i];
-      const uint32_t u = tn[4 * t + i];
-      ntn[4 * r + i] = (u == kNoIndex || u == kOmittedTet) ? u : rank[u];
+  for_ranges(tets, threads, [&](size_t begin, size_t end) {
+    for (size_t r = begin; r < end; ++r) {
+      const size_t t = order[r];
+      for (int i = 0; i < 4; ++i) {
+        ntv[4 * r + i] = tv[4 * t + i];
+        const uint32_t u = tn[4 * t + i];
+        ntn[4 * r + i] = (u == kNoIndex || u == kOmittedTet) ? u : rank[u];
+      }
     }
-  }
+  });
   tv.swap(ntv);
   tn.swap(ntn);
 }
@@ -1160,11 +1205,11 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
       }
     }
   }
-  if (!check_symmetric(tn).ok()) {
+  if (!check_symmetric(tn, exec.thread_count()).ok()) {
     *fall_back = true;
     return Status::Ok();
   }
-  canonical_order(pr, &tv, &tn);
+  canonical_order(pr, exec.thread_count(), &tv, &tn);
   for (uint32_t& v : tv) v = pr.original[v];
   out->omitted_radius_mm = omitted > 0 ? margin : 0;
   if (stats) stats->omitted_faces = omitted;
