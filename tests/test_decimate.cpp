@@ -16,8 +16,8 @@ namespace {
 // The paper's description, literally: all valid; scan by increasing uncertainty; each valid
 // point invalidates the others closer than r. Returns kept indices in scan order.
 std::vector<size_t> naive(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius,
-                          double feature_fraction = 0) {
-  const double r0 = radius * g.mean_spacing();
+                          double feature_fraction = 0, double min_radius_mm = 0) {
+  const double r0 = std::max(radius * g.mean_spacing(), min_radius_mm);
   auto r_of = [&](size_t i) { return std::max(r0, feature_fraction * double(in[i].feature_mm)); };
   std::vector<size_t> order(in.size());
   std::iota(order.begin(), order.end(), size_t(0));
@@ -46,16 +46,19 @@ bool same_point(const WallPoint& a, const WallPoint& b) {
   return a.x == b.x && a.y == b.y && a.z == b.z && a.uncertainty == b.uncertainty;
 }
 
-void compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius,
-             double feature_fraction = 0) {
+// The oracle's set, with min_radius_mm at the library's default unless given.
+size_t compare(const std::vector<WallPoint>& in, const VolumeGeometry& g, double radius,
+               double feature_fraction = 0, double min_radius_mm = DecimateParams{}.min_radius_mm) {
   std::vector<WallPoint> out;
   DecimateParams p;
   p.decimate_radius = radius;
   p.feature_fraction = feature_fraction;
+  p.min_radius_mm = min_radius_mm;
   REQUIRE(decimate_points(in, g, p, Execution{}, &out).ok());
-  const std::vector<size_t> want = naive(in, g, radius, feature_fraction);
+  const std::vector<size_t> want = naive(in, g, radius, feature_fraction, min_radius_mm);
   REQUIRE(out.size() == want.size());
   for (size_t i = 0; i < want.size(); ++i) REQUIRE(same_point(out[i], in[want[i]]));
+  return out.size();
 }
 
 }  // namespace
@@ -154,6 +157,32 @@ TEST_CASE("decimation by local feature size keeps the same set as the naive scan
   p3.feature_fraction = 0.3;
   REQUIRE(decimate_points(in, g, p3, Execution{}, &out_ff).ok());
   CHECK(out_ff.size() < out_paper.size() * 9 / 10);
+}
+
+TEST_CASE("on fine voxels the least radius in mm decides, as in the naive scan") {
+  VolumeGeometry g;
+  g.spacing[0] = 0.39, g.spacing[1] = 0.35, g.spacing[2] = 0.5;  // grid radius 0.138 mm
+  Rng rng(23);
+  std::vector<WallPoint> in(5000);
+  for (WallPoint& w : in) {
+    w.x = float(10 * rng.uniform()), w.y = float(10 * rng.uniform()),
+    w.z = float(6 * rng.uniform());  // about 0.2 mm apart
+    w.uncertainty = float(rng.next_u64() % 40);
+    w.feature_mm = float(6 * rng.uniform());
+  }
+  const size_t grid = compare(in, g, 1.0 / 3.0, 0.1, 0.0);  // the paper's radius (and features)
+  const size_t floor25 = compare(in, g, 1.0 / 3.0, 0.1, 0.25);
+  const size_t floor40 = compare(in, g, 1.0 / 3.0, 0.1, 0.4);
+  CHECK(floor25 < grid * 8 / 10);  // the floor really thins the set
+  CHECK(floor40 < floor25);
+  // Below the grid radius the floor changes nothing.
+  CHECK(compare(in, g, 1.0, 0.1, 0.25) == compare(in, g, 1.0, 0.1, 0.0));
+  DecimateParams bad;
+  bad.min_radius_mm = -1;
+  std::vector<WallPoint> out;
+  CHECK(decimate_points(in, g, bad, Execution{}, &out).code == StatusCode::kInvalidArgument);
+  bad.min_radius_mm = NAN;
+  CHECK(decimate_points(in, g, bad, Execution{}, &out).code == StatusCode::kInvalidArgument);
 }
 
 TEST_CASE("a wide-lumen point thins its neighbourhood but never a thin branch's own samples") {

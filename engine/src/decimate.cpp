@@ -45,9 +45,13 @@ Status decimate_impl(const std::vector<WallPoint>& in, const VolumeGeometry& g,
     AIRTREE_FAIL_IF(
         !(std::isfinite(g.spacing[a]) && g.spacing[a] > 0), StatusCode::kInvalidArgument,
         "decimate: spacing[" + std::to_string(a) + "] = " + std::to_string(g.spacing[a]));
-  const double r0 = p.decimate_radius * g.mean_spacing();
-  AIRTREE_FAIL_IF(!(std::isfinite(r0) && r0 > 0), StatusCode::kInvalidArgument,
+  const double grid_r = p.decimate_radius * g.mean_spacing();
+  AIRTREE_FAIL_IF(!(std::isfinite(grid_r) && grid_r > 0), StatusCode::kInvalidArgument,
                   "decimate: decimate_radius = " + std::to_string(p.decimate_radius));
+  AIRTREE_FAIL_IF(!(std::isfinite(p.min_radius_mm) && p.min_radius_mm >= 0),
+                  StatusCode::kInvalidArgument,
+                  "decimate: min_radius_mm = " + std::to_string(p.min_radius_mm));
+  const double r0 = std::fmax(grid_r, p.min_radius_mm);
   AIRTREE_FAIL_IF(!(std::isfinite(p.feature_fraction) && p.feature_fraction >= 0),
                   StatusCode::kInvalidArgument,
                   "decimate: feature_fraction = " + std::to_string(p.feature_fraction));

@@ -112,6 +112,8 @@ const Row kRows[] = {
     AIRTREE_PARAM("feature_fraction", decimate.feature_fraction, "decimate", kReal, 0, 100, false,
                   "", "0", "decimation radius as a fraction of the lumen radius, where larger",
                   double),
+    AIRTREE_PARAM("min_radius_mm", decimate.min_radius_mm, "decimate", kReal, 0, 100, false, "mm",
+                  "0", "least decimation radius (mm)", double),
     AIRTREE_PARAM("seed_count", seed_count, "carve", kInteger, 1, 1e6, false, "", nullptr,
                   "automatic seeds: the lowest-uncertainty filtered core points", int),
     AIRTREE_PARAM("retry_seed_area_mm2", retry_seed_area_mm2, "carve", kReal, 0, 1e6, false, "mm2",
