@@ -1,6 +1,10 @@
 // airtree-diagnose: per-generation, per-stage diagnosis of the pipeline on the phantom (issue 10).
 //
-//   airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU] [--threads N]
+//   airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU] [--blur-mm S]
+//                    [--upsample F] [--threads N]
+// --upsample F renders the phantom at the spacing, then resamples its image trilinearly to the
+// spacing / F (same field of view, same tree; the truth and the scores on the finer grid): the
+// reconstruction of an interpolated scan, an experiment on where depth is lost.
 //                    [--run-seed N] [--set NAME=VALUE]... [--branches G]
 //   (--run-seed: the pipeline's seed; --branches G: also list generation G branch by branch)
 //
@@ -15,6 +19,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "airtree/core_filter.h"
@@ -41,7 +46,9 @@ bool set_param(ReconstructParams* p, const std::string& kv) {
 int usage() {
   std::fputs(
       "usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
-      "                        [--threads N] [--run-seed N] [--set NAME=VALUE]... [--branches G]\n",
+      "                        [--blur-mm S] [--upsample F] [--threads N] [--run-seed N] [--set "
+      "NAME=VALUE]... "
+      "[--branches G]\n",
       stderr);
   return 2;
 }
@@ -56,6 +63,8 @@ int main(int argc, char** argv) {
   exec.threads = 1;
   double spacing[3] = {pp.spacing[0], pp.spacing[1], pp.spacing[2]};
   int list_generation = -1;
+  double blur_mm = -1;  // the partial-volume blur in mm instead of PhantomParams' voxels
+  double upsample = 1;  // resample the phantom's image to spacing / upsample (trilinear)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage();
@@ -68,6 +77,10 @@ int main(int argc, char** argv) {
       pp.generations = std::atoi(v);
     else if (a == "--noise")
       pp.noise_hu = std::atof(v);
+    else if (a == "--blur-mm")
+      blur_mm = std::atof(v);
+    else if (a == "--upsample")
+      upsample = std::atof(v);
     else if (a == "--threads")
       exec.threads = std::atoi(v);
     else if (a == "--branches")
@@ -86,6 +99,8 @@ int main(int argc, char** argv) {
     pp.spacing[d] = spacing[d];
     pp.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / spacing[d] + 0.5);
   }
+  // One sigma in voxels serves every axis (PhantomParams): the mean spacing converts.
+  if (blur_mm >= 0) pp.blur_sigma_vox = blur_mm * 3.0 / (spacing[0] + spacing[1] + spacing[2]);
   std::vector<int16_t> hu;
   VolumeGeometry g;
   PhantomTruth truth;
@@ -93,6 +108,48 @@ int main(int argc, char** argv) {
   if (!s.ok()) {
     std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
     return 1;
+  }
+  if (upsample != 1) {
+    if (!(upsample > 0.25 && upsample <= 4)) return usage();
+    PhantomParams fine = pp;
+    for (int d = 0; d < 3; ++d) {
+      fine.spacing[d] = spacing[d] / upsample;
+      fine.dims[d] = int64_t(kPhantomFieldOfViewMm[d] / fine.spacing[d] + 0.5);
+    }
+    VolumeGeometry fg;
+    PhantomTruth ft;
+    s = make_phantom_truth(fine, &ft, &fg);
+    if (!s.ok()) {
+      std::fprintf(stderr, "airtree-diagnose: %s\n", s.detail.c_str());
+      return 1;
+    }
+    const int64_t nx = g.dims[0], ny = g.dims[1];
+    std::vector<int16_t> out(size_t(fg.dims[0] * fg.dims[1] * fg.dims[2]));
+    for (int64_t k = 0; k < fg.dims[2]; ++k)
+      for (int64_t j = 0; j < fg.dims[1]; ++j)
+        for (int64_t i = 0; i < fg.dims[0]; ++i) {
+          const int64_t c[3] = {i, j, k};
+          double f[3];
+          int64_t b[3];
+          for (int d = 0; d < 3; ++d) {
+            const double x =
+                (fg.origin[d] + fg.spacing[d] * double(c[d]) - g.origin[d]) / g.spacing[d];
+            const double xc = std::fmin(std::fmax(x, 0.0), double(g.dims[d] - 1));
+            b[d] = std::min<int64_t>(int64_t(xc), g.dims[d] - 2);
+            f[d] = xc - double(b[d]);
+          }
+          double v = 0;
+          for (int q = 0; q < 8; ++q) {
+            const int64_t ii = b[0] + (q & 1), jj = b[1] + ((q >> 1) & 1), kk = b[2] + (q >> 2);
+            const double w = ((q & 1) ? f[0] : 1 - f[0]) * (((q >> 1) & 1) ? f[1] : 1 - f[1]) *
+                             ((q >> 2) ? f[2] : 1 - f[2]);
+            v += w * double(hu[size_t((kk * ny + jj) * nx + ii)]);
+          }
+          out[size_t((k * fg.dims[1] + j) * fg.dims[0] + i)] = int16_t(std::lround(v));
+        }
+    hu.swap(out);
+    g = fg;
+    truth = std::move(ft);
   }
   std::vector<const unsigned char*> slices(size_t(g.dims[2]));
   for (size_t k = 0; k < slices.size(); ++k)
