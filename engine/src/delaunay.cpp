@@ -18,8 +18,11 @@
 //   200k tubes      11.13 s                                 8.72 s      10.44 s   (466 MB RSS)
 // (wall time under load was up to 2-3x these). What helped: Morton pre-sort of the points (Qhull
 // partitions points by facet; locality cuts cache misses, ~10-20 %, more for larger inputs),
-// neighbour matching by vertex pointers with inlined point ids (our extraction was ~15 % of the
-// time through qh_pointid/qh_setsize calls), no 'Qc'. Qhull itself is ~85 % of the time
+// inlined point ids (our extraction was ~15 % of the time through qh_pointid/qh_setsize calls),
+// neighbours in Qhull's documented order verified on our own arrays and tetrahedron indices in
+// the facets' visitid (extraction about 13 % -> 5.5 % of the stage, perf; LIDC-IDRI-0001's one
+// call 15.5 -> 13.9 CPU s),
+// no 'Qc'. Qhull itself is ~85 % of the time
 // (qh_distplane, vertex-neighbour upkeep for merging, qh_findgood_all): ~20-30k points/s here,
 // growing slightly super-linearly; no option changes that by more than ~25 %.
 // 'QJ' (joggle, no merging) measured 2.31/1.35/3.05/6.78 s for the rows above (15-25 % faster,
