@@ -86,6 +86,28 @@ std::vector<CorePoint> brute_filter(uint64_t seed, const std::vector<CorePoint>&
   if (m_cont > 0 && m_cont < size_t(p.streak_min_count) &&
       max_spacing <= p.continue_max_spacing_mm) {
     std::vector<uint8_t> done(k, 0);
+    // CoreFilterParams::continue_wide_ratio: a candidate within lambda and within 1.5 r + 2 mean
+    // spacings of a point the paper's rule marked whose radius r is at least the ratio x its own
+    // is never continued.
+    if (p.continue_wide_ratio > 0) {
+      auto radius = [&](size_t t) {
+        const CorePoint& c = in[order[t]];
+        const int o = c.orientation < 3 ? c.orientation : 2;
+        return std::sqrt(double(c.size) * g.spacing[0] * g.spacing[1] * g.spacing[2] /
+                         g.spacing[o] / 3.14159265358979323846);
+      };
+      const double ms = (g.spacing[0] + g.spacing[1] + g.spacing[2]) / 3;
+      for (size_t s = 0; s < k; ++s)
+        for (size_t j = 0; j < k; ++j) {
+          double d2 = 0;
+          for (int a = 0; a < 3; ++a)
+            d2 += (xyz[3 * j + a] - xyz[3 * s + a]) * (xyz[3 * j + a] - xyz[3 * s + a]);
+          const double reach = 1.5 * radius(j) + 2 * ms;
+          if (marked[j] && radius(j) >= p.continue_wide_ratio * radius(s) &&
+              d2 <= lambda * lambda && d2 <= reach * reach)
+            done[s] = 1;
+        }
+    }
     for (bool changed = true; changed;) {
       changed = false;
       for (size_t s = 0; s < k; ++s) {
@@ -485,6 +507,59 @@ TEST_CASE("continuation: short streaks next to the accepted tree are kept, isola
   const std::vector<CorePoint> want = brute_filter(5, t.points, g, r);
   REQUIRE(out.size() == want.size());
   for (size_t i = 0; i < out.size(); ++i) CHECK(same(out[i], want[i]));
+}
+
+TEST_CASE("continuation: no thin streak in the wall band of a much wider accepted streak") {
+  // A wide airway's dense streak (component radius 5.6 voxels), continued along its axis by a
+  // sparse streak of a somewhat thinner one (radius 3.6: a child of about its calibre), and a
+  // sparse thin streak (radius 1.1) running beside it 8 voxels off the axis, the dark crevice
+  // along a bronchus's wall that the continuation accepted (issue 10, fifth round).
+  VolumeGeometry g;
+  g.dims[0] = g.dims[1] = g.dims[2] = 100;
+  std::vector<CorePoint> pts;
+  float u = 0;
+  auto add = [&](double x, double z, uint32_t size) {
+    CorePoint c;
+    c.x = float(x), c.y = 20.0f, c.z = float(z);
+    c.uncertainty = (u += 1);
+    c.threshold = -600;
+    c.size = size;
+    c.orientation = kSlicePerpK;
+    pts.push_back(c);
+  };
+  for (int z = 10; z <= 40; ++z) add(20, z, 100);
+  for (int z = 42; z <= 80; z += 2) add(20, z, 40);
+  for (int z = 12; z <= 40; z += 2) add(28, z, 4);
+  CoreFilterParams p;
+  p.selected_count = int64_t(pts.size());
+  p.directions = 4000;
+  p.streak_refine = 0;
+  p.continue_min_count = 4;
+  p.continue_max_spacing_mm = 1.25;
+  const Execution ex = airtree_test::exec_with(0, 5);
+  auto kept = [&](const std::vector<CorePoint>& out, double x, double z_lo, double z_hi) {
+    size_t n = 0;
+    for (const CorePoint& c : out) n += c.x == float(x) && c.z >= z_lo && c.z <= z_hi;
+    return n;
+  };
+  std::vector<CorePoint> any, wide;
+  p.continue_wide_ratio = 0;  // the rule as first written: the crevice is continued too
+  REQUIRE(filter_core_points(pts, g, p, ex, &any).ok());
+  p.continue_wide_ratio = 2;
+  REQUIRE(filter_core_points(pts, g, p, ex, &wide).ok());
+  CHECK(kept(any, 20, 10, 40) == 31);
+  CHECK(kept(wide, 20, 10, 40) == 31);
+  CHECK(kept(any, 20, 42, 80) == 20);
+  CHECK(kept(wide, 20, 42, 80) == 20);  // the child of about the wide streak's calibre: kept
+  CHECK(kept(any, 28, 0, 100) == 15);
+  CHECK(kept(wide, 28, 0, 100) == 0);  // the crevice beside it: not continued
+  for (const auto* out : {&any, &wide}) {
+    CoreFilterParams q = p;
+    q.continue_wide_ratio = out == &any ? 0 : 2;
+    const std::vector<CorePoint> want = brute_filter(5, pts, g, q);
+    REQUIRE(out->size() == want.size());
+    for (size_t i = 0; i < want.size(); ++i) CHECK(same((*out)[i], want[i]));
+  }
 }
 
 TEST_CASE("filter output is ordered by uncertainty and identical for one and two threads") {

@@ -163,6 +163,9 @@ Status validate(const std::vector<CorePoint>& in, const VolumeGeometry& g,
                   "core filter: band_share = " + std::to_string(p.band_share));
   AIRTREE_FAIL_IF(!(p.band_max_spacing_mm >= 0), StatusCode::kInvalidArgument,
                   "core filter: band_max_spacing_mm = " + std::to_string(p.band_max_spacing_mm));
+  AIRTREE_FAIL_IF(!(p.continue_wide_ratio >= 0) || !std::isfinite(p.continue_wide_ratio),
+                  StatusCode::kInvalidArgument,
+                  "core filter: continue_wide_ratio = " + std::to_string(p.continue_wide_ratio));
   AIRTREE_FAIL_IF(p.continue_min_count < 0, StatusCode::kInvalidArgument,
                   "core filter: continue_min_count = " + std::to_string(p.continue_min_count));
   AIRTREE_FAIL_IF(
@@ -290,6 +293,40 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
     }
     const float lambda2 = lambda * lambda;
     std::vector<uint32_t> near;
+    // CoreFilterParams::continue_wide_ratio: a candidate within lambda and within 1.5 r + 2 mean
+    // spacings of a point the paper's rule marked, of radius r at least the ratio x its own, is
+    // never continued (the wall band of a much wider bronchus).
+    const double wide = p.continue_wide_ratio;
+    if (wide > 0) {
+      auto radius = [&](size_t t) {
+        const CorePoint& c = in[order[t]];
+        const int o = c.orientation < 3 ? c.orientation : 2;
+        return std::sqrt(double(c.size) * g.spacing[0] * g.spacing[1] * g.spacing[2] /
+                         g.spacing[o] / 3.14159265358979323846);
+      };
+      const double band = 2.0 * g.mean_spacing();
+      for (size_t c = 0; c < k; ++c) {
+        if (!pending[c]) continue;
+        const double rc = radius(c);
+        near.clear();
+        tree.radius_search(&xyz[3 * c], lambda2, &near);
+        for (uint32_t m : near) {
+          if (!marked[m]) continue;
+          const double rm = radius(m);
+          if (!(rm >= wide * rc)) continue;
+          double d2 = 0;
+          for (int a = 0; a < 3; ++a) {
+            const double d = double(xyz[3 * c + a]) - double(xyz[3 * size_t(m) + a]);
+            d2 += d * d;
+          }
+          const double reach = 1.5 * rm + band;
+          if (d2 <= reach * reach) {
+            pending[c] = 0;
+            break;
+          }
+        }
+      }
+    }
     while (!work.empty()) {
       const uint32_t m = work.back();
       work.pop_back();

@@ -70,6 +70,9 @@ const Row kRows[] = {
     AIRTREE_PARAM("continue_max_spacing_mm", filter.continue_max_spacing_mm, "filter", kReal, 0,
                   1e3, false, "mm", nullptr,
                   "continue_min_count applies when the largest spacing is at most this", double),
+    AIRTREE_PARAM(
+        "continue_wide_ratio", filter.continue_wide_ratio, "filter", kReal, 0, 1e3, false, "", "0",
+        "no continuation within 1.5 r + 2 spacings of an accepted point this much wider", double),
     AIRTREE_PARAM("band_share", filter.band_share, "filter", kReal, 0, 1, false, "", "0",
                   "no component-size band (1, 2-3, 4-7, ... pixels) takes more than this share of "
                   "the K selected (thin-slice scans)",

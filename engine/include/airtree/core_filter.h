@@ -48,6 +48,14 @@ struct CoreFilterParams {
   int continue_min_count = 0;
   // Continuation applies only to thin-slice scans, whose largest spacing is at most this (mm).
   double continue_max_spacing_mm = 1.25;
+  // Ours (issue 10, fifth round): the continuation's wall band. A candidate that lies within
+  // lambda and within 1.5 r + 2 mean spacings of a point the paper's rule accepted, whose
+  // component radius r (in-plane disk) is at least this x the candidate's, is not continued: it
+  // lies just outside a much wider bronchus's wall (the dark crevice along it, between wall and
+  // artery), not on a thin branch continuing the tree. Those streaks were most of the
+  // continuation's leak (beside generation 1-5 bronchi on the phantom). Acts only with the
+  // continuation (continue_min_count > 0); 0 = no band (the continuation as first written).
+  double continue_wide_ratio = 2.0;
   // Ours, beyond the paper (issue 10): a scale-aware selection. The K points are still taken by
   // increasing uncertainty, but no size band (floor(log2 of the component size in pixels): 1,
   // 2-3, 4-7, ... pixels) takes more than ceil(band_share x K) of them; a point of a full band is
