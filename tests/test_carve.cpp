@@ -727,3 +727,94 @@ TEST_CASE("the retry seeds are the highest wide components, by world z") {
   airtree::carve_top_seed_points(f, g, 1000.0, 10, &seeds);
   CHECK(seeds.empty());
 }
+
+namespace {
+
+// The seeded sphere (radius 9 at x = 20) and a wide pocket (radius 6 at x = 48), joined along the
+// x axis by a sampled tube of radius 2.5 (the bronchus) that is closed at both ends by sampled
+// disks with a central hole: radius `mouth` toward the seeded sphere, `neck` toward the pocket.
+// With neck > mouth the scan by decreasing circumradius merges the tube and the pocket (through
+// the neck) before either meets O (through the mouth).
+struct TubeAndPocket {
+  std::vector<float> xyz;
+  double a[3] = {20, 30, 30}, b[3] = {48, 30, 30};
+  double ra = 9, rb = 6, tube = 2.5, x0 = 0, x1 = 0;
+  TubeAndPocket(double mouth, double neck) {
+    std::mt19937 rng(77);
+    std::vector<float> sphere;
+    add_sphere(&sphere, a[0], a[1], a[2], ra, 4000, &rng, 0.01);
+    add_sphere(&sphere, b[0], b[1], b[2], rb, 1800, &rng, 0.01);
+    auto off_axis = [&](const double* p) { return std::hypot(p[1] - a[1], p[2] - a[2]); };
+    for (size_t i = 0; i < sphere.size(); i += 3) {  // holes where the tube meets the spheres
+      const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
+      if (p[0] > a[0] && p[0] < b[0] && off_axis(p) < tube) continue;
+      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i),
+                 sphere.begin() + std::ptrdiff_t(i + 3));
+    }
+    x0 = a[0] + std::sqrt(ra * ra - tube * tube);
+    x1 = b[0] - std::sqrt(rb * rb - tube * tube);
+    std::uniform_real_distribution<double> jitter(-0.01, 0.01);
+    auto ring = [&](double x, double r, double phase) {
+      const int around = int(std::ceil(2 * kPi * r / 0.45));
+      for (int k = 0; k < around; ++k) {
+        const double phi = 2 * kPi * (k + phase) / around;
+        xyz.push_back(float(x + jitter(rng)));
+        xyz.push_back(float(a[1] + r * (1 + jitter(rng)) * std::cos(phi)));
+        xyz.push_back(float(a[2] + r * (1 + jitter(rng)) * std::sin(phi)));
+      }
+    };
+    for (double x = x0; x <= x1; x += 0.45) ring(x, tube, 0.5 * (int(x / 0.45) % 2));
+    for (double r = mouth; r < tube - 0.2; r += 0.45) ring(x0, r, 0.25);
+    for (double r = neck; r < tube - 0.2; r += 0.45) ring(x1, r, 0.25);
+    add_box_and_noise(
+        &xyz, 0, 64, 300,
+        [&](const double* p) {
+          return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 &&
+                 (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
+        },
+        &rng);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("the cavity split keeps a tube that merged with a pocket before it met the airway") {
+  // The mouth (radius 0.9) is narrower than 1/3.5 of the pocket (6) but wider than 1/3.5 of the
+  // tube (2.5), the neck (1.3) narrower than 1/3.5 of the pocket: the cavity rule sends the tube
+  // with the pocket to B; split at the neck, the tube joins O and the pocket B. The oracle is the
+  // geometry: the volume of the sphere and the tube (the paper's rules: with the pocket too).
+  const TubeAndPocket s(0.9, 1.3);
+  const VolumeGeometry g = unit_geometry();
+  const std::vector<float> seed = {20.f, 30.f, 30.f};
+  auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
+  auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
+  const double sphere = ball(s.ra) - cap(s.ra, s.ra - (s.x0 - s.a[0]));
+  const double tube = kPi * s.tube * s.tube * (s.x1 - s.x0);
+  const double pocket = ball(s.rb) - cap(s.rb, s.rb - (s.b[0] - s.x1));
+  CarveParams whole;  // the cavity rule, cavity sets join B whole
+  CarveParams split;
+  split.cavity_split = true;
+  CarveParams paper;
+  paper.cavity_ratio = 0;
+  const Result old_rule = carve(s.xyz, seed, g, whole);
+  const Result new_rule = carve(s.xyz, seed, g, split);
+  const Result none = carve(s.xyz, seed, g, paper);
+  REQUIRE_MESSAGE(old_rule.status.ok(), old_rule.status.detail);
+  REQUIRE_MESSAGE(new_rule.status.ok(), new_rule.status.detail);
+  REQUIRE_MESSAGE(none.status.ok(), none.status.detail);
+  const double v_old = signed_volume(old_rule.mesh, g.spacing);
+  const double v_new = signed_volume(new_rule.mesh, g.spacing);
+  const double v_none = signed_volume(none.mesh, g.spacing);
+  MESSAGE("sphere " << sphere << ", tube " << tube << ", pocket " << pocket << "; carved: whole "
+                    << v_old << " (cavities " << old_rule.stats.cavities << "), split " << v_new
+                    << " (splits " << new_rule.stats.cavity_splits << ", kept "
+                    << new_rule.stats.split_kept_tets << " tets, cavities "
+                    << new_rule.stats.cavities << "), paper " << v_none);
+  // Without the split the tube is lost with the pocket; with it the tube is kept, the pocket not.
+  CHECK(old_rule.stats.cavities >= 1);
+  CHECK(v_old == doctest::Approx(sphere).epsilon(0.03));
+  CHECK(new_rule.stats.cavity_splits >= 1);
+  CHECK(v_new == doctest::Approx(sphere + tube).epsilon(0.03));
+  CHECK(airtree::mesh_stats(new_rule.mesh, g).closed);
+  CHECK(v_none == doctest::Approx(sphere + tube + pocket).epsilon(0.03));
+}

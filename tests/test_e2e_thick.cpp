@@ -2,7 +2,7 @@
 // by tests/make_thick.py (from the DICOM series, with the labels resampled the same way), and the
 // realistic phantom at 0.7 x 0.7 x 5 mm (made at 1 mm and averaged over 5 slices here). Each
 // must give the trachea and both main bronchi (LIDC: centre points of each checked against the
-// mask; at 7.5 mm the left one is a WARN, not reached yet), little tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong
+// mask; at 7.5 mm the left one is a WARN, not reached yet; 7.5 mm runs seeds 1 and 4), little tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong
 // tree with exit 0 is what the issue forbids).
 #include <doctest/doctest.h>
 
@@ -151,8 +151,9 @@ BronchusHits bronchus_hits(const double (*pts)[3], int n, const std::vector<uint
   return h;
 }
 
-// LIDC-IDRI-0001 in slabs of n slices: reconstruct and score against the resampled labels.
-void lidc_thick(int n, bool left_main_expected) {
+// LIDC-IDRI-0001 in slabs of n slices: reconstruct with each run seed and score against the
+// resampled labels.
+void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1}) {
   AIRTREE_REQUIRE_SHARED(dicom, "lidc-idri-0001/dicom");
   AIRTREE_REQUIRE_SHARED(labels_path, "lidc-idri-0001/labels.nii.gz");
   const std::string dir = airtree_test::temp_dir();
@@ -173,55 +174,56 @@ void lidc_thick(int n, bool left_main_expected) {
   CHECK(g.spacing[2] == doctest::Approx(2.5 * n));
   CHECK(g.dims[2] == 133 / n);
 
-  ReconstructResult r;
-  const Status s = reconstruct(ct.view(), ReconstructParams{}, Execution{}, &r);
-  MESSAGE((2.5 * n) << " mm: " << s.detail << "; self-check: air " << r.check.dark_share
-                    << ", lumen " << r.check.lumen_share << ", tissue " << r.check.bright_share
-                    << ", edge gap " << r.check.edge_gap_mm << " mm, seeds retried "
-                    << r.seeds_retried);
-  REQUIRE_MESSAGE(s.ok(), s.detail);
-  std::vector<uint8_t> mask;
-  REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
-  const LidcFigures f = lidc_figures(mask, labels.view(), ct.view());
-  MESSAGE((2.5 * n) << " mm: trachea covered " << f.coverage << " of " << f.trachea
-                    << " voxels; outside lungs and trachea " << f.outside_share << "; in the left "
-                    << f.left_mm3 << " mm3 (" << f.left_dark << " below -900 HU), right "
-                    << f.right_mm3 << " mm3 (" << f.right_dark << "); lobes reached " << f.lobes
-                    << "; volume " << r.mesh_stats.volume_ml << " mL");
-  const BronchusHits left = bronchus_hits(kLeftMain, 6, mask, ct.view());
-  const BronchusHits right = bronchus_hits(kRightMain, 6, mask, ct.view());
-  MESSAGE((2.5 * n) << " mm: main bronchus centre points reached: left " << left.hit << " of "
-                    << left.air << ", right " << right.hit << " of " << right.air << " (air)");
-  REQUIRE(f.trachea > 200);
-  // The trachea label reaches into the origin of both main bronchi: without the left one (7.5 mm)
-  // the slab at the carina is 40 % covered and the whole 0.89 (0.91 before the rays marched in the
-  // smallest spacing, 0.93 with a step 0.1 % longer): 0.85 there, 0.90 as a WARN.
-  if (left_main_expected) {
+  for (const uint64_t seed : seeds) {
+    CAPTURE(seed);
+    Execution exec;
+    exec.seed = seed;
+    ReconstructResult r;
+    const Status s = reconstruct(ct.view(), ReconstructParams{}, exec, &r);
+    MESSAGE((2.5 * n) << " mm, seed " << seed << ": " << s.detail << "; self-check: air "
+                      << r.check.dark_share << ", lumen " << r.check.lumen_share << ", tissue "
+                      << r.check.bright_share << ", edge gap " << r.check.edge_gap_mm
+                      << " mm, seeds retried " << r.seeds_retried);
+    REQUIRE_MESSAGE(s.ok(), s.detail);
+    std::vector<uint8_t> mask;
+    REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
+    const LidcFigures f = lidc_figures(mask, labels.view(), ct.view());
+    MESSAGE((2.5 * n) << " mm: trachea covered " << f.coverage << " of " << f.trachea
+                      << " voxels; outside lungs and trachea " << f.outside_share
+                      << "; in the left " << f.left_mm3 << " mm3 (" << f.left_dark
+                      << " below -900 HU), right " << f.right_mm3 << " mm3 (" << f.right_dark
+                      << "); lobes reached " << f.lobes << "; volume " << r.mesh_stats.volume_ml
+                      << " mL");
+    const BronchusHits left = bronchus_hits(kLeftMain, 6, mask, ct.view());
+    const BronchusHits right = bronchus_hits(kRightMain, 6, mask, ct.view());
+    MESSAGE((2.5 * n) << " mm: main bronchus centre points reached: left " << left.hit << " of "
+                      << left.air << ", right " << right.hit << " of " << right.air << " (air)");
+    REQUIRE(f.trachea > 200);
+    // The trachea label reaches into the origin of both main bronchi. At 7.5 mm the lower trachea
+    // merged with a parenchyma pocket and joined B with it (seed 1 0.891, seed 4 0.860) until the
+    // second carving split cavity sets at their necks (retry_cavity_split: 0.957, 0.901).
     CHECK(f.coverage >= 0.90);
-  } else {
-    CHECK(f.coverage >= 0.85);
-    WARN(f.coverage >= 0.90);
+    // Both main bronchi: most of their air centre points inside the mask, and into their lung. At
+    // 7.5 mm the left one is not reached yet (docs/thick_slices.md, "Not done"): a WARN there.
+    REQUIRE(left.air >= 3);
+    REQUIRE(right.air >= 3);
+    CHECK(2 * right.hit >= right.air);
+    CHECK(f.right_mm3 >= 25);
+    if (left_main_expected) {
+      CHECK(2 * left.hit >= left.air);
+      CHECK(f.left_mm3 >= 25);
+    } else {
+      WARN(2 * left.hit >= left.air);
+      WARN(f.left_mm3 >= 25);
+    }
+    // What the mask holds in the lungs is bronchi, not a pocket of parenchyma.
+    if (f.left_mm3 >= 25) CHECK(f.left_dark >= 0.25);
+    if (f.right_mm3 >= 25) CHECK(f.right_dark >= 0.25);
+    CHECK(r.check.bright_share <= 0.05);
+    CHECK(f.outside_share <= 0.02);
+    CHECK(r.mesh_stats.closed);
+    CHECK(r.mesh_stats.volume_ml < 45);
   }
-  // Both main bronchi: most of their air centre points inside the mask, and into their lung. At
-  // 7.5 mm the left one is not reached yet (docs/thick_slices.md, "Not done"): a WARN there.
-  REQUIRE(left.air >= 3);
-  REQUIRE(right.air >= 3);
-  CHECK(2 * right.hit >= right.air);
-  CHECK(f.right_mm3 >= 25);
-  if (left_main_expected) {
-    CHECK(2 * left.hit >= left.air);
-    CHECK(f.left_mm3 >= 25);
-  } else {
-    WARN(2 * left.hit >= left.air);
-    WARN(f.left_mm3 >= 25);
-  }
-  // What the mask holds in the lungs is bronchi, not a pocket of parenchyma.
-  if (f.left_mm3 >= 25) CHECK(f.left_dark >= 0.25);
-  if (f.right_mm3 >= 25) CHECK(f.right_dark >= 0.25);
-  CHECK(r.check.bright_share <= 0.05);
-  CHECK(f.outside_share <= 0.02);
-  CHECK(r.mesh_stats.closed);
-  CHECK(r.mesh_stats.volume_ml < 45);
   std::remove(ct_path.c_str());
   std::remove(lab_path.c_str());
   std::remove((dir + "/err").c_str());
@@ -235,7 +237,7 @@ TEST_CASE("LIDC-IDRI-0001 averaged into 5 mm slabs: trachea and both main bronch
 }
 
 TEST_CASE("LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea and the right main bronchus") {
-  lidc_thick(3, false);
+  lidc_thick(3, false, {1, 4});
 }
 
 TEST_CASE("the phantom at 0.7 x 0.7 x 5 mm: trachea, main and lobar bronchi, no leak") {

@@ -185,9 +185,10 @@ class Carver {
   // The carving in its phases. Progress: (done, total) counts the phases' work items (hull
   // tetrahedra, seeds, triangles merged, output triangles) over about 6 x the tetrahedra.
   Status run(const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
-             const CarveParams& params, const Progress& progress, TriMesh* mesh,
-             CarveStats* stats) {
+             const IntensityClasses* classes, const CarveParams& params, const Progress& progress,
+             TriMesh* mesh, CarveStats* stats) {
     AIRTREE_TRY(validate());
+    classes_ = classes;
     if (has_omitted_) {
       const double bound = tets_.omitted_radius_mm;
       AIRTREE_FAIL_IF(
@@ -398,6 +399,9 @@ class Carver {
     const double cavity_ratio = params.cavity_ratio;
     const bool cavity_rule = cavity_ratio > 0;  // false for NaN too
     std::vector<double> widest(cavity_rule ? tet_count_ + 1 : 0, 0.0);
+    // The cavity split (CarveParams::cavity_split): the merge history of the unclassified sets.
+    const bool split = cavity_rule && params.cavity_split;
+    if (split) history_.reset(tet_count_);
     for (size_t fi = 0; fi < faces.size(); ++fi) {
       AIRTREE_TRY(ticker->tick(3 * uint64_t(tet_count_) + fi, total_));
       const Face& f = faces[fi];
@@ -418,7 +422,9 @@ class Carver {
       if (cavity_rule) {
         if (ck == kUnclassified && cl == kUnclassified) {
           const double w = std::max({widest[k], widest[l], f.r});
-          widest[sets_.unite_roots(k, l)] = w;
+          const uint32_t root = sets_.unite_roots(k, l);
+          if (split) history_.merge(k, t, l, n, root, f.r, w, sets_.size_of_root(root));
+          widest[root] = w;
           continue;
         }
         // One side is O or B, the other unclassified: a large set meeting O through a triangle
@@ -426,6 +432,8 @@ class Carver {
         const uint32_t u = ck == kUnclassified ? k : l;
         if ((ck == kAirway || cl == kAirway) && sets_.size_of_root(u) > limit &&
             widest[u] > cavity_ratio * f.r) {
+          if (split && split_at_neck(u, u == k ? t : n, ck == kAirway ? k : l, f.r, params, st))
+            continue;
           ++st->cavities;
           st->cavity_tets += sets_.size_of_root(u);
           const uint32_t b_root = sets_.find(b_first_);
@@ -437,6 +445,209 @@ class Carver {
       cls_[root] = ck != kUnclassified ? ck : cl;
     }
     return Status::Ok();
+  }
+
+  // The merge history of the unclassified sets (a binary tree: leaves are the tetrahedra, every
+  // merge of two unclassified sets a node over their two nodes), for the cavity split.
+  struct History {
+    std::vector<uint32_t> node_of_root;  // per set root: its node
+    std::vector<uint32_t> up;            // per node: the merge node above it (kNoIndex: none)
+    // Per merge node m (index m - leaves): its two nodes, and the two tetrahedra of the merging
+    // triangle, the first in the first node's set.
+    std::vector<uint32_t> kids, tets;
+    std::vector<double> r, widest;  // per merge node: the triangle's circumradius, the set's width
+    std::vector<uint32_t> size;     // per merge node: its tetrahedra
+    uint32_t leaves = 0;
+    void reset(size_t n) {
+      leaves = uint32_t(n);
+      node_of_root.resize(n);
+      for (size_t t = 0; t < n; ++t) node_of_root[t] = uint32_t(t);
+      up.assign(n, kNoIndex);
+      up.reserve(2 * n);  // at most n - 1 merges: 56 bytes per tetrahedron
+      kids.reserve(2 * n);
+      tets.reserve(2 * n);
+      r.reserve(n);
+      widest.reserve(n);
+      size.reserve(n);
+    }
+    // Sets k (holding tetrahedron tk) and l (holding tl) merged into root through a triangle of
+    // circumradius fr; w is the merged set's width, n its size.
+    void merge(uint32_t k, uint32_t tk, uint32_t l, uint32_t tl, uint32_t root, double fr, double w,
+               uint32_t n) {
+      const uint32_t m = uint32_t(up.size());
+      kids.insert(kids.end(), {node_of_root[k], node_of_root[l]});
+      tets.insert(tets.end(), {tk, tl});
+      up[node_of_root[k]] = up[node_of_root[l]] = m;
+      up.push_back(kNoIndex);
+      r.push_back(fr);
+      widest.push_back(w);
+      size.push_back(n);
+      node_of_root[root] = m;
+    }
+    uint32_t node_size(uint32_t x) const { return x < leaves ? 1 : size[x - leaves]; }
+    double node_widest(uint32_t x) const { return x < leaves ? 0.0 : widest[x - leaves]; }
+  };
+
+  // A part of a set being split (split_at_neck): the history nodes whose tetrahedra it holds
+  // (its own node first, then the sets that merged into it later, in merge order), the
+  // tetrahedron and circumradius of the triangle it meets O by, and the stamp its tetrahedra
+  // carry in side_.
+  struct Part {
+    std::vector<uint32_t> nodes;
+    std::vector<double> node_r;    // per later node: the circumradius it merged through
+    std::vector<uint32_t> node_t;  // per later node: its tetrahedron on that triangle
+    uint32_t entry = 0;
+    double r = 0;
+    uint32_t stamp = 0;
+  };
+
+  // Visits every tetrahedron under history node `top`.
+  template <typename F>
+  void for_leaves(uint32_t top, std::vector<uint32_t>* stack, F&& f) const {
+    const History& h = history_;
+    stack->assign(1, top);
+    while (!stack->empty()) {
+      const uint32_t x = stack->back();
+      stack->pop_back();
+      if (x < h.leaves) {
+        f(x);
+        continue;
+      }
+      stack->push_back(h.kids[2 * size_t(x - h.leaves)]);
+      stack->push_back(h.kids[2 * size_t(x - h.leaves) + 1]);
+    }
+  }
+
+  // Whether tetrahedron t's centroid lies in a voxel darker than the lumen threshold (class 3 of
+  // IntensityClasses; outside its box: not lumen).
+  bool lumen_voxel(uint32_t t) const {
+    int64_t c[3];
+    for (int a = 0; a < 3; ++a) {
+      double q = 0;
+      for (int i = 0; i < 4; ++i) q += double(xyz_[3 * size_t(tets_.tet_v[4 * size_t(t) + i]) + a]);
+      c[a] = int64_t(std::llround(q / 4)) - classes_->lo[a];
+      if (c[a] < 0 || c[a] >= classes_->dims[a]) return false;
+    }
+    return classes_->at(c[0], c[1], c[2]) == 3;
+  }
+
+  // The cavity split (CarveParams::cavity_split): unclassified set u (root) meets O (root o)
+  // through a triangle of circumradius fr too narrow for it, at its tetrahedron tu. u's merges
+  // are replayed from tu's leaf as if tu were O: a set that merged into tu's side through a
+  // triangle cavity_ratio x narrower than its own width (and larger than size_limit) is split
+  // off, and a set that merged later through a triangle on a part split off goes with that part;
+  // what is left joins O when it meets O within the ratio and, with the image classes, holds at
+  // least split_min_lumen_share of lumen. Each part split off is in turn replayed from its
+  // tetrahedron on the triangle it merged through, or joins B whole when what is left of it
+  // fails. Returns false when already u's own remainder fails: then u joins B whole, as without
+  // the split.
+  bool split_at_neck(uint32_t u, uint32_t tu, uint32_t o, double fr, const CarveParams& params,
+                     CarveStats* st) {
+    const History& h = history_;
+    const uint32_t limit = params.size_limit;
+    const double ratio = params.cavity_ratio;
+    const bool lumen_test =
+        classes_ != nullptr && !classes_->bits.empty() && params.split_min_lumen_share > 0;
+    const uint32_t b_root = sets_.find(b_first_);
+    if (side_.empty()) side_.assign(tet_count_, 0);
+    std::vector<Part> parts(1);
+    parts[0].nodes = {h.node_of_root[u]};
+    parts[0].entry = tu;
+    parts[0].r = fr;
+    parts[0].stamp = ++stamp_;
+    std::vector<uint32_t> stack;
+    for_leaves(parts[0].nodes[0], &stack, [&](uint32_t t) { side_[t] = parts[0].stamp; });
+    uint32_t o_root = o, kept_total = 0;
+    size_t split_off = 0;
+    bool first = true;
+    while (!parts.empty()) {
+      Part p = std::move(parts.back());
+      parts.pop_back();
+      std::vector<Part> cut;
+      uint32_t kept = 1;
+      double kept_widest = 0;
+      // One merge into the part's side: a set (node x, tetrahedron tx on the triangle) merged
+      // through a triangle of circumradius r whose other tetrahedron is tc.
+      auto merge_in = [&](uint32_t x, uint32_t tx, uint32_t tc, double r) {
+        if (side_[tc] != p.stamp) {  // through a part split off: it goes with that part
+          for (Part& c : cut)
+            if (c.stamp == side_[tc]) {
+              c.nodes.push_back(x);
+              c.node_r.push_back(r);
+              c.node_t.push_back(tx);
+              for_leaves(x, &stack, [&](uint32_t t) { side_[t] = c.stamp; });
+              return;
+            }
+          return;  // not reached: tc is on this part's side or on a part split off it
+        }
+        if (h.node_size(x) > limit && h.node_widest(x) > ratio * r) {
+          Part c;
+          c.nodes = {x};
+          c.entry = tx;
+          c.r = r;
+          c.stamp = ++stamp_;
+          for_leaves(x, &stack, [&](uint32_t t) { side_[t] = c.stamp; });
+          cut.push_back(std::move(c));
+          return;
+        }
+        kept += h.node_size(x);
+        kept_widest = std::max({kept_widest, h.node_widest(x), r});
+      };
+      // Climb from the entry's leaf to the part's own node, then the sets merged into it later.
+      for (uint32_t c = p.entry; c != p.nodes[0];) {
+        const uint32_t m = h.up[c];
+        const size_t mi = m - h.leaves;
+        const int side = h.kids[2 * mi + 1] == c ? 1 : 0;
+        merge_in(h.kids[2 * mi + 1 - side], h.tets[2 * mi + 1 - side], h.tets[2 * mi + side],
+                 h.r[mi]);
+        c = m;
+      }
+      for (size_t i = 1; i < p.nodes.size(); ++i) {
+        // A later node's tetrahedron on its triangle is node_t; the other one is on this side.
+        const uint32_t x = p.nodes[i];
+        const uint32_t m = h.up[x];
+        const size_t mi = m - h.leaves;
+        const int side = h.kids[2 * mi + 1] == x ? 0 : 1;
+        merge_in(x, p.node_t[i - 1], h.tets[2 * mi + side], p.node_r[i - 1]);
+      }
+      bool fails = kept > limit && kept_widest > ratio * p.r;
+      if (!fails && lumen_test && !cut.empty()) {
+        double all = 0, dark = 0;
+        for (const uint32_t x : p.nodes)
+          for_leaves(x, &stack, [&](uint32_t t) {
+            if (side_[t] != p.stamp) return;
+            const Vec3 v[4] = {tet_point(t, 0), tet_point(t, 1), tet_point(t, 2), tet_point(t, 3)};
+            const double vol = std::fabs(orient3d(v[0], v[1], v[2], v[3]));
+            all += vol;
+            if (lumen_voxel(t)) dark += vol;
+          });
+        fails = !(dark >= params.split_min_lumen_share * all);
+      }
+      if (fails && first) return false;
+      first = false;
+      // Regroup: into B the whole part when what is left fails, else what is left into O.
+      for (const uint32_t x : p.nodes)
+        for_leaves(x, &stack, [&](uint32_t t) {
+          if (fails) {
+            sets_.attach_to_root(t, b_root);
+            ++st->cavity_tets;
+          } else if (side_[t] == p.stamp) {
+            sets_.make_root(t, 1);
+            o_root = sets_.unite_roots(o_root, t);
+          }
+        });
+      if (fails) {
+        ++split_off;
+        continue;
+      }
+      kept_total += kept;
+      for (Part& c : cut) parts.push_back(std::move(c));
+    }
+    cls_[o_root] = kAirway;
+    st->cavities += split_off;
+    ++st->cavity_splits;
+    st->split_kept_tets += kept_total;
+    return true;
   }
 
   // Initial reconstruction: faces of non-B tetrahedra whose neighbour is in B, oriented out of
@@ -521,8 +732,12 @@ class Carver {
   uint64_t total_ = 1;        // progress units of the whole carving
   std::vector<uint8_t> cls_;  // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;
-  uint32_t b_first_ = kNoIndex;  // a tetrahedron of B
-  bool has_omitted_ = false;     // some tet_n is kOmittedTet (then B has a virtual member)
+  History history_;             // for CarveParams::cavity_split
+  std::vector<uint32_t> side_;  // its replay: per tetrahedron, the stamp of the part holding it
+  uint32_t stamp_ = 0;
+  const IntensityClasses* classes_ = nullptr;  // its lumen test (null: none)
+  uint32_t b_first_ = kNoIndex;                // a tetrahedron of B
+  bool has_omitted_ = false;  // some tet_n is kOmittedTet (then B has a virtual member)
 };
 
 }  // namespace
@@ -616,10 +831,19 @@ Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& t
                      const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
                      const VolumeGeometry& geometry, const CarveParams& params,
                      const Execution& exec, TriMesh* mesh, CarveStats* stats) {
+  return carve_surface(xyz, count, tets, seeds_ijk, lumen, nullptr, geometry, params, exec, mesh,
+                       stats);
+}
+
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+                     const IntensityClasses* classes, const VolumeGeometry& geometry,
+                     const CarveParams& params, const Execution& exec, TriMesh* mesh,
+                     CarveStats* stats) {
   AIRTREE_FAIL_IF(mesh == nullptr, StatusCode::kInvalidArgument, "carve: null mesh");
   try {
     Carver carver(xyz, count, tets, geometry);
-    Status s = carver.run(seeds_ijk, lumen, params, exec.progress, mesh, stats);
+    Status s = carver.run(seeds_ijk, lumen, classes, params, exec.progress, mesh, stats);
     if (!s.ok()) {
       mesh->vertices.clear();
       mesh->triangles.clear();

@@ -36,6 +36,17 @@ class DisjointSet {
     size_[a] += size_[b];
     return a;
   }
+  // Regrouping (the carving's cavity split): x becomes a root of `size` elements, or a child of
+  // root, whose size grows by one. The caller re-points every element of the sets it regroups,
+  // so that no path runs through an element of another group.
+  void make_root(uint32_t x, uint32_t size) noexcept {
+    parent_[x] = x;
+    size_[x] = size;
+  }
+  void attach_to_root(uint32_t x, uint32_t root) noexcept {
+    parent_[x] = root;
+    ++size_[root];
+  }
   uint32_t unite(uint32_t a, uint32_t b) noexcept {
     a = find(a);
     b = find(b);

@@ -23,6 +23,8 @@ constexpr uint64_t kWallBytes = sizeof(WallPoint) * 2;
 // The carving per tetrahedron: the tetrahedra themselves (32), the scanned faces (2 x 16), the
 // disjoint set (8), the classes and the cavity rule's widths (9), rounded up.
 constexpr uint64_t kCarveBytesPerTet = 96;
+// The cavity split's merge history (CarveParams::cavity_split), per tetrahedron.
+constexpr uint64_t kSplitBytesPerTet = 56;
 constexpr uint64_t kTetsPerPoint = 7;  // 6.3 on the scans and phantoms (Delaunay of wall points)
 constexpr uint64_t kCoreFractionOfVoxels = 40;  // at most 1 core point / 40 voxels
 
@@ -334,8 +336,17 @@ class Pipeline {
     ManifoldStats manifold;
     SmoothStats smooth;
     double unsmoothed_ml = 0;
-    Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, &lumen_, g_, p_.carve,
-                             exec_, &mesh, &stats);
+    CarveParams cp = p_.carve;
+    cp.cavity_split = cp.cavity_split || p_.retry_cavity_split;
+    AIRTREE_TRY(check_limit(
+        exec_,
+        uint64_t(tets.tet_count()) *
+                (kCarveBytesPerTet + (cp.cavity_split ? kSplitBytesPerTet : 0)) +
+            xyz.size() * sizeof(float) + classes_.bits.size() + lumen_bytes() +
+            r_->mesh.vertices.size() * sizeof(float) + r_->mesh.triangles.size() * sizeof(uint32_t),
+        "carve (second)"));
+    Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, &lumen_, &classes_, g_,
+                             cp, exec_, &mesh, &stats);
     free_lumen();
     if (s.code == StatusCode::kNoAirway) return Status::Ok();  // keep the first surface
     AIRTREE_TRY(s);

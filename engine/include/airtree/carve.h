@@ -8,6 +8,7 @@
 #include "airtree/execution.h"
 #include "airtree/mesh.h"
 #include "airtree/points.h"
+#include "airtree/self_check.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 
@@ -34,6 +35,25 @@ struct CarveParams {
   // LIDC-IDRI-0001, the parenchyma pockets 4.1 to 9.0 (phantom) and 6.9, 8.5 (the two blobs
   // beside LIDC-IDRI-0001's left main bronchus). 0 = off (the paper).
   double cavity_ratio = 3.5;
+  // Ours, beyond the paper: the cavity rule splits a set at its necks. When a set meets O through
+  // a triangle too narrow for it (cavity_ratio), its merges are replayed from its tetrahedron on
+  // that triangle as if that one were O: a set larger than size_limit that had merged into that
+  // side through a triangle cavity_ratio x narrower than its own widest is split off (with what
+  // merged later through a triangle on it), and what is left joins O when it meets O within the
+  // ratio (else the whole set joins B, as without the split); each part split off is replayed
+  // the same way from its tetrahedron on the triangle it merged through, or joins B whole. On
+  // thick slices the lower trachea and a parenchyma pocket merge through a neck before they meet
+  // the upper trachea through a sliver, and the pocket's width sent both to B. It trusts O to be
+  // airway: reconstruct() uses it for the carving from the trachea's seeds
+  // (ReconstructParams::retry_cavity_split). false = cavity sets join B whole.
+  bool cavity_split = false;
+  // With the image's classes (carve_surface's IntensityClasses), what is left of a part after
+  // its split joins O only when at least this share of its volume (tetrahedron centroids) lies in
+  // voxels darker than the lumen threshold (-900 HU): a guard against parenchyma (about -850 HU).
+  // On LIDC-IDRI-0001 at 5 and 7.5 mm, in a replay that kept too much (docs/thick_slices.md), the
+  // parts of the lower trachea and a main bronchus held 0.23-0.66, the rims of the parenchyma
+  // pockets 0.00-0.15 (two 0.24, 0.27). 0 = no test.
+  double split_min_lumen_share = 0.2;
   // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
   // output is a manifold (manifold.h). false = the carving's surface as it is.
   bool manifold = true;
@@ -86,6 +106,8 @@ struct CarveStats {
   size_t oversized_tets = 0;     // tets put in B for exceeding max_tet_radius_mm
   size_t cavities = 0;           // unclassified sets put in B by the cavity_ratio rule
   size_t cavity_tets = 0;        // their tetrahedra
+  size_t cavity_splits = 0;      // sets split at a neck by CarveParams::cavity_split
+  size_t split_kept_tets = 0;    // tetrahedra of those sets that joined O
   size_t lumen_seed_tets = 0;    // tetrahedra put in O by CarveParams::lumen_seed_factor
 };
 
@@ -115,6 +137,14 @@ Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& t
                      const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
                      const VolumeGeometry& geometry, const CarveParams& params,
                      const Execution& exec, TriMesh* mesh, CarveStats* stats);
+
+// The same, with the image's intensity classes for CarveParams::split_min_lumen_share (null: no
+// lumen test). The classes are indexed like the points (ijk).
+Status carve_surface(const float* xyz, size_t count, const Tetrahedralization& tets,
+                     const std::vector<float>& seeds_ijk, const LumenPoints* lumen,
+                     const IntensityClasses* classes, const VolumeGeometry& geometry,
+                     const CarveParams& params, const Execution& exec, TriMesh* mesh,
+                     CarveStats* stats);
 
 // Moves every vertex of *mesh (ijk, outward-oriented triangles) by offset_mm (physical; negative
 // = inward) along its area-weighted vertex normal in physical ijk. A vertex without area stays.

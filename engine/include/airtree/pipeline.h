@@ -66,6 +66,12 @@ struct ReconstructParams {
   // carved again, so every scan that passed before is unchanged. 0: no retry (the paper).
   double retry_seed_area_mm2 = 100.0;
   int retry_seed_count = 10;
+  // That second carving splits a cavity set at its necks (CarveParams::cavity_split), since its
+  // O, the trachea, is airway: on 7.5 mm slices of LIDC-IDRI-0001 the lower trachea, which merged
+  // with a parenchyma pocket before both met the upper trachea through a sliver, no longer joins B
+  // with the pocket (trachea covered 0.90-0.97 on seeds 1-5, 0.86-0.97 before;
+  // docs/thick_slices.md). false: cavity sets join B whole.
+  bool retry_cavity_split = true;
 
   // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay,
   // kCarve or kCheck (the default, the whole reconstruction and its self-check). The output of the last stage run is always
