@@ -602,7 +602,7 @@ std::multiset<std::vector<uint32_t>> naive_carve(const std::vector<float>& xyz,
 TEST_CASE("the disjoint-set carving matches a naive relabelling implementation") {
   const VolumeGeometry g = unit_geometry();
   int nonempty = 0;
-  size_t oversized_seen = 0, cavities_seen = 0;
+  size_t oversized_seen = 0, cavities_seen = 0, splits_seen = 0;
   for (int trial = 0; trial < 40; ++trial) {
     std::mt19937 rng(1000 + trial);
     std::uniform_real_distribution<float> u(0.f, 10.f);
@@ -659,10 +659,36 @@ TEST_CASE("the disjoint-set carving matches a naive relabelling implementation")
       ++nonempty;
     }
     CHECK(got == expected);
+    // The cavity split regroups sets in the disjoint-set forest: on the same cloud its surface
+    // must still be the oriented boundary between B and the rest.
+    if (params.cavity_ratio > 0 && s.ok()) {
+      CarveParams sp = params;
+      sp.cavity_split = true;
+      TriMesh ms;
+      CarveStats sst;
+      const airtree::Status ss = airtree::carve_surface(xyz.data(), count, t, seeds, g, sp,
+                                                        airtree::Execution{}, &ms, &sst);
+      REQUIRE_MESSAGE(ss.ok(), ss.detail);
+      // Closed as the boundary of a union of tetrahedra: each directed edge as often as its
+      // reverse (an edge may hold four triangles where two pieces touch).
+      std::map<std::pair<uint32_t, uint32_t>, int> directed;
+      for (size_t f = 0; f < ms.triangle_count(); ++f)
+        for (int c = 0; c < 3; ++c)
+          directed[{ms.triangles[3 * f + c], ms.triangles[3 * f + (c + 1) % 3]}]++;
+      bool balanced = true;
+      for (const auto& e : directed) {
+        const auto rev = directed.find({e.first.second, e.first.first});
+        balanced = balanced && rev != directed.end() && rev->second == e.second;
+      }
+      CHECK(balanced);
+      CHECK(ms.triangle_count() == sst.initial_triangles);
+      splits_seen += sst.cavity_splits;
+    }
   }
   CHECK(nonempty >= 10);  // the oracle must actually compare surfaces
   CHECK(oversized_seen > 0);
   CHECK(cavities_seen > 0);
+  CHECK(splits_seen > 0);
 }
 
 TEST_CASE("a lattice cube shell (cospherical, zero-volume tets) is carved with the cube's volume") {

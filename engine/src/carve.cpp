@@ -578,7 +578,9 @@ class Carver {
               for_leaves(x, &stack, [&](uint32_t t) { side_[t] = c.stamp; });
               return;
             }
-          return;  // not reached: tc is on this part's side or on a part split off it
+          // Not reached (tc is on this part's side or on a part split off it); were it, x is
+          // judged as merging into this side.
+          for_leaves(x, &stack, [&](uint32_t t) { side_[t] = p.stamp; });
         }
         if (h.node_size(x) > limit && h.node_widest(x) > ratio * r) {
           Part c;
