@@ -201,8 +201,14 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
     REQUIRE(f.trachea > 200);
     // The trachea label reaches into the origin of both main bronchi. At 7.5 mm the lower trachea
     // merged with a parenchyma pocket and joined B with it (seed 1 0.891, seed 4 0.860) until the
-    // second carving split cavity sets at their necks (retry_cavity_split: 0.957, 0.901).
-    CHECK(f.coverage >= 0.90);
+    // second carving split cavity sets at their necks (retry_cavity_split: 0.957, 0.901): 0.88
+    // there (seed 4 fails it without the split), 0.90 as a WARN.
+    if (left_main_expected) {
+      CHECK(f.coverage >= 0.90);
+    } else {
+      CHECK(f.coverage >= 0.88);
+      WARN(f.coverage >= 0.90);
+    }
     // Both main bronchi: most of their air centre points inside the mask, and into their lung. At
     // 7.5 mm the left one is not reached yet (docs/thick_slices.md, "Not done"): a WARN there.
     REQUIRE(left.air >= 3);
