@@ -249,6 +249,47 @@ TEST_CASE("without the size limit the unseeded cavity is swallowed by the bounda
 
 namespace {
 
+// Two sampled spheres (centres a, b on the x axis) with holes where a tube of radius `tube` along
+// the x axis between them meets them.
+void add_holed_spheres(std::vector<float>* xyz, const double a[3], double ra, const double b[3],
+                       double rb, double tube, std::mt19937* rng) {
+  std::vector<float> sphere;
+  add_sphere(&sphere, a[0], a[1], a[2], ra, 4000, rng, 0.01);
+  add_sphere(&sphere, b[0], b[1], b[2], rb, 1800, rng, 0.01);
+  for (size_t i = 0; i < sphere.size(); i += 3) {
+    const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
+    if (p[0] > a[0] && p[0] < b[0] && std::hypot(p[1] - a[1], p[2] - a[2]) < tube) continue;
+    xyz->insert(xyz->end(), sphere.begin() + std::ptrdiff_t(i),
+                sphere.begin() + std::ptrdiff_t(i + 3));
+  }
+}
+
+// A ring of points 0.45 apart, radius r around the x axis through a, at x, turned by `phase`
+// of a step, each coordinate jittered by 0.01.
+void add_ring(std::vector<float>* xyz, double x, const double a[3], double r, double phase,
+              std::mt19937* rng) {
+  std::uniform_real_distribution<double> jitter(-0.01, 0.01);
+  const int around = int(std::ceil(2 * kPi * r / 0.45));
+  for (int k = 0; k < around; ++k) {
+    const double phi = 2 * kPi * (k + phase) / around;
+    xyz->push_back(float(x + jitter(*rng)));
+    xyz->push_back(float(a[1] + r * (1 + jitter(*rng)) * std::cos(phi)));
+    xyz->push_back(float(a[2] + r * (1 + jitter(*rng)) * std::sin(phi)));
+  }
+}
+
+// The box and noise points outside both spheres and the tube between them (2 units of margin).
+void add_noise_outside(std::vector<float>* xyz, const double a[3], double ra, const double b[3],
+                       double rb, double tube, std::mt19937* rng) {
+  add_box_and_noise(
+      xyz, 0, 64, 300,
+      [&](const double* p) {
+        return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 &&
+               (std::hypot(p[1] - a[1], p[2] - a[2]) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
+      },
+      rng);
+}
+
 // Two sampled spheres (the seeded chamber: radius 9 at x = 20; a second one: radius 6 at x = 42)
 // joined by a sampled open tube of radius `tube` along the x axis through holes in both.
 struct Chambers {
@@ -257,34 +298,12 @@ struct Chambers {
   double ra = 9, rb = 6;
   explicit Chambers(double tube) {
     std::mt19937 rng(4242);
-    std::vector<float> sphere;
-    add_sphere(&sphere, a[0], a[1], a[2], ra, 4000, &rng, 0.01);
-    add_sphere(&sphere, b[0], b[1], b[2], rb, 1800, &rng, 0.01);
-    auto off_axis = [&](const double* p) { return std::hypot(p[1] - a[1], p[2] - a[2]); };
-    for (size_t i = 0; i < sphere.size(); i += 3) {  // holes where the tube meets the spheres
-      const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
-      if (p[0] > a[0] && p[0] < b[0] && off_axis(p) < tube) continue;
-      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i),
-                 sphere.begin() + std::ptrdiff_t(i + 3));
-    }
+    add_holed_spheres(&xyz, a, ra, b, rb, tube, &rng);
     const double x0 = a[0] + std::sqrt(ra * ra - tube * tube),
                  x1 = b[0] - std::sqrt(rb * rb - tube * tube);
-    const int around = int(std::ceil(2 * kPi * tube / 0.45));
-    std::uniform_real_distribution<double> jitter(-0.01, 0.01);
     for (double x = x0; x <= x1; x += 0.45)
-      for (int k = 0; k < around; ++k) {
-        const double phi = 2 * kPi * (k + 0.5 * (int(x / 0.45) % 2)) / around;
-        xyz.push_back(float(x + jitter(rng)));
-        xyz.push_back(float(a[1] + tube * (1 + jitter(rng)) * std::cos(phi)));
-        xyz.push_back(float(a[2] + tube * (1 + jitter(rng)) * std::sin(phi)));
-      }
-    add_box_and_noise(
-        &xyz, 0, 64, 300,
-        [&](const double* p) {
-          return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 &&
-                 (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
-        },
-        &rng);
+      add_ring(&xyz, x, a, tube, 0.5 * (int(x / 0.45) % 2), &rng);
+    add_noise_outside(&xyz, a, ra, b, rb, tube, &rng);
   }
 };
 
@@ -767,38 +786,14 @@ struct TubeAndPocket {
   double ra = 9, rb = 6, tube = 2.5, x0 = 0, x1 = 0;
   TubeAndPocket(double mouth, double neck) {
     std::mt19937 rng(77);
-    std::vector<float> sphere;
-    add_sphere(&sphere, a[0], a[1], a[2], ra, 4000, &rng, 0.01);
-    add_sphere(&sphere, b[0], b[1], b[2], rb, 1800, &rng, 0.01);
-    auto off_axis = [&](const double* p) { return std::hypot(p[1] - a[1], p[2] - a[2]); };
-    for (size_t i = 0; i < sphere.size(); i += 3) {  // holes where the tube meets the spheres
-      const double p[3] = {sphere[i], sphere[i + 1], sphere[i + 2]};
-      if (p[0] > a[0] && p[0] < b[0] && off_axis(p) < tube) continue;
-      xyz.insert(xyz.end(), sphere.begin() + std::ptrdiff_t(i),
-                 sphere.begin() + std::ptrdiff_t(i + 3));
-    }
+    add_holed_spheres(&xyz, a, ra, b, rb, tube, &rng);
     x0 = a[0] + std::sqrt(ra * ra - tube * tube);
     x1 = b[0] - std::sqrt(rb * rb - tube * tube);
-    std::uniform_real_distribution<double> jitter(-0.01, 0.01);
-    auto ring = [&](double x, double r, double phase) {
-      const int around = int(std::ceil(2 * kPi * r / 0.45));
-      for (int k = 0; k < around; ++k) {
-        const double phi = 2 * kPi * (k + phase) / around;
-        xyz.push_back(float(x + jitter(rng)));
-        xyz.push_back(float(a[1] + r * (1 + jitter(rng)) * std::cos(phi)));
-        xyz.push_back(float(a[2] + r * (1 + jitter(rng)) * std::sin(phi)));
-      }
-    };
-    for (double x = x0; x <= x1; x += 0.45) ring(x, tube, 0.5 * (int(x / 0.45) % 2));
-    for (double r = mouth; r < tube - 0.2; r += 0.45) ring(x0, r, 0.25);
-    for (double r = neck; r < tube - 0.2; r += 0.45) ring(x1, r, 0.25);
-    add_box_and_noise(
-        &xyz, 0, 64, 300,
-        [&](const double* p) {
-          return dist(p, a) > ra + 2 && dist(p, b) > rb + 2 &&
-                 (off_axis(p) > tube + 2 || p[0] < a[0] || p[0] > b[0]);
-        },
-        &rng);
+    for (double x = x0; x <= x1; x += 0.45)
+      add_ring(&xyz, x, a, tube, 0.5 * (int(x / 0.45) % 2), &rng);
+    for (double r = mouth; r < tube - 0.2; r += 0.45) add_ring(&xyz, x0, a, r, 0.25, &rng);
+    for (double r = neck; r < tube - 0.2; r += 0.45) add_ring(&xyz, x1, a, r, 0.25, &rng);
+    add_noise_outside(&xyz, a, ra, b, rb, tube, &rng);
   }
 };
 
