@@ -808,17 +808,13 @@ void offset_surface(TriMesh* mesh, const VolumeGeometry& g, double offset_mm) {
 
 void carve_lumen_points(const std::vector<CorePoint>& filtered, const VolumeGeometry& g,
                         LumenPoints* out) {
-  constexpr double kPi = 3.14159265358979323846;
   out->ijk.clear();
   out->radius_mm.clear();
   out->ijk.reserve(3 * filtered.size());
   out->radius_mm.reserve(filtered.size());
   for (const CorePoint& c : filtered) {
-    // In-plane pixel area of the core point's slice, as for WallPoint::feature_mm.
-    const int o = c.orientation < 3 ? c.orientation : 2;
-    const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
     out->ijk.insert(out->ijk.end(), {c.x, c.y, c.z});
-    out->radius_mm.push_back(float(std::sqrt(double(c.size) * pixel_area / kPi)));
+    out->radius_mm.push_back(float(detail::disk_radius_mm(c, g)));  // as WallPoint::feature_mm
   }
 }
 

@@ -298,12 +298,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
     // never continued (the wall band of a much wider bronchus).
     const double wide = p.continue_wide_ratio;
     if (wide > 0) {
-      auto radius = [&](size_t t) {
-        const CorePoint& c = in[order[t]];
-        const int o = c.orientation < 3 ? c.orientation : 2;
-        return std::sqrt(double(c.size) * g.spacing[0] * g.spacing[1] * g.spacing[2] /
-                         g.spacing[o] / 3.14159265358979323846);
-      };
+      auto radius = [&](size_t t) { return detail::disk_radius_mm(in[order[t]], g); };
       const double band = 2.0 * g.mean_spacing();
       for (size_t c = 0; c < k; ++c) {
         if (!pending[c]) continue;

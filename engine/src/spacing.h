@@ -5,6 +5,9 @@
 
 #include <algorithm>
 
+#include <cmath>
+
+#include "airtree/points.h"
 #include "airtree/volume.h"
 
 namespace airtree::detail {
@@ -23,6 +26,15 @@ inline double min_spacing(const VolumeGeometry& g) noexcept {
 // 0.7 x 0.7 x 5 mm slices.
 inline double spacing_excess(const VolumeGeometry& g) noexcept {
   return max_spacing(g) - min_spacing(g);
+}
+
+// The radius (mm) of the disk with the area of core point c's slice component: its pixel count
+// times the in-plane pixel area of its slice orientation.
+inline double disk_radius_mm(const CorePoint& c, const VolumeGeometry& g) noexcept {
+  constexpr double kPi = 3.14159265358979323846;
+  const int o = c.orientation < 3 ? c.orientation : 2;
+  const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
+  return std::sqrt(double(c.size) * pixel_area / kPi);
 }
 
 }  // namespace airtree::detail

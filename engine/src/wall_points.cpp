@@ -308,10 +308,8 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
           if (!(std::isfinite(c.threshold) && view.contains(q[0], q[1], q[2]))) continue;
           const float q_value = v.sample(q[0], q[1], q[2]);  // every ray's sample at t = 0
           if (!(q_value < c.threshold)) continue;
-          // In-plane pixel area of the core point's slice (physical), for the ray-length bound.
-          const int o = c.orientation < 3 ? c.orientation : 2;
-          const double pixel_area = g.spacing[0] * g.spacing[1] * g.spacing[2] / g.spacing[o];
-          const double disk_radius = std::sqrt(double(c.size) * pixel_area / kPi);
+          // The core point's component as a disk (physical), for the ray-length bounds.
+          const double disk_radius = detail::disk_radius_mm(c, g);
           const double t_max =
               p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
           const double t_min = p.min_ray_length_factor * disk_radius;
