@@ -314,7 +314,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
               p.ray_length_factor > 0 ? p.ray_length_factor * disk_radius + 2.0 * unit : INFINITY;
           const double t_min = p.min_ray_length_factor * disk_radius;
           Rng rng(seed, i);
-          double rot[9];
+          double rot[9] = {};  // set (and read) only for ray_pattern 1
           if (p.ray_pattern == 1) rng.rotation(rot);
           uint32_t kept = 0;
           for (size_t r = 0; r < rays; ++r) {
