@@ -249,10 +249,7 @@ class Pipeline {
 
   // [III-D] carving.
   Status carve() {
-    AIRTREE_TRY(check_limit(exec_,
-                            uint64_t(tets_.tet_count()) * kCarveBytesPerTet +
-                                xyz_.size() * sizeof(float) + classes_.bits.size() + lumen_bytes(),
-                            "carve"));
+    AIRTREE_TRY(check_limit(exec_, carve_bytes(tets_.tet_count(), xyz_.size(), false), "carve"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_, g_,
                               p_.carve, exec_, &r_->mesh, &r_->carve_stats));
@@ -338,13 +335,11 @@ class Pipeline {
     double unsmoothed_ml = 0;
     CarveParams cp = p_.carve;
     cp.cavity_split = cp.cavity_split || p_.retry_cavity_split;
-    AIRTREE_TRY(check_limit(
-        exec_,
-        uint64_t(tets.tet_count()) *
-                (kCarveBytesPerTet + (cp.cavity_split ? kSplitBytesPerTet : 0)) +
-            xyz.size() * sizeof(float) + classes_.bits.size() + lumen_bytes() +
-            r_->mesh.vertices.size() * sizeof(float) + r_->mesh.triangles.size() * sizeof(uint32_t),
-        "carve (second)"));
+    AIRTREE_TRY(check_limit(exec_,
+                            carve_bytes(tets.tet_count(), xyz.size(), cp.cavity_split) +
+                                r_->mesh.vertices.size() * sizeof(float) +
+                                r_->mesh.triangles.size() * sizeof(uint32_t),
+                            "carve (second)"));
     Status s = carve_surface(xyz.data(), xyz.size() / 3, tets, retry_seeds_, &lumen_, &classes_, g_,
                              cp, exec_, &mesh, &stats);
     free_lumen();
@@ -371,6 +366,12 @@ class Pipeline {
   uint64_t classes_bytes() const { return g_.voxel_count() / 4 + 1; }
   uint64_t lumen_bytes() const {
     return (lumen_.ijk.capacity() + lumen_.radius_mm.capacity()) * sizeof(float);
+  }
+  // What a carving of `tets` tetrahedra over `xyz_floats` coordinates holds: its own arrays (and
+  // the cavity split's history), the points, the self-check's classes and the lumen points.
+  uint64_t carve_bytes(size_t tets, size_t xyz_floats, bool split) const {
+    return uint64_t(tets) * (kCarveBytesPerTet + (split ? kSplitBytesPerTet : 0)) +
+           xyz_floats * sizeof(float) + classes_.bits.size() + lumen_bytes();
   }
 
   const ReconstructParams& p_;
