@@ -342,3 +342,147 @@ TEST_CASE("the area cap keeps exactly the uncapped points within the cap (same b
     }
   }
 }
+
+TEST_CASE("resampled slices equal the core points of the volume resampled beforehand") {
+  // Oracle: the volume resampled to the finer grid explicitly (trilinear, in double) and run
+  // without resampling, its points mapped back to the coarse grid (ijk / F, size / F^2). With
+  // F = 2 every interpolated value of an integer volume is a multiple of 1/8, exact in float, so
+  // the two must agree bit for bit.
+  const double c[3] = {11.3, 10.6, 9.4};
+  double d[3] = {0.4, 0.3, 0.85};
+  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (double& x : d) x /= nd;
+  TestVolume v;
+  const int64_t n[3] = {24, 22, 20};
+  make_tube(&v, n[0], n[1], n[2], c, d, 2.0, 60, 4);
+  v.view.geometry.spacing[0] = v.view.geometry.spacing[1] = 0.8;
+  v.view.geometry.spacing[2] = 1.0;
+  const int64_t m[3] = {2 * n[0] - 1, 2 * n[1] - 1, 2 * n[2] - 1};
+  std::vector<float> fine(size_t(m[0] * m[1] * m[2]));
+  auto at = [&](int64_t i, int64_t j, int64_t k) {
+    return double(v.vox[size_t((k * n[1] + j) * n[0] + i)]);
+  };
+  for (int64_t k = 0; k < m[2]; ++k)
+    for (int64_t j = 0; j < m[1]; ++j)
+      for (int64_t i = 0; i < m[0]; ++i) {
+        const int64_t q[3] = {i, j, k};
+        int64_t lo[3], hi[3];
+        double w[3];
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = q[a] / 2;
+          hi[a] = std::min(lo[a] + 1, n[a] - 1);
+          w[a] = (q[a] % 2) * 0.5;
+        }
+        double s = 0;
+        for (int corner = 0; corner < 8; ++corner) {
+          double wt = 1;
+          int64_t p[3];
+          for (int a = 0; a < 3; ++a) {
+            const bool up = (corner >> a) & 1;
+            p[a] = up ? hi[a] : lo[a];
+            wt *= up ? w[a] : 1 - w[a];
+          }
+          s += wt * at(p[0], p[1], p[2]);
+        }
+        fine[size_t((k * m[1] + j) * m[0] + i)] = float(s);
+      }
+  std::vector<const unsigned char*> fine_slices(static_cast<size_t>(m[2]));
+  for (int64_t k = 0; k < m[2]; ++k)
+    fine_slices[size_t(k)] =
+        reinterpret_cast<const unsigned char*>(fine.data() + size_t(k * m[0] * m[1]));
+  VolumeView fv;
+  fv.type = VoxelType::kF32;
+  fv.slices = fine_slices.data();
+  for (int a = 0; a < 3; ++a) {
+    fv.geometry.dims[a] = m[a];
+    fv.geometry.spacing[a] = v.view.geometry.spacing[a] / 2;
+  }
+  CorePointParams plain;
+  plain.upsample = 1;
+  std::vector<CorePoint> expect;
+  REQUIRE(compute_core_points(fv, plain, Execution{}, &expect).ok());
+  for (CorePoint& q : expect) {
+    q.x /= 2, q.y /= 2, q.z /= 2;
+    q.size = uint32_t(std::max(1.0, std::round(q.size / 4.0)));
+  }
+  sort_core_points_canonical(&expect);
+  REQUIRE(expect.size() > 50);
+
+  CorePointParams up;
+  up.upsample = 2;
+  up.upsample_min_pixel_mm = 0.1;
+  CHECK(core_upsample_factor(up, v.view.geometry) == 2);
+  for (int threads : {1, 3})
+    for (int slab : {0, 1}) {
+      CorePointParams p = up;
+      p.max_slab_slices = slab;
+      std::vector<CorePoint> got;
+      REQUIRE(compute_core_points(v.view, p, airtree_test::exec_with(threads), &got).ok());
+      INFO("threads " << threads << " slab " << slab);
+      CHECK(airtree_test::same_core_points(got, expect));
+    }
+  // The smallest budget that holds the resampled slices gives the same points.
+  CorePointParams tiny = up;
+  std::vector<CorePoint> t;
+  size_t budget = size_t(1) << 16;
+  for (; budget < (size_t(1) << 24); budget += budget / 8) {
+    tiny.memory_budget_bytes = budget;
+    if (compute_core_points(v.view, tiny, Execution{}, &t).ok()) break;
+  }
+  CHECK(airtree_test::same_core_points(t, expect));
+  // ... and it is more than the least budget of the slices without resampling.
+  CorePointParams tiny1 = plain;
+  size_t budget1 = size_t(1) << 16;
+  for (; budget1 < budget; budget1 += budget1 / 8) {
+    tiny1.memory_budget_bytes = budget1;
+    if (compute_core_points(v.view, tiny1, Execution{}, &t).ok()) break;
+  }
+  MESSAGE("least budget " << budget1 << " bytes, resampled x2 " << budget);
+  CHECK(budget1 < budget);
+}
+
+TEST_CASE("a resampled tube's core points lie on its axis, and the factor follows the spacing") {
+  const double c[3] = {20.2, 17.7, 15.5};
+  double d[3] = {0.3, 0.8, 0.5};
+  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (double& x : d) x /= nd;
+  TestVolume v;
+  make_tube(&v, 40, 36, 32, c, d, 3.0, 0, 9);
+  CorePointParams p;
+  p.upsample = 1.3;  // not a dyadic factor: positions interpolated between slices
+  p.upsample_min_pixel_mm = 0.5;
+  REQUIRE(core_upsample_factor(p, v.view.geometry) == doctest::Approx(1.3));
+  std::vector<CorePoint> out;
+  REQUIRE(compute_core_points(v.view, p, Execution{}, &out).ok());
+  int streak = 0, close = 0;
+  float max_coord[3] = {0, 0, 0};
+  for (const auto& q : out) {
+    max_coord[0] = std::max(max_coord[0], q.x);
+    max_coord[1] = std::max(max_coord[1], q.y);
+    max_coord[2] = std::max(max_coord[2], q.z);
+    if (q.size < 15 || q.threshold < -960 || q.threshold > 90) continue;
+    ++streak;
+    close += distance_to_axis(q, c, d) < 0.5;
+  }
+  // Fine slices: floor(39 x 1.3) + 1 = 51 across i, 46 across j, 41 across k.
+  MESSAGE("core points " << out.size() << ", streak " << streak << ", within 0.5 voxel " << close);
+  REQUIRE(streak > 60);  // 74: about one per fine slice the tube crosses (no noise)
+  CHECK(double(close) >= 0.9 * streak);
+  CHECK(max_coord[0] <= 39.0f);
+  CHECK(max_coord[1] <= 35.0f);
+  CHECK(max_coord[2] <= 31.0f);
+
+  VolumeGeometry g;
+  for (double& s : g.spacing) s = 1.0;
+  CHECK(core_upsample_factor(p, g) == doctest::Approx(1.3));
+  g.spacing[0] = g.spacing[1] = 0.6;  // lowered so no fine pixel is below 0.5 mm
+  CHECK(core_upsample_factor(p, g) == doctest::Approx(1.2));
+  g.spacing[0] = g.spacing[1] = 0.52;  // below a factor of 1.05: not resampled
+  CHECK(core_upsample_factor(p, g) == 1);
+  g.spacing[0] = g.spacing[1] = 0.7;
+  g.spacing[2] = 2.5;  // not a thin-slice scan
+  CHECK(core_upsample_factor(p, g) == 1);
+  p.upsample = 1;  // the paper
+  g.spacing[2] = 0.8;
+  CHECK(core_upsample_factor(p, g) == 1);
+}

@@ -48,6 +48,14 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
   }
 }
 
+double core_upsample_factor(const CorePointParams& params, const VolumeGeometry& g) noexcept {
+  if (!(params.upsample > 1) || !(params.upsample_min_pixel_mm > 0)) return 1;
+  if (!(detail::max_spacing(g) <= params.upsample_max_spacing_mm)) return 1;
+  const double f =
+      std::min({params.upsample, 4.0, detail::min_spacing(g) / params.upsample_min_pixel_mm});
+  return f >= 1.05 ? f : 1;
+}
+
 void sort_core_points_canonical(std::vector<CorePoint>* points) {
   if (!points) return;
   std::sort(points->begin(), points->end(), [](const CorePoint& a, const CorePoint& b) {
@@ -129,7 +137,8 @@ void read_span(const VolumeView& vol, int64_t j, int64_t k, int64_t i0, int64_t 
 
 struct Worker {
   detail::SliceTopology topology;
-  std::vector<float> image;
+  std::vector<float> image;               // a slice of the volume's grid
+  std::vector<float> fine, coarse2, row;  // resampled slices only (CorePointParams::upsample)
   std::vector<SliceCorePoint> slice_points;
   std::vector<CorePoint> points;
   bool failed = false;  // bad_alloc inside the thread
@@ -172,32 +181,87 @@ void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body,
   for (auto& t : threads) t.join();
 }
 
-// Maps a slice point of orientation o at slice index s to ijk.
-inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s) {
+// One axis of a resampled slice grid: fine sample q lies at index q / F of the volume's axis,
+// interpolated linearly between lo[q] and lo[q] + 1 with weight w[q] on the second (w = 0 at
+// the last index). F = 1 is the identity (lo[q] = q, w = 0).
+struct FineAxis {
+  std::vector<int32_t> lo;
+  std::vector<float> w;
+  int64_t size() const noexcept { return int64_t(lo.size()); }
+};
+
+FineAxis fine_axis(int64_t n, double f) {
+  FineAxis a;
+  const int64_t count = f == 1 ? n : int64_t(std::floor(double(n - 1) * f + 1e-9)) + 1;
+  a.lo.resize(size_t(count));
+  a.w.resize(size_t(count));
+  for (int64_t q = 0; q < count; ++q) {
+    const double x = f == 1 ? double(q) : double(q) / f;
+    const int64_t i = std::min<int64_t>(int64_t(std::floor(x)), n - 1);
+    a.lo[size_t(q)] = int32_t(i);
+    a.w[size_t(q)] = i == n - 1 ? 0.0f : float(x - double(i));
+  }
+  return a;
+}
+
+// The fine image (nu x nv) of a coarse image (cu columns), bilinear: rows first into *row.
+void upsample_image(const float* coarse, int64_t cu, const FineAxis& u, const FineAxis& v,
+                    std::vector<float>* row, float* out) noexcept {
+  const int64_t nu = u.size();
+  for (int64_t q = 0; q < v.size(); ++q) {
+    const float* r0 = coarse + size_t(v.lo[size_t(q)]) * size_t(cu);
+    const float wv = v.w[size_t(q)];
+    float* r = row->data();
+    if (wv == 0) {
+      std::memcpy(r, r0, size_t(cu) * sizeof(float));
+    } else {
+      const float* r1 = r0 + cu;
+      for (int64_t i = 0; i < cu; ++i) r[i] = r0[i] + wv * (r1[i] - r0[i]);
+    }
+    float* o = out + size_t(q) * size_t(nu);
+    for (int64_t p = 0; p < nu; ++p) {
+      const int32_t i = u.lo[size_t(p)];
+      const float wu = u.w[size_t(p)];
+      o[p] = wu == 0 ? r[i] : r[i] + wu * (r[i + 1] - r[i]);
+    }
+  }
+}
+
+// a + w (b - a) over n values, into a (w > 0).
+void blend_into(float* a, const float* b, float w, size_t n) noexcept {
+  for (size_t i = 0; i < n; ++i) a[i] += w * (b[i] - a[i]);
+}
+
+// Maps a slice point of orientation o at fine slice index s to ijk (fine coordinates / f).
+inline CorePoint to_core_point(const SliceCorePoint& q, int o, int64_t s, double f) {
+  const float inv = float(1.0 / f);
+  const float u = f == 1 ? q.u : q.u * inv, v = f == 1 ? q.v : q.v * inv;
+  const float w = f == 1 ? float(s) : float(double(s) / f);
   CorePoint c;
   if (o == kSlicePerpK) {
-    c.x = q.u;
-    c.y = q.v;
-    c.z = float(s);
+    c.x = u;
+    c.y = v;
+    c.z = w;
   } else if (o == kSlicePerpJ) {
-    c.x = q.u;
-    c.y = float(s);
-    c.z = q.v;
+    c.x = u;
+    c.y = w;
+    c.z = v;
   } else {
-    c.x = float(s);
-    c.y = q.u;
-    c.z = q.v;
+    c.x = w;
+    c.y = u;
+    c.z = v;
   }
   c.uncertainty = q.uncertainty;
   c.threshold = q.threshold;
-  c.size = q.size;
+  // In pixels of the volume's own grid (fine pixels are 1 / f^2 of its pixel area).
+  c.size = f == 1 ? q.size : uint32_t(std::max(1.0, std::round(double(q.size) / (f * f))));
   c.orientation = uint8_t(o);
   return c;
 }
 
 void process_slice(Worker& w, const float* image, int width, int height, float upper,
-                   float stop_above, int o, int64_t s, size_t max_points, uint64_t max_size,
-                   uint32_t min_size) {
+                   float stop_above, int o, int64_t s, double f, size_t max_points,
+                   uint64_t max_size, uint32_t min_size) {
   w.slice_points.clear();
   w.topology.reset(image, width, height, stop_above);  // sorts only what the sweep reaches
   // The area cap also lets the sweep stop tracking components too large to yield a kept point.
@@ -216,7 +280,7 @@ void process_slice(Worker& w, const float* image, int width, int height, float u
     const size_t cap = std::max(need, 2 * max_points + w.slice_points.size());
     w.points.reserve(std::min(cap, std::max(need, 2 * w.points.capacity())));
   }
-  for (const SliceCorePoint& q : w.slice_points) w.points.push_back(to_core_point(q, o, s));
+  for (const SliceCorePoint& q : w.slice_points) w.points.push_back(to_core_point(q, o, s, f));
   if (max_points > 0 && w.points.size() > 2 * max_points) keep_lowest(&w.points, max_points);
 }
 
@@ -230,6 +294,9 @@ std::string megabytes(uint64_t bytes) {
 Status run_core_points(const VolumeView& vol, const CorePointParams& params, const Execution& exec,
                        std::vector<CorePoint>* out) {
   const int64_t* d = vol.geometry.dims;
+  const double f = core_upsample_factor(params, vol.geometry);
+  const bool fine = f != 1;
+  const FineAxis axis[3] = {fine_axis(d[0], f), fine_axis(d[1], f), fine_axis(d[2], f)};
   const int threads = std::min(exec.thread_count(), 256);
   const Progress& progress = exec.progress;
   // Clamped so that 2 x max_points + one slice's points cannot overflow size_t.
@@ -237,91 +304,140 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
   const float stop_above = std::isfinite(params.stop_above_hu)
                                ? params.stop_above_hu
                                : std::numeric_limits<float>::infinity();
-  // Largest admissible component per orientation, in pixels (0 = no limit).
+  // Largest admissible component per orientation, in (fine) pixels (0 = no limit).
   uint64_t max_size[3] = {0, 0, 0};
-  // Smallest admitted component per orientation (pixels): min_component_area_mm2 over the pixel area.
+  // Smallest admitted component per orientation ((fine) pixels): min_component_area_mm2 over the
+  // pixel area.
   uint32_t min_size[3] = {0, 0, 0};
   for (int o = 0; o < 3; ++o) {
-    const double pixel_area = vol.geometry.spacing[0] * vol.geometry.spacing[1] *
-                              vol.geometry.spacing[2] / vol.geometry.spacing[o];
+    const double* sp = vol.geometry.spacing;
+    const double pixel_area = sp[0] * sp[1] * sp[2] / sp[o] / (f * f);
     if (params.min_component_area_mm2 > 0 && pixel_area > 0 &&
         detail::max_spacing(vol.geometry) <= params.min_area_max_spacing_mm)
       min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
-  }
-  if (params.max_component_area_mm2 > 0)
-    for (int o = 0; o < 3; ++o) {
-      const double* sp = vol.geometry.spacing;
-      const double pixel_area = sp[0] * sp[1] * sp[2] / sp[o];
+    if (params.max_component_area_mm2 > 0)
       max_size[o] = uint64_t(std::max(1.0, std::floor(params.max_component_area_mm2 / pixel_area)));
-    }
-  std::vector<Worker> workers(static_cast<size_t>(threads));
+  }
   uint64_t total = 0;
   for (int o = 0; o < 3; ++o)
-    if (params.orientations[o]) total += uint64_t(d[o]);
+    if (params.orientations[o]) total += uint64_t(axis[o].size());
   uint64_t done = 0;
   detail::StageTicker ticker(progress, Stage::kCorePoints);
   AIRTREE_TRY(ticker.report(0, total));
+  std::vector<Worker> workers(static_cast<size_t>(threads));
 
   for (int o = 0; o < 3; ++o) {
     if (!params.orientations[o]) continue;
-    // Image axes (u, v) of a slice perpendicular to axis o.
-    const int64_t width = o == kSlicePerpI ? d[1] : d[0];
-    const int64_t height = o == kSlicePerpK ? d[1] : d[2];
+    // Image axes (u, v) of a slice perpendicular to axis o, on the volume's grid and the fine one.
+    const int ua = o == kSlicePerpI ? 1 : 0, va = o == kSlicePerpK ? 1 : 2;
+    const int64_t width = d[ua], height = d[va];
+    const int64_t fw = axis[ua].size(), fh = axis[va].size();
     const size_t pixels = size_t(width) * size_t(height);
+    const size_t fine_pixels = size_t(fw) * size_t(fh);
     const size_t slice_bytes = pixels * sizeof(float);
-    const size_t scratch = detail::SliceTopology::scratch_bytes(int(width), int(height));
-    const size_t per_thread = scratch + (o == kSlicePerpI ? 0 : slice_bytes);
-    const size_t need = size_t(threads) * (scratch + slice_bytes);
+    // Per worker: the topology's scratch and a slice of the volume's grid (slices perpendicular
+    // to i come from the slab instead); resampled, also the fine image, a second slice (the
+    // upper neighbour, or the blend of two slab slices) and a row.
+    const size_t scratch = detail::SliceTopology::scratch_bytes(int(fw), int(fh));
+    const size_t own = fine ? fine_pixels * sizeof(float) + size_t(width) * sizeof(float) : 0;
+    const size_t per_thread =
+        scratch + own + (o == kSlicePerpI ? 0 : slice_bytes) + (fine ? slice_bytes : 0);
+    // (+ one slice: a resampled slab holds at least two.)
+    const size_t need =
+        size_t(threads) * (scratch + own + slice_bytes * (fine ? 2 : 1)) + (fine ? slice_bytes : 0);
     AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
                     "core points: a memory budget of " + megabytes(params.memory_budget_bytes) +
-                        " cannot hold one " + std::to_string(width) + "x" + std::to_string(height) +
+                        " cannot hold one " + std::to_string(fw) + "x" + std::to_string(fh) +
                         " slice per thread (needs " + megabytes(need) + ")");
-    int64_t block;
+    int64_t block;  // slices of the volume's grid per pass
     std::vector<float> slab;
     if (o == kSlicePerpI) {
-      block = int64_t((params.memory_budget_bytes - size_t(threads) * per_thread) / slice_bytes);
+      // Resampled, the slab holds one more slice: the upper neighbour of its last fine slices.
+      const int64_t extra = fine ? 1 : 0;
+      block = int64_t((params.memory_budget_bytes - size_t(threads) * per_thread) / slice_bytes) -
+              extra;
       if (params.max_slab_slices > 0) block = std::min<int64_t>(block, params.max_slab_slices);
       block = std::max<int64_t>(1, std::min(block, d[0]));
-      slab.resize(size_t(block) * pixels);
+      slab.resize(size_t(block + extra) * pixels);
     } else {
       // Progress granularity only: each worker reads its own slices.
       block = std::max<int64_t>(1, std::min<int64_t>(d[o], 8 * threads));
-      for (Worker& w : workers) w.image.resize(pixels);
     }
+    for (Worker& w : workers) {
+      w.image.resize(o == kSlicePerpI ? 0 : pixels);
+      if (fine) {
+        w.fine.resize(fine_pixels);
+        w.coarse2.resize(pixels);
+        w.row.resize(size_t(width));
+      }
+    }
+    // Reads slice s (perpendicular to j or k) of the volume's grid into out.
+    auto read_coarse = [&](int64_t s, float* img) {
+      if (o == kSlicePerpK) {
+        vol.read_slice(s, img);
+      } else {
+        for (int64_t k = 0; k < d[2]; ++k) vol.read_row(s, k, img + size_t(k) * size_t(d[0]));
+      }
+    };
+    const FineAxis& along = axis[o];
+    int64_t q_begin = 0;  // first fine slice not yet done
     for (int64_t s0 = 0; s0 < d[o]; s0 += block) {
       const int64_t count = std::min(block, d[o] - s0);
+      // The fine slices whose lower neighbour lies in [s0, s0 + count).
+      int64_t q_end = q_begin;
+      while (q_end < along.size() && along.lo[size_t(q_end)] < s0 + count) ++q_end;
       BlockPoll poll{&ticker, done, total};
       if (o == kSlicePerpI) {
         // One pass over the volume fills the slab: slice b holds (u = j, v = k) of i = s0 + b.
+        const int64_t filled = std::min(count + (fine ? 1 : 0), d[0] - s0);
         float* sl = slab.data();
         parallel_for(
             workers, d[2],
             [&](Worker&, int64_t k) {
               for (int64_t j = 0; j < d[1]; ++j)
-                read_span(vol, j, k, s0, count, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
+                read_span(vol, j, k, s0, filled, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
             },
             &poll);
         parallel_for(
-            workers, count,
+            workers, q_end - q_begin,
             [&](Worker& w, int64_t b) {
-              process_slice(w, sl + size_t(b) * pixels, int(width), int(height),
-                            params.airway_max_hu, stop_above, o, s0 + b, max_points, max_size[o],
-                            min_size[o]);
+              const int64_t q = q_begin + b;
+              const float* img = sl + size_t(along.lo[size_t(q)] - s0) * pixels;
+              if (fine) {
+                // The volume's slice at the fine position (blended into coarse2 when between).
+                const float wq = along.w[size_t(q)];
+                const float* lo = img;
+                if (wq != 0) {
+                  std::memcpy(w.coarse2.data(), img, slice_bytes);
+                  blend_into(w.coarse2.data(), img + pixels, wq, pixels);
+                  lo = w.coarse2.data();
+                }
+                upsample_image(lo, width, axis[ua], axis[va], &w.row, w.fine.data());
+                img = w.fine.data();
+              }
+              process_slice(w, img, int(fw), int(fh), params.airway_max_hu, stop_above, o, q, f,
+                            max_points, max_size[o], min_size[o]);
             },
             &poll);
       } else {
         parallel_for(
-            workers, count,
+            workers, q_end - q_begin,
             [&](Worker& w, int64_t b) {
-              const int64_t s = s0 + b;
-              if (o == kSlicePerpK) {
-                vol.read_slice(s, w.image.data());
-              } else {
-                for (int64_t k = 0; k < d[2]; ++k)
-                  vol.read_row(s, k, w.image.data() + size_t(k) * size_t(d[0]));
+              const int64_t q = q_begin + b;
+              const int64_t s = along.lo[size_t(q)];
+              read_coarse(s, w.image.data());
+              const float* img = w.image.data();
+              if (fine) {
+                const float wq = along.w[size_t(q)];
+                if (wq != 0) {
+                  read_coarse(s + 1, w.coarse2.data());
+                  blend_into(w.image.data(), w.coarse2.data(), wq, pixels);
+                }
+                upsample_image(w.image.data(), width, axis[ua], axis[va], &w.row, w.fine.data());
+                img = w.fine.data();
               }
-              process_slice(w, w.image.data(), int(width), int(height), params.airway_max_hu,
-                            stop_above, o, s, max_points, max_size[o], min_size[o]);
+              process_slice(w, img, int(fw), int(fh), params.airway_max_hu, stop_above, o, q, f,
+                            max_points, max_size[o], min_size[o]);
             },
             &poll);
       }
@@ -329,11 +445,14 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
         if (w.failed) throw std::bad_alloc();
       if (poll.cancelled.load())
         return Status::Error(StatusCode::kCancelled, "core points: cancelled");
-      done += uint64_t(count);
+      done += uint64_t(q_end - q_begin);
+      q_begin = q_end;
       AIRTREE_TRY(ticker.report(done, total));
     }
     for (Worker& w : workers) {
       std::vector<float>().swap(w.image);
+      std::vector<float>().swap(w.fine);
+      std::vector<float>().swap(w.coarse2);
     }
   }
   size_t n = 0;

@@ -54,7 +54,21 @@ struct CorePointParams {
   // ... applied only to thin-slice scans, whose largest spacing is at most this (mm): on
   // LIDC-IDRI-0001 (0.7 x 0.7 x 2.5 mm) the rule lost the right middle lobe bronchus.
   double min_area_max_spacing_mm = 1.25;
+  // Ours, beyond the paper: the slices are resampled (trilinearly, one slice per thread at a
+  // time) to a grid `upsample` times finer along every axis, over the same field of view, and
+  // the core points are found on the finer pixels; their positions are mapped back to the
+  // volume's ijk and their size to its pixels. A thin lumen gets more pixels per section, so
+  // more small-airway sections become core points. The factor is lowered so that no fine pixel
+  // is below upsample_min_pixel_mm, and it applies only to thin-slice scans (largest spacing at
+  // most upsample_max_spacing_mm); below a factor of 1.05 nothing is resampled.
+  // Cost: about factor^3 the stage's time and factor^2 its per-thread memory. 1 = the paper.
+  double upsample = 1.0;
+  double upsample_min_pixel_mm = 0.5;
+  double upsample_max_spacing_mm = 1.25;
 };
+
+// The resampling factor compute_core_points applies to this geometry (1: none).
+double core_upsample_factor(const CorePointParams& params, const VolumeGeometry& g) noexcept;
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).
 struct SliceCorePoint {
