@@ -27,7 +27,8 @@ struct PhantomRun {
 
 // The default phantom (issue 10's case: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10)
 // or, with spacing_xy > 0, the same anatomy on a grid of that spacing (z: 1.25 x it).
-void run_phantom(int threads, PhantomRun* run, uint64_t seed = 1, double spacing_xy = 0) {
+void run_phantom(int threads, PhantomRun* run, uint64_t seed = 1, double spacing_xy = 0,
+                 const ReconstructParams& params = ReconstructParams{}) {
   PhantomParams pp;
   pp.seed = seed;
   if (spacing_xy > 0) {
@@ -39,8 +40,8 @@ void run_phantom(int threads, PhantomRun* run, uint64_t seed = 1, double spacing
   VolumeGeometry g;
   REQUIRE(make_phantom(pp, &run->volume.voxels, &g, &run->truth).ok());
   run->volume.attach(g);
-  run->status = reconstruct(run->volume.view, ReconstructParams{}, airtree_test::exec_with(threads),
-                            &run->result);
+  run->status =
+      reconstruct(run->volume.view, params, airtree_test::exec_with(threads), &run->result);
 }
 
 Diagnosis diagnose_run(PhantomRun& run) {
@@ -101,6 +102,33 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
       CAPTURE(g);
       CHECK(std::fabs(gen[size_t(g)].radius_bias_mm) <= 0.15);
     }
+  }
+}
+
+TEST_CASE("core points on resampled slices (upsample 1.3) reach deeper on seeds 1 and 2") {
+  // The opt-in depth option (CorePointParams::upsample; docs/small_airways.md, session 8).
+  // Measured, seed 1 / 2: generation 6 45/49, 50/54 (defaults 37, 49), generation 7 37/94, 39/93
+  // (defaults 27, 29), leakage 0.012, 0.008, Dice 0.931, 0.935, mask 40.0 of 41.2 and 41.0 of
+  // 42.5 mL. The floors sit above what the defaults reach in generation 7.
+  ReconstructParams rp;
+  rp.core.upsample = 1.3;
+  for (uint64_t seed : {1u, 2u}) {
+    CAPTURE(seed);
+    PhantomRun run;
+    run_phantom(2, &run, seed, 0, rp);
+    REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+    CHECK(run.result.mesh_stats.closed);
+    const Diagnosis d = diagnose_run(run);
+    const auto& gen = d.per_generation;
+    for (int g = 0; g <= 4; ++g)
+      CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+    CHECK(gen[5].branches_detected >= 0.95);
+    CHECK(gen[6].branches_detected >= 0.88);
+    CHECK(gen[7].branches_detected >= 0.36);
+    CHECK(d.score.leakage <= 0.02);
+    CHECK(d.dice >= 0.925);
+    CHECK(d.mask_volume_ml >= 0.93 * d.lumen_volume_ml);
+    CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
   }
 }
 

@@ -160,13 +160,22 @@ class Pipeline {
   // [III-B] filtering, and the automatic carving seeds from its output.
   Status filter() {
     const auto t0 = Clock::now();
-    AIRTREE_TRY(filter_core_points(core_, g_, p_.filter, exec_, &filtered_));
+    // Resampled slices (CorePointParams::upsample) lie F times closer along every axis, so a
+    // streak of the same length holds about F times as many core points: N and the
+    // continuation's count scale with F.
+    CoreFilterParams fp = p_.filter;
+    const double f = core_upsample_factor(p_.core, g_);
+    if (f != 1) {
+      fp.streak_min_count = int(std::lround(double(fp.streak_min_count) * f));
+      fp.continue_min_count = int(std::lround(double(fp.continue_min_count) * f));
+    }
+    AIRTREE_TRY(filter_core_points(core_, g_, fp, exec_, &filtered_));
     record(Stage::kFilter, t0, core_.size(), filtered_.size());
     if (keep(Stage::kCorePoints)) r_->core_points = std::move(core_);
     std::vector<CorePoint>().swap(core_);
     AIRTREE_FAIL_IF(filtered_.empty(), StatusCode::kNoAirway,
                     "no core point survived the filter: no streak of at least " +
-                        std::to_string(p_.filter.streak_min_count + 1) + " aligned core points");
+                        std::to_string(fp.streak_min_count + 1) + " aligned core points");
     if (!p_.seed_points_ijk.empty())
       r_->seeds_ijk = p_.seed_points_ijk;
     else
