@@ -839,3 +839,87 @@ TEST_CASE("the cavity split keeps a tube that merged with a pocket before it met
   CHECK(airtree::mesh_stats(new_rule.mesh, g).closed);
   CHECK(v_none == doctest::Approx(sphere + tube + pocket).epsilon(0.03));
 }
+
+namespace {
+
+// Image classes over the box [0, 64]^3 (unit voxels): lumen (3) where `inside`, tissue (2)
+// elsewhere.
+template <typename Inside>
+airtree::IntensityClasses classes_where(Inside inside) {
+  airtree::IntensityClasses c;
+  for (int a = 0; a < 3; ++a) c.dims[a] = 65;
+  const uint64_t n = 65ull * 65 * 65;
+  c.bits.assign(size_t((n + 3) / 4), 0);
+  uint64_t v = 0;
+  for (int k = 0; k < 65; ++k)
+    for (int j = 0; j < 65; ++j)
+      for (int i = 0; i < 65; ++i, ++v) {
+        const double p[3] = {double(i), double(j), double(k)};
+        const int cls = inside(p) ? 3 : 2;
+        c.bits[size_t(v >> 2)] |= uint8_t(cls << (2 * (v & 3)));
+      }
+  return c;
+}
+
+Result carve_with_classes(const std::vector<float>& xyz, const std::vector<float>& seeds,
+                          const airtree::IntensityClasses& classes, const CarveParams& params) {
+  const VolumeGeometry g = unit_geometry();
+  Tetrahedralization t;
+  Result r;
+  r.status = airtree::delaunay_tetrahedralize(xyz.data(), xyz.size() / 3, g.spacing,
+                                              airtree::Execution{}, &t);
+  if (!r.status.ok()) return r;
+  r.status = airtree::carve_surface(xyz.data(), xyz.size() / 3, t, seeds, nullptr, &classes, g,
+                                    params, airtree::Execution{}, &r.mesh, &r.stats);
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("a chamber behind the airway's wall joins B; one through an opening does not") {
+  // Two sampled chambers joined by a sampled tube of radius 3.5 (the cavity rule keeps both). The
+  // image decides: where the tube is air (an opening: a branch meeting its parent), both chambers
+  // are the airway; where it is tissue (a wall the sampling left open), the second chamber lies
+  // behind the wall and joins B. Oracles: the geometry's volumes; the paper's rules take both.
+  const VolumeGeometry g = unit_geometry();
+  const std::vector<float> seed = {20.f, 30.f, 30.f};
+  const double tube = 3.5;
+  const Chambers c(tube);
+  auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
+  auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
+  const double x0 = c.a[0] + std::sqrt(c.ra * c.ra - tube * tube);
+  const double x1 = c.b[0] - std::sqrt(c.rb * c.rb - tube * tube);
+  const double first = ball(c.ra) - cap(c.ra, c.ra - (x0 - c.a[0]));
+  const double both =
+      first + kPi * tube * tube * (x1 - x0) + ball(c.rb) - cap(c.rb, c.rb - (c.b[0] - x1));
+  auto in_tube = [&](const double* q) {
+    return q[0] > c.a[0] && q[0] < c.b[0] && std::hypot(q[1] - c.a[1], q[2] - c.a[2]) < tube;
+  };
+  auto in_chambers = [&](const double* q) { return dist(q, c.a) < c.ra || dist(q, c.b) < c.rb; };
+  const airtree::IntensityClasses air =
+      classes_where([&](const double* q) { return in_chambers(q) || in_tube(q); });
+  const airtree::IntensityClasses wall = classes_where(in_chambers);
+  CarveParams rule;
+  CarveParams paper_rule = rule;
+  paper_rule.wall_face_min_tets = 0;
+  const Result opening = carve_with_classes(c.xyz, seed, air, rule);
+  const Result behind = carve_with_classes(c.xyz, seed, wall, rule);
+  const Result paper = carve_with_classes(c.xyz, seed, wall, paper_rule);
+  REQUIRE_MESSAGE(opening.status.ok(), opening.status.detail);
+  REQUIRE_MESSAGE(behind.status.ok(), behind.status.detail);
+  REQUIRE_MESSAGE(paper.status.ok(), paper.status.detail);
+  const double v_open = signed_volume(opening.mesh, g.spacing);
+  const double v_behind = signed_volume(behind.mesh, g.spacing);
+  const double v_paper = signed_volume(paper.mesh, g.spacing);
+  MESSAGE("first chamber " << first << ", both " << both << "; carved: opening " << v_open
+                           << " (wall-face sets " << opening.stats.wall_face_sets
+                           << "), behind a wall " << v_behind << " (sets "
+                           << behind.stats.wall_face_sets << ", tets "
+                           << behind.stats.wall_face_tets << "), rule off " << v_paper);
+  CHECK(v_open == doctest::Approx(both).epsilon(0.03));
+  CHECK(v_behind == doctest::Approx(first).epsilon(0.03));
+  CHECK(behind.stats.wall_face_sets >= 1);
+  CHECK(airtree::mesh_stats(behind.mesh, g).closed);
+  CHECK(v_paper == doctest::Approx(both).epsilon(0.03));
+  CHECK(paper.stats.wall_face_sets == 0);
+}

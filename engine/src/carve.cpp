@@ -394,6 +394,8 @@ class Carver {
             ? params.limit_radius_mm
             : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
+    const uint32_t wall_face_min =
+        classes_ != nullptr && !classes_->bits.empty() ? params.wall_face_min_tets : 0;
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
     const double cavity_ratio = params.cavity_ratio;
@@ -436,6 +438,18 @@ class Carver {
             continue;
           ++st->cavities;
           st->cavity_tets += sets_.size_of_root(u);
+          const uint32_t b_root = sets_.find(b_first_);
+          cls_[sets_.unite_roots(u, b_root)] = kBoundary;
+          continue;
+        }
+      }
+      // Wall-face rule (CarveParams::wall_face_min_tets): a set meeting O through a triangle
+      // centred in a wall or in tissue lies behind that wall, and joins B.
+      if (wall_face_min > 0 && (ck == kAirway || cl == kAirway)) {
+        const uint32_t u = ck == kUnclassified ? k : l;
+        if (sets_.size_of_root(u) >= wall_face_min && face_in_wall(f.code)) {
+          ++st->wall_face_sets;
+          st->wall_face_tets += sets_.size_of_root(u);
           const uint32_t b_root = sets_.find(b_first_);
           cls_[sets_.unite_roots(u, b_root)] = kBoundary;
           continue;
@@ -516,6 +530,23 @@ class Carver {
       stack->push_back(h.kids[2 * size_t(x - h.leaves)]);
       stack->push_back(h.kids[2 * size_t(x - h.leaves) + 1]);
     }
+  }
+
+  // Whether the centroid of face `code` (4 t + i) lies in a voxel not darker than the dark
+  // threshold (classes 0 and 2 of IntensityClasses; outside its box: no).
+  bool face_in_wall(uint64_t code) const {
+    const size_t t = size_t(code >> 2);
+    const int fi = int(code & 3);
+    int64_t c[3];
+    for (int a = 0; a < 3; ++a) {
+      double q = 0;
+      for (int j = 0; j < 3; ++j)
+        q += double(xyz_[3 * size_t(tets_.tet_v[4 * t + size_t(kFaceVerts[fi][j])]) + a]);
+      c[a] = int64_t(std::llround(q / 3)) - classes_->lo[a];
+      if (c[a] < 0 || c[a] >= classes_->dims[a]) return false;
+    }
+    const int cls = classes_->at(c[0], c[1], c[2]);
+    return cls == 0 || cls == 2;
   }
 
   // Whether tetrahedron t's centroid lies in a voxel darker than the lumen threshold (class 3 of

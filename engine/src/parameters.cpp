@@ -147,6 +147,11 @@ const Row kRows[] = {
     AIRTREE_PARAM("split_min_lumen_share", carve.split_min_lumen_share, "carve", kReal, 0, 1, false,
                   "", nullptr,
                   "a part the cavity split keeps must be this share darker than -900 HU", double),
+    AIRTREE_PARAM("wall_face_min_tets", carve.wall_face_min_tets, "carve", kInteger, 0, 1e9, false,
+                  "", "0",
+                  "a set this large meeting the airway through a triangle centred in wall or "
+                  "tissue (not darker than -500 HU) joins the boundary set",
+                  uint32_t),
     AIRTREE_PARAM(
         "limit_radius_mm", carve.limit_radius_mm, "carve", kReal, 0, 1e3, false, "mm", "0",
         "below this circumradius the size limit shrinks with the triangle (thin-slice scans)",

@@ -260,8 +260,8 @@ class Pipeline {
   Status carve() {
     AIRTREE_TRY(check_limit(exec_, carve_bytes(tets_.tet_count(), xyz_.size(), false), "carve"));
     const auto t0 = Clock::now();
-    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_, g_,
-                              p_.carve, exec_, &r_->mesh, &r_->carve_stats));
+    AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_,
+                              &classes_, g_, p_.carve, exec_, &r_->mesh, &r_->carve_stats));
     if (retry_seeds_.empty()) free_lumen();  // else the second carving (check()) needs them
     AIRTREE_TRY(finish_surface(&r_->mesh, &r_->manifold_stats, &r_->smooth_stats,
                                &r_->unsmoothed_volume_ml));

@@ -709,6 +709,14 @@ int cmd_reconstruct(Args& a) {
         .value(r.seeds_retried)
         .key("cavity_tets")
         .value(uint64_t(r.carve_stats.cavity_tets))
+        .key("cavity_splits")
+        .value(uint64_t(r.carve_stats.cavity_splits))
+        .key("split_kept_tets")
+        .value(uint64_t(r.carve_stats.split_kept_tets))
+        .key("wall_face_sets")
+        .value(uint64_t(r.carve_stats.wall_face_sets))
+        .key("wall_face_tets")
+        .value(uint64_t(r.carve_stats.wall_face_tets))
         .end_object();
     if (r.check.ran) {
       const SelfCheck& c = r.check;

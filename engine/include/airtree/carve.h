@@ -54,6 +54,15 @@ struct CarveParams {
   // parts of the lower trachea and a main bronchus held 0.23-0.66, the rims of the parenchyma
   // pockets 0.00-0.15 (two 0.24, 0.27). 0 = no test.
   double split_min_lumen_share = 0.2;
+  // Ours, beyond the paper: with the image's classes, an unclassified set of at least this many
+  // tetrahedra that meets O through a triangle whose centroid lies in a voxel not darker than the
+  // self-check's dark_hu (-500 HU) joins B instead. A branch's lumen meets its parent's through
+  // air, the triangles spanning the opening; a triangle centred in a wall or in tissue joins
+  // what lies behind that wall: on the phantom the crevices between a bronchus and its artery,
+  // 1.3-2.6 mm outside the wall, most of the leakage once the core points are resampled
+  // (CorePointParams::upsample). Sets smaller than this (slivers at the lumen's edge) join O as
+  // in the paper. 0 = off (the paper).
+  uint32_t wall_face_min_tets = 10;
   // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
   // output is a manifold (manifold.h). false = the carving's surface as it is.
   bool manifold = true;
@@ -108,6 +117,8 @@ struct CarveStats {
   size_t cavity_tets = 0;        // their tetrahedra
   size_t cavity_splits = 0;      // sets split at a neck by CarveParams::cavity_split
   size_t split_kept_tets = 0;    // tetrahedra of those sets that joined O
+  size_t wall_face_sets = 0;     // sets put in B by CarveParams::wall_face_min_tets
+  size_t wall_face_tets = 0;     // their tetrahedra
   size_t lumen_seed_tets = 0;    // tetrahedra put in O by CarveParams::lumen_seed_factor
 };
 
