@@ -17,6 +17,7 @@
 #include "airtree/manifold.h"
 #include "airtree/mesh_stats.h"
 #include "airtree/pipeline.h"
+#include "airtree/self_check.h"
 #include "airtree/wall_points.h"
 #include "test_util.h"
 
@@ -107,8 +108,10 @@ TEST_CASE("the stages called one by one with the same Execution give reconstruct
   TriMesh mesh;
   LumenPoints lumen;  // carve.lumen_seed_factor, as the pipeline does
   carve_lumen_points(filtered, g, &lumen);
-  REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, &lumen, g, params.carve, exec,
-                        &mesh, nullptr)
+  IntensityClasses classes;  // carve.wall_face_min_tets (and the self-check), as the pipeline does
+  REQUIRE(classify_intensities(view, wall, 2, params.check, exec, &classes).ok());
+  REQUIRE(carve_surface(xyz.data(), xyz.size() / 3, tets, seeds, &lumen, &classes, g, params.carve,
+                        exec, &mesh, nullptr)
               .ok());
   REQUIRE(make_manifold(&mesh, nullptr).ok());  // carve.manifold, as the pipeline does
   if (std::max({g.spacing[0], g.spacing[1], g.spacing[2]}) <=

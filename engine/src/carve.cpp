@@ -394,8 +394,10 @@ class Carver {
             ? params.limit_radius_mm
             : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
-    const uint32_t wall_face_min =
-        classes_ != nullptr && !classes_->bits.empty() ? params.wall_face_min_tets : 0;
+    const uint32_t wall_face_min = classes_ != nullptr && !classes_->bits.empty() &&
+                                           max_spacing_ <= params.wall_face_max_spacing_mm
+                                       ? params.wall_face_min_tets
+                                       : 0;
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
     // unclassified set's own tetrahedra merged (0 for a singleton), meaningful at roots only.
     const double cavity_ratio = params.cavity_ratio;

@@ -152,6 +152,9 @@ const Row kRows[] = {
                   "a set this large meeting the airway through a triangle centred in wall or "
                   "tissue (not darker than -500 HU) joins the boundary set",
                   uint32_t),
+    AIRTREE_PARAM("wall_face_max_spacing_mm", carve.wall_face_max_spacing_mm, "carve", kReal, 0,
+                  1e3, false, "mm", nullptr,
+                  "wall_face_min_tets applies when the largest spacing is at most this", double),
     AIRTREE_PARAM(
         "limit_radius_mm", carve.limit_radius_mm, "carve", kReal, 0, 1e3, false, "mm", "0",
         "below this circumradius the size limit shrinks with the triangle (thin-slice scans)",

@@ -195,9 +195,9 @@ class Pipeline {
         "wall points"));
     const auto t0 = Clock::now();
     AIRTREE_TRY(compute_wall_points(volume_, filtered_, p_.wall, exec_, &wall_));
-    // The self-check's image classes, over the box the surface can reach (its vertices are wall
-    // points), while the voxels are still mapped.
-    if (p_.check.enabled && p_.last_stage >= Stage::kCheck) {
+    // The image classes of the self-check and of the carving's wall-face rule, over the box the
+    // surface can reach (its vertices are wall points), while the voxels are still mapped.
+    if (classes_wanted()) {
       AIRTREE_TRY(check_limit(exec_, classes_bytes(), "self-check"));
       AIRTREE_TRY(classify_intensities(volume_, wall_, 2, p_.check, exec_, &classes_));
     }
@@ -263,6 +263,7 @@ class Pipeline {
     AIRTREE_TRY(carve_surface(xyz_.data(), xyz_.size() / 3, tets_, r_->seeds_ijk, &lumen_,
                               &classes_, g_, p_.carve, exec_, &r_->mesh, &r_->carve_stats));
     if (retry_seeds_.empty()) free_lumen();  // else the second carving (check()) needs them
+    if (!check_runs()) IntensityClasses().bits.swap(classes_.bits);
     AIRTREE_TRY(finish_surface(&r_->mesh, &r_->manifold_stats, &r_->smooth_stats,
                                &r_->unsmoothed_volume_ml));
     record(Stage::kCarve, t0, tets_.tet_count(), r_->mesh.triangle_count());
@@ -373,6 +374,11 @@ class Pipeline {
 
   // An upper bound of classify_intensities' allocation (the whole grid at 2 bits per voxel).
   uint64_t classes_bytes() const { return g_.voxel_count() / 4 + 1; }
+  bool check_runs() const { return p_.check.enabled && p_.last_stage >= Stage::kCheck; }
+  bool classes_wanted() const {
+    return check_runs() || (p_.carve.wall_face_min_tets > 0 && p_.last_stage >= Stage::kCarve &&
+                            detail::max_spacing(g_) <= p_.carve.wall_face_max_spacing_mm);
+  }
   uint64_t lumen_bytes() const {
     return (lumen_.ijk.capacity() + lumen_.radius_mm.capacity()) * sizeof(float);
   }

@@ -63,6 +63,10 @@ struct CarveParams {
   // (CorePointParams::upsample). Sets smaller than this (slivers at the lumen's edge) join O as
   // in the paper. 0 = off (the paper).
   uint32_t wall_face_min_tets = 10;
+  // The wall-face rule applies only to thin-slice scans, whose largest spacing is at most this
+  // (mm): across 2.5 mm slices the opening of LIDC-IDRI-0001's right middle lobe bronchus lies
+  // in voxels that partial volume makes brighter than -500 HU, and the rule lost that lobe.
+  double wall_face_max_spacing_mm = 1.25;
   // Ours, beyond the paper: split the edges and vertices where two airway pieces touch, so the
   // output is a manifold (manifold.h). false = the carving's surface as it is.
   bool manifold = true;
