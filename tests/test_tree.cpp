@@ -254,6 +254,50 @@ TEST_CASE(
   }
 }
 
+TEST_CASE(
+    "next to a stub, a middle segment up to stub_fold_factor x its parent's radius is no "
+    "generation; next to a long branch it is") {
+  // Trunk of radius 6 along -z to A = (40, 45, 48); a side tube of radius 3 leaves A 60 degrees
+  // towards +x; the trunk runs on 12 mm (radius 5.5) to B, where two children (radius 4) leave
+  // 40 degrees towards +y and -y. With a short side tube (11 mm: its centreline, 9.3 mm, under
+  // twice the trunk's radius, a stub like the pocket of the realistic phantom's seed 3) the level
+  // sets resolve its split late and the segment to B comes out 5.1 mm, between spur_factor and
+  // stub_fold_factor trunk radii: with the rule the two splits are one (three children of
+  // generation 1), with stub_fold_factor 0 they are two (the children at B of generation 2). With
+  // a long side tube (34 mm, no stub) the segment (11.4 mm) stays a generation either way.
+  // spur_factor 0.5 and merge_factor 0 separate the rule from the spur rule and from
+  // merge_short() (whose limits the clean tubes' late split would otherwise reach first).
+  const int64_t d[3] = {90, 90, 84};
+  const double kDeg = 3.14159265358979 / 180;
+  const double top[3] = {40, 45, 83.4}, A[3] = {40, 45, 48}, B[3] = {40, 45, 36};
+  const double L = 28, s = std::sin(40 * kDeg), c = std::cos(40 * kDeg);
+  const double e2[3] = {B[0], B[1] + L * s, B[2] - L * c},
+               e3[3] = {B[0], B[1] - L * s, B[2] - L * c};
+  struct Case {
+    double side_len, stub_fold_factor;
+    std::vector<int32_t> counts;
+  };
+  for (const Case& k : {Case{11, 1.5, {1, 3}}, Case{11, 0, {1, 2, 2}}, Case{34, 1.5, {1, 2, 2}}}) {
+    CAPTURE(k.side_len);
+    CAPTURE(k.stub_fold_factor);
+    const double e1[3] = {A[0] + k.side_len * std::sin(60 * kDeg), A[1],
+                          A[2] - k.side_len * std::cos(60 * kDeg)};
+    const std::vector<uint8_t> m =
+        tube_mask(d, {{top, A, 6}, {A, B, 5.5}, {A, e1, 3}, {B, e2, 4}, {B, e3, 4}});
+    TreeParams tp;
+    tp.stub_fold_factor = k.stub_fold_factor;
+    tp.spur_factor = 0.5;
+    tp.merge_factor = 0;
+    const AirwayTree tree = tree_of(m, d, tp);
+    std::string got;
+    for (const TreeBranch& b : tree.branches)
+      got += b.label + " gen " + std::to_string(b.generation) + " " + std::to_string(b.length_mm) +
+             " mm; ";
+    MESSAGE(got << "merged " << tree.segments_merged);
+    CHECK(tree.generation_counts == k.counts);
+  }
+}
+
 TEST_CASE("a channel far narrower than its parent is no branch; a narrow real side branch stays") {
   // The Y tube (trachea radius 6, children 4.5 mm) with a side tube leaving the trachea 12 mm
   // above the branch point at right angles (+y, 16 mm long): of radius 1 (a leak through the wall,

@@ -3,7 +3,8 @@
 // test: reconstruct once, then rerun the analysis in seconds.
 //   airtree phantom P.nii.gz --truth T.json --seed S
 //   airtree reconstruct P.nii.gz -o M.ply --space ijk
-//   tree_eval M.ply P.nii.gz S [--ct] [--notes] [--branches] [--spur-factor F] [--merge-factor F]
+//   tree_eval M.ply P.nii.gz S [--ct] [--notes] [--branches] [--bp] [--spur-factor F]
+//             [--merge-factor F] [--stub-fold-factor F]
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -23,19 +24,21 @@ using namespace airtree;
 int main(int argc, char** argv) {
   if (argc < 4) {
     std::fprintf(stderr,
-                 "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes] [--branches] "
-                 "[--spur-factor F] [--merge-factor F]\n");
+                 "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes] [--branches] [--bp] "
+                 "[--spur-factor F] [--merge-factor F] [--stub-fold-factor F]\n");
     return 2;
   }
-  bool in_ct = false, notes = false, list = false;
-  double spur_factor = -1, merge_factor = -1;
+  bool in_ct = false, notes = false, list = false, bps = false;
+  double spur_factor = -1, merge_factor = -1, stub_fold_factor = -1;
   for (int a = 4; a < argc; ++a) {
     const std::string s = argv[a];
     if (s == "--ct") in_ct = true;
     if (s == "--notes") notes = true;
     if (s == "--branches") list = true;
+    if (s == "--bp") bps = true;
     if (s == "--spur-factor" && a + 1 < argc) spur_factor = std::atof(argv[++a]);
     if (s == "--merge-factor" && a + 1 < argc) merge_factor = std::atof(argv[++a]);
+    if (s == "--stub-fold-factor" && a + 1 < argc) stub_fold_factor = std::atof(argv[++a]);
   }
   TriMesh mesh;
   Status st = io::read_mesh_ply(argv[1], &mesh);
@@ -59,6 +62,7 @@ int main(int argc, char** argv) {
   tp.measure_in_image = in_ct;
   if (spur_factor >= 0) tp.spur_factor = spur_factor;
   if (merge_factor >= 0) tp.merge_factor = merge_factor;
+  if (stub_fold_factor >= 0) tp.stub_fold_factor = stub_fold_factor;
   AirwayTree tree;
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
@@ -101,6 +105,35 @@ int main(int argc, char** argv) {
                   airtree_test::polyline_dist(mid, tb.centreline_mm) / tb.radius_mm,
                   b.points_mm.front()[0], b.points_mm.front()[1], b.points_mm.front()[2],
                   b.points_mm.back()[0], b.points_mm.back()[1], b.points_mm.back()[2]);
+    }
+  }
+  if (bps) {
+    // Every true bifurcation of generation 0-5 with the nearest detected branch point: its offset
+    // along the true parent's axis (+ = distal) and across it, in mm and parent radii.
+    std::vector<std::vector<int>> kids(truth.branches.size());
+    for (const PhantomBranch& b : truth.branches)
+      if (b.parent >= 0) kids[size_t(b.parent)].push_back(b.id);
+    std::printf("true_id gen parent_r_mm err_mm along_mm across_mm along_r children_in_mesh\n");
+    for (const PhantomBranch& b : truth.branches) {
+      if (kids[size_t(b.id)].size() < 2 || b.generation > 6) continue;
+      const airtree_test::V3 tp = b.centreline_mm.back();
+      const airtree_test::V3 tq = b.centreline_mm[b.centreline_mm.size() - 2];
+      airtree_test::V3 u{tp[0] - tq[0], tp[1] - tq[1], tp[2] - tq[2]};
+      const double un = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      for (double& x : u) x /= un;
+      double best = 1e300;
+      airtree_test::V3 bd{0, 0, 0};
+      for (const TreeBranch& d : tree.branches)
+        if (!d.children.empty()) {
+          const double e = airtree_test::dist(d.points_mm.back(), tp);
+          if (e < best) best = e, bd = d.points_mm.back();
+        }
+      const double along = (bd[0] - tp[0]) * u[0] + (bd[1] - tp[1]) * u[1] + (bd[2] - tp[2]) * u[2];
+      const double across = std::sqrt(std::max(0.0, best * best - along * along));
+      bool all = true;
+      for (int k : kids[size_t(b.id)]) all &= ms.branch_inside_share[size_t(k)] >= 0.8;
+      std::printf("%d %d %.2f %.2f %+.2f %.2f %+.2f %d\n", b.id, b.generation, b.radius_mm, best,
+                  along, across, along / b.radius_mm, int(all));
     }
   }
   return 0;

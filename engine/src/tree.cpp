@@ -119,6 +119,12 @@ constexpr double kParentAxisWeight = 3.0;
 // children.
 constexpr double kChannelRatio = 0.25;
 
+// A stub, for TreeParams::stub_fold_factor: a terminal branch whose centreline is shorter than
+// kStubLength x its parent's radius. Longer ones are taken for real branches: a true middle
+// branch of the realistic phantom is at least 3.2 parent radii long, and on seed 3 the pocket
+// that prompted the rule was 1.5 (6.4 mm beside a parent of radius 4.3 as detected).
+constexpr double kStubLength = 2.0;
+
 // Least-squares line through points: centroid and principal direction (power iteration).
 bool fit_line(const std::vector<V3>& pts, V3* c, V3* u) {
   if (pts.size() < 2) return false;
@@ -359,7 +365,8 @@ class Analyzer {
       AIRTREE_FAIL_IF(!(g_.spacing[a] > 0 && std::isfinite(g_.spacing[a])),
                       StatusCode::kInvalidArgument, "tree: spacing is not positive");
     }
-    AIRTREE_FAIL_IF(!(p_.spur_factor >= 0) || !(p_.merge_factor >= 0) || !(p_.root_slab_mm > 0) ||
+    AIRTREE_FAIL_IF(!(p_.spur_factor >= 0) || !(p_.merge_factor >= 0) ||
+                        !(p_.stub_fold_factor >= 0) || !(p_.root_slab_mm > 0) ||
                         !(p_.bin_mm >= 0) || !(p_.sample_mm >= 0) || p_.section_rays < 8 ||
                         p_.section_rays > 4096,
                     StatusCode::kInvalidArgument, "tree: parameters out of range");
@@ -755,8 +762,29 @@ class Analyzer {
   // folds into its parent's branch point and its children become siblings of its siblings, as
   // merge_short() does on the geodesic length. On the phantom such segments are 1-2 mm pieces
   // between two splits the level sets resolved apart (seed 3: 1.2 mm between a bump and the true
-  // split, which put the two children below it one generation too deep). Returns whether any
-  // segment was folded.
+  // split, which put the two children below it one generation too deep). Next to a stub the limit
+  // is TreeParams::stub_fold_factor x the parent's radius (seed 3: a 5.2 mm segment between the
+  // left lower lobe's pocket and the true split). Returns whether any segment was folded.
+  double centreline_length(uint32_t c) const {
+    double l = 0;
+    for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
+    return l;
+  }
+
+  // Whether middle branch c of parent p has a stub sibling: terminal and shorter (centreline) than
+  // kStubLength x p's radius.
+  bool beside_stub(uint32_t c, uint32_t p) const {
+    std::vector<uint32_t> sibs;
+    eff_children(p, &sibs);
+    for (uint32_t q : sibs) {
+      if (q == c) continue;
+      std::vector<uint32_t> gq;
+      eff_children(q, &gq);
+      if (gq.empty() && centreline_length(q) < kStubLength * chains_[p].radius_mm) return true;
+    }
+    return false;
+  }
+
   bool fold_short_segments(AirwayTree* out) {
     bool any = false;
     for (size_t c = 1; c < chains_.size(); ++c) {
@@ -766,9 +794,13 @@ class Analyzer {
       if (kids.empty()) continue;
       const uint32_t p = eff_parent(uint32_t(c));
       if (p == kNone) continue;
-      double l = 0;
-      for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
-      const double limit = p_.spur_factor * std::max(chains_[p].radius_mm, 2 * g_.mean_spacing());
+      const double l = centreline_length(uint32_t(c));
+      // Beside a stub (a terminal sibling shorter than kStubLength x the parent's radius) the
+      // limit is stub_fold_factor x the parent's radius: the stub is a pocket or a bump at the
+      // true split and the segment the piece between two splits of one bifurcation.
+      double factor = p_.spur_factor;
+      if (p_.stub_fold_factor > factor && beside_stub(uint32_t(c), p)) factor = p_.stub_fold_factor;
+      const double limit = factor * std::max(chains_[p].radius_mm, 2 * g_.mean_spacing());
       if (l < limit) {
         chains_[c].merged = true;
         ++out->segments_merged;

@@ -47,6 +47,14 @@ struct TreeParams {
   // centreline (branch point to branch point) is shorter than spur_factor x its parent's radius
   // is no bifurcation level: it folds into its parent's split (a multifurcation).
   double spur_factor = 1.0;
+  // A middle branch next to a stub (a terminal sibling whose centreline is shorter than twice the
+  // parent's radius) folds into its parent's split when its centreline is shorter than
+  // stub_fold_factor x the parent's radius (instead of spur_factor x): the stub is a pocket or a
+  // bump at the true split, the middle branch the piece between two splits the level sets
+  // resolved apart, and the children of both are siblings (a trifurcation). On the realistic
+  // phantom's seed 3 a 4.8 mm wide pocket of the mesh beside a 5.2 mm segment otherwise put 18
+  // branches one generation too deep (docs/tree.md). <= spur_factor (0, say): off.
+  double stub_fold_factor = 1.5;
   // An internal branch shorter than merge_factor x its own lumen radius (the median slab radius,
   // inflated near splits: 1.0 merged the 9 mm right upper lobe bronchus of LIDC-IDRI-0001) joins its two branch
   // points into one (its children become siblings of it: a trifurcation).
