@@ -62,26 +62,25 @@ TEST_CASE(
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
   // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured
-  // with the merged engine (surface offset 0.1 mm, streak refinement), the local axes of the
-  // branch points (parent axis weighted 3 x), channels pruned and short middle segments folded:
-  // branch points 37/42 within 1.5 mm (26/42 with whole-chain axes; not met: late splits where
-  // the mesh fuses a crotch, see docs/tree.md); generation right 98/101 (97 %); median diameter
-  // error +0.10 mm, |error| 0.14 mm at generations 0-5 (met; the bias is positive since the
-  // surface offset); lengths 15/24 (not met); no spur (met); 2 false branches. Unmet targets are
-  // WARN; the CHECKs are floors below the measurement with room for seeds 2 and 3 (CLI meshes:
-  // branch points 74-76 %, generations 76-92 %), so that a regression fails.
+  // (tree8, 2026-12-17, main at 0cd9555 plus the stub fold, which changes nothing on seed 1):
+  // branch points 35/42 within 1.5 mm (not met: late splits where the mesh fuses a crotch, see
+  // docs/tree.md); generation right 100/103 (97 %; the three misses are siblings the mesh lacks);
+  // median diameter error +0.09 mm, |error| 0.15 mm at generations 0-5 (met; positive since the
+  // surface offset); lengths 17/24 (not met); no spur (met); 2 false branches. Unmet targets are
+  // WARN; the CHECKs are floors one or two branches below the measurement, so that a regression
+  // fails.
   CHECK(ts.bifurcations > 0);
   WARN(ts.bifurcations_found == ts.bifurcations);
-  CHECK(double(ts.bifurcations_found) >= 0.80 * double(ts.bifurcations));
+  CHECK(double(ts.bifurcations_found) >= 0.80 * double(ts.bifurcations));  // 35/42 = 0.83
   WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
-  CHECK(double(ts.generation_right) >= 0.93 * double(ts.branches));
-  CHECK(median(abs_err) <= 0.2);
-  CHECK(std::fabs(median(ts.diameter_errors)) <= 0.15);  // the bias docs/tree.md states
+  CHECK(double(ts.generation_right) >= 0.95 * double(ts.branches));  // 100/103 = 0.97
+  CHECK(median(abs_err) <= 0.18);                                    // 0.148
+  CHECK(std::fabs(median(ts.diameter_errors)) <= 0.15);              // the bias docs/tree.md states
   WARN(ts.length_ok == ts.length_checked);
-  CHECK(double(ts.length_ok) >= 0.55 * double(ts.length_checked));
+  CHECK(double(ts.length_ok) >= 0.65 * double(ts.length_checked));  // 17/24 = 0.71
   CHECK(ts.spurs == 0);
   WARN(ts.false_branches == 0);
-  CHECK(ts.false_branches <= 3);
+  CHECK(ts.false_branches <= 2);
 
   // The optional CT calibres (TreeParams::measure_in_image): the half-maximum edge in the CT lies
   // inside the true lumen on thin blurred walls; measured -0.44 mm median at generations 0-5 on
