@@ -62,14 +62,18 @@ TEST_CASE(
                       << ts.length_checked << "; spurs " << ts.spurs << ", false branches "
                       << ts.false_branches);
   // Issue 11's targets on the realistic phantom (seed 1; docs/tree.md has seeds 1-3). Measured
-  // (tree8, 2026-12-17, main at 0cd9555 plus the stub fold, which changes nothing on seed 1):
-  // branch points 35/42 within 1.5 mm (not met: late splits where the mesh fuses a crotch, see
-  // docs/tree.md); generation right 100/103 (97 %; the three misses are siblings the mesh lacks);
+  // (tree8, 2026-12-17, main at 0cd9555 plus the stub fold, which changes nothing on seed 1, and
+  // the widened short child windows): branch points 35/42 within 1.5 mm (not met: late splits
+  // where the mesh fuses a crotch, see docs/tree.md), the carina 0.11 mm off (0.34 without the
+  // widening); generation right 100/103 (97 %; the three misses are siblings the mesh lacks);
   // median diameter error +0.09 mm, |error| 0.15 mm at generations 0-5 (met; positive since the
-  // surface offset); lengths 17/24 (not met); no spur (met); 2 false branches. Unmet targets are
+  // surface offset); lengths 18/24 (not met); no spur (met); 2 false branches. Unmet targets are
   // WARN; the CHECKs are floors one or two branches below the measurement, so that a regression
   // fails.
   CHECK(ts.bifurcations > 0);
+  REQUIRE(ts.per_gen.count(0) == 1);
+  REQUIRE(ts.per_gen.at(0).bp_errors.size() == 1);
+  CHECK(ts.per_gen.at(0).bp_errors[0] <= 0.5);  // the carina (CLI meshes of seeds 1-3: 0.12-0.46)
   WARN(ts.bifurcations_found == ts.bifurcations);
   CHECK(double(ts.bifurcations_found) >= 0.80 * double(ts.bifurcations));  // 35/42 = 0.83
   WARN(double(ts.generation_right) >= 0.95 * double(ts.branches));
@@ -77,7 +81,7 @@ TEST_CASE(
   CHECK(median(abs_err) <= 0.18);                                    // 0.148
   CHECK(std::fabs(median(ts.diameter_errors)) <= 0.15);              // the bias docs/tree.md states
   WARN(ts.length_ok == ts.length_checked);
-  CHECK(double(ts.length_ok) >= 0.65 * double(ts.length_checked));  // 17/24 = 0.71
+  CHECK(double(ts.length_ok) >= 0.65 * double(ts.length_checked));  // 18/24 = 0.75
   CHECK(ts.spurs == 0);
   WARN(ts.false_branches == 0);
   CHECK(ts.false_branches <= 2);

@@ -213,6 +213,55 @@ double dist3(const std::array<double, 3>& a, const double b[3]) {
 }  // namespace
 
 TEST_CASE(
+    "the carina of a trachea whose main bronchi split again is found with the short child windows "
+    "widened (child_axis_min_span)") {
+  // The realistic phantom's carina in miniature: a trachea (radius 7.5) along -z to the branch
+  // point; main bronchi of radius 6 and 5 leaving 25 and 42 degrees to either side, Lc mm long,
+  // each splitting into two of radius 4 / 3.5 (30 degrees out of the plane, 18 mm). The level sets
+  // separate the main bronchi near the crotch's apex, about 10 mm past the branch point, and the
+  // left one's window (1-4 radii after that, 2 radii short of its own split) spans only a few mm.
+  // Over Lc = 24-28 mm the worst carina error is 2.04 mm (Lc 26) without the widening, 1.17 mm
+  // with it (measured; on the realistic phantom, 0.65 x 0.65 x 0.8 mm, seeds 1-3:
+  // 2.23 / 3.77 / 0.88 mm -> 0.12 / 0.46 / 0.31 mm).
+  const double kDeg = 3.14159265358979 / 180;
+  for (const double span : {0.0, 2.0}) {
+    double worst = 0;
+    for (const double Lc : {24.0, 25.0, 26.0, 27.0, 28.0}) {
+      const int64_t d[3] = {120, 80, 110};
+      const double top[3] = {60, 40, 109.4}, bp[3] = {60, 40, 65};
+      const double aR = 25 * kDeg, aL = 42 * kDeg;
+      const double r[3] = {bp[0] - Lc * std::sin(aR), bp[1], bp[2] - Lc * std::cos(aR)};
+      const double l[3] = {bp[0] + Lc * std::sin(aL), bp[1], bp[2] - Lc * std::cos(aL)};
+      const double G = 18, g = 30 * kDeg;
+      auto kid = [&](const double* o, double ax, double sy, double* out) {
+        out[0] = o[0] + G * std::cos(g) * std::sin(ax);
+        out[1] = o[1] + sy * G * std::sin(g);
+        out[2] = o[2] - G * std::cos(g) * std::cos(ax);
+      };
+      double r1[3], r2[3], l1[3], l2[3];
+      kid(r, -aR, 1, r1), kid(r, -aR, -1, r2), kid(l, aL, 1, l1), kid(l, aL, -1, l2);
+      const std::vector<uint8_t> m = tube_mask(d, {{top, bp, 7.5},
+                                                   {bp, r, 6},
+                                                   {bp, l, 5},
+                                                   {r, r1, 4},
+                                                   {r, r2, 4},
+                                                   {l, l1, 3.5},
+                                                   {l, l2, 3.5}});
+      TreeParams tp;
+      tp.child_axis_min_span = span;
+      const AirwayTree tree = tree_of(m, d, tp);
+      REQUIRE(tree.branches.size() == 7);
+      worst = std::fmax(worst, dist3(tree.branches[0].points_mm.back(), bp));
+    }
+    MESSAGE("child_axis_min_span " << span << ": worst carina error " << worst << " mm");
+    if (span > 0)
+      CHECK(worst <= 1.5);
+    else
+      CHECK(worst > 1.5);  // the case the rule is for (if this fails, the test no longer tests it)
+  }
+}
+
+TEST_CASE(
     "a segment shorter than its parent's radius between two splits is no generation: the "
     "children of both splits are siblings") {
   // Trunk of radius 6 along -z to A = (40, 30, 48); one child (radius 4) leaves A 40 degrees

@@ -4,7 +4,7 @@
 //   airtree phantom P.nii.gz --truth T.json --seed S
 //   airtree reconstruct P.nii.gz -o M.ply --space ijk
 //   tree_eval M.ply P.nii.gz S [--ct] [--notes] [--branches] [--bp] [--spur-factor F]
-//             [--merge-factor F] [--stub-fold-factor F]
+//             [--merge-factor F] [--stub-fold-factor F] [--child-axis-min-span F]
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -23,13 +23,14 @@ using namespace airtree;
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr,
-                 "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes] [--branches] [--bp] "
-                 "[--spur-factor F] [--merge-factor F] [--stub-fold-factor F]\n");
+    std::fprintf(
+        stderr,
+        "usage: tree_eval MESH_IJK.ply CT SEED [--ct] [--notes] [--branches] [--bp] "
+        "[--spur-factor F] [--merge-factor F] [--stub-fold-factor F] [--child-axis-min-span F]\n");
     return 2;
   }
   bool in_ct = false, notes = false, list = false, bps = false;
-  double spur_factor = -1, merge_factor = -1, stub_fold_factor = -1;
+  double spur_factor = -1, merge_factor = -1, stub_fold_factor = -1, child_axis_min_span = -1;
   for (int a = 4; a < argc; ++a) {
     const std::string s = argv[a];
     if (s == "--ct") in_ct = true;
@@ -39,6 +40,7 @@ int main(int argc, char** argv) {
     if (s == "--spur-factor" && a + 1 < argc) spur_factor = std::atof(argv[++a]);
     if (s == "--merge-factor" && a + 1 < argc) merge_factor = std::atof(argv[++a]);
     if (s == "--stub-fold-factor" && a + 1 < argc) stub_fold_factor = std::atof(argv[++a]);
+    if (s == "--child-axis-min-span" && a + 1 < argc) child_axis_min_span = std::atof(argv[++a]);
   }
   TriMesh mesh;
   Status st = io::read_mesh_ply(argv[1], &mesh);
@@ -63,6 +65,7 @@ int main(int argc, char** argv) {
   if (spur_factor >= 0) tp.spur_factor = spur_factor;
   if (merge_factor >= 0) tp.merge_factor = merge_factor;
   if (stub_fold_factor >= 0) tp.stub_fold_factor = stub_fold_factor;
+  if (child_axis_min_span >= 0) tp.child_axis_min_span = child_axis_min_span;
   AirwayTree tree;
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();

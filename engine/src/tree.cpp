@@ -939,6 +939,17 @@ class Analyzer {
             std::min(d0 + kChildAxisTo * rk, d1 - (chains_[k].children.empty() ? rk : 2 * rk)));
         if (kp.size() < 3) kp = chain_points(k, d0 + 0.5 * rk, d1);
         if (kp.size() < 3) kp = chain_points(k, d0, d1);
+        // A short window (a short child, or a late split such as the carina's: the level sets
+        // separate the children near the crotch's apex, up to 1.5 parent radii past the branch
+        // point) gives a poorly determined axis; widen it then.
+        auto span = [](const std::vector<V3>& q) {
+          return q.size() < 2 ? 0.0 : norm(sub(q.back(), q.front()));
+        };
+        if (span(kp) < p_.child_axis_min_span * rk) {
+          std::vector<V3> wide =
+              chain_points(k, d0 + 0.5 * rk, std::min(d0 + kChildAxisTo * rk, d1 - rk));
+          if (wide.size() >= 3 && span(wide) > span(kp)) kp.swap(wide);
+        }
         if (fit_line(kp, &lc, &lu)) cs.push_back(lc), us.push_back(lu), ws.push_back(1.0);
       }
       const V3 split = slab_centroid(chains_[c].slabs.back());

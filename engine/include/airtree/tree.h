@@ -59,6 +59,12 @@ struct TreeParams {
   // inflated near splits: 1.0 merged the 9 mm right upper lobe bronchus of LIDC-IDRI-0001) joins its two branch
   // points into one (its children become siblings of it: a trifurcation).
   double merge_factor = 0.5;
+  // A child's axis, for its branch point, is fitted to its slabs from 1 to 4 of its radii after
+  // the split (and up to 2 radii before its own split, 1 before a tip); when those span less than
+  // child_axis_min_span x its radius (a short child, or a late split: the level sets separate the
+  // main bronchi near the carina's apex, 1-1.5 tracheal radii past the branch point), the window
+  // widens to 0.5 radii after the split and 1 radius before the child's own split. 0 = off.
+  double child_axis_min_span = 2.0;
   // The root is the widest connected piece of the mask within root_slab_mm of the top of the
   // airway (the most superior index plane holding lumen).
   double root_slab_mm = 6.0;
