@@ -122,7 +122,7 @@ constexpr double kChannelRatio = 0.25;
 // A stub, for TreeParams::stub_fold_factor: a terminal branch whose centreline is shorter than
 // kStubLength x its parent's radius. Longer ones are taken for real branches: a true middle
 // branch of the realistic phantom is at least 3.2 parent radii long, and on seed 3 the pocket
-// that prompted the rule was 1.5 (6.4 mm beside a parent of radius 4.3 as detected).
+// that prompted the rule was 1.4 (6.4 mm beside a parent of radius 4.6 as detected).
 constexpr double kStubLength = 2.0;
 
 // Least-squares line through points: centroid and principal direction (power iteration).
