@@ -213,6 +213,55 @@ double dist3(const std::array<double, 3>& a, const double b[3]) {
 }  // namespace
 
 TEST_CASE(
+    "the carina of a trachea whose main bronchi split again is found with the short child windows "
+    "widened (child_axis_min_span)") {
+  // The realistic phantom's carina in miniature: a trachea (radius 7.5) along -z to the branch
+  // point; main bronchi of radius 6 and 5 leaving 25 and 42 degrees to either side, Lc mm long,
+  // each splitting into two of radius 4 / 3.5 (30 degrees out of the plane, 18 mm). The level sets
+  // separate the main bronchi near the crotch's apex, about 10 mm past the branch point, and the
+  // left one's window (1-4 radii after that, 2 radii short of its own split) spans only a few mm.
+  // Over Lc = 24-28 mm the worst carina error is 2.04 mm (Lc 26) without the widening, 1.17 mm
+  // with it (measured; on the realistic phantom, 0.65 x 0.65 x 0.8 mm, seeds 1-3:
+  // 2.23 / 3.77 / 0.88 mm -> 0.12 / 0.46 / 0.31 mm).
+  const double kDeg = 3.14159265358979 / 180;
+  for (const double span : {0.0, 2.0}) {
+    double worst = 0;
+    for (const double Lc : {24.0, 25.0, 26.0, 27.0, 28.0}) {
+      const int64_t d[3] = {120, 80, 110};
+      const double top[3] = {60, 40, 109.4}, bp[3] = {60, 40, 65};
+      const double aR = 25 * kDeg, aL = 42 * kDeg;
+      const double r[3] = {bp[0] - Lc * std::sin(aR), bp[1], bp[2] - Lc * std::cos(aR)};
+      const double l[3] = {bp[0] + Lc * std::sin(aL), bp[1], bp[2] - Lc * std::cos(aL)};
+      const double G = 18, g = 30 * kDeg;
+      auto kid = [&](const double* o, double ax, double sy, double* out) {
+        out[0] = o[0] + G * std::cos(g) * std::sin(ax);
+        out[1] = o[1] + sy * G * std::sin(g);
+        out[2] = o[2] - G * std::cos(g) * std::cos(ax);
+      };
+      double r1[3], r2[3], l1[3], l2[3];
+      kid(r, -aR, 1, r1), kid(r, -aR, -1, r2), kid(l, aL, 1, l1), kid(l, aL, -1, l2);
+      const std::vector<uint8_t> m = tube_mask(d, {{top, bp, 7.5},
+                                                   {bp, r, 6},
+                                                   {bp, l, 5},
+                                                   {r, r1, 4},
+                                                   {r, r2, 4},
+                                                   {l, l1, 3.5},
+                                                   {l, l2, 3.5}});
+      TreeParams tp;
+      tp.child_axis_min_span = span;
+      const AirwayTree tree = tree_of(m, d, tp);
+      REQUIRE(tree.branches.size() == 7);
+      worst = std::fmax(worst, dist3(tree.branches[0].points_mm.back(), bp));
+    }
+    MESSAGE("child_axis_min_span " << span << ": worst carina error " << worst << " mm");
+    if (span > 0)
+      CHECK(worst <= 1.5);
+    else
+      CHECK(worst > 1.5);  // the case the rule is for (if this fails, the test no longer tests it)
+  }
+}
+
+TEST_CASE(
     "a segment shorter than its parent's radius between two splits is no generation: the "
     "children of both splits are siblings") {
   // Trunk of radius 6 along -z to A = (40, 30, 48); one child (radius 4) leaves A 40 degrees
@@ -251,6 +300,50 @@ TEST_CASE(
     double best = 1e300;
     for (const double* e : ends) best = std::fmin(best, dist3(b.points_mm.back(), e));
     CHECK(best <= 3.0);
+  }
+}
+
+TEST_CASE(
+    "next to a stub, a middle segment up to stub_fold_factor x its parent's radius is no "
+    "generation; next to a long branch it is") {
+  // Trunk of radius 6 along -z to A = (40, 45, 48); a side tube of radius 3 leaves A 60 degrees
+  // towards +x; the trunk runs on 12 mm (radius 5.5) to B, where two children (radius 4) leave
+  // 40 degrees towards +y and -y. With a short side tube (11 mm: its centreline, 9.3 mm, under
+  // twice the trunk's radius, a stub like the pocket of the realistic phantom's seed 3) the level
+  // sets resolve its split late and the segment to B comes out 5.1 mm, between spur_factor and
+  // stub_fold_factor trunk radii: with the rule the two splits are one (three children of
+  // generation 1), with stub_fold_factor 0 they are two (the children at B of generation 2). With
+  // a long side tube (34 mm, no stub) the segment (11.4 mm) stays a generation either way.
+  // spur_factor 0.5 and merge_factor 0 separate the rule from the spur rule and from
+  // merge_short() (whose limits the clean tubes' late split would otherwise reach first).
+  const int64_t d[3] = {90, 90, 84};
+  const double kDeg = 3.14159265358979 / 180;
+  const double top[3] = {40, 45, 83.4}, A[3] = {40, 45, 48}, B[3] = {40, 45, 36};
+  const double L = 28, s = std::sin(40 * kDeg), c = std::cos(40 * kDeg);
+  const double e2[3] = {B[0], B[1] + L * s, B[2] - L * c},
+               e3[3] = {B[0], B[1] - L * s, B[2] - L * c};
+  struct Case {
+    double side_len, stub_fold_factor;
+    std::vector<int32_t> counts;
+  };
+  for (const Case& k : {Case{11, 1.5, {1, 3}}, Case{11, 0, {1, 2, 2}}, Case{34, 1.5, {1, 2, 2}}}) {
+    CAPTURE(k.side_len);
+    CAPTURE(k.stub_fold_factor);
+    const double e1[3] = {A[0] + k.side_len * std::sin(60 * kDeg), A[1],
+                          A[2] - k.side_len * std::cos(60 * kDeg)};
+    const std::vector<uint8_t> m =
+        tube_mask(d, {{top, A, 6}, {A, B, 5.5}, {A, e1, 3}, {B, e2, 4}, {B, e3, 4}});
+    TreeParams tp;
+    tp.stub_fold_factor = k.stub_fold_factor;
+    tp.spur_factor = 0.5;
+    tp.merge_factor = 0;
+    const AirwayTree tree = tree_of(m, d, tp);
+    std::string got;
+    for (const TreeBranch& b : tree.branches)
+      got += b.label + " gen " + std::to_string(b.generation) + " " + std::to_string(b.length_mm) +
+             " mm; ";
+    MESSAGE(got << "merged " << tree.segments_merged);
+    CHECK(tree.generation_counts == k.counts);
   }
 }
 

@@ -47,10 +47,24 @@ struct TreeParams {
   // centreline (branch point to branch point) is shorter than spur_factor x its parent's radius
   // is no bifurcation level: it folds into its parent's split (a multifurcation).
   double spur_factor = 1.0;
+  // A middle branch next to a stub (a terminal sibling whose centreline is shorter than twice the
+  // parent's radius) folds into its parent's split when its centreline is shorter than
+  // stub_fold_factor x the parent's radius (instead of spur_factor x): the stub is a pocket or a
+  // bump at the true split, the middle branch the piece between two splits the level sets
+  // resolved apart, and the children of both are siblings (a trifurcation). On the realistic
+  // phantom's seed 3 a 4.8 mm wide pocket of the mesh beside a 5.2 mm segment otherwise put 18
+  // branches one generation too deep (docs/tree.md). <= spur_factor (0, say): off.
+  double stub_fold_factor = 1.5;
   // An internal branch shorter than merge_factor x its own lumen radius (the median slab radius,
   // inflated near splits: 1.0 merged the 9 mm right upper lobe bronchus of LIDC-IDRI-0001) joins its two branch
   // points into one (its children become siblings of it: a trifurcation).
   double merge_factor = 0.5;
+  // A child's axis, for its branch point, is fitted to its slabs from 1 to 4 of its radii after
+  // the split (and up to 2 radii before its own split, 1 before a tip); when those span less than
+  // child_axis_min_span x its radius (a short child, or a late split: the level sets separate the
+  // main bronchi near the carina's apex, 1-1.5 tracheal radii past the branch point), the window
+  // widens to 0.5 radii after the split and 1 radius before the child's own split. 0 = off.
+  double child_axis_min_span = 2.0;
   // The root is the widest connected piece of the mask within root_slab_mm of the top of the
   // airway (the most superior index plane holding lumen).
   double root_slab_mm = 6.0;
