@@ -325,6 +325,7 @@ TEST_CASE("the area cap keeps exactly the uncapped points within the cap (same b
   v.view.slice_gain = gains.data();
   for (float stop : {-400.0f, std::numeric_limits<float>::infinity()}) {
     CorePointParams open;
+    open.upsample = 1;  // the oracle compares sizes on the volume's own pixels
     open.max_component_area_mm2 = 0;
     open.stop_above_hu = stop;
     std::vector<CorePoint> all;

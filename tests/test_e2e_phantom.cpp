@@ -67,15 +67,13 @@ Diagnosis diagnose_run(PhantomRun& run) {
 }  // namespace
 
 TEST_CASE("the realistic phantom's tree is recovered generation by generation on seeds 1 to 3") {
-  // Issue 10's case. Floors: what the defaults reach on all three seeds (measured: generation 5
-  // 26/27, 30/30, 29/29; generation 6 0.80, 0.87, 0.79; generation 7 0.31, 0.26, 0.39; tree length
-  // 0.42, 0.44, 0.45; branches 0.18, 0.18, 0.20; leakage 0.004, 0.004, 0.017; Dice 0.934, 0.933,
-  // 0.925; mask volume 5.6 %, 5.6 %, 4.1 % below the true lumen; radius bias of generation 6 -0.10,
-  // -0.10, -0.09 mm; with the surface offset at 0 (the first round): Dice 0.929, 0.927, 0.919,
-  // mask 8.6-10 % low, generation 6 -0.19, -0.18, -0.15 mm). With the small-airway rules off (ridge shift, minimum component area, feature-size
-  // carving limit) generation 6 was 0.61-0.68, generation 7 0.10-0.20, branches 0.13-0.16, Dice
-  // 0.92, and generations 4-6 came out 0.15-0.30 mm narrow. The issue's targets for generations
-  // 6-8 and the whole tree are not reached (docs/small_airways.md says where the rest is lost).
+  // Issue 10's case. Floors: what the defaults reach on all three seeds, with a margin. Measured
+  // (session 8: core points on slices resampled x1.3, the wall-face rule): generation 5 27/27,
+  // 30/30, 29/29; generation 6 0.92, 0.93, 0.92 (issue 10's target 0.90 met); generation 7 0.39,
+  // 0.42, 0.52; tree length 0.465, 0.476, 0.503; branches 0.211, 0.218, 0.243; leakage 0.0081,
+  // 0.0073, 0.0098; Dice 0.935, 0.936, 0.934; mask 39.6 / 41.2, 40.8 / 42.5, 40.4 / 41.7 mL.
+  // Before (the paper's slices): generation 6 0.76, 0.91, 0.85, generation 7 0.29, 0.31, 0.48.
+  // The targets for generations 7-8 and the whole tree are not reached (docs/small_airways.md).
   for (uint64_t seed : {1u, 2u, 3u}) {
     CAPTURE(seed);
     PhantomRun run;
@@ -88,12 +86,12 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
     for (int g = 0; g <= 4; ++g)
       CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
     CHECK(gen[5].branches_detected >= 0.95);
-    CHECK(gen[6].branches_detected >= 0.75);
-    CHECK(gen[7].branches_detected >= 0.25);
-    CHECK(d.score.tree_length_detected >= 0.40);
-    CHECK(d.score.branches_detected >= 0.17);
+    CHECK(gen[6].branches_detected >= 0.88);
+    CHECK(gen[7].branches_detected >= 0.36);
+    CHECK(d.score.tree_length_detected >= 0.45);
+    CHECK(d.score.branches_detected >= 0.20);
     CHECK(d.score.leakage <= 0.02);
-    CHECK(d.dice >= 0.92);
+    CHECK(d.dice >= 0.925);
     CHECK(d.mask_volume_ml >= 0.93 * d.lumen_volume_ml);
     CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
     // The lumen sits on the edge: median radius bias within 0.15 mm for generations 0-6 (issue
@@ -105,37 +103,30 @@ TEST_CASE("the realistic phantom's tree is recovered generation by generation on
   }
 }
 
-TEST_CASE("core points on resampled slices (upsample 1.3) reach deeper on seeds 1 and 2") {
-  // The opt-in depth option (CorePointParams::upsample; docs/small_airways.md, session 8).
-  // Measured, seed 1 / 2: generation 6 45/49, 50/54 (defaults 37, 49), generation 7 37/94, 39/93
-  // (defaults 27, 29), leakage 0.012, 0.008, Dice 0.931, 0.935, mask 40.0 of 41.2 and 41.0 of
-  // 42.5 mL. The floors sit above what the defaults reach in generation 7.
+TEST_CASE("without resampled slices (upsample 1, the fast mode) the tree is shallower") {
+  // The paper's slices on seed 1, with the wall-face rule. Measured: generation 6 37/49,
+  // generation 7 27/94, leakage 0.0005, Dice 0.936, mask 38.6 of 41.2 mL.
   ReconstructParams rp;
-  rp.core.upsample = 1.3;
-  for (uint64_t seed : {1u, 2u}) {
-    CAPTURE(seed);
-    PhantomRun run;
-    run_phantom(2, &run, seed, 0, rp);
-    REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
-    CHECK(run.result.mesh_stats.closed);
-    const Diagnosis d = diagnose_run(run);
-    const auto& gen = d.per_generation;
-    for (int g = 0; g <= 4; ++g)
-      CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
-    CHECK(gen[5].branches_detected >= 0.95);
-    CHECK(gen[6].branches_detected >= 0.88);
-    CHECK(gen[7].branches_detected >= 0.36);
-    CHECK(d.score.leakage <= 0.02);
-    CHECK(d.dice >= 0.925);
-    CHECK(d.mask_volume_ml >= 0.93 * d.lumen_volume_ml);
-    CHECK(d.mask_volume_ml <= 1.07 * d.lumen_volume_ml);
-  }
+  rp.core.upsample = 1;
+  PhantomRun run;
+  run_phantom(2, &run, 1, 0, rp);
+  REQUIRE_MESSAGE(run.status.ok(), run.status.detail);
+  const Diagnosis d = diagnose_run(run);
+  const auto& gen = d.per_generation;
+  for (int g = 0; g <= 4; ++g)
+    CHECK(gen[size_t(g)].branches_detected_count == gen[size_t(g)].branch_count);
+  CHECK(gen[5].branches_detected >= 0.95);
+  CHECK(gen[6].branches_detected >= 0.72);
+  CHECK(gen[7].branches_detected >= 0.25);
+  CHECK(d.score.leakage <= 0.02);
+  CHECK(d.dice >= 0.925);
 }
 
 TEST_CASE("at a routine 1 x 1 x 1.25 mm protocol generations 0 to 4 are recovered") {
-  // Measured with the defaults on seeds 1-3: generations 0-3 complete, generation 4 15/16,
-  // generation 5 0.56, 0.67, 0.66 (before: 0.30-0.43), leakage 0.0001-0.004. The issue's target of
-  // 0.95 for generations 0-5 is not reached at this resolution.
+  // Measured with the defaults on seeds 1-3 (session 8, slices resampled x1.3): generation 5
+  // 0.63, 0.80, 0.69 (0.59, 0.67, 0.66 without), generation 6 0.22, 0.17, 0.15, leakage 0.004,
+  // 0.011, 0.015, Dice 0.903, 0.891, 0.883. The issue's target of 0.95 for generations 0-5 is not
+  // reached at this resolution.
   PhantomRun run;
   run_phantom(2, &run, 1, 1.0);
   REQUIRE_MESSAGE(run.status.ok(), run.status.detail);

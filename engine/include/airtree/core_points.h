@@ -62,7 +62,7 @@ struct CorePointParams {
   // is below upsample_min_pixel_mm, and it applies only to thin-slice scans (largest spacing at
   // most upsample_max_spacing_mm); below a factor of 1.05 nothing is resampled.
   // Cost: about factor^3 the stage's time and factor^2 its per-thread memory. 1 = the paper.
-  double upsample = 1.0;
+  double upsample = 1.3;
   double upsample_min_pixel_mm = 0.5;
   double upsample_max_spacing_mm = 1.25;
 };
