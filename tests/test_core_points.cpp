@@ -431,6 +431,12 @@ TEST_CASE("resampled slices equal the core points of the volume resampled before
     if (compute_core_points(v.view, tiny, Execution{}, &t).ok()) break;
   }
   CHECK(airtree_test::same_core_points(t, expect));
+  // More threads than that budget holds workers: it runs on fewer, with the same points.
+  for (int threads : {2, 8}) {
+    CAPTURE(threads);
+    REQUIRE(compute_core_points(v.view, tiny, airtree_test::exec_with(threads), &t).ok());
+    CHECK(airtree_test::same_core_points(t, expect));
+  }
   // ... and it is more than the least budget of the slices without resampling.
   CorePointParams tiny1 = plain;
   size_t budget1 = size_t(1) << 16;

@@ -152,10 +152,11 @@ struct BlockPoll {
   std::atomic<bool> cancelled{false};
 };
 
-// Runs body(worker, item) for items [0, count) on params.threads workers (dynamic scheduling;
+// Runs body(worker, item) for items [0, count) on the first `active` workers (dynamic scheduling;
 // the result does not depend on which worker took which item after the canonical sort).
 template <typename Body>
-void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body, BlockPoll* poll) {
+void parallel_for(std::vector<Worker>& workers, size_t active, int64_t count, const Body& body,
+                  BlockPoll* poll) {
   std::atomic<int64_t> next{0};
   auto loop = [&](Worker& w) {
     try {
@@ -169,7 +170,7 @@ void parallel_for(std::vector<Worker>& workers, int64_t count, const Body& body,
       w.failed = true;
     }
   };
-  const int64_t n_threads = std::min<int64_t>(int64_t(workers.size()), count);
+  const int64_t n_threads = std::min<int64_t>(int64_t(std::min(workers.size(), active)), count);
   if (n_threads <= 1) {
     if (count > 0) loop(workers[0]);
     return;
@@ -342,28 +343,32 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
     const size_t own = fine ? fine_pixels * sizeof(float) + size_t(width) * sizeof(float) : 0;
     const size_t per_thread =
         scratch + own + (o == kSlicePerpI ? 0 : slice_bytes) + (fine ? slice_bytes : 0);
-    // (+ one slice: a resampled slab holds at least two.)
-    const size_t need =
-        size_t(threads) * (scratch + own + slice_bytes * (fine ? 2 : 1)) + (fine ? slice_bytes : 0);
-    AIRTREE_FAIL_IF(need > params.memory_budget_bytes, StatusCode::kLimitExceeded,
-                    "core points: a memory budget of " + megabytes(params.memory_budget_bytes) +
-                        " cannot hold one " + std::to_string(fw) + "x" + std::to_string(fh) +
-                        " slice per thread (needs " + megabytes(need) + ")");
+    // Workers: as many as the budget holds, at most the thread count (the output does not depend
+    // on it), each counted with a slice of its own; a resampled slab holds one slice more.
+    const size_t budget = params.memory_budget_bytes;
+    const size_t per_worker = scratch + own + slice_bytes * (fine ? 2 : 1);
+    const size_t extra = fine ? slice_bytes : 0;
+    const size_t fit = budget > extra ? (budget - extra) / per_worker : 0;
+    AIRTREE_FAIL_IF(fit == 0, StatusCode::kLimitExceeded,
+                    "core points: a memory budget of " + megabytes(budget) + " cannot hold one " +
+                        std::to_string(fw) + "x" + std::to_string(fh) + " slice (needs " +
+                        megabytes(per_worker + extra) + ")");
+    const size_t active = std::min(size_t(threads), fit);
     int64_t block;  // slices of the volume's grid per pass
     std::vector<float> slab;
     if (o == kSlicePerpI) {
       // Resampled, the slab holds one more slice: the upper neighbour of its last fine slices.
-      const int64_t extra = fine ? 1 : 0;
-      block = int64_t((params.memory_budget_bytes - size_t(threads) * per_thread) / slice_bytes) -
-              extra;
+      const int64_t extra_slices = fine ? 1 : 0;
+      block = int64_t((budget - active * per_thread) / slice_bytes) - extra_slices;
       if (params.max_slab_slices > 0) block = std::min<int64_t>(block, params.max_slab_slices);
       block = std::max<int64_t>(1, std::min(block, d[0]));
-      slab.resize(size_t(block + extra) * pixels);
+      slab.resize(size_t(block + extra_slices) * pixels);
     } else {
       // Progress granularity only: each worker reads its own slices.
-      block = std::max<int64_t>(1, std::min<int64_t>(d[o], 8 * threads));
+      block = std::max<int64_t>(1, std::min<int64_t>(d[o], 8 * int64_t(active)));
     }
-    for (Worker& w : workers) {
+    for (size_t t = 0; t < active; ++t) {
+      Worker& w = workers[t];
       w.image.resize(o == kSlicePerpI ? 0 : pixels);
       if (fine) {
         w.fine.resize(fine_pixels);
@@ -392,14 +397,14 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
         const int64_t filled = std::min(count + (fine ? 1 : 0), d[0] - s0);
         float* sl = slab.data();
         parallel_for(
-            workers, d[2],
+            workers, active, d[2],
             [&](Worker&, int64_t k) {
               for (int64_t j = 0; j < d[1]; ++j)
                 read_span(vol, j, k, s0, filled, sl + size_t(k) * size_t(d[1]) + size_t(j), pixels);
             },
             &poll);
         parallel_for(
-            workers, q_end - q_begin,
+            workers, active, q_end - q_begin,
             [&](Worker& w, int64_t b) {
               const int64_t q = q_begin + b;
               const float* img = sl + size_t(along.lo[size_t(q)] - s0) * pixels;
@@ -421,7 +426,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
             &poll);
       } else {
         parallel_for(
-            workers, q_end - q_begin,
+            workers, active, q_end - q_begin,
             [&](Worker& w, int64_t b) {
               const int64_t q = q_begin + b;
               const int64_t s = along.lo[size_t(q)];

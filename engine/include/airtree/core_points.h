@@ -108,13 +108,16 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
 // sort_core_points_canonical), identical for any thread count and slab size. *out is replaced.
 // With params.max_points > 0 only the max_points lowest under (uncertainty, canonical order) are
 // kept (all of them when fewer are found), still canonically sorted.
-// Memory: threads x (scratch + one slice) plus, for slices perpendicular to i, a slab of B
-// slices filled in one pass over the volume (B from memory_budget_bytes); it does not grow with
-// the number of slices, only with the output (at most 2 x max_points per thread when bounded). The volume's bytes are only read.
+// Memory: within memory_budget_bytes: W workers x (scratch + one slice; resampled, the fine
+// slice too) plus, for slices perpendicular to i, a slab of B slices filled in one pass over the
+// volume (B from what the budget leaves), where W is the thread count or as many workers as the
+// budget holds, if fewer (the output does not depend on W). It does not grow with the number of
+// slices, only with the output (at most 2 x max_points per worker when bounded). The volume's
+// bytes are only read.
 // Progress: Stage::kCorePoints, counted in slices, from the calling thread between blocks.
-// Threads: exec.thread_count(). Returns kOk; kInvalidArgument (out null, empty volume); kLimitExceeded when the
-// budget cannot hold one slice plus scratch per thread, a dimension exceeds 32768, or memory
-// runs out; kCancelled when the progress callback returns false; kInternal if a thread cannot
+// Threads: exec.thread_count(), fewer when the budget holds fewer workers. Returns kOk;
+// kInvalidArgument (out null, empty volume); kLimitExceeded when the budget cannot hold one
+// worker's slice and scratch, a dimension exceeds 32768, or memory runs out; kCancelled when the progress callback returns false; kInternal if a thread cannot
 // be started.
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
                            const Execution& exec, std::vector<CorePoint>* out);
