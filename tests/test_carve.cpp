@@ -123,6 +123,10 @@ VolumeGeometry unit_geometry() {
   return g;
 }
 
+double ball_volume(double r) { return 4.0 / 3.0 * kPi * r * r * r; }
+// The cap of height h cut off a ball of radius r.
+double cap_volume(double r, double h) { return kPi * h * h * (3 * r - h) / 3; }
+
 }  // namespace
 
 TEST_CASE("a sampled sphere inside a noisy box is carved into a closed outward surface") {
@@ -319,10 +323,8 @@ TEST_CASE("a cavity joined to the airway only through a narrow channel joins the
   auto union_volume = [](const Chambers& c, double tube) {
     const double x0 = c.a[0] + std::sqrt(c.ra * c.ra - tube * tube);
     const double x1 = c.b[0] - std::sqrt(c.rb * c.rb - tube * tube);
-    auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
-    auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
-    return ball(c.ra) + ball(c.rb) + kPi * tube * tube * (x1 - x0) -
-           cap(c.ra, c.ra - (x0 - c.a[0])) - cap(c.rb, c.rb - (c.b[0] - x1));
+    return ball_volume(c.ra) + ball_volume(c.rb) + kPi * tube * tube * (x1 - x0) -
+           cap_volume(c.ra, c.ra - (x0 - c.a[0])) - cap_volume(c.rb, c.rb - (c.b[0] - x1));
   };
 
   // Through a channel of radius 1 the second sphere (radius 6) is a cavity of its own: it joins
@@ -807,11 +809,9 @@ TEST_CASE("the cavity split keeps a tube that merged with a pocket before it met
   const TubeAndPocket s(0.9, 1.3);
   const VolumeGeometry g = unit_geometry();
   const std::vector<float> seed = {20.f, 30.f, 30.f};
-  auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
-  auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
-  const double sphere = ball(s.ra) - cap(s.ra, s.ra - (s.x0 - s.a[0]));
+  const double sphere = ball_volume(s.ra) - cap_volume(s.ra, s.ra - (s.x0 - s.a[0]));
   const double tube = kPi * s.tube * s.tube * (s.x1 - s.x0);
-  const double pocket = ball(s.rb) - cap(s.rb, s.rb - (s.b[0] - s.x1));
+  const double pocket = ball_volume(s.rb) - cap_volume(s.rb, s.rb - (s.b[0] - s.x1));
   CarveParams whole;  // the cavity rule, cavity sets join B whole
   CarveParams split;
   split.cavity_split = true;
@@ -885,13 +885,11 @@ TEST_CASE("a chamber behind the airway's wall joins B; one through an opening do
   const std::vector<float> seed = {20.f, 30.f, 30.f};
   const double tube = 3.5;
   const Chambers c(tube);
-  auto ball = [](double r) { return 4.0 / 3.0 * kPi * r * r * r; };
-  auto cap = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
   const double x0 = c.a[0] + std::sqrt(c.ra * c.ra - tube * tube);
   const double x1 = c.b[0] - std::sqrt(c.rb * c.rb - tube * tube);
-  const double first = ball(c.ra) - cap(c.ra, c.ra - (x0 - c.a[0]));
-  const double both =
-      first + kPi * tube * tube * (x1 - x0) + ball(c.rb) - cap(c.rb, c.rb - (c.b[0] - x1));
+  const double first = ball_volume(c.ra) - cap_volume(c.ra, c.ra - (x0 - c.a[0]));
+  const double both = first + kPi * tube * tube * (x1 - x0) + ball_volume(c.rb) -
+                      cap_volume(c.rb, c.rb - (c.b[0] - x1));
   auto in_tube = [&](const double* q) {
     return q[0] > c.a[0] && q[0] < c.b[0] && std::hypot(q[1] - c.a[1], q[2] - c.a[2]) < tube;
   };

@@ -64,6 +64,11 @@ void make_tube(TestVolume* v, int64_t nx, int64_t ny, int64_t nz, const double c
   make_view(v, nx, ny, nz);
 }
 
+void normalize(double d[3]) {
+  const double n = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  for (int a = 0; a < 3; ++a) d[a] /= n;
+}
+
 double distance_to_axis(const CorePoint& p, const double c[3], const double d[3]) {
   const double q[3] = {p.x - c[0], p.y - c[1], p.z - c[2]};
   const double a = q[0] * d[0] + q[1] * d[1] + q[2] * d[2];
@@ -149,8 +154,7 @@ TEST_CASE("axis-aligned tubes give core points on their axis in the perpendicula
 TEST_CASE("an oblique noisy tube yields a streak of core points within half a voxel of its axis") {
   const double c[3] = {24.2, 22.7, 20.5};
   double d[3] = {0.55, 0.35, 0.76};
-  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (double& x : d) x /= nd;
+  normalize(d);
   TestVolume v;
   make_tube(&v, 48, 46, 42, c, d, 3.5, 20, 5);
   std::vector<CorePoint> out;
@@ -173,8 +177,7 @@ TEST_CASE("an oblique noisy tube yields a streak of core points within half a vo
 TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbounded") {
   const double c[3] = {20.2, 17.7, 15.5};
   double d[3] = {0.3, 0.8, 0.5};
-  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (double& x : d) x /= nd;
+  normalize(d);
   TestVolume v;
   make_tube(&v, 40, 36, 32, c, d, 3.0, 60, 9);
   std::vector<float> gains(32);
@@ -212,8 +215,7 @@ TEST_CASE("output is identical for 1 and 3 threads and for slab sizes 1 and unbo
 TEST_CASE("bounded output is the max_points lowest of the full output for any threads and slab") {
   const double c[3] = {20.2, 17.7, 15.5};
   double d[3] = {0.3, 0.8, 0.5};
-  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (double& x : d) x /= nd;
+  normalize(d);
   TestVolume v;
   make_tube(&v, 40, 36, 32, c, d, 3.0, 60, 9);
   std::vector<CorePoint> full;
@@ -351,8 +353,7 @@ TEST_CASE("resampled slices equal the core points of the volume resampled before
   // the two must agree bit for bit.
   const double c[3] = {11.3, 10.6, 9.4};
   double d[3] = {0.4, 0.3, 0.85};
-  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (double& x : d) x /= nd;
+  normalize(d);
   TestVolume v;
   const int64_t n[3] = {24, 22, 20};
   make_tube(&v, n[0], n[1], n[2], c, d, 2.0, 60, 4);
@@ -451,8 +452,7 @@ TEST_CASE("resampled slices equal the core points of the volume resampled before
 TEST_CASE("a resampled tube's core points lie on its axis, and the factor follows the spacing") {
   const double c[3] = {20.2, 17.7, 15.5};
   double d[3] = {0.3, 0.8, 0.5};
-  const double nd = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  for (double& x : d) x /= nd;
+  normalize(d);
   TestVolume v;
   make_tube(&v, 40, 36, 32, c, d, 3.0, 0, 9);
   CorePointParams p;
