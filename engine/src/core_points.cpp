@@ -51,8 +51,11 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
 double core_upsample_factor(const CorePointParams& params, const VolumeGeometry& g) noexcept {
   if (!(params.upsample > 1) || !(params.upsample_min_pixel_mm > 0)) return 1;
   if (!(detail::max_spacing(g) <= params.upsample_max_spacing_mm)) return 1;
-  const double f =
+  double f =
       std::min({params.upsample, 4.0, detail::min_spacing(g) / params.upsample_min_pixel_mm});
+  // No fine axis longer than the 32768 samples a slice's topology indexes.
+  for (int a = 0; a < 3; ++a)
+    if (g.dims[a] > 1) f = std::min(f, 32767.0 / double(g.dims[a] - 1));
   return f >= 1.05 ? f : 1;
 }
 

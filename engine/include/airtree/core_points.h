@@ -67,7 +67,8 @@ struct CorePointParams {
   double upsample_max_spacing_mm = 1.25;
 };
 
-// The resampling factor compute_core_points applies to this geometry (1: none).
+// The resampling factor compute_core_points applies to this geometry (1: none; never so large
+// that a fine axis exceeds 32768 samples).
 double core_upsample_factor(const CorePointParams& params, const VolumeGeometry& g) noexcept;
 
 // One core point found in a 2D image (u = column, v = row, pixel centres at integers).
@@ -117,8 +118,8 @@ void slice_core_points(const float* pixels, int width, int height, float airway_
 // Progress: Stage::kCorePoints, counted in slices, from the calling thread between blocks.
 // Threads: exec.thread_count(), fewer when the budget holds fewer workers. Returns kOk;
 // kInvalidArgument (out null, empty volume); kLimitExceeded when the budget cannot hold one
-// worker's slice and scratch, a dimension exceeds 32768, or memory runs out; kCancelled when the progress callback returns false; kInternal if a thread cannot
-// be started.
+// worker's slice and scratch, a dimension exceeds 32768, or memory runs out; kCancelled when the
+// progress callback returns false; kInternal if a thread cannot be started.
 Status compute_core_points(const VolumeView& volume, const CorePointParams& params,
                            const Execution& exec, std::vector<CorePoint>* out);
 
