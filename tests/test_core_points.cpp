@@ -489,7 +489,9 @@ TEST_CASE("a resampled tube's core points lie on its axis, and the factor follow
   g.spacing[0] = g.spacing[1] = 0.7;
   g.spacing[2] = 2.5;  // not a thin-slice scan
   CHECK(core_upsample_factor(p, g) == 1);
-  p.upsample = 1;  // the paper
   g.spacing[2] = 0.8;
+  g.dims[0] = 30000;  // no fine axis beyond 32768 samples
+  CHECK(core_upsample_factor(p, g) == doctest::Approx(32767.0 / 29999.0));
+  p.upsample = 1;  // the paper
   CHECK(core_upsample_factor(p, g) == 1);
 }
