@@ -250,6 +250,10 @@ grep -q '"branches"' "$tmp/tree.json"; check "tree json has branches" 0 $?
 head -1 "$tmp/tree.csv" | grep -qx 'id,label,parent,generation,side,children,terminal,length_mm,chord_mm,tortuosity,mean_diameter_mm,min_diameter_mm,mean_area_mm2,direction_x,direction_y,direction_z,start_x,start_y,start_z,end_x,end_y,end_z,points'
 check "tree csv header (docs/tree.md)" 0 $?
 "$bin" analyze "$tmp/tp.ply" -o "$tmp/mt.json" --csv "$tmp/mt.csv" --vtk "$tmp/mt.vtk" --quiet 2>"$tmp/err"; check "analyze mesh" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/mt0.json" --stub-fold-factor 0 --child-axis-min-span 0 --quiet 2>"$tmp/err"
+check "analyze with tree8's rules off" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/mt0.json" --child-axis-min-span -1 2>"$tmp/err"; check "analyze bad --child-axis-min-span" 2 $?
+[ "$(wc -l <"$tmp/err")" -eq 1 ] && grep -q "^airtree: invalid value for --child-axis-min-span: '-1'" "$tmp/err"; check "its one-line error" 0 $?
 py=python3  # the distribution's python holds python3-vtk9 when a pyenv python3 comes first
 python3 -c 'import vtk' 2>/dev/null || py=/usr/bin/python3
 if "$py" -c 'import vtk' 2>/dev/null; then

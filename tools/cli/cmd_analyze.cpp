@@ -69,6 +69,10 @@ int cmd_analyze(Args& a) {
     return usage_error("invalid value for --spur-factor: '" + v + "'");
   if (!take_double("--merge-factor", 0, 100, &tp.merge_factor))
     return usage_error("invalid value for --merge-factor: '" + v + "'");
+  if (!take_double("--stub-fold-factor", 0, 100, &tp.stub_fold_factor))
+    return usage_error("invalid value for --stub-fold-factor: '" + v + "'");
+  if (!take_double("--child-axis-min-span", 0, 100, &tp.child_axis_min_span))
+    return usage_error("invalid value for --child-axis-min-span: '" + v + "'");
   if (!a.error().empty()) return usage_error(a.error());
   std::vector<NamedPath> planned{{"-o", out}};
   if (!csv.empty()) planned.push_back({"--csv", csv});

@@ -87,6 +87,10 @@ const Help kHelp[] = {
      "  --bin MM                  length of an area-profile bin (0.05 to 20)\n"
      "  --spur-factor F           prune a terminal branch shorter than F x its radius\n"
      "  --merge-factor F          merge branch points closer than F x the radius\n"
+     "  --stub-fold-factor F      fold a middle branch beside a stub when shorter than F x the\n"
+     "                            parent's radius (0: off)\n"
+     "  --child-axis-min-span S   widen a child's axis window spanning less than S x its radius\n"
+     "                            (0: off)\n"
      "  --quiet                   no progress on stderr\n"
      "  (a CT INPUT is reconstructed first and takes the engine options of reconstruct)\n"},
     {"qc", "airtree qc INPUT MESH_OR_MASK -o QC.png [--size PX] [--name TEXT] [--label N]\n",
