@@ -534,35 +534,32 @@ class Carver {
     }
   }
 
-  // Whether the centroid of face `code` (4 t + i) lies in a voxel not darker than the dark
-  // threshold (classes 0 and 2 of IntensityClasses; outside its box: no).
-  bool face_in_wall(uint64_t code) const {
-    const size_t t = size_t(code >> 2);
-    const int fi = int(code & 3);
+  // The image class (IntensityClasses) of the voxel nearest the centroid of the n points v
+  // (indices into xyz_); -1 outside the classes' box.
+  int centroid_class(const uint32_t* v, int n) const {
     int64_t c[3];
     for (int a = 0; a < 3; ++a) {
       double q = 0;
-      for (int j = 0; j < 3; ++j)
-        q += double(xyz_[3 * size_t(tets_.tet_v[4 * t + size_t(kFaceVerts[fi][j])]) + a]);
-      c[a] = int64_t(std::llround(q / 3)) - classes_->lo[a];
-      if (c[a] < 0 || c[a] >= classes_->dims[a]) return false;
+      for (int i = 0; i < n; ++i) q += double(xyz_[3 * size_t(v[i]) + a]);
+      c[a] = int64_t(std::llround(q / n)) - classes_->lo[a];
+      if (c[a] < 0 || c[a] >= classes_->dims[a]) return -1;
     }
-    const int cls = classes_->at(c[0], c[1], c[2]);
+    return classes_->at(c[0], c[1], c[2]);
+  }
+
+  // Whether the centroid of face `code` (4 t + i) lies in a voxel not darker than the dark
+  // threshold (classes 0 and 2 of IntensityClasses; outside its box: no).
+  bool face_in_wall(uint64_t code) const {
+    const uint32_t* tv = &tets_.tet_v[4 * size_t(code >> 2)];
+    const int* fv = kFaceVerts[code & 3];
+    const uint32_t v[3] = {tv[fv[0]], tv[fv[1]], tv[fv[2]]};
+    const int cls = centroid_class(v, 3);
     return cls == 0 || cls == 2;
   }
 
   // Whether tetrahedron t's centroid lies in a voxel darker than the lumen threshold (class 3 of
   // IntensityClasses; outside its box: not lumen).
-  bool lumen_voxel(uint32_t t) const {
-    int64_t c[3];
-    for (int a = 0; a < 3; ++a) {
-      double q = 0;
-      for (int i = 0; i < 4; ++i) q += double(xyz_[3 * size_t(tets_.tet_v[4 * size_t(t) + i]) + a]);
-      c[a] = int64_t(std::llround(q / 4)) - classes_->lo[a];
-      if (c[a] < 0 || c[a] >= classes_->dims[a]) return false;
-    }
-    return classes_->at(c[0], c[1], c[2]) == 3;
-  }
+  bool lumen_voxel(uint32_t t) const { return centroid_class(&tets_.tet_v[4 * size_t(t)], 4) == 3; }
 
   // The cavity split (CarveParams::cavity_split): unclassified set u (root) meets O (root o)
   // through a triangle of circumradius fr too narrow for it, at its tetrahedron tu. u's merges
