@@ -757,14 +757,7 @@ class Analyzer {
     return true;
   }
 
-  // A middle branch whose centreline (fitted branch point to fitted branch point) is shorter than
-  // spur_factor x its parent's radius (at least two grid spacings) is no bifurcation level: it
-  // folds into its parent's branch point and its children become siblings of its siblings, as
-  // merge_short() does on the geodesic length. On the phantom such segments are 1-2 mm pieces
-  // between two splits the level sets resolved apart (seed 3: 1.2 mm between a bump and the true
-  // split, which put the two children below it one generation too deep). Next to a stub the limit
-  // is TreeParams::stub_fold_factor x the parent's radius (seed 3: a 5.2 mm segment between the
-  // left lower lobe's pocket and the true split). Returns whether any segment was folded.
+  // The length of chain c's centreline.
   double centreline_length(uint32_t c) const {
     double l = 0;
     for (size_t i = 1; i < pts_[c].size(); ++i) l += norm(sub(pts_[c][i], pts_[c][i - 1]));
@@ -785,6 +778,14 @@ class Analyzer {
     return false;
   }
 
+  // A middle branch whose centreline (fitted branch point to fitted branch point) is shorter than
+  // spur_factor x its parent's radius (at least two grid spacings) is no bifurcation level: it
+  // folds into its parent's branch point and its children become siblings of its siblings, as
+  // merge_short() does on the geodesic length. On the phantom such segments are 1-2 mm pieces
+  // between two splits the level sets resolved apart (seed 3: 1.2 mm between a bump and the true
+  // split, which put the two children below it one generation too deep). Next to a stub the limit
+  // is TreeParams::stub_fold_factor x the parent's radius (seed 3: a 5.2 mm segment between the
+  // left lower lobe's pocket and the true split). Returns whether any segment was folded.
   bool fold_short_segments(AirwayTree* out) {
     bool any = false;
     for (size_t c = 1; c < chains_.size(); ++c) {
