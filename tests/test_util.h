@@ -5,8 +5,11 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <mutex>
+#include <stdexcept>
 #include <string>
-
+#include <system_error>
 #include <vector>
 
 #include "airtree/execution.h"
@@ -45,11 +48,34 @@ inline std::string shared_data(const std::string& rel) {
 inline std::string test_data(const std::string& rel) {
   return std::string(AIRTREE_TEST_DATA) + "/" + rel;
 }
-// A fresh temporary directory for a test (removed by the OS; tests clean what they can).
+// The directories temp_dir() made, removed with what they hold when the test process ends
+// (nothing cleans /tmp on a developer's machine or a CI runner; a crashed test leaves its own).
+class TempDirs {
+ public:
+  ~TempDirs() {
+    std::error_code ec;
+    for (const std::string& d : dirs_) std::filesystem::remove_all(d, ec);
+  }
+  void add(std::string d) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    dirs_.push_back(std::move(d));
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::string> dirs_;
+};
+inline TempDirs& temp_dirs() {
+  static TempDirs dirs;
+  return dirs;
+}
+// A fresh temporary directory for a test, removed at the process's end.
 inline std::string temp_dir() {
   char tmpl[] = "/tmp/airtree-test-XXXXXX";
   const char* d = ::mkdtemp(tmpl);
-  return d ? std::string(d) : std::string("/tmp");
+  if (!d) throw std::runtime_error("cannot make a temporary directory under /tmp");
+  temp_dirs().add(d);
+  return d;
 }
 
 }  // namespace airtree_test
