@@ -239,3 +239,57 @@ TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid inpu
   CHECK(s.detail ==
         "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
 }
+
+TEST_CASE("runs: the result kept is the single run of its seed with the most lumen") {
+  io::VolumeFile file;
+  open_crop(&file);  // 0.7 x 0.7 x 2.5 mm: runs applies once runs_min_spacing_mm is below 2.5
+  ReconstructParams p = quick_params();
+  p.runs = 3;
+  p.runs_min_spacing_mm = 2.0;
+  Execution exec;
+  exec.seed = 7;
+  ReconstructResult best;
+  REQUIRE(reconstruct(file.view(), p, exec, &best).ok());
+  REQUIRE(best.runs == 3);
+  REQUIRE(best.run_lumen_ml.size() == 3);
+  // The oracle: each run alone, from scratch, with its seed.
+  ReconstructParams one = p;
+  one.runs = 1;
+  std::vector<ReconstructResult> single(3);
+  int argmax = -1;
+  for (int i = 0; i < 3; ++i) {
+    Execution e = exec;
+    e.seed = exec.seed + uint64_t(i);
+    const Status s = reconstruct(file.view(), one, e, &single[size_t(i)]);
+    const SelfCheck& c = single[size_t(i)].check;
+    const double ml = s.ok() && c.passed ? c.volume_ml * c.lumen_share : -1.0;
+    CHECK(best.run_lumen_ml[size_t(i)] == ml);
+    if (argmax < 0 || ml > best.run_lumen_ml[size_t(argmax)]) argmax = i;
+    CHECK(single[size_t(i)].runs == 1);
+    CHECK(single[size_t(i)].run_lumen_ml.empty());
+  }
+  MESSAGE("lumen per run (mL): " << best.run_lumen_ml[0] << " " << best.run_lumen_ml[1] << " "
+                                 << best.run_lumen_ml[2] << ", kept " << best.kept_run);
+  CHECK(best.kept_run == argmax);
+  CHECK(best.mesh.triangles == single[size_t(argmax)].mesh.triangles);
+  CHECK(best.mesh.vertices == single[size_t(argmax)].mesh.vertices);
+  CHECK(best.seeds_ijk == single[size_t(argmax)].seeds_ijk);
+  // The seeds differ in what they carve (else this test would not tell the runs apart).
+  CHECK((single[0].mesh.triangles != single[1].mesh.triangles ||
+         single[1].mesh.triangles != single[2].mesh.triangles));
+
+  // Thin slices (the gate) and a run without the self-check make one run.
+  ReconstructParams thin = p;
+  thin.runs_min_spacing_mm = 3.0;
+  ReconstructResult r;
+  REQUIRE(reconstruct(file.view(), thin, exec, &r).ok());
+  CHECK(r.runs == 1);
+  CHECK(r.mesh.triangles == single[0].mesh.triangles);
+  ReconstructParams unchecked = p;
+  unchecked.check.enabled = false;
+  REQUIRE(reconstruct(file.view(), unchecked, exec, &r).ok());
+  CHECK(r.runs == 1);
+  ReconstructParams bad = p;
+  bad.runs = 0;
+  CHECK(reconstruct(file.view(), bad, exec, &r).code == StatusCode::kInvalidArgument);
+}

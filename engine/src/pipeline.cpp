@@ -70,8 +70,27 @@ class Pipeline {
 
     AIRTREE_TRY(equalize(input));
     if (done(Stage::kEqualize)) return Status::Ok();
+    AIRTREE_FAIL_IF(!(p_.runs >= 1 && p_.runs <= 100 && p_.runs_min_spacing_mm >= 0),
+                    StatusCode::kInvalidArgument,
+                    "reconstruct: runs must be in [1, 100] and runs_min_spacing_mm at least 0");
     AIRTREE_TRY(core_points());
     if (done(Stage::kCorePoints)) return Status::Ok();
+    const int runs = run_count();
+    if (runs > 1) return best_of_runs(runs);
+    AIRTREE_TRY(random_stages());
+    if (p_.last_stage < Stage::kCheck) return Status::Ok();
+    Status s = enforce_check();
+    if (s.ok() && tree_wanted()) s = tree();
+    release_volume();
+    return s;
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+
+  // The stages after the core points, all of them seeded by exec_.seed, up to the self-check's
+  // measurement (not its verdict).
+  Status random_stages() {
     AIRTREE_TRY(filter());
     if (done(Stage::kFilter)) return Status::Ok();
     AIRTREE_TRY(wall_points());
@@ -82,15 +101,75 @@ class Pipeline {
     if (done(Stage::kDelaunay)) return Status::Ok();
     AIRTREE_TRY(carve());
     if (done(Stage::kCarve)) return Status::Ok();
-    // The airway tree (optional): after the self-check, on the accepted mesh.
-    Status s = check();
+    return check();
+  }
+
+  // ReconstructParams::runs.
+  int run_count() const {
+    if (p_.runs <= 1 || !check_runs()) return 1;
+    return detail::max_spacing(g_) > p_.runs_min_spacing_mm ? p_.runs : 1;
+  }
+
+  // The random stages `runs` times on the same core points, seeds exec.seed + 0, 1, ...; the
+  // result kept is the run that passes the self-check with the most enclosed lumen (the earlier
+  // on ties; the first when none passes). A run that fails otherwise than by kNoAirway
+  // (cancelled, memory, Qhull) ends the reconstruction with its status.
+  Status best_of_runs(int runs) {
+    const std::vector<CorePoint> core = core_;
+    ReconstructResult* const out = r_;
+    const uint64_t seed = exec_.seed;
+    hold_volume_ = true;  // every run casts rays in it
+    ReconstructResult best;
+    Status best_status;
+    double best_ml = 0;
+    std::vector<double> lumen_ml;
+    for (int i = 0; i < runs; ++i) {
+      ReconstructResult run = *out;  // what the equalization and the core points left
+      r_ = &run;
+      core_ = core;
+      clear_run_state();
+      exec_.seed = seed + uint64_t(i);
+      const Status s = random_stages();
+      if (!s.ok() && s.code != StatusCode::kNoAirway) {
+        *out = std::move(run);
+        r_ = out;
+        hold_volume_ = false;
+        release_volume();
+        return s;
+      }
+      const double ml =
+          s.ok() && run.check.passed ? run.check.volume_ml * run.check.lumen_share : -1.0;
+      lumen_ml.push_back(ml);
+      if (i == 0 || ml > best_ml) {
+        best = std::move(run);
+        best_status = s;
+        best_ml = ml;
+        best.kept_run = i;
+      }
+    }
+    r_ = out;
+    *out = std::move(best);
+    out->runs = runs;
+    out->run_lumen_ml = std::move(lumen_ml);
+    hold_volume_ = false;
+    Status s = best_status;
+    if (s.ok()) s = enforce_check();
     if (s.ok() && tree_wanted()) s = tree();
     release_volume();
     return s;
   }
 
- private:
-  using Clock = std::chrono::steady_clock;
+  // What one run of the random stages leaves behind, cleared before the next.
+  void clear_run_state() {
+    std::vector<CorePoint>().swap(filtered_);
+    std::vector<WallPoint>().swap(wall_);
+    std::vector<WallPoint>().swap(decimated_);
+    std::vector<float>().swap(xyz_);
+    std::vector<float>().swap(retry_seeds_);
+    free_lumen();
+    tets_ = Tetrahedralization{};
+    IntensityClasses().bits.swap(classes_.bits);
+  }
 
   // Float volumes may hold NaN or infinite voxels, which have no place in the threshold order of
   // the slices: refused (one pass, floats only; integer types are always finite).
@@ -204,7 +283,7 @@ class Pipeline {
     // From here on only point sets, so the host may drop the volume's pages before the Delaunay
     // stage, which holds the memory peak.
     // The tree stage measures calibres in the image: then the volume is held until it is done.
-    if (!(tree_wanted() && p_.tree.measure_in_image)) release_volume();
+    if (!hold_volume_ && !(tree_wanted() && p_.tree.measure_in_image)) release_volume();
     record(Stage::kWallPoints, t0, filtered_.size(), wall_.size());
     if (keep(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     std::vector<CorePoint>().swap(filtered_);
@@ -328,8 +407,12 @@ class Pipeline {
     free_lumen();
     record(Stage::kCheck, t0, r_->mesh.triangle_count(), r_->check.voxels);
     IntensityClasses().bits.swap(classes_.bits);
-    AIRTREE_FAIL_IF(!r_->check.passed && p_.check.enforce, StatusCode::kNoAirway,
-                    "self-check: " + r_->check.reason);
+    return Status::Ok();
+  }
+  // The self-check's verdict on the result kept.
+  Status enforce_check() const {
+    AIRTREE_FAIL_IF(p_.check.enabled && !r_->check.passed && p_.check.enforce,
+                    StatusCode::kNoAirway, "self-check: " + r_->check.reason);
     return Status::Ok();
   }
 
@@ -394,7 +477,8 @@ class Pipeline {
   ReconstructResult* r_;
   VolumeGeometry g_;
   bool volume_released_ = false;
-  VolumeView volume_;  // the input with the slice gains; cleared after the last voxel read
+  bool hold_volume_ = false;  // best_of_runs: the volume stays until the last run is done
+  VolumeView volume_;         // the input with the slice gains; cleared after the last voxel read
   std::vector<CorePoint> core_, filtered_;
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;

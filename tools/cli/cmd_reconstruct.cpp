@@ -707,6 +707,14 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.carve_stats.cavities))
         .key("seeds_retried")
         .value(r.seeds_retried)
+        .key("runs")
+        .value(uint64_t(r.runs))
+        .key("kept_run")
+        .value(uint64_t(r.kept_run))
+        .key("run_lumen_ml")
+        .begin_array();
+    for (double ml : r.run_lumen_ml) w.value(ml);
+    w.end_array()
         .key("cavity_tets")
         .value(uint64_t(r.carve_stats.cavity_tets))
         .key("cavity_splits")

@@ -72,6 +72,19 @@ struct ReconstructParams {
   // with the pocket (trachea covered 0.90-0.97 on seeds 1-5, 0.86-0.97 before;
   // docs/thick_slices.md). false: cavity sets join B whole.
   bool retry_cavity_split = true;
+  // Ours, beyond the paper (the paper's "combining several runs"; issue 17): on scans whose
+  // largest spacing exceeds runs_min_spacing_mm, the random stages (filter to self-check) run
+  // `runs` times, with the seeds exec.seed, exec.seed + 1, ..., on the same core points, and the
+  // result kept is the run that passes the self-check with the most enclosed lumen (the volume
+  // of the mesh darker than -900 HU: SelfCheck::volume_ml x lumen_share); ties go to the earlier
+  // run, and when none passes the first run's result is kept. On 5 mm slices of LIDC-IDRI-0001
+  // the left main bronchus is lost on seeds 5 and 6 of 1-8, and those two runs hold the least
+  // lumen (17.6 and 18.2 mL against 18.9-19.6 mL): with three runs every seed 1-6 keeps it
+  // (docs/thick_slices.md). Thin-slice scans, where a run costs the most and varies the least,
+  // run once. Needs the self-check (check.enabled and last_stage kCheck); else one run.
+  // 1: one run (the paper).
+  int runs = 3;
+  double runs_min_spacing_mm = 3.0;
 
   // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay,
   // kCarve or kCheck (the default, the whole reconstruction and its self-check). The output of the last stage run is always
@@ -110,6 +123,11 @@ struct ReconstructResult {
   std::vector<float> seeds_ijk;    // the seeds used, 3 floats each (once the filter has run)
   bool seeds_retried = false;      // the surface is the retry's (retry_seed_area_mm2)
   AirwayTree tree;                 // filled when ReconstructParams::analyze_tree is true
+  // ReconstructParams::runs: the runs made (1 unless the scan is thick), the one kept (0-based;
+  // its seed is exec.seed + kept_run) and each run's enclosed lumen (mL; -1: refused or failed).
+  int runs = 1;
+  int kept_run = 0;
+  std::vector<double> run_lumen_ml;
 
   // Each filled when keep_intermediates is true or when its stage is the last one run.
   std::vector<CorePoint> core_points;       // compute_core_points (only the K lowest unless kept)
