@@ -1,6 +1,7 @@
 // The pipeline as the only composer: the stages run one by one with the same Execution give
 // reconstruct()'s sets and mesh; last_stage stops after any stage and keeps its output; the
-// Delaunay and carving stages report progress and honour a cancel.
+// Delaunay and carving stages report progress and honour a cancel; the applied record names the
+// resampling factor, N and the thin-slice rules of the scan's spacing.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -19,6 +20,7 @@
 #include "airtree/pipeline.h"
 #include "airtree/self_check.h"
 #include "airtree/wall_points.h"
+#include "e2e_util.h"
 #include "test_util.h"
 
 using namespace airtree;
@@ -238,4 +240,143 @@ TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid inpu
   CHECK(s.code == StatusCode::kInvalidInput);
   CHECK(s.detail ==
         "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
+}
+
+namespace {
+
+// reconstruct()'s applied record for a uniform volume of these dims and spacing (mm), stopped
+// after equalization: the record is decided from the geometry and the parameters alone.
+AppliedRules applied_on(const ReconstructParams& base, std::initializer_list<double> spacing,
+                        std::initializer_list<int64_t> dims = {8, 8, 8}) {
+  VolumeGeometry g;
+  for (int a = 0; a < 3; ++a) {
+    g.spacing[a] = spacing.begin()[a];
+    g.dims[a] = dims.begin()[a];
+  }
+  airtree_test::MemoryVolume v;
+  v.voxels.assign(size_t(g.voxel_count()), int16_t(-1000));
+  v.attach(g);
+  ReconstructParams p = base;
+  p.last_stage = Stage::kEqualize;
+  ReconstructResult r;
+  REQUIRE(reconstruct(v.view, p, Execution{}, &r).ok());
+  return r.applied;
+}
+
+// The rules on by default on thin slices (the others, band, continuation and lumen seeds, are
+// off by default).
+void check_thin_defaults(const AppliedRules& a, bool thin) {
+  CHECK(a.min_area == thin);
+  CHECK(a.ridge_shift == thin);
+  CHECK(a.limit_radius == thin);
+  CHECK(a.wall_face == thin);
+  CHECK(a.surface_offset == thin);
+  CHECK_FALSE(a.band);
+  CHECK_FALSE(a.continuation);
+  CHECK_FALSE(a.lumen_seeds);
+}
+
+}  // namespace
+
+TEST_CASE("the applied record gives the resampling factor, N and the thin-slice rules of a scan") {
+  const ReconstructParams d;  // the defaults: upsample 1.3, pixels >= 0.5 mm, gates at 1.25 mm
+  REQUIRE(d.core.upsample == 1.3);
+  REQUIRE(d.filter.streak_min_count == 8);
+  struct Case {
+    std::initializer_list<double> spacing;
+    double factor;  // upsample, or smallest spacing / 0.5 mm, or 1 below 1.05 or above 1.25 mm
+    int n;          // round(8 x factor)
+    bool thin;      // largest spacing <= 1.25 mm
+    bool refine;    // largest spacing <= 3 mm
+  };
+  const Case cases[] = {
+      {{0.65, 0.65, 0.65}, 1.3, 10, true, true},  // the realistic phantom's grid
+      {{0.55, 0.55, 0.55}, 1.1, 9, true, true},   // 0.55 / 0.5: the pixel floor lowers F
+      {{0.52, 0.52, 0.52}, 1.0, 8, true, true},   // 1.04 < 1.05: not resampled, still thin
+      {{0.7, 0.7, 1.25}, 1.3, 10, true, true},    // the gate includes its bound
+      {{0.5, 0.5, 1.0}, 1.0, 8, true, true},      // 0.5 mm pixels: F = 1
+      {{0.7, 0.7, 1.26}, 1.0, 8, false, true},    // just above every thin-slice gate
+      {{0.7, 0.7, 2.5}, 1.0, 8, false, true},     // LIDC-IDRI-0001
+      {{0.7, 0.7, 5.0}, 1.0, 8, false, false},    // thick slices: no refinement either
+      {{1.2, 1.25, 0.9}, 1.3, 10, true, true},    // the largest axis may be any of the three
+  };
+  for (const Case& c : cases) {
+    INFO("spacing " << c.spacing.begin()[0] << " x " << c.spacing.begin()[1] << " x "
+                    << c.spacing.begin()[2]);
+    const AppliedRules a = applied_on(d, c.spacing);
+    CHECK(a.upsample_factor == doctest::Approx(c.factor).epsilon(1e-12));
+    CHECK(a.streak_min_count == c.n);
+    CHECK(a.continue_min_count == 0);
+    CHECK(a.refine == c.refine);
+    check_thin_defaults(a, c.thin);
+  }
+
+  // A fine axis is at most 32768 samples: 30001 voxels at 0.65 mm allow 32767 / 30000.
+  const AppliedRules wide = applied_on(d, {0.65, 0.65, 0.65}, {30001, 2, 2});
+  CHECK(wide.upsample_factor == doctest::Approx(32767.0 / 30000.0).epsilon(1e-12));
+  CHECK(wide.streak_min_count == 9);  // round(8 x 1.092)
+
+  // The rules off by default, turned on: thin slices only; the continuation's count scales with
+  // F and acts only below the scaled N.
+  ReconstructParams on = d;
+  on.filter.band_share = 0.5;
+  on.filter.continue_min_count = 3;
+  on.carve.lumen_seed_factor = 1.5;
+  const AppliedRules a = applied_on(on, {0.65, 0.65, 0.65});
+  CHECK(a.band);
+  CHECK(a.continuation);
+  CHECK(a.lumen_seeds);
+  CHECK(a.continue_min_count == 4);  // round(3 x 1.3)
+  const AppliedRules coarse = applied_on(on, {0.7, 0.7, 2.5});
+  CHECK_FALSE(coarse.band);
+  CHECK_FALSE(coarse.continuation);
+  CHECK_FALSE(coarse.lumen_seeds);
+  CHECK(coarse.continue_min_count == 3);
+  on.filter.continue_min_count = 8;  // scaled to 10, not below N = 10
+  CHECK_FALSE(applied_on(on, {0.65, 0.65, 0.65}).continuation);
+  on.filter.continue_min_count = 7;  // 9 < 10
+  CHECK(applied_on(on, {0.65, 0.65, 0.65}).continuation);
+
+  // Each rule's own switch turns it off on thin slices too ...
+  ReconstructParams off = d;
+  off.core.upsample = 1;
+  off.core.min_component_area_mm2 = 0;
+  off.filter.streak_refine = 0;
+  off.wall.ridge_shift = 0;
+  off.carve.limit_radius_mm = 0;
+  off.carve.wall_face_min_tets = 0;
+  off.carve.surface_offset_mm = 0;
+  const AppliedRules o = applied_on(off, {0.65, 0.65, 0.65});
+  CHECK(o.upsample_factor == 1);
+  CHECK(o.streak_min_count == 8);
+  CHECK_FALSE(o.refine);
+  check_thin_defaults(o, false);
+  off.carve.surface_offset_mm = -0.1;  // an inward offset is an offset
+  CHECK(applied_on(off, {0.65, 0.65, 0.65}).surface_offset);
+
+  // ... and each gate raised past the largest spacing turns it on for 2.5 mm slices.
+  ReconstructParams raised = d;
+  raised.core.upsample_max_spacing_mm = raised.core.min_area_max_spacing_mm = 2.5;
+  raised.filter.refine_max_spacing_mm = 2.5;
+  raised.wall.ridge_max_spacing_mm = 2.5;
+  raised.carve.limit_max_spacing_mm = raised.carve.wall_face_max_spacing_mm = 2.5;
+  raised.carve.offset_max_spacing_mm = 2.5;
+  const AppliedRules up = applied_on(raised, {0.7, 0.7, 2.5});
+  CHECK(up.upsample_factor == doctest::Approx(1.3).epsilon(1e-12));
+  CHECK(up.refine);
+  check_thin_defaults(up, true);
+
+  // The bundled crop (1.41 x 1.41 x 2.5 mm) through its file: coarse, refined.
+  io::VolumeFile file;
+  open_crop(&file);
+  REQUIRE(std::max({file.view().geometry.spacing[0], file.view().geometry.spacing[1],
+                    file.view().geometry.spacing[2]}) > 1.25);
+  ReconstructParams p = d;
+  p.last_stage = Stage::kEqualize;
+  ReconstructResult r;
+  REQUIRE(reconstruct(file.view(), p, Execution{}, &r).ok());
+  CHECK(r.applied.upsample_factor == 1);
+  CHECK(r.applied.streak_min_count == 8);
+  CHECK(r.applied.refine);
+  check_thin_defaults(r.applied, false);
 }

@@ -28,6 +28,7 @@
 #include "kdtree.h"
 #include "spacing.h"
 #include "stage_ticker.h"
+#include "thin_slice.h"
 
 namespace airtree {
 namespace {
@@ -82,11 +83,7 @@ class Carver {
  public:
   Carver(const float* xyz, size_t count, const Tetrahedralization& tets,
          const VolumeGeometry& geometry)
-      : xyz_(xyz),
-        count_(count),
-        tets_(tets),
-        tet_count_(tets.tet_count()),
-        max_spacing_(detail::max_spacing(geometry)) {
+      : xyz_(xyz), count_(count), tets_(tets), tet_count_(tets.tet_count()), geometry_(geometry) {
     for (int a = 0; a < 3; ++a) scale_[a] = geometry.spacing[a];
   }
 
@@ -299,7 +296,7 @@ class Carver {
     AIRTREE_FAIL_IF(lumen->ijk.size() != 3 * lumen->radius_mm.size(), StatusCode::kInvalidArgument,
                     "carve: lumen points and radii differ in count");
     const double factor = params.lumen_seed_factor;
-    if (!(factor > 0) || max_spacing_ > params.lumen_seed_max_spacing_mm) return Status::Ok();
+    if (!detail::lumen_seeds_apply(params, geometry_)) return Status::Ok();
     std::vector<uint32_t> incident(count_, kNoIndex);
     for (size_t t = 0; t < tet_count_; ++t)
       for (int i = 0; i < 4; ++i) incident[tets_.tet_v[4 * t + i]] = uint32_t(t);
@@ -390,12 +387,10 @@ class Carver {
     AIRTREE_TRY(ticker->report(3 * uint64_t(tet_count_), total_));
     const uint32_t limit = params.size_limit;
     const double limit_radius =
-        params.limit_radius_mm > 0 && max_spacing_ <= params.limit_max_spacing_mm
-            ? params.limit_radius_mm
-            : 0.0;
+        detail::limit_applies(params, geometry_) ? params.limit_radius_mm : 0.0;
     const uint32_t limit_floor = std::min(limit, params.limit_floor);
     const uint32_t wall_face_min = classes_ != nullptr && !classes_->bits.empty() &&
-                                           max_spacing_ <= params.wall_face_max_spacing_mm
+                                           detail::wall_face_applies(params, geometry_)
                                        ? params.wall_face_min_tets
                                        : 0;
     // Cavity rule (CarveParams::cavity_ratio): the widest triangle across which an
@@ -760,7 +755,7 @@ class Carver {
   const Tetrahedralization& tets_;
   size_t tet_count_;
   double scale_[3];
-  double max_spacing_;        // detail::max_spacing of the geometry
+  VolumeGeometry geometry_;   // for the thin-slice gates (thin_slice.h)
   uint64_t total_ = 1;        // progress units of the whole carving
   std::vector<uint8_t> cls_;  // kUnclassified / kAirway / kBoundary (at set roots)
   DisjointSet sets_;

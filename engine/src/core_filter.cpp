@@ -17,6 +17,7 @@
 #include "random.h"
 #include "segment_distance.h"
 #include "spacing.h"
+#include "thin_slice.h"
 
 namespace airtree {
 
@@ -206,7 +207,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
 
   const double unit = g.mean_spacing();
   // The principal-axis refinement is for slices up to refine_max_spacing_mm (CoreFilterParams).
-  const bool refine = p.streak_refine != 0 && detail::max_spacing(g) <= p.refine_max_spacing_mm;
+  const bool refine = detail::refine_applies(p, g);
   // Issue 17: at least streak_slices x (largest - smallest spacing) on anisotropic grids.
   const float lambda =
       std::max(float(p.streak_length * unit), float(p.streak_slices * detail::spacing_excess(g)));
@@ -283,8 +284,7 @@ Status filter_impl(const std::vector<CorePoint>& in, const VolumeGeometry& g,
   // Continuation (CoreFilterParams::continue_min_count): the closure of the rule, by a work
   // list of newly marked points; a candidate within lambda of one marks its own best streak.
   const uint32_t m_cont = uint32_t(std::max(0, p.continue_min_count));
-  if (m_cont > 0 && m_cont < uint32_t(p.streak_min_count) &&
-      detail::max_spacing(g) <= p.continue_max_spacing_mm) {
+  if (detail::continuation_applies(p, g)) {
     std::vector<uint8_t> pending(k, 0);  // a candidate whose streak is not marked yet
     std::vector<uint32_t> work;
     for (size_t s = 0; s < k; ++s) {

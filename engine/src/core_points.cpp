@@ -23,6 +23,7 @@
 #include "slice_topology.h"
 #include "spacing.h"
 #include "stage_ticker.h"
+#include "thin_slice.h"
 #include "voxel_decode.h"
 
 namespace airtree {
@@ -316,8 +317,7 @@ Status run_core_points(const VolumeView& vol, const CorePointParams& params, con
   for (int o = 0; o < 3; ++o) {
     const double* sp = vol.geometry.spacing;
     const double pixel_area = sp[0] * sp[1] * sp[2] / sp[o] / (f * f);
-    if (params.min_component_area_mm2 > 0 && pixel_area > 0 &&
-        detail::max_spacing(vol.geometry) <= params.min_area_max_spacing_mm)
+    if (pixel_area > 0 && detail::min_area_applies(params, vol.geometry))
       min_size[o] = uint32_t(std::min(1e9, std::ceil(params.min_component_area_mm2 / pixel_area)));
     if (params.max_component_area_mm2 > 0)
       max_size[o] = uint64_t(std::max(1.0, std::floor(params.max_component_area_mm2 / pixel_area)));

@@ -5,6 +5,7 @@
 
 #include "spacing.h"
 #include "stage_ticker.h"
+#include "thin_slice.h"
 
 #include <algorithm>
 #include <chrono>
@@ -39,6 +40,38 @@ Status check_limit(const Execution& exec, uint64_t need, const char* stage) {
 
 bool valid_last_stage(Stage s) { return s >= Stage::kEqualize && s <= Stage::kCheck; }
 
+// The filter's parameters on this grid. Resampled slices (CorePointParams::upsample) lie F times
+// closer along every axis, so a streak of the same length holds about F times as many core
+// points: N and the continuation's count scale with F.
+CoreFilterParams filter_params(const ReconstructParams& p, const VolumeGeometry& g) {
+  CoreFilterParams fp = p.filter;
+  const double f = core_upsample_factor(p.core, g);
+  if (f != 1) {
+    fp.streak_min_count = int(std::lround(double(fp.streak_min_count) * f));
+    fp.continue_min_count = int(std::lround(double(fp.continue_min_count) * f));
+  }
+  return fp;
+}
+
+// ReconstructResult::applied: the stages' own predicates (thin_slice.h) on their parameters.
+AppliedRules applied_rules(const ReconstructParams& p, const VolumeGeometry& g) {
+  const CoreFilterParams fp = filter_params(p, g);
+  AppliedRules a;
+  a.upsample_factor = core_upsample_factor(p.core, g);
+  a.streak_min_count = fp.streak_min_count;
+  a.continue_min_count = fp.continue_min_count;
+  a.min_area = detail::min_area_applies(p.core, g);
+  a.refine = detail::refine_applies(fp, g);
+  a.band = detail::band_applies(fp, g);
+  a.continuation = detail::continuation_applies(fp, g);
+  a.ridge_shift = detail::ridge_applies(p.wall, g);
+  a.lumen_seeds = detail::lumen_seeds_apply(p.carve, g);
+  a.limit_radius = detail::limit_applies(p.carve, g);
+  a.wall_face = detail::wall_face_applies(p.carve, g);
+  a.surface_offset = detail::offset_applies(p.carve, g);
+  return a;
+}
+
 // One run of the stages; holds what stays alive between them.
 class Pipeline {
  public:
@@ -65,6 +98,7 @@ class Pipeline {
         StatusCode::kInvalidArgument,
         "reconstruct: retry_seed_area_mm2 must be in [0, 1e6] and retry_seed_count "
         "at least 1");
+    r_->applied = applied_rules(p_, g_);
     exec_.threads = exec_.thread_count();  // resolved once for every stage
     AIRTREE_TRY(check_finite(input));
 
@@ -138,7 +172,7 @@ class Pipeline {
           std::min<uint64_t>(cp.memory_budget_bytes, exec_.memory_limit_bytes / 4);
     AIRTREE_TRY(check_limit(exec_, cp.memory_budget_bytes, "core points"));
     // The size-band quota (CoreFilterParams::band_share) may reach past the K lowest.
-    const bool quota = band_share(g_, p_.filter) > 0;
+    const bool quota = detail::band_applies(p_.filter, g_);
     if (cp.max_points == 0 && !keep(Stage::kCorePoints) && !quota)
       cp.max_points =
           uint64_t(p_.filter.selected_count > 0 ? p_.filter.selected_count
@@ -160,15 +194,7 @@ class Pipeline {
   // [III-B] filtering, and the automatic carving seeds from its output.
   Status filter() {
     const auto t0 = Clock::now();
-    // Resampled slices (CorePointParams::upsample) lie F times closer along every axis, so a
-    // streak of the same length holds about F times as many core points: N and the
-    // continuation's count scale with F.
-    CoreFilterParams fp = p_.filter;
-    const double f = core_upsample_factor(p_.core, g_);
-    if (f != 1) {
-      fp.streak_min_count = int(std::lround(double(fp.streak_min_count) * f));
-      fp.continue_min_count = int(std::lround(double(fp.continue_min_count) * f));
-    }
+    const CoreFilterParams fp = filter_params(p_, g_);
     AIRTREE_TRY(filter_core_points(core_, g_, fp, exec_, &filtered_));
     record(Stage::kFilter, t0, core_.size(), filtered_.size());
     if (keep(Stage::kCorePoints)) r_->core_points = std::move(core_);
@@ -283,9 +309,7 @@ class Pipeline {
   Status finish_surface(TriMesh* mesh, ManifoldStats* manifold, SmoothStats* smooth,
                         double* unsmoothed_volume_ml) {
     if (p_.carve.manifold) AIRTREE_TRY(make_manifold(mesh, manifold));
-    if (p_.carve.surface_offset_mm != 0 &&
-        detail::max_spacing(g_) <= p_.carve.offset_max_spacing_mm)
-      offset_surface(mesh, g_, p_.carve.surface_offset_mm);
+    if (detail::offset_applies(p_.carve, g_)) offset_surface(mesh, g_, p_.carve.surface_offset_mm);
     if (p_.smooth.smooth_iterations > 0) {
       *unsmoothed_volume_ml = mesh_stats(*mesh, g_).volume_ml;
       AIRTREE_TRY(smooth_mesh(mesh, p_.smooth, exec_.progress, smooth));
@@ -376,8 +400,8 @@ class Pipeline {
   uint64_t classes_bytes() const { return g_.voxel_count() / 4 + 1; }
   bool check_runs() const { return p_.check.enabled && p_.last_stage >= Stage::kCheck; }
   bool classes_wanted() const {
-    return check_runs() || (p_.carve.wall_face_min_tets > 0 && p_.last_stage >= Stage::kCarve &&
-                            detail::max_spacing(g_) <= p_.carve.wall_face_max_spacing_mm);
+    return check_runs() ||
+           (p_.last_stage >= Stage::kCarve && detail::wall_face_applies(p_.carve, g_));
   }
   uint64_t lumen_bytes() const {
     return (lumen_.ijk.capacity() + lumen_.radius_mm.capacity()) * sizeof(float);

@@ -18,6 +18,7 @@
 #include "points_parallel.h"
 #include "random.h"
 #include "spacing.h"
+#include "thin_slice.h"
 #include "trilinear.h"
 
 namespace airtree {
@@ -293,7 +294,7 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const size_t rays = size_t(p.rays);
   const double edge_window = p.edge_window * march_unit;
   // The ridge shift is for thin-slice scans only (see WallPointParams::ridge_max_spacing_mm).
-  const double ridge_shift = detail::max_spacing(g) <= p.ridge_max_spacing_mm ? p.ridge_shift : 0.0;
+  const double ridge_shift = detail::ridge_applies(p, g) ? p.ridge_shift : 0.0;
   std::vector<WallPoint> slots(cores.size() * rays);
   std::vector<uint32_t> emitted(cores.size(), 0);  // kept rays per core point
   const uint64_t seed = derive_stage_seed(exec.seed, 2);

@@ -32,7 +32,7 @@ namespace {
 
 // The version of the report's layout (docs/report.schema.json, docs/report.md): the minor number
 // grows when fields are added, the major one when a field changes meaning or goes away.
-constexpr const char* kReportSchemaVersion = "1.0";
+constexpr const char* kReportSchemaVersion = "1.1";
 
 // Options shared by every command that runs the engine.
 struct EngineOptions {
@@ -645,6 +645,34 @@ int cmd_reconstruct(Args& a) {
     geometry_json(w, file, o.input, o.read_options);
     w.key("parameters");
     params_json(w, o.params, o.exec);
+    const AppliedRules& ap = r.applied;
+    w.key("applied")
+        .begin_object()
+        .key("upsample_factor")
+        .value(ap.upsample_factor)
+        .key("streak_min_count")
+        .value(int64_t(ap.streak_min_count))
+        .key("continue_min_count")
+        .value(int64_t(ap.continue_min_count))
+        .key("min_area")
+        .value(ap.min_area)
+        .key("refine")
+        .value(ap.refine)
+        .key("band")
+        .value(ap.band)
+        .key("continuation")
+        .value(ap.continuation)
+        .key("ridge_shift")
+        .value(ap.ridge_shift)
+        .key("lumen_seeds")
+        .value(ap.lumen_seeds)
+        .key("limit_radius")
+        .value(ap.limit_radius)
+        .key("wall_face")
+        .value(ap.wall_face)
+        .key("surface_offset")
+        .value(ap.surface_offset)
+        .end_object();
     w.key("stages").begin_array();
     auto stage = [&](Stage sg, double sec, uint64_t in, uint64_t outn) {
       w.begin_object()

@@ -6,9 +6,9 @@
 #include <vector>
 
 #include "airtree/execution.h"
+#include "airtree/intensity_classes.h"
 #include "airtree/mesh.h"
 #include "airtree/points.h"
-#include "airtree/self_check.h"
 #include "airtree/status.h"
 #include "airtree/volume.h"
 

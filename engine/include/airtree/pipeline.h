@@ -96,8 +96,33 @@ struct StageRecord {
   uint64_t items_out = 0;
 };
 
+// What the scan's spacing made of the parameters: the resampling factor and streak counts the
+// stages used, and for every rule that applies only to thin-slice scans (a *_max_spacing_mm
+// parameter), whether it applied to this scan: on (its parameter not 0) and the largest spacing
+// at most its *_max_spacing_mm. Each is decided by the same predicate the stage asks, from the
+// geometry and the parameters alone, before any stage runs: a flag of a stage that did not run
+// (an earlier last_stage, or a failure) says what that stage would have applied.
+struct AppliedRules {
+  // The factor the core points' slices were resampled by (core_upsample_factor): 1 = none, else
+  // CorePointParams::upsample lowered so no fine pixel is below upsample_min_pixel_mm and no
+  // fine axis exceeds 32768 samples.
+  double upsample_factor = 1;
+  int streak_min_count = 0;     // N as filter_core_points got it: round(N x upsample_factor)
+  int continue_min_count = 0;   // the continuation's count, likewise scaled
+  bool min_area = false;        // CorePointParams::min_component_area_mm2
+  bool refine = false;          // CoreFilterParams::streak_refine
+  bool band = false;            // CoreFilterParams::band_share (a quota in (0, 1))
+  bool continuation = false;    // CoreFilterParams::continue_min_count (below N)
+  bool ridge_shift = false;     // WallPointParams::ridge_shift
+  bool lumen_seeds = false;     // CarveParams::lumen_seed_factor
+  bool limit_radius = false;    // CarveParams::limit_radius_mm
+  bool wall_face = false;       // CarveParams::wall_face_min_tets
+  bool surface_offset = false;  // CarveParams::surface_offset_mm
+};
+
 struct ReconstructResult {
-  TriMesh mesh;  // ijk, outward oriented, largest component (last_stage kCarve)
+  AppliedRules applied;  // filled once the parameters and the volume's geometry are accepted
+  TriMesh mesh;          // ijk, outward oriented, largest component (last_stage kCarve)
   MeshStats mesh_stats;
   CarveStats carve_stats;
   ManifoldStats manifold_stats;     // what make_manifold split (carve.manifold)

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "airtree/execution.h"
+#include "airtree/intensity_classes.h"
 #include "airtree/mesh.h"
 #include "airtree/points.h"
 #include "airtree/status.h"
@@ -43,22 +44,10 @@ struct SelfCheckParams {
   double min_surface_to_volume = 0.10;  // 1/mm: area / volume; a tube of radius 20 mm has 0.1
 };
 
-// The image classes the check needs, taken while the volume is mapped (the pipeline releases it
-// before the Delaunay stage): 2 bits per voxel (3 = darker than lumen_hu, 1 = darker than
-// dark_hu, 2 = brighter than bright_hu, 0 = between) over the box [lo, lo + dims) of the grid.
-struct IntensityClasses {
-  int64_t lo[3] = {0, 0, 0};
-  int64_t dims[3] = {0, 0, 0};
-  std::vector<uint8_t> bits;                                // 4 voxels per byte, i fastest
-  int at(int64_t i, int64_t j, int64_t k) const noexcept {  // indices relative to lo
-    const uint64_t v =
-        uint64_t(i) + uint64_t(dims[0]) * (uint64_t(j) + uint64_t(dims[1]) * uint64_t(k));
-    return (bits[size_t(v >> 2)] >> (2 * (v & 3))) & 3;
-  }
-};
-
 // Classifies the raw HU (VolumeView::hu) of the voxels of the bounding box of `points` (ijk),
-// grown by `margin` voxels and clipped to the grid, into *out. Memory: a quarter byte per voxel
+// grown by `margin` voxels and clipped to the grid, into *out (intensity_classes.h) by the
+// thresholds lumen_hu, dark_hu and bright_hu of params: the classes the check and the carving's
+// wall-face rule read. Memory: a quarter byte per voxel
 // of the box. It runs at the end of the wall points (the last read of voxels): progress is
 // reported as Stage::kWallPoints and a cancel is honoured within about 50 ms.
 // Returns kOk, kInvalidArgument (no slices), kLimitExceeded (out of memory), kCancelled.
