@@ -2,7 +2,8 @@
 # Output formats and the report on the bundled CT (issue 15): the mesh as .vtk and .vtp read by
 # VTK's own readers with the report's counts and volume (tests/vtk_mesh_oracle.py), render and
 # analyze reading them, --smooth N, and every report validated against docs/report.schema.json
-# with its identity fields (tests/validate_report.py). Two reconstructions of the crop.
+# with its identity fields and its applied record (tests/validate_report.py). Two reconstructions
+# of the crop, and two quick ones of it relabelled to thin slices (the applied record).
 # usage: test_formats.sh AIRTREE_BINARY SOURCE_DIR
 set -u
 bin="$1"; src="$2"
@@ -66,6 +67,49 @@ else
   "$bin" reconstruct "$tmp/dcm" -o "$tmp/d.ply" --report "$tmp/d.json" --quiet 2>"$tmp/err"; check "reconstruct a DICOM folder" 0 $?
   oracle "DICOM report valid, with its series UID" "$src/tests/validate_report.py" \
     "$src/docs/report.schema.json" "$tmp/dcm" --series-uid "$uid" "$tmp/d.json"
+fi
+
+# 5. Thin slices (the `applied` record): the crop relabelled to 0.65 and 0.55 mm voxels (the same
+# voxels, a smaller body) resamples its slices by 1.3 and 1.1 (the 0.5 mm pixel floor) and gets
+# the thin-slice rules; the crop itself (1.41 x 1.41 x 2.5 mm) got neither. Fewer points and rays
+# than the defaults keep each run about 2 s.
+for s in 0.65 0.55; do
+  /usr/bin/python3 - "$crop" "$tmp/thin_$s.nii.gz" "$s" <<'PY'
+import sys
+try:
+    import nibabel as nib, numpy as np
+except ImportError:
+    print("skip: nibabel missing"); sys.exit(77)
+m = nib.load(sys.argv[1]); s = float(sys.argv[3])
+a = m.affine.copy(); a[:3, :3] = a[:3, :3] / np.array(m.header.get_zooms()[:3]) * s
+img = nib.Nifti1Image(np.asarray(m.dataobj), a, m.header.copy()); img.header.set_zooms((s, s, s))
+nib.save(img, sys.argv[2])
+PY
+  rc=$?
+  if [ $rc = 77 ]; then skips=$((skips + 1)); continue; fi
+  check "crop relabelled to $s mm" 0 $rc
+  "$bin" reconstruct "$tmp/thin_$s.nii.gz" -o "$tmp/thin_$s.ply" --report "$tmp/thin_$s.json" --quiet \
+    --selected-count 2500 --rays 60 2>"$tmp/err"; check "reconstruct at $s mm" 0 $?
+  oracle "$s mm report valid, applied as documented" "$src/tests/validate_report.py" \
+    "$src/docs/report.schema.json" "$tmp/thin_$s.nii.gz" "$tmp/thin_$s.json"
+done
+if [ -f "$tmp/thin_0.65.json" ] && [ -f "$tmp/thin_0.55.json" ]; then
+  /usr/bin/python3 - "$tmp/a.json" "$tmp/thin_0.65.json" "$tmp/thin_0.55.json" <<'PY'
+import json, sys
+coarse, t65, t55 = (json.load(open(p))["applied"] for p in sys.argv[1:4])
+thin = ("min_area", "ridge_shift", "limit_radius", "wall_face", "surface_offset")
+off = ("band", "continuation", "lumen_seeds")  # off by default
+ok = (abs(t65["upsample_factor"] - 1.3) < 1e-6 and t65["streak_min_count"] == 10
+      and abs(t55["upsample_factor"] - 1.1) < 1e-6 and t55["streak_min_count"] == 9
+      and coarse["upsample_factor"] == 1 and coarse["streak_min_count"] == 8 and coarse["refine"]
+      and all(t65[k] and t55[k] and not coarse[k] for k in thin)
+      and not any(r[k] for r in (t65, t55, coarse) for k in off))
+print("applied: 0.65 mm F %.4f N %d, 0.55 mm F %.4f N %d, crop F %g N %d"
+      % (t65["upsample_factor"], t65["streak_min_count"], t55["upsample_factor"],
+         t55["streak_min_count"], coarse["upsample_factor"], coarse["streak_min_count"]))
+sys.exit(0 if ok else 1)
+PY
+  check "applied: 1.3 and 1.1 on thin slices with their rules, 1 and none on the crop" 0 $?
 fi
 
 echo "test_formats: $pass passed, $failc failed, $skips skipped"

@@ -12,12 +12,12 @@ check() { if [ "$2" = "$3" ]; then echo "ok: $1"; else echo "FAIL: $1 (exit $3, 
 input="$src/tests/data/lidc0001_crop.nii.gz"
 
 cmake --install "$build" --prefix "$tmp/prefix" >"$tmp/install.log" 2>&1; check "cmake --install" 0 $?
-for f in include/airtree/airtree.h include/airtree/pipeline.h include/airtree/version.h include/airtree/io/volume_file.h \
+for f in include/airtree/airtree.h include/airtree/pipeline.h include/airtree/version.h include/airtree/io/volume_file.h include/airtree/intensity_classes.h \
          lib/cmake/airtree/airtreeConfig.cmake lib/cmake/airtree/airtreeConfigVersion.cmake lib/pkgconfig/airtree.pc; do
   [ -f "$tmp/prefix/$f" ] || [ -f "$tmp/prefix/${f/lib\//lib/x86_64-linux-gnu/}" ]; check "installed $f" 0 $?
 done
 # Internal headers stay private.
-[ -z "$(find "$tmp/prefix/include" -name 'kdtree.h' -o -name 'random.h' -o -name '*.in')" ]; check "no internal header installed" 0 $?
+[ -z "$(find "$tmp/prefix/include" -name 'kdtree.h' -o -name 'random.h' -o -name 'thin_slice.h' -o -name '*.in')" ]; check "no internal header installed" 0 $?
 
 cmake -S "$src/tests/consumer" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAKE_BUILD_TYPE=Release \
   >"$tmp/configure.log" 2>&1; rc=$?; check "find_package(airtree 0.2 REQUIRED)" 0 $rc

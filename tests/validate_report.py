@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Validates airtree reports against docs/report.schema.json (python3-jsonschema), checks their
-identity fields against the input itself, and checks that the schema is strict enough to fail:
+identity fields against the input itself and its `applied` record against the documented rules
+on its own geometry and parameters, and checks that the schema is strict enough to fail:
 every required field removed, an unknown field added and a wrong type must each be rejected.
 Exit 0 when all holds, 1 otherwise (each failure printed), 77 when jsonschema is missing.
 
@@ -19,6 +20,33 @@ try:
 except ImportError:
     print("skip: python3 jsonschema module missing (tools/deps.sh installs python3-jsonschema)")
     sys.exit(77)
+
+
+def expected_applied(par, spacing, dims):
+    """ReconstructResult::applied as docs/report.md states it, from the parameters and geometry."""
+    ms, mn = max(spacing), min(spacing)
+    f = 1.0
+    if par["upsample"] > 1 and par["upsample_min_pixel_mm"] > 0 and ms <= par["upsample_max_spacing_mm"]:
+        f = min([par["upsample"], 4.0, mn / par["upsample_min_pixel_mm"]] +
+                [32767.0 / (d - 1) for d in dims if d > 1])
+        if f < 1.05:
+            f = 1.0
+    scaled = lambda n: int(math.floor(n * f + 0.5)) if f != 1 else n
+    n, m = scaled(par["streak_min_count"]), scaled(par["continue_min_count"])
+    return {
+        "upsample_factor": f,
+        "streak_min_count": n,
+        "continue_min_count": m,
+        "min_area": par["min_component_area_mm2"] > 0 and ms <= par["min_area_max_spacing_mm"],
+        "refine": bool(par["streak_refine"]) and ms <= par["refine_max_spacing_mm"],
+        "band": 0 < par["band_share"] < 1 and ms <= par["band_max_spacing_mm"],
+        "continuation": 0 < m < n and ms <= par["continue_max_spacing_mm"],
+        "ridge_shift": par["ridge_shift"] > 0 and ms <= par["ridge_max_spacing_mm"],
+        "lumen_seeds": par["lumen_seed_factor"] > 0 and ms <= par["lumen_seed_max_spacing_mm"],
+        "limit_radius": par["limit_radius_mm"] > 0 and ms <= par["limit_max_spacing_mm"],
+        "wall_face": par["wall_face_min_tets"] > 0 and ms <= par["wall_face_max_spacing_mm"],
+        "surface_offset": par["surface_offset_mm"] != 0 and ms <= par["offset_max_spacing_mm"],
+    }
 
 
 def main():
@@ -66,6 +94,16 @@ def main():
         check(rep["counts"]["selected_count"] == k,
               "%s: counts.selected_count %r, expected %d" % (path, rep["counts"]["selected_count"], k))
         check(rep["counts"]["core_points"] <= k, "%s: more core points than K" % path)
+        # What the scan's spacing made of the parameters, from the documented rules
+        # (docs/report.md, `applied`) on the report's own geometry and parameters.
+        want = expected_applied(rep["parameters"], inp.get("spacing", [1, 1, 1]), inp.get("dims", [2, 2, 2]))
+        got = rep.get("applied", {})
+        for key, value in want.items():
+            if key == "upsample_factor":
+                ok = math.isclose(got.get(key, 0), value, rel_tol=1e-8)
+            else:
+                ok = got.get(key) == value
+            check(ok, "%s: applied.%s = %r, expected %r" % (path, key, got.get(key), value))
 
         # Strictness: each required field removed, at every level, must fail.
         def required_paths(sch, doc, prefix):
@@ -89,7 +127,7 @@ def main():
             check(not valid(bad), "%s: still valid without %s" % (path, "/".join(p)))
             removed += 1
         check(removed >= 40, "%s: only %d required fields" % (path, removed))
-        for where in ([], ["input"], ["counts"], ["mesh"], ["carve"]):
+        for where in ([], ["input"], ["applied"], ["counts"], ["mesh"], ["carve"]):
             bad = copy.deepcopy(rep)
             node = bad
             for key in where:
@@ -104,6 +142,10 @@ def main():
         bad = copy.deepcopy(rep)
         bad["mesh"]["triangles"] = -1
         check(not valid(bad), "%s: a negative triangle count accepted" % path)
+        for key, value in (("upsample_factor", 0.5), ("min_area", 1), ("streak_min_count", 1.5)):
+            bad = copy.deepcopy(rep)
+            bad["applied"][key] = value
+            check(not valid(bad), "%s: applied.%s = %r accepted" % (path, key, value))
         print("checked %s: valid, %d required fields each refused when removed" % (path, removed))
     for f in failures:
         print("FAIL: " + f)
