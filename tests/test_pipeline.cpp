@@ -248,6 +248,7 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   ReconstructParams p = quick_params();
   p.runs = 3;
   p.runs_min_spacing_mm = 2.0;
+  p.runs_min_gain = 0;  // the most lumen wins (the default's 3 % margin: below)
   Execution exec;
   exec.seed = 7;
   ReconstructResult best;
@@ -258,7 +259,17 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   ReconstructParams one = p;
   one.runs = 1;
   std::vector<ReconstructResult> single(3);
-  int argmax = -1;
+  // The rule, from the single runs' lumens: a later run replaces the one kept with more than
+  // `gain` more lumen; a refused run (-1) never replaces.
+  std::vector<double> lumen(3);
+  auto pick = [&lumen](double gain) {
+    int kept = 0;
+    for (int i = 1; i < 3; ++i)
+      if (lumen[size_t(i)] >= 0 &&
+          (lumen[size_t(kept)] < 0 || lumen[size_t(i)] > lumen[size_t(kept)] * (1 + gain)))
+        kept = i;
+    return kept;
+  };
   for (int i = 0; i < 3; ++i) {
     Execution e = exec;
     e.seed = exec.seed + uint64_t(i);
@@ -266,12 +277,13 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
     const SelfCheck& c = single[size_t(i)].check;
     const double ml = s.ok() && c.passed ? c.volume_ml * c.lumen_share : -1.0;
     CHECK(best.run_lumen_ml[size_t(i)] == ml);
-    if (argmax < 0 || ml > best.run_lumen_ml[size_t(argmax)]) argmax = i;
+    lumen[size_t(i)] = ml;
     CHECK(single[size_t(i)].runs == 1);
     CHECK(single[size_t(i)].run_lumen_ml.empty());
   }
   MESSAGE("lumen per run (mL): " << best.run_lumen_ml[0] << " " << best.run_lumen_ml[1] << " "
                                  << best.run_lumen_ml[2] << ", kept " << best.kept_run);
+  const int argmax = pick(0);
   CHECK(best.kept_run == argmax);
   CHECK(best.mesh.triangles == single[size_t(argmax)].mesh.triangles);
   CHECK(best.mesh.vertices == single[size_t(argmax)].mesh.vertices);
@@ -279,6 +291,15 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   // The seeds differ in what they carve (else this test would not tell the runs apart).
   CHECK((single[0].mesh.triangles != single[1].mesh.triangles ||
          single[1].mesh.triangles != single[2].mesh.triangles));
+
+  // The default margin: runs within 3 % of each other's lumen keep the earlier one.
+  ReconstructParams margin = p;
+  margin.runs_min_gain = ReconstructParams{}.runs_min_gain;
+  ReconstructResult m;
+  REQUIRE(reconstruct(file.view(), margin, exec, &m).ok());
+  CHECK(m.run_lumen_ml == best.run_lumen_ml);
+  CHECK(m.kept_run == pick(margin.runs_min_gain));
+  CHECK(m.mesh.triangles == single[size_t(m.kept_run)].mesh.triangles);
 
   // Thin slices (the gate) and a run without the self-check make one run.
   ReconstructParams thin = p;
@@ -293,6 +314,9 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   CHECK(r.runs == 1);
   ReconstructParams bad = p;
   bad.runs = 0;
+  CHECK(reconstruct(file.view(), bad, exec, &r).code == StatusCode::kInvalidArgument);
+  bad = p;
+  bad.runs_min_gain = -0.1;
   CHECK(reconstruct(file.view(), bad, exec, &r).code == StatusCode::kInvalidArgument);
 }
 

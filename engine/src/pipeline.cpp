@@ -98,9 +98,11 @@ class Pipeline {
         StatusCode::kInvalidArgument,
         "reconstruct: retry_seed_area_mm2 must be in [0, 1e6] and retry_seed_count "
         "at least 1");
-    AIRTREE_FAIL_IF(!(p_.runs >= 1 && p_.runs <= 100 && p_.runs_min_spacing_mm >= 0),
+    AIRTREE_FAIL_IF(!(p_.runs >= 1 && p_.runs <= 100 && p_.runs_min_spacing_mm >= 0 &&
+                      p_.runs_min_gain >= 0 && p_.runs_min_gain <= 10),
                     StatusCode::kInvalidArgument,
-                    "reconstruct: runs must be in [1, 100] and runs_min_spacing_mm at least 0");
+                    "reconstruct: runs must be in [1, 100], runs_min_spacing_mm at least 0 and "
+                    "runs_min_gain in [0, 10]");
     r_->applied = applied_rules(p_, g_);
     exec_.threads = exec_.thread_count();  // resolved once for every stage
     AIRTREE_TRY(check_finite(input));
@@ -145,8 +147,8 @@ class Pipeline {
   }
 
   // The random stages `runs` times on the same core points, seeds exec.seed + 0, 1, ...; the
-  // result kept is the run that passes the self-check with the most enclosed lumen (the earlier
-  // on ties; the first when none passes). A run that fails otherwise than by kNoAirway
+  // result kept is the run that passes the self-check with the most enclosed lumen, where a later
+  // run must hold runs_min_gain more than the one kept before it (the first when none passes). A run that fails otherwise than by kNoAirway
   // (cancelled, memory, Qhull) ends the reconstruction with its status.
   Status best_of_runs(int runs) {
     const std::vector<CorePoint> core = core_;
@@ -174,7 +176,8 @@ class Pipeline {
       const double ml =
           s.ok() && run.check.passed ? run.check.volume_ml * run.check.lumen_share : -1.0;
       lumen_ml.push_back(ml);
-      if (i == 0 || ml > best_ml) {
+      // A later run replaces the one kept only with clearly more lumen (runs_min_gain).
+      if (i == 0 || (ml >= 0 && (best_ml < 0 || ml > best_ml * (1 + p_.runs_min_gain)))) {
         best = std::move(run);
         best_status = s;
         best_ml = ml;

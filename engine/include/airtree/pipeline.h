@@ -76,15 +76,17 @@ struct ReconstructParams {
   // largest spacing exceeds runs_min_spacing_mm, the random stages (filter to self-check) run
   // `runs` times, with the seeds exec.seed, exec.seed + 1, ..., on the same core points, and the
   // result kept is the run that passes the self-check with the most enclosed lumen (the volume
-  // of the mesh darker than -900 HU: SelfCheck::volume_ml x lumen_share); ties go to the earlier
-  // run, and when none passes the first run's result is kept. On 5 mm slices of LIDC-IDRI-0001
-  // the left main bronchus is lost on seeds 5 and 6 of 1-8, and those two runs hold the least
-  // lumen (17.6 and 18.2 mL against 18.9-19.6 mL): with three runs every seed 1-6 keeps it
-  // (docs/thick_slices.md). Thin-slice scans, where a run costs the most and varies the least,
-  // run once. Needs the self-check (check.enabled and last_stage kCheck); else one run.
-  // 1: one run (the paper).
+  // of the mesh darker than -900 HU: SelfCheck::volume_ml x lumen_share). A later run replaces
+  // the one kept so far only with more than runs_min_gain (a share) more lumen: equally good runs
+  // differ by up to 2 % (LIDC-IDRI-0001 at 7.5 mm, seeds 1-8: 15.14-15.39 mL), a lost main
+  // bronchus costs more (at 5 mm seeds 5 and 6 lose the left one: 17.6 and 18.2 mL against
+  // 18.9-19.6 mL; with three runs every seed 1-6 keeps it; docs/thick_slices.md). When none
+  // passes, the first run's result is kept. Thin-slice scans, where a run costs the most and
+  // varies the least, run once. Needs the self-check (check.enabled and last_stage kCheck); else
+  // one run. 1: one run (the paper).
   int runs = 3;
   double runs_min_spacing_mm = 3.0;
+  double runs_min_gain = 0.03;
 
   // The last stage run: kEqualize, kCorePoints, kFilter, kWallPoints, kDecimate, kDelaunay,
   // kCarve or kCheck (the default, the whole reconstruction and its self-check). The output of the last stage run is always
