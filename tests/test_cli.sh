@@ -58,6 +58,17 @@ grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; 
 [ "$(wc -l <"$tmp/err")" = 1 ] && grep -q "^airtree: warning: 4.17 mm slices: " "$tmp/err"; check "info warns above 3 mm" 0 $?
 "$bin" info "$tmp/c.mhd" >/dev/null 2>"$tmp/err" && [ ! -s "$tmp/err" ]; check "info: no warning at 1 mm" 0 $?
 
+# Runs on thick slices (here the 2.5 mm crop with the gate lowered): one stderr line says which run
+# was kept and each run's lumen; the report's carve object has them; --runs 1 makes one run.
+"$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --runs-min-spacing-mm 2 \
+  --selected-count 2500 --rays 60 2>"$tmp/err"; check "runs" 0 $?
+grep -Eq "^runs: 3 \(thick slices\), kept run [123] \(seed [123]\); lumen per run:( [0-9.]+ mL| refused){3}$" "$tmp/err"; check "runs line" 0 $?
+tr -d ' \n' <"$tmp/r.json" | grep -q '"runs":3,"kept_run":[012],"run_lumen_ml":\[[0-9.-]*,[0-9.-]*,[0-9.-]*\]'; check "runs in the report" 0 $?
+"$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/r.ply" --runs-min-spacing-mm 2 --runs 1 \
+  --selected-count 2500 --rays 60 2>"$tmp/err"; check "--runs 1" 0 $?
+! grep -q "^runs:" "$tmp/err"; check "--runs 1: no runs line" 0 $?
+rm -f "$tmp/r.ply" "$tmp/r.json"
+
 "$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/no/such/dir/m.ply" --quiet 2>"$tmp/err"; check "unwritable output" 1 $?
 expect_line "unwritable output message" "$tmp/err" "m.ply"
 [ -z "$(ls "$tmp" | grep -E 'tmp|\.ply$')" ]; check "no temporary or partial file" 0 $?

@@ -148,8 +148,9 @@ class Pipeline {
 
   // The random stages `runs` times on the same core points, seeds exec.seed + 0, 1, ...; the
   // result kept is the run that passes the self-check with the most enclosed lumen, where a later
-  // run must hold runs_min_gain more than the one kept before it (the first when none passes). A run that fails otherwise than by kNoAirway
-  // (cancelled, memory, Qhull) ends the reconstruction with its status.
+  // run must hold runs_min_gain more than the one kept before it (the first when none passes).
+  // A run that fails otherwise than by kNoAirway (cancelled, memory, Qhull) ends the
+  // reconstruction with its status.
   Status best_of_runs(int runs) {
     const std::vector<CorePoint> core = core_;
     ReconstructResult* const out = r_;

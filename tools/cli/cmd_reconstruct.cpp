@@ -400,6 +400,22 @@ std::string check_line(const SelfCheck& c) {
   return buf;
 }
 
+// One stderr line on ReconstructParams::runs: which run was kept, and each run's lumen.
+std::string runs_line(const ReconstructResult& r, uint64_t seed) {
+  std::string s = "runs: " + std::to_string(r.runs) + " (thick slices), kept run " +
+                  std::to_string(r.kept_run + 1) + " (seed " +
+                  std::to_string(seed + uint64_t(r.kept_run)) + "); lumen per run:";
+  for (const double ml : r.run_lumen_ml) {
+    char buf[32];
+    if (ml < 0)
+      std::snprintf(buf, sizeof buf, " refused");
+    else
+      std::snprintf(buf, sizeof buf, " %.1f mL", ml);
+    s += buf;
+  }
+  return s;
+}
+
 }  // namespace
 
 const std::vector<std::string> kMeshExtensions = {".ply", ".stl", ".obj", ".vtk", ".vtp"};
@@ -563,6 +579,7 @@ int cmd_reconstruct(Args& a) {
   Status s = reconstruct(view, o.params, o.exec, &r);
   const StageRecord* st = r.stages;
   display.finish_watched();
+  if (r.runs > 1) display.message(runs_line(r, o.exec.seed));
   if (r.check.ran) display.message(check_line(r.check));
   if (!s.ok()) return fail_reconstruct(s, view, &holder);
   if (r.check.ran && !r.check.passed)

@@ -100,7 +100,7 @@ struct ReconstructParams {
   // Delaunay stage, which holds the memory peak. From then on reconstruct() never touches the
   // volume or its view again, so a host that owns the mapping may unmap it or drop its pages
   // here (the CLI closes the input file). Not called when a stage before it fails or when
-  // last_stage comes before kWallPoints.
+  // last_stage comes before kWallPoints. With several runs (`runs`), after the last run instead.
   void (*volume_done)(void* user) = nullptr;
   void* volume_done_user = nullptr;
 };
