@@ -25,7 +25,6 @@ namespace airtree {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
                 const WallPointParams& p) {
