@@ -185,7 +185,8 @@ TEST_CASE("on random points the blocks keep exactly the global tetrahedra within
   }
   const double margin = 6.0;
   {
-    // Below 2 * kDelaunayBlockPoints the automatic block count is one plain call: today's result.
+    // Below kDelaunayBlockPathPoints the automatic block count is one plain call: the complete
+    // Delaunay.
     DelaunayStats stats;
     const Tetrahedralization small = tetrahedralize(xyz, s, margin, 0, 2, &stats);
     CHECK(stats.blocks == 1);

@@ -32,7 +32,7 @@
 // budget either. A few-second Delaunay of 300k points needs an incremental (Bowyer-Watson,
 // BRIO/Hilbert order) tetrahedralizer instead of Qhull.
 //
-// Blocks (issue 12, DelaunayParams, docs/delaunay.md): above 2 x kDelaunayBlockPoints points, or
+// Blocks (issue 12, DelaunayParams, docs/delaunay.md): from kDelaunayBlockPathPoints points on, or
 // when asked, the points are moved by a hashed 2e-8 of their extent (ties), split k-d into blocks,
 // each block triangulated by its own qhT on its points plus a ghost margin, on worker threads;
 // a block keeps the tetrahedra of radius <= margin whose circumcentre it owns (exactly the global
@@ -1220,14 +1220,14 @@ Status run_blocks(const float* xyz, Prepared& pr, int blocks_wanted, bool automa
   return Status::Ok();
 }
 
-// Below 2 * kDelaunayBlockPoints one plain call; above, a multiple of the thread count (at most
+// Below kDelaunayBlockPathPoints one plain call; above, a multiple of the thread count (at most
 // the hardware threads) with at
 // most about kDelaunayBlockTarget own points per block: Qhull's cost per point grows with the
 // point count (one call on the 105 M-voxel phantom's 563 k points: 33 CPU s; two blocks of
 // 304 k and 284 k points with margins: 25.7 s), while every extra block adds a margin (seven
 // blocks of 80 k there triangulated 1.55 M points: 64.9 s). The tetrahedra do not depend on it.
 int auto_block_count(size_t points, int threads) {
-  if (points < 2 * kDelaunayBlockPoints) return 1;
+  if (points < kDelaunayBlockPathPoints) return 1;
   // Threads beyond the cores only add margins (4 blocks on 2 cores: 36.6 CPU s against 25.7 s).
   const int cores = int(std::thread::hardware_concurrency());
   if (cores > 0) threads = std::min(threads, cores);
@@ -1240,7 +1240,7 @@ int auto_block_count(size_t points, int threads) {
 // True when run() takes the block path for `count` distinct points.
 bool block_path(size_t count, const DelaunayParams& params) {
   return params.block_margin_mm > 0 &&
-         (params.block_count > 0 || count >= 2 * kDelaunayBlockPoints);
+         (params.block_count > 0 || count >= kDelaunayBlockPathPoints);
 }
 
 Status run(const float* xyz, size_t count, const double scale[3], const DelaunayParams& params,
@@ -1261,7 +1261,7 @@ Status run(const float* xyz, size_t count, const double scale[3], const Delaunay
   const int blocks = params.block_count > 0 ? params.block_count
                                             : auto_block_count(pr.count(), exec.thread_count());
   // The block path depends on the point count only (never on the threads): from
-  // 2 * kDelaunayBlockPoints distinct points on, whatever the block count.
+  // kDelaunayBlockPathPoints distinct points on, whatever the block count.
   if (block_path(pr.count(), params)) {
     bool fall_back = false;
     AIRTREE_TRY(

@@ -42,7 +42,7 @@ struct DelaunayParams {
   // those of one Qhull call on the moved points whose circumradius is at most the margin.
   // 0 = one Qhull call on the unmoved points (complete, the default).
   double block_margin_mm = 0;
-  // Number of blocks; 0 = automatic: below 2 * kDelaunayBlockPoints distinct points one plain
+  // Number of blocks; 0 = automatic: below kDelaunayBlockPathPoints distinct points one plain
   // Qhull call on the unmoved points (complete, as with block_margin_mm = 0); from there on the
   // block path with a multiple of exec.thread_count() blocks of at most about
   // kDelaunayBlockTarget own points each, split further while exec.memory_limit_bytes would
@@ -53,6 +53,11 @@ struct DelaunayParams {
   int block_count = 0;
 };
 constexpr size_t kDelaunayBlockPoints = 80000;
+// The block path from this many distinct points on (with any block count, 1 on one thread), one
+// plain call below. Two blocks on two threads were 2.0-2.5 x faster than one call on every real
+// scan here (65-144 k points: the bundled crop, the CTA crop, COPDGene, the hemithorax, LIDC
+// ct_small and its 5 mm slabs), with the same carved meshes (docs/delaunay.md).
+constexpr size_t kDelaunayBlockPathPoints = 20000;
 constexpr size_t kDelaunayBlockTarget = 300000;
 // Charged per point of a Qhull in flight: 1.84-1.93 KB measured (LIDC-IDRI-0001's wall points,
 // uniform random points), 2 KB charged.
