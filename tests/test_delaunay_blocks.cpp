@@ -9,6 +9,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <thread>
 #include <vector>
 
 #include "airtree/carve.h"
@@ -481,4 +482,30 @@ TEST_CASE("a cancel stops Qhull itself, in one call and in blocks") {
     CHECK(probe.cancelled_at > 0);
     CHECK(probe.cancelled_at < probe.total * 3 / 4);
   }
+}
+
+TEST_CASE(
+    "from kDelaunayBlockPathPoints on the automatic count takes the block path, the same "
+    "for 1 and 2 threads") {
+  // Just above the threshold and just below it: the block path leaves the wide tetrahedra out
+  // (omitted_radius_mm is the margin), one plain call keeps them all.
+  const double s[3] = {0.7, 0.7, 1.25};
+  const double margin = 6.0;
+  const std::vector<float> above =
+      random_points(airtree::kDelaunayBlockPathPoints + 500, 11, 100.0);
+  DelaunayStats one_stats, two_stats;
+  const Tetrahedralization one = tetrahedralize(above, s, margin, 0, 1, &one_stats);
+  const Tetrahedralization two = tetrahedralize(above, s, margin, 0, 2, &two_stats);
+  CHECK(one.omitted_radius_mm == margin);
+  CHECK(two.omitted_radius_mm == margin);
+  CHECK(one_stats.blocks == 1);
+  if (std::thread::hardware_concurrency() >= 2) CHECK(two_stats.blocks == 2);
+  CHECK(one.tet_v == two.tet_v);  // canonical order: the threads change only the time
+  CHECK(one.tet_n == two.tet_n);
+  const std::vector<float> below =
+      random_points(airtree::kDelaunayBlockPathPoints - 500, 11, 100.0);
+  DelaunayStats below_stats;
+  const Tetrahedralization plain = tetrahedralize(below, s, margin, 0, 2, &below_stats);
+  CHECK(plain.omitted_radius_mm == 0);
+  CHECK(below_stats.blocks == 1);
 }
