@@ -115,10 +115,7 @@ class Pipeline {
     if (runs > 1) return best_of_runs(runs);
     AIRTREE_TRY(random_stages());
     if (p_.last_stage < Stage::kCheck) return Status::Ok();
-    Status s = enforce_check();
-    if (s.ok() && tree_wanted()) s = tree();
-    release_volume();
-    return s;
+    return finish(Status::Ok());
   }
 
  private:
@@ -155,7 +152,6 @@ class Pipeline {
     const std::vector<CorePoint> core = core_;
     ReconstructResult* const out = r_;
     const uint64_t seed = exec_.seed;
-    hold_volume_ = true;  // every run casts rays in it
     ReconstructResult best;
     Status best_status;
     double best_ml = 0;
@@ -170,7 +166,6 @@ class Pipeline {
       if (!s.ok() && s.code != StatusCode::kNoAirway) {
         *out = std::move(run);
         r_ = out;
-        hold_volume_ = false;
         release_volume();
         return s;
       }
@@ -189,8 +184,12 @@ class Pipeline {
     *out = std::move(best);
     out->runs = runs;
     out->run_lumen_ml = std::move(lumen_ml);
-    hold_volume_ = false;
-    Status s = best_status;
+    return finish(best_status);
+  }
+
+  // After the self-check's measurement of the result kept (status s of its stages): its verdict,
+  // the airway tree on an accepted mesh, and the volume released.
+  Status finish(Status s) {
     if (s.ok()) s = enforce_check();
     if (s.ok() && tree_wanted()) s = tree();
     release_volume();
@@ -313,7 +312,8 @@ class Pipeline {
     // From here on only point sets, so the host may drop the volume's pages before the Delaunay
     // stage, which holds the memory peak.
     // The tree stage measures calibres in the image: then the volume is held until it is done.
-    if (!hold_volume_ && !(tree_wanted() && p_.tree.measure_in_image)) release_volume();
+    // With several runs every run casts rays in it: it is released after the last (finish()).
+    if (run_count() == 1 && !(tree_wanted() && p_.tree.measure_in_image)) release_volume();
     record(Stage::kWallPoints, t0, filtered_.size(), wall_.size());
     if (keep(Stage::kFilter)) r_->filtered_points = std::move(filtered_);
     std::vector<CorePoint>().swap(filtered_);
@@ -505,8 +505,7 @@ class Pipeline {
   ReconstructResult* r_;
   VolumeGeometry g_;
   bool volume_released_ = false;
-  bool hold_volume_ = false;  // best_of_runs: the volume stays until the last run is done
-  VolumeView volume_;         // the input with the slice gains; cleared after the last voxel read
+  VolumeView volume_;  // the input with the slice gains; cleared after the last voxel read
   std::vector<CorePoint> core_, filtered_;
   std::vector<WallPoint> wall_, decimated_;
   std::vector<float> xyz_;
