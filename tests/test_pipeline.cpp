@@ -301,6 +301,28 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   CHECK(m.kept_run == pick(margin.runs_min_gain));
   CHECK(m.mesh.triangles == single[size_t(m.kept_run)].mesh.triangles);
 
+  // volume_done comes once, after the last run: a host that unmaps the voxels there changes
+  // nothing (a read after it would fault).
+  io::VolumeFile unmapped;
+  open_crop(&unmapped);
+  struct Host {
+    io::VolumeFile* file;
+    int calls = 0;
+  } host{&unmapped};
+  ReconstructParams released = margin;
+  released.volume_done = [](void* u) {
+    Host* h = static_cast<Host*>(u);
+    ++h->calls;
+    h->file->release_voxels();
+  };
+  released.volume_done_user = &host;
+  ReconstructResult v;
+  REQUIRE(reconstruct(unmapped.view(), released, exec, &v).ok());
+  CHECK(host.calls == 1);
+  CHECK_FALSE(unmapped.has_voxels());
+  CHECK(v.run_lumen_ml == m.run_lumen_ml);
+  CHECK(v.mesh.triangles == m.mesh.triangles);
+
   // Thin slices (the gate) and a run without the self-check make one run.
   ReconstructParams thin = p;
   thin.runs_min_spacing_mm = 3.0;
