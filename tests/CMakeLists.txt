@@ -22,8 +22,13 @@ foreach(src ${AIRTREE_TEST_SOURCES})
   endif()
 endforeach()
 
+# With the CLI built, the host's values are also compared with the CLI's report.
+set(AIRTREE_CAPI_TEST_CLI "")
+if(TARGET airtree)
+  set(AIRTREE_CAPI_TEST_CLI $<TARGET_FILE:airtree>)
+endif()
 add_test(NAME capi_example COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_capi.sh
-         $<TARGET_FILE:airtree_example_host> ${PROJECT_SOURCE_DIR})
+         $<TARGET_FILE:airtree_example_host> ${PROJECT_SOURCE_DIR} ${AIRTREE_CAPI_TEST_CLI})
 set_tests_properties(capi_example PROPERTIES LABELS e2e TIMEOUT 600)
 if(AIRTREE_INSTALL)
   add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_install.sh

@@ -2,9 +2,9 @@
 # The example C host (tools/examples/host.c) against the C API: a reconstruction, a cancel in the
 # Delaunay and in the carving, an out-of-memory limit and a bad file, each with its status and no
 # partial output. CI also runs it on a build under ASan+UBSan.
-# usage: test_capi.sh HOST_BINARY SOURCE_DIR
+# usage: test_capi.sh HOST_BINARY SOURCE_DIR [AIRTREE_CLI]
 set -u
-host=$1 src=$2
+host=$1 src=$2 cli=${3:-}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail=0
@@ -15,6 +15,29 @@ input="$src/tests/data/lidc0001_crop.nii.gz"
 grep -q "^mesh: .* triangles" "$tmp/out"; check "mesh figures printed" 0 $?
 grep -q "^refused: rays = 0: expected an integer in \[1, 100000\]$" "$tmp/out"; check "bad parameter detail" 0 $?
 [ -s "$tmp/m.ply" ]; check "mesh written" 0 $?
+grep -q "^self-check: passed, dark share 0\.[0-9]*, [0-9.]* mL, runs 1, upsample 1$" "$tmp/out"
+check "self-check and applied values by name" 0 $?
+if [ -n "$cli" ]; then
+  # The same values as the CLI's report (its own JSON writer) for the same input and seed.
+  "$cli" reconstruct "$input" -o "$tmp/cli.ply" --report "$tmp/r.json" --seed 1 --seed-count 100 \
+    --quiet
+  want=$(python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); c=r["self_check"]
+print("self-check: passed, dark share %.4f, %.3f mL, runs %d, upsample %g" % (c["dark_share"],
+      c["volume_ml"], r["carve"]["runs"], r["applied"]["upsample_factor"]))' "$tmp/r.json")
+  grep -qxF "$want" "$tmp/out"; check "values equal the CLI report's ($want)" 0 $?
+fi
+# The runs (issue 17) counted by name: the crop's 1.5 mm slices are "thick" with the gate at 1 mm.
+"$host" "$input" "$tmp/t.ply" --set runs_min_spacing_mm 1 >"$tmp/out" 2>"$tmp/err"
+check "reconstruct with runs" 0 $?
+grep -q "^self-check: passed, .*, runs 3, upsample 1$" "$tmp/out"; check "three runs by name" 0 $?
+# A result the self-check refuses: its measurements and reason are still there by name.
+"$host" "$input" "$tmp/x.ply" --set check_min_volume_ml 100 >"$tmp/out" 2>"$tmp/err"
+check "refused by the self-check" 4 $?
+grep -q "^self-check: refused: .*mL.*, dark share 0\.[0-9]*, [0-9.]* mL, runs 1, upsample 1$" \
+  "$tmp/out"
+check "refusal reason and values by name" 0 $?
+grep -q "no_airway: self-check: " "$tmp/err"; check "refusal status detail" 0 $?
+[ ! -e "$tmp/x.ply" ]; check "no output after a refusal" 0 $?
 for stage in delaunay carve; do
   "$host" "$input" "$tmp/c.ply" --cancel-at $stage >/dev/null 2>"$tmp/err"; check "cancel in $stage" 2 $?
   grep -q "cancelled: $stage: cancelled" "$tmp/err"; check "cancel detail names $stage" 0 $?

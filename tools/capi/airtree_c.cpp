@@ -28,10 +28,10 @@ struct airtree_ctx {
   bool has_input = false;
   ReconstructResult result;
   bool has_result = false;
+  bool ran = false;  // an airtree_reconstruct got past its input check (result's fields are set)
   std::vector<float> world_vertices;  // the mesh in world space, made on request
   std::string detail;
 };
-
 
 // The C stage numbers are the engine's (progress.h): a stage added there must be added here.
 static_assert(AIRTREE_STAGE_CHECK == int(airtree::Stage::kCheck), "C API stage numbers");
@@ -75,6 +75,7 @@ void drop_input(airtree_ctx* ctx) {
   ctx->has_input = false;
   ctx->result = ReconstructResult{};
   ctx->has_result = false;
+  ctx->ran = false;
   ctx->world_vertices.clear();
 }
 
@@ -200,8 +201,10 @@ int airtree_reconstruct(airtree_ctx* ctx) {
   return guarded(ctx, [&] {
     ctx->result = ReconstructResult{};
     ctx->has_result = false;
+    ctx->ran = false;
     ctx->world_vertices.clear();
     if (!ctx->has_input) return invalid(ctx, "reconstruct: no input (airtree_open_volume first)");
+    ctx->ran = true;
     Execution exec = ctx->exec;
     if (ctx->progress_fn) exec.progress = {progress_bridge, ctx};
     const Status s = reconstruct(ctx->view, ctx->params, exec, &ctx->result);
@@ -255,6 +258,54 @@ double airtree_mesh_volume_ml(const airtree_ctx* ctx) {
 
 double airtree_mesh_area_mm2(const airtree_ctx* ctx) {
   return ctx && ctx->has_result ? ctx->result.mesh_stats.area_mm2 : 0.0;
+}
+
+int airtree_result_value(const airtree_ctx* ctx, const char* name, double* value) {
+  if (ctx == nullptr || name == nullptr || value == nullptr) return AIRTREE_INVALID_ARGUMENT;
+  if (!ctx->ran) return AIRTREE_INVALID_ARGUMENT;
+  const ReconstructResult& r = ctx->result;
+  const SelfCheck& c = r.check;
+  const AppliedRules& a = r.applied;
+  const struct {
+    const char* name;
+    double value;
+  } values[] = {
+      {"self_check.ran", c.ran ? 1.0 : 0.0},
+      {"self_check.passed", c.passed ? 1.0 : 0.0},
+      {"self_check.dark_share", c.dark_share},
+      {"self_check.lumen_share", c.lumen_share},
+      {"self_check.bright_share", c.bright_share},
+      {"self_check.volume_ml", c.volume_ml},
+      {"self_check.surface_to_volume_per_mm", c.surface_to_volume},
+      {"self_check.edge_gap_mm", c.edge_gap_mm},
+      {"self_check.slice_spacing_mm", c.slice_spacing_mm},
+      {"self_check.voxels", double(c.voxels)},
+      {"applied.upsample_factor", a.upsample_factor},
+      {"applied.streak_min_count", double(a.streak_min_count)},
+      {"applied.continue_min_count", double(a.continue_min_count)},
+      {"applied.min_area", a.min_area ? 1.0 : 0.0},
+      {"applied.refine", a.refine ? 1.0 : 0.0},
+      {"applied.band", a.band ? 1.0 : 0.0},
+      {"applied.continuation", a.continuation ? 1.0 : 0.0},
+      {"applied.ridge_shift", a.ridge_shift ? 1.0 : 0.0},
+      {"applied.lumen_seeds", a.lumen_seeds ? 1.0 : 0.0},
+      {"applied.limit_radius", a.limit_radius ? 1.0 : 0.0},
+      {"applied.wall_face", a.wall_face ? 1.0 : 0.0},
+      {"applied.surface_offset", a.surface_offset ? 1.0 : 0.0},
+      {"carve.runs", double(r.runs)},
+      {"carve.kept_run", double(r.kept_run)},
+      {"carve.seeds_retried", r.seeds_retried ? 1.0 : 0.0},
+  };
+  for (const auto& v : values)
+    if (std::strcmp(v.name, name) == 0) {
+      *value = v.value;
+      return AIRTREE_OK;
+    }
+  return AIRTREE_INVALID_ARGUMENT;
+}
+
+const char* airtree_check_reason(const airtree_ctx* ctx) {
+  return ctx != nullptr && ctx->ran ? ctx->result.check.reason.c_str() : "";
 }
 
 double airtree_stage_seconds(const airtree_ctx* ctx, int stage) {

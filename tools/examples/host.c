@@ -3,6 +3,7 @@
  * copy the mesh out, write it. Built and run by the tests (also under ASan/UBSan in CI).
  *
  *   airtree_example_host INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]
+ *                        [--set NAME VALUE]...
  *
  * Exit codes: 0 success, 1 usage, 2 the reconstruction was cancelled, 3 a limit was reached,
  * 4 any other failure (the detail is printed on stderr). */
@@ -30,6 +31,20 @@ static int on_progress(void* user, int stage, uint64_t done, uint64_t total) {
   return stage == st->cancel_stage ? 0 : 1; /* 0 asks airtree to stop */
 }
 
+/* The self-check's verdict and what was applied, read back by name (also after a refusal). */
+static void print_check(const airtree_ctx* ctx) {
+  double passed = 0, dark = 0, volume = 0, runs = 0, upsample = 0;
+  if (airtree_result_value(ctx, "self_check.passed", &passed) != AIRTREE_OK ||
+      airtree_result_value(ctx, "self_check.dark_share", &dark) != AIRTREE_OK ||
+      airtree_result_value(ctx, "self_check.volume_ml", &volume) != AIRTREE_OK ||
+      airtree_result_value(ctx, "carve.runs", &runs) != AIRTREE_OK ||
+      airtree_result_value(ctx, "applied.upsample_factor", &upsample) != AIRTREE_OK)
+    return;
+  printf("self-check: %s%s%s, dark share %.4f, %.3f mL, runs %g, upsample %g\n",
+         passed != 0 ? "passed" : "refused", passed != 0 ? "" : ": ", airtree_check_reason(ctx),
+         dark, volume, runs, upsample);
+}
+
 static int stage_by_name(const char* name) {
   int s;
   for (s = 0; s <= AIRTREE_STAGE_OUTPUT; ++s)
@@ -46,12 +61,16 @@ int main(int argc, char** argv) {
   float* copy;
   double value = 0;
   if (argc < 3) {
-    fprintf(stderr, "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]\n",
+    fprintf(stderr,
+            "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N] "
+            "[--set NAME VALUE]...\n",
             argv[0]);
     return 1;
   }
   for (i = 3; i + 1 < argc; i += 2) {
-    if (strcmp(argv[i], "--cancel-at") == 0)
+    if (strcmp(argv[i], "--set") == 0 && i + 2 < argc) {
+      ++i; /* applied after the context exists, below */
+    } else if (strcmp(argv[i], "--cancel-at") == 0)
       st.cancel_stage = stage_by_name(argv[i + 1]);
     else if (strcmp(argv[i], "--memory-mb") == 0)
       memory_mb = strtoull(argv[i + 1], NULL, 10);
@@ -81,9 +100,19 @@ int main(int argc, char** argv) {
   airtree_set_seed(ctx, 1);
   airtree_set_memory_limit(ctx, (uint64_t)memory_mb << 20);
   airtree_set_progress(ctx, on_progress, &st);
+  for (i = 3; i + 1 < argc; i += 2)
+    if (strcmp(argv[i], "--set") == 0) {
+      if (airtree_set_param(ctx, argv[i + 1], atof(argv[i + 2])) != AIRTREE_OK) {
+        fprintf(stderr, "airtree: %s\n", airtree_ctx_detail(ctx));
+        airtree_ctx_free(ctx);
+        return 1;
+      }
+      ++i;
+    }
 
   rc = airtree_open_volume(ctx, argv[1]);
   if (rc == AIRTREE_OK) rc = airtree_reconstruct(ctx);
+  print_check(ctx);
   if (rc != AIRTREE_OK) {
     fprintf(stderr, "airtree: %s: %s\n", airtree_status_name(rc), airtree_ctx_detail(ctx));
     airtree_ctx_free(ctx);

@@ -127,6 +127,20 @@ double airtree_mesh_area_mm2(const airtree_ctx* ctx);
 /* Wall time of one stage of the last reconstruction, in seconds (0 when it did not run). */
 double airtree_stage_seconds(const airtree_ctx* ctx, int stage);
 
+/* A measurement of the last airtree_reconstruct by name, the report's keys (docs/report.md):
+ *   self-check: "self_check.ran", ".passed" (1/0), ".dark_share", ".lumen_share",
+ *     ".bright_share", ".volume_ml", ".surface_to_volume_per_mm", ".edge_gap_mm",
+ *     ".slice_spacing_mm", ".voxels";
+ *   what was applied to the scan: "applied.upsample_factor", ".streak_min_count",
+ *     ".continue_min_count", and 1/0 for ".min_area", ".refine", ".band", ".continuation",
+ *     ".ridge_shift", ".lumen_seeds", ".limit_radius", ".wall_face", ".surface_offset";
+ *   the carving: "carve.runs", "carve.kept_run", "carve.seeds_retried" (1/0).
+ * Also after a reconstruction the self-check refused (AIRTREE_NO_AIRWAY "self-check: ..."), so
+ * a host can show why; airtree_check_reason gives the reason ("" when passed). Returns
+ * AIRTREE_INVALID_ARGUMENT for an unknown name or before any reconstruction ran. */
+int airtree_result_value(const airtree_ctx* ctx, const char* name, double* value);
+const char* airtree_check_reason(const airtree_ctx* ctx);
+
 /* Writes the mesh (format from the extension: .ply, .stl, .obj) or the mask of its inside on the
  * input grid (.nii, .nii.gz, .mha, .mhd). Written under a temporary name and renamed: never a
  * partial file. AIRTREE_INVALID_ARGUMENT without a result. */
