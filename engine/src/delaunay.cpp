@@ -5,11 +5,16 @@
 // window qh_errexit would call exit(), so after qh_new_qhull returns we only read Qhull's data
 // structures (no Qhull call that can fail) and free them on every path.
 //
-// Options "d Qbb Qt Qz": d Delaunay (lift to the paraboloid), Qbb scale the lifted coordinate,
+// Options "d Qbb Qt Qz Q5": d Delaunay (lift to the paraboloid), Qbb scale the lifted coordinate,
 // Qt triangulate merged (cospherical, lattice-like) facets into possibly zero-volume tets, Qz a
 // point at infinity that keeps cospherical input well conditioned (its facets are upper-Delaunay
 // and dropped). 'Qc' was dropped: it only keeps coplanar (non-vertex) points in facet lists,
-// which we never read, at a few % of time.
+// which we never read, at a few % of time. 'Q5' skips qh_check_maxout, the final search that
+// raises each facet's outer plane (maxoutside) over the points near it, and with it the keeping
+// of near-inside points while partitioning: neither changes a facet or a vertex, and we read
+// nothing else (the same tetrahedra, and byte-identical meshes on the bundled crop, LIDC-IDRI-0001
+// and the 0.65 mm phantom). Delaunay stage, medians of 3, quiet: crop 1.92 -> 1.54 s, LIDC
+// 6.61 -> 6.33 s, phantom 5.77 -> 5.63 s (session 10).
 // Performance (2-core shared machine, CPU seconds, median of 3, tools/bench/bench_delaunay):
 //   input            before (Qc, std qh_pointid matching)   after        qdelaunay Qt Qz Fv
 //   63,360 CT wall   3.05 s                                 2.49 s       3.03 s
@@ -179,7 +184,7 @@ inline double orient3d(const double* a, const double* b, const double* c, const 
 
 // See the top of the file for why these options (and no 'Qc', no 'QJ').
 #ifndef AIRTREE_QHULL_OPTIONS  // overridable only for benchmarking experiments
-#define AIRTREE_QHULL_OPTIONS "qhull d Qbb Qt Qz"
+#define AIRTREE_QHULL_OPTIONS "qhull d Qbb Qt Qz Q5"
 #endif
 // Progress lines (see QhullSink); they change nothing else.
 #ifndef AIRTREE_QHULL_REPORT

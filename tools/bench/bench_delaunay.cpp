@@ -66,9 +66,9 @@ std::vector<float> tube_points(size_t n, std::vector<float>* seeds) {
   return xyz;
 }
 
-// qdelaunay equivalent of the library's "qhull d Qbb Qt Qz" (qdelaunay implies d and Qbb and
+// qdelaunay equivalent of the library's "qhull d Qbb Qt Qz Q5" (qdelaunay implies d and Qbb and
 // rejects an explicit Qbb); Fv writes each tet's vertices, the work our extraction does.
-const char* const kQdelaunayOptions = "Qt Qz Fv";
+const char* const kQdelaunayOptions = "Qt Qz Q5 Fv";
 
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();

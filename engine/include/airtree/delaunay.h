@@ -14,7 +14,7 @@
 namespace airtree {
 
 // Delaunay of points (3*count floats, caller-owned, only read) scaled per axis by scale[3] (pass
-// spacing for physical ijk). Qhull's reentrant API ("d Qbb Qt Qz", points pre-sorted along a Morton curve), inside its error window;
+// spacing for physical ijk). Qhull's reentrant API ("d Qbb Qt Qz Q5", points pre-sorted along a Morton curve), inside its error window;
 // its messages are captured in memory and the first line goes into the detail (nothing is
 // printed, the host never exits). Vertex indices refer to the input points. Exact duplicates keep the lowest index; duplicates, and
 // points Qhull finds within its precision of another vertex, are not vertices of any tet: such
