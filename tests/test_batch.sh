@@ -44,6 +44,10 @@ assert abs(float(row["volume_ml"]) - rep["mesh"]["volume_ml"]) < 1e-3, (row, rep
 assert int(row["branches"]) == rep["tree"]["branch_count"] > 0, row
 assert row["branches_per_generation"] == ";".join(map(str, rep["tree"]["generation_counts"]))
 assert float(row["seconds"]) > 0 and row["exit_code"] == "0" and row["message"] == ""
+# Thick slices, the resampling and the runs, as the report has them.
+assert abs(float(row["slice_spacing_mm"]) - rep["self_check"]["slice_spacing_mm"]) < 1e-3, row
+assert abs(float(row["upsample_factor"]) - rep["applied"]["upsample_factor"]) < 1e-3, row
+assert int(row["runs"]) == rep["carve"]["runs"] >= 1, row
 EOF
   check "$s summary matches its report" 0 $?
   head -c 8 "$out/$s/qc.png" | od -An -c | grep -q "P   N   G"; check "$s qc.png is a PNG" 0 $?

@@ -26,7 +26,7 @@ print("self-check: passed, dark share %.4f, %.3f mL, runs %d, upsample %g" % (c[
       c["volume_ml"], r["carve"]["runs"], r["applied"]["upsample_factor"]))' "$tmp/r.json")
   grep -qxF "$want" "$tmp/out"; check "values equal the CLI report's ($want)" 0 $?
 fi
-# The runs (issue 17) counted by name: the crop's 1.5 mm slices are "thick" with the gate at 1 mm.
+# The runs (issue 17) counted by name: the crop's 2.5 mm slices are "thick" with the gate at 1 mm.
 "$host" "$input" "$tmp/t.ply" --set runs_min_spacing_mm 1 >"$tmp/out" 2>"$tmp/err"
 check "reconstruct with runs" 0 $?
 grep -q "^self-check: passed, .*, runs 3, upsample 1$" "$tmp/out"; check "three runs by name" 0 $?

@@ -42,6 +42,9 @@ struct Scan {
   double volume_ml = -1;
   int64_t branches = -1;
   std::string per_generation;
+  // From the report: the largest spacing (thick slices), the resampling factor of the core
+  // points' slices and the runs combined (ReconstructResult::applied, ::runs).
+  double slice_spacing_mm = -1, upsample_factor = -1, runs = -1;
 };
 
 bool ends_with(const std::string& s, const std::string& e) {
@@ -164,6 +167,12 @@ void read_report(const std::string& path, Scan* s) {
   if (mesh != std::string::npos && json_number(j, "volume_ml", mesh, &v)) s->volume_ml = v;
   if (s->seconds < 0 && json_number(j, "total_seconds", 0, &v)) s->seconds = v;
   if (json_number(j, "branch_count", 0, &v)) s->branches = int64_t(v);
+  const size_t check = j.find("\"self_check\"");
+  if (check != std::string::npos && json_number(j, "slice_spacing_mm", check, &v))
+    s->slice_spacing_mm = v;
+  if (json_number(j, "upsample_factor", 0, &v)) s->upsample_factor = v;
+  const size_t carve = j.find("\"carve\"");
+  if (carve != std::string::npos && json_number(j, "runs", carve, &v)) s->runs = v;
   const size_t k = j.find("\"generation_counts\"");
   const size_t a = j.find('[', k == std::string::npos ? j.size() : k);
   const size_t b = a == std::string::npos ? a : j.find(']', a);
@@ -215,14 +224,16 @@ std::string number(double v, const char* f) {
 
 Status write_summary(const std::string& path, const std::vector<Scan>& scans) {
   std::string csv =
-      "name,input,status,exit_code,message,volume_ml,branches,branches_per_generation,seconds\n";
+      "name,input,status,exit_code,message,volume_ml,branches,branches_per_generation,seconds,"
+      "slice_spacing_mm,upsample_factor,runs\n";
   for (const Scan& s : scans) {
     if (s.status.empty()) continue;
     csv += csv_field(s.name) + "," + csv_field(s.input) + "," + s.status + "," +
            (s.exit_code >= 0 ? std::to_string(s.exit_code) : "") + "," + csv_field(s.message) +
            "," + number(s.volume_ml, "%.3f") + "," +
            (s.branches >= 0 ? std::to_string(s.branches) : "") + "," + s.per_generation + "," +
-           number(s.seconds, "%.2f") + "\n";
+           number(s.seconds, "%.2f") + "," + number(s.slice_spacing_mm, "%.4g") + "," +
+           number(s.upsample_factor, "%.4g") + "," + number(s.runs, "%.0f") + "\n";
   }
   return io::write_file_atomic(path, "csv", csv.data(), csv.size());
 }
