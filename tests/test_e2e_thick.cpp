@@ -1,8 +1,9 @@
 // End to end on thick-slice scans (issue 17): LIDC-IDRI-0001 averaged into 5 mm and 7.5 mm slabs
 // by tests/make_thick.py (from the DICOM series, with the labels resampled the same way), and the
 // realistic phantom at 0.7 x 0.7 x 5 mm (made at 1 mm and averaged over 5 slices here). Each
-// must give the trachea and both main bronchi (LIDC: centre points of each checked against the
-// mask; at 7.5 mm the left one is a WARN, not reached yet; 7.5 mm runs seeds 1 and 4), little tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong
+// must give the trachea and both main bronchi (LIDC: points along each and centre points at the
+// hilum checked against the mask; at 7.5 mm the left one's hilum is a WARN, where the image holds
+// no lumen; 7.5 mm runs seeds 1 and 4), little tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong
 // tree with exit 0 is what the issue forbids).
 #include <doctest/doctest.h>
 
@@ -112,6 +113,21 @@ constexpr double kRightMain[][3] = {{-13.4, 18.9, -132.5}, {-14.1, 19.6, -135.0}
                                     {-14.1, 20.3, -137.5}, {-14.8, 20.3, -140.0},
                                     {-14.8, 21.0, -142.5}, {-15.5, 21.0, -145.0}};
 
+// Points along the main bronchi themselves, 9-36 mm (left) and 9-22 mm (right) from the carina:
+// samples of the centrelines `airtree analyze` gives for the 2.5 mm series' mesh (its generation-1
+// branches, 52 and 28 mm long; inside the trachea label, which covers the main bronchi). The hilum
+// points above lie beyond them, where the left lower lobe bronchus and the bronchus intermedius
+// begin. At 7.5 mm the slab averages the left main bronchus's distal 12 mm (it runs nearly
+// horizontally there) to -756..-893 HU at its centre (-948..-994 at 2.5 and 5 mm), no darker than
+// lung: the image does not hold that stretch as a lumen, but it holds these points (-903..-992,
+// one -796) (docs/thick_slices.md, session 10).
+constexpr double kLeftMainAlong[][3] = {{4.2, 20.3, -114.2},  {6.8, 23.3, -117.1},
+                                        {8.7, 25.9, -119.3},  {11.0, 27.9, -121.9},
+                                        {14.5, 29.8, -124.8}, {17.6, 31.1, -127.0},
+                                        {21.9, 32.4, -129.1}};
+constexpr double kRightMainAlong[][3] = {
+    {-9.0, 14.7, -118.4}, {-11.1, 15.8, -121.5}, {-13.4, 17.2, -126.2}, {-15.6, 17.3, -128.0}};
+
 struct BronchusHits {
   int air = 0, hit = 0;  // centre points that are air in the image; of those, inside the mask
 };
@@ -198,6 +214,11 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
     const BronchusHits right = bronchus_hits(kRightMain, 6, mask, ct.view());
     MESSAGE((2.5 * n) << " mm: main bronchus centre points reached: left " << left.hit << " of "
                       << left.air << ", right " << right.hit << " of " << right.air << " (air)");
+    const BronchusHits left_along = bronchus_hits(kLeftMainAlong, 7, mask, ct.view());
+    const BronchusHits right_along = bronchus_hits(kRightMainAlong, 4, mask, ct.view());
+    MESSAGE((2.5 * n) << " mm: along the main bronchi: left " << left_along.hit << " of "
+                      << left_along.air << ", right " << right_along.hit << " of "
+                      << right_along.air << " (air)");
     REQUIRE(f.trachea > 200);
     // The trachea label reaches into the origin of both main bronchi. At 7.5 mm the lower trachea
     // merged with a parenchyma pocket and joined B with it (seed 1 0.891, seed 4 0.860) until the
@@ -209,8 +230,14 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
       CHECK(f.coverage >= 0.88);
       WARN(f.coverage >= 0.90);
     }
-    // Both main bronchi: most of their air centre points inside the mask, and into their lung. At
-    // 7.5 mm the left one is not reached yet (docs/thick_slices.md, "Not done"): a WARN there.
+    // Both main bronchi along their length, at every thickness: nearly every point inside.
+    REQUIRE(left_along.air >= 6);
+    REQUIRE(right_along.air >= 3);
+    CHECK(left_along.hit + 1 >= left_along.air);
+    CHECK(right_along.hit + 1 >= right_along.air);
+    // Both main bronchi to the hilum: most of their air centre points inside the mask, and into
+    // their lung. At 7.5 mm the left one is not reached there (the image holds no lumen; above,
+    // and docs/thick_slices.md): a WARN there.
     REQUIRE(left.air >= 3);
     REQUIRE(right.air >= 3);
     CHECK(2 * right.hit >= right.air);
@@ -242,7 +269,8 @@ TEST_CASE("LIDC-IDRI-0001 averaged into 5 mm slabs: trachea and both main bronch
   lidc_thick(2, true);
 }
 
-TEST_CASE("LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea and the right main bronchus") {
+TEST_CASE("LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea, both main bronchi, the right to "
+          "the hilum") {
   lidc_thick(3, false, {1, 4});
 }
 
