@@ -265,6 +265,23 @@ check "tree csv header (docs/tree.md)" 0 $?
 check "analyze with tree8's rules off" 0 $?
 "$bin" analyze "$tmp/tp.ply" -o "$tmp/mt0.json" --child-axis-min-span -1 2>"$tmp/err"; check "analyze bad --child-axis-min-span" 2 $?
 [ "$(wc -l <"$tmp/err")" -eq 1 ] && grep -q "^airtree: invalid value for --child-axis-min-span: '-1'" "$tmp/err"; check "its one-line error" 0 $?
+# The tree's parameters are registry parameters: the same flags for reconstruct --tree, recorded
+# in the report; --grid is analyze's short spelling of --grid-mm.
+"$bin" reconstruct "$tmp/tp.nii.gz" -o "$tmp/tp8.ply" --tree "$tmp/tree8.json" --section-rays 8 \
+  --report "$tmp/trep8.json" --force --quiet 2>"$tmp/err"; check "reconstruct --tree --section-rays" 0 $?
+grep -q '"section_rays": 8,' "$tmp/trep8.json"; check "report records section_rays" 0 $?
+grep -q '"section_rays": 64,' "$tmp/trep.json"; check "report records the default section_rays" 0 $?
+cmp -s "$tmp/tree8.json" "$tmp/tree.json"; check "8 rays per section: other calibres" 1 $?
+# This phantom's tree is the trachea and two main bronchi: 20 radii prune one, and no split is left.
+"$bin" reconstruct "$tmp/tp.nii.gz" -o "$tmp/tp20.ply" --tree "$tmp/tree20.json" --spur-factor 20 \
+  --force --quiet 2>"$tmp/err"; check "reconstruct --tree --spur-factor 20" 4 $?
+grep -q "no branch point" "$tmp/err"; check "the spur factor reached the tree" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/g1.json" --grid 0.5 --quiet 2>"$tmp/err"; check "analyze --grid" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/g2.json" --grid-mm 0.5 --quiet 2>"$tmp/err"; check "analyze --grid-mm" 0 $?
+cmp -s "$tmp/g1.json" "$tmp/g2.json"; check "--grid and --grid-mm: the same tree" 0 $?
+"$bin" analyze "$tmp/tp.ply" -o "$tmp/g3.json" --section-rays 4 2>"$tmp/err"; check "analyze bad --section-rays" 2 $?
+grep -q "^airtree: invalid value for --section-rays: '4' (expected an integer in \[8, 4096\])" "$tmp/err"
+check "its one-line error names the range" 0 $?
 py=python3  # the distribution's python holds python3-vtk9 when a pyenv python3 comes first
 python3 -c 'import vtk' 2>/dev/null || py=/usr/bin/python3
 if "$py" -c 'import vtk' 2>/dev/null; then

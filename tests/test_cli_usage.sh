@@ -223,10 +223,14 @@ reg = {}
 for line in open(sys.argv[2]):
     cols = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
     if len(cols) >= 8 and cols[0] not in ("name (report key)",) and not cols[0].startswith("---"):
-        reg[cols[0]] = (cols[1], cols[3], cols[4])
+        reg[cols[0]] = (cols[1], cols[3], cols[4], cols[2])
 need(len(reg) > 30, "registry read (%d rows)" % len(reg))
-for n, (cli, default, rng) in reg.items():
+need(any(f.startswith("tree.") for _, _, _, f in reg.values()), "the tree's parameters listed")
+for n, (cli, default, rng, field) in reg.items():
     hits = [g for g in groups for p in g if p.findtext("name") == n]
+    if field.startswith("tree."):  # the module has no tree output: left out
+        need(len(hits) == 0, "tree parameter %s left out (%d)" % (n, len(hits)))
+        continue
     need(len(hits) == 1, "registry parameter %s appears once (%d)" % (n, len(hits)))
     p = params.get(n)
     if p is None: continue

@@ -227,6 +227,10 @@ Status read_any_mesh(const std::string& path, TriMesh* mesh);
 // The tree of a mesh file (world LPS mm) on an analysis grid of grid_mm (0 = automatic).
 Status tree_of_mesh_file(const std::string& path, double grid_mm, const TreeParams& params,
                          AirwayTree* tree);
+// Takes the method parameters of the registry (parameters.h) given as --name VALUE (booleans
+// also --no-name) into *params: all of them, or only those of one stage ("tree"). false with a
+// one-line *err for a bad value.
+bool take_method_params(Args& args, const char* stage, ReconstructParams* params, std::string* err);
 // Runs reconstruct() with the tree stage on the volume named by the remaining arguments (the
 // engine options of `reconstruct` apply); -1 on success, else the exit code (error printed).
 // A missing INPUT is named as such.

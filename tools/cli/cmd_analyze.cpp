@@ -10,6 +10,7 @@
 
 #include "airtree/io/mesh_io.h"
 #include "airtree/io/tree_io.h"
+#include "airtree/parameters.h"
 #include "airtree/tree.h"
 #include "cli.h"
 
@@ -53,26 +54,20 @@ int cmd_analyze(Args& a) {
   a.take("--csv", &csv);
   a.take("--vtk", &vtk);
   const bool quiet = a.flag("--quiet");
-  TreeParams tp;
-  double grid = 0, d = 0;
-  auto take_double = [&](const char* name, double lo, double hi, double* dst) {
-    if (!a.take(name, &v)) return true;
-    if (!parse_double(v, &d) || !(d >= lo && d <= hi)) return false;
-    *dst = d;
-    return true;
-  };
-  if (!take_double("--grid", 0.05, 10, &grid))
-    return usage_error("invalid value for --grid: '" + v + "'");
-  if (!take_double("--bin", 0.05, 20, &tp.bin_mm))
-    return usage_error("invalid value for --bin: '" + v + "'");
-  if (!take_double("--spur-factor", 0, 100, &tp.spur_factor))
-    return usage_error("invalid value for --spur-factor: '" + v + "'");
-  if (!take_double("--merge-factor", 0, 100, &tp.merge_factor))
-    return usage_error("invalid value for --merge-factor: '" + v + "'");
-  if (!take_double("--stub-fold-factor", 0, 100, &tp.stub_fold_factor))
-    return usage_error("invalid value for --stub-fold-factor: '" + v + "'");
-  if (!take_double("--child-axis-min-span", 0, 100, &tp.child_axis_min_span))
-    return usage_error("invalid value for --child-axis-min-span: '" + v + "'");
+  // The tree's parameters under their registry names (--spur-factor, --grid-mm, ...: `airtree
+  // params`); --grid and --bin are the short spellings of --grid-mm and --bin-mm.
+  ReconstructParams rp;
+  static const char* const kAliases[][2] = {{"--grid", "grid_mm"}, {"--bin", "bin_mm"}};
+  for (const auto& alias : kAliases) {
+    if (!a.take(alias[0], &v)) continue;
+    double d = 0;
+    if (!parse_double(v, &d) || !set_parameter(&rp, alias[1], d).ok())
+      return usage_error(std::string("invalid value for ") + alias[0] + ": '" + v + "'");
+  }
+  std::string bad;
+  if (!take_method_params(a, "tree", &rp, &bad)) return usage_error(bad);
+  const TreeParams tp = rp.tree;
+  const double grid = tp.grid_mm;
   if (!a.error().empty()) return usage_error(a.error());
   std::vector<NamedPath> planned{{"-o", out}};
   if (!csv.empty()) planned.push_back({"--csv", csv});

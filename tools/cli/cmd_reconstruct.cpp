@@ -28,6 +28,39 @@
 #include "json_writer.h"
 
 namespace airtree::cli {
+
+bool take_method_params(Args& a, const char* stage, ReconstructParams* params, std::string* err) {
+  std::string v;
+  for (size_t i = 0; i < parameter_count(); ++i) {
+    const ParamInfo& info = *parameter_info(i);
+    if (stage != nullptr && std::string(info.stage) != stage) continue;
+    std::string flag = std::string("--") + info.name;
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    double d = 0;
+    bool given = false;
+    if (info.kind == ParamKind::kBoolean && a.flag("--no-" + flag.substr(2))) {
+      d = 0, given = true;
+    } else if (info.kind == ParamKind::kBoolean ? a.take_bool(flag, &v) : a.take(flag, &v)) {
+      given = true;
+      if (info.allows_infinity && (v == "inf" || v == "off"))
+        d = std::numeric_limits<double>::infinity();
+      else if (!parse_double(v, &d)) {
+        *err = "invalid value for " + flag + ": '" + v + "'";
+        return false;
+      }
+    }
+    if (!given) continue;
+    const Status s = set_parameter(params, info.name, d);
+    if (!s.ok()) {  // s.detail: "NAME = VALUE: expected ..."
+      const size_t colon = s.detail.find(": ");
+      *err = "invalid value for " + flag + ": '" + v + "'" +
+             (colon == std::string::npos ? "" : " (" + s.detail.substr(colon + 2) + ")");
+      return false;
+    }
+  }
+  return true;
+}
+
 namespace {
 
 // The version of the report's layout (docs/report.schema.json, docs/report.md): the minor number
@@ -83,30 +116,7 @@ bool parse_engine_options(Args& a, EngineOptions* o, std::string* err) {
     o->params.smooth.smooth_iterations = int(n);
   }
   // Every method parameter under its one name: --name VALUE, booleans also --no-name.
-  for (size_t i = 0; i < parameter_count(); ++i) {
-    const ParamInfo& info = *parameter_info(i);
-    std::string flag = std::string("--") + info.name;
-    std::replace(flag.begin(), flag.end(), '_', '-');
-    double d = 0;
-    bool given = false;
-    if (info.kind == ParamKind::kBoolean && a.flag("--no-" + flag.substr(2))) {
-      d = 0, given = true;
-    } else if (info.kind == ParamKind::kBoolean ? a.take_bool(flag, &v) : a.take(flag, &v)) {
-      given = true;
-      if (info.allows_infinity && (v == "inf" || v == "off"))
-        d = std::numeric_limits<double>::infinity();
-      else if (!parse_double(v, &d))
-        return bad(flag);
-    }
-    if (!given) continue;
-    const Status s = set_parameter(&o->params, info.name, d);
-    if (!s.ok()) {  // s.detail: "NAME = VALUE: expected ..."
-      const size_t colon = s.detail.find(": ");
-      *err = "invalid value for " + flag + ": '" + v + "'" +
-             (colon == std::string::npos ? "" : " (" + s.detail.substr(colon + 2) + ")");
-      return false;
-    }
-  }
+  if (!take_method_params(a, nullptr, &o->params, err)) return false;
   if (!a.error().empty()) {
     *err = a.error();
     return false;

@@ -215,10 +215,12 @@ int print_slicer_xml() {
       (unsigned long long)Execution{}.seed);
 
   // Every method parameter of the registry, grouped by stage. A boolean whose default is on
-  // appears as its --no-NAME spelling (unchecked by default): Slicer can only add a flag.
+  // appears as its --no-NAME spelling (unchecked by default): Slicer can only add a flag. The
+  // tree's parameters are left out: the module has no tree output for them to shape.
   const ReconstructParams defaults;
   for (const Group& grp : kGroups) {
     auto in_group = [&](const ParamInfo& p) {
+      if (std::string(p.stage) == "tree") return false;
       return grp.stage != nullptr ? std::string(p.stage) == grp.stage : !listed(p.stage);
     };
     size_t members = 0;
