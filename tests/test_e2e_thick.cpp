@@ -3,8 +3,8 @@
 // realistic phantom at 0.7 x 0.7 x 5 mm (made at 1 mm and averaged over 5 slices here). Each
 // must give the trachea and both main bronchi (LIDC: points along each and centre points at the
 // hilum checked against the mask; at 7.5 mm the left one's hilum is a WARN, where the image holds
-// no lumen; 7.5 mm runs seeds 1 and 4), little tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong
-// tree with exit 0 is what the issue forbids).
+// no lumen; 7.5 mm runs seeds 1 and 4), little tissue and nothing outside the lungs and trachea,
+// and pass its self-check (a wrong tree with exit 0 is what the issue forbids).
 #include <doctest/doctest.h>
 
 #include <sys/wait.h>
@@ -121,10 +121,9 @@ constexpr double kRightMain[][3] = {{-13.4, 18.9, -132.5}, {-14.1, 19.6, -135.0}
 // horizontally there) to -756..-893 HU at its centre (-948..-994 at 2.5 and 5 mm), no darker than
 // lung: the image does not hold that stretch as a lumen, but it holds these points (-903..-992,
 // one -796) (docs/thick_slices.md, session 10).
-constexpr double kLeftMainAlong[][3] = {{4.2, 20.3, -114.2},  {6.8, 23.3, -117.1},
-                                        {8.7, 25.9, -119.3},  {11.0, 27.9, -121.9},
-                                        {14.5, 29.8, -124.8}, {17.6, 31.1, -127.0},
-                                        {21.9, 32.4, -129.1}};
+constexpr double kLeftMainAlong[][3] = {
+    {4.2, 20.3, -114.2},  {6.8, 23.3, -117.1},  {8.7, 25.9, -119.3}, {11.0, 27.9, -121.9},
+    {14.5, 29.8, -124.8}, {17.6, 31.1, -127.0}, {21.9, 32.4, -129.1}};
 constexpr double kRightMainAlong[][3] = {
     {-9.0, 14.7, -118.4}, {-11.1, 15.8, -121.5}, {-13.4, 17.2, -126.2}, {-15.6, 17.3, -128.0}};
 
@@ -269,8 +268,9 @@ TEST_CASE("LIDC-IDRI-0001 averaged into 5 mm slabs: trachea and both main bronch
   lidc_thick(2, true);
 }
 
-TEST_CASE("LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea, both main bronchi, the right to "
-          "the hilum") {
+TEST_CASE(
+    "LIDC-IDRI-0001 averaged into 7.5 mm slabs: trachea, both main bronchi, the right to "
+    "the hilum") {
   lidc_thick(3, false, {1, 4});
 }
 
