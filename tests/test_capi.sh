@@ -26,6 +26,26 @@ print("self-check: passed, dark share %.4f, %.3f mL, runs %d, upsample %g" % (c[
       c["volume_ml"], r["carve"]["runs"], r["applied"]["upsample_factor"]))' "$tmp/r.json")
   grep -qxF "$want" "$tmp/out"; check "values equal the CLI report's ($want)" 0 $?
 fi
+# The airway tree in the same run: its branch count and the JSON as the CLI's reconstruct --tree
+# gives them for the same input and seed; a CSV and a VTK by extension, a bad extension refused.
+"$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.json" >"$tmp/out" 2>"$tmp/err"
+check "reconstruct with the tree" 0 $?
+grep -q "^tree: [1-9][0-9]* branches, [0-9.]* mm$" "$tmp/out"; check "tree figures printed" 0 $?
+if [ -n "$cli" ]; then
+  "$cli" reconstruct "$input" -o "$tmp/clitr.ply" --tree "$tmp/clitree.json" --seed 1 \
+    --seed-count 100 --quiet
+  cmp -s "$tmp/tree.json" "$tmp/clitree.json"; check "tree JSON equals the CLI's" 0 $?
+  n=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["summary"]["branch_count"])' \
+    "$tmp/clitree.json")
+  grep -q "^tree: $n branches," "$tmp/out"; check "branch count equals the CLI's ($n)" 0 $?
+fi
+for ext in csv vtk; do
+  "$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.$ext" >/dev/null 2>&1; check "tree .$ext" 0 $?
+  [ -s "$tmp/tree.$ext" ]; check "tree .$ext written" 0 $?
+done
+"$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.txt" >/dev/null 2>"$tmp/err"; check "tree .txt" 4 $?
+grep -q "write_tree: the path must end in .json, .csv or .vtk" "$tmp/err"; check "its detail" 0 $?
+[ ! -e "$tmp/tree.txt" ]; check "no tree file for a bad extension" 0 $?
 # The runs (issue 17) counted by name: the crop's 2.5 mm slices are "thick" with the gate at 1 mm.
 "$host" "$input" "$tmp/t.ply" --set runs_min_spacing_mm 1 >"$tmp/out" 2>"$tmp/err"
 check "reconstruct with runs" 0 $?

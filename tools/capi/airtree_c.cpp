@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "airtree/io/mesh_io.h"
+#include "airtree/io/tree_io.h"
 #include "airtree/io/volume_file.h"
 #include "airtree/io/volume_writers.h"
 #include "airtree/parameters.h"
@@ -258,6 +259,37 @@ double airtree_mesh_volume_ml(const airtree_ctx* ctx) {
 
 double airtree_mesh_area_mm2(const airtree_ctx* ctx) {
   return ctx && ctx->has_result ? ctx->result.mesh_stats.area_mm2 : 0.0;
+}
+
+int airtree_set_tree(airtree_ctx* ctx, int enabled) {
+  if (ctx == nullptr) return AIRTREE_INVALID_ARGUMENT;
+  ctx->params.analyze_tree = enabled != 0;
+  return AIRTREE_OK;
+}
+
+size_t airtree_tree_branch_count(const airtree_ctx* ctx) {
+  return ctx && ctx->has_result ? ctx->result.tree.branches.size() : 0;
+}
+
+double airtree_tree_length_mm(const airtree_ctx* ctx) {
+  return ctx && ctx->has_result ? ctx->result.tree.total_length_mm : 0.0;
+}
+
+int airtree_write_tree(airtree_ctx* ctx, const char* path) {
+  return guarded(ctx, [&] {
+    if (!ctx->has_result || ctx->result.tree.branches.empty())
+      return invalid(ctx, "write_tree: no tree (airtree_set_tree, then airtree_reconstruct)");
+    if (path == nullptr) return invalid(ctx, "write_tree: path is null");
+    const std::string p = path;
+    const auto ends = [&](const char* e) {
+      const size_t n = std::strlen(e);
+      return p.size() >= n && p.compare(p.size() - n, n, e) == 0;
+    };
+    if (ends(".json")) return done(ctx, io::write_tree_json(p, ctx->result.tree));
+    if (ends(".csv")) return done(ctx, io::write_tree_csv(p, ctx->result.tree));
+    if (ends(".vtk")) return done(ctx, io::write_tree_vtk(p, ctx->result.tree));
+    return invalid(ctx, "write_tree: the path must end in .json, .csv or .vtk");
+  });
 }
 
 int airtree_result_value(const airtree_ctx* ctx, const char* name, double* value) {

@@ -3,7 +3,7 @@
  * copy the mesh out, write it. Built and run by the tests (also under ASan/UBSan in CI).
  *
  *   airtree_example_host INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]
- *                        [--set NAME VALUE]...
+ *                        [--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]
  *
  * Exit codes: 0 success, 1 usage, 2 the reconstruction was cancelled, 3 a limit was reached,
  * 4 any other failure (the detail is printed on stderr). */
@@ -56,6 +56,7 @@ int main(int argc, char** argv) {
   struct progress_state st = {-1, 0, -1};
   unsigned long long memory_mb = 0;
   int threads = 0, i, rc;
+  const char* tree_path = NULL;
   airtree_ctx* ctx;
   size_t nv, nt;
   float* copy;
@@ -63,14 +64,16 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     fprintf(stderr,
             "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N] "
-            "[--set NAME VALUE]...\n",
+            "[--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]\n",
             argv[0]);
     return 1;
   }
   for (i = 3; i + 1 < argc; i += 2) {
     if (strcmp(argv[i], "--set") == 0 && i + 2 < argc) {
       ++i; /* applied after the context exists, below */
-    } else if (strcmp(argv[i], "--cancel-at") == 0)
+    } else if (strcmp(argv[i], "--tree") == 0)
+      tree_path = argv[i + 1];
+    else if (strcmp(argv[i], "--cancel-at") == 0)
       st.cancel_stage = stage_by_name(argv[i + 1]);
     else if (strcmp(argv[i], "--memory-mb") == 0)
       memory_mb = strtoull(argv[i + 1], NULL, 10);
@@ -100,6 +103,7 @@ int main(int argc, char** argv) {
   airtree_set_seed(ctx, 1);
   airtree_set_memory_limit(ctx, (uint64_t)memory_mb << 20);
   airtree_set_progress(ctx, on_progress, &st);
+  if (tree_path != NULL) airtree_set_tree(ctx, 1); /* the airway tree too, in the same run */
   for (i = 3; i + 1 < argc; i += 2)
     if (strcmp(argv[i], "--set") == 0) {
       if (airtree_set_param(ctx, argv[i + 1], atof(argv[i + 2])) != AIRTREE_OK) {
@@ -132,6 +136,12 @@ int main(int argc, char** argv) {
   free(copy);
   rc = airtree_write_mesh(ctx, argv[2], AIRTREE_SPACE_WORLD);
   if (rc != AIRTREE_OK) fprintf(stderr, "airtree: %s\n", airtree_ctx_detail(ctx));
+  if (rc == AIRTREE_OK && tree_path != NULL) {
+    printf("tree: %zu branches, %.1f mm\n", airtree_tree_branch_count(ctx),
+           airtree_tree_length_mm(ctx));
+    rc = airtree_write_tree(ctx, tree_path);
+    if (rc != AIRTREE_OK) fprintf(stderr, "airtree: %s\n", airtree_ctx_detail(ctx));
+  }
   airtree_ctx_free(ctx);
   return rc == AIRTREE_OK ? 0 : 4;
 }

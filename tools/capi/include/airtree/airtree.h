@@ -87,6 +87,11 @@ int airtree_get_param(const airtree_ctx* ctx, const char* name, double* value);
  * random choice, and a hard limit on the engine's allocations (0 = none; a compressed input's
  * inflated copy counts too when it is opened after the call). */
 int airtree_set_threads(airtree_ctx* ctx, int threads);
+/* With enabled != 0, the next reconstructions also analyse the airway tree (centrelines,
+ * generations, calibres: docs/tree.md); its parameters are the registry's stage "tree"
+ * (airtree_set_param "spur_factor", ...). A mesh without any bifurcation then gives
+ * AIRTREE_NO_AIRWAY ("no branch point ..."). Off by default. */
+int airtree_set_tree(airtree_ctx* ctx, int enabled);
 int airtree_set_seed(airtree_ctx* ctx, uint64_t seed);
 int airtree_set_memory_limit(airtree_ctx* ctx, uint64_t bytes);
 
@@ -140,6 +145,15 @@ double airtree_stage_seconds(const airtree_ctx* ctx, int stage);
  * AIRTREE_INVALID_ARGUMENT for an unknown name or before any reconstruction ran. */
 int airtree_result_value(const airtree_ctx* ctx, const char* name, double* value);
 const char* airtree_check_reason(const airtree_ctx* ctx);
+
+/* The airway tree of the last reconstruction (airtree_set_tree): its branch count and total
+ * centreline length (0 without a tree), and a writer by extension: .json (the whole tree),
+ * .csv (one row per branch), .vtk (the centrelines as legacy VTK polylines, for 3D Slicer,
+ * ParaView and VTK). Written atomically; AIRTREE_INVALID_ARGUMENT without a tree or for another
+ * extension. */
+size_t airtree_tree_branch_count(const airtree_ctx* ctx);
+double airtree_tree_length_mm(const airtree_ctx* ctx);
+int airtree_write_tree(airtree_ctx* ctx, const char* path);
 
 /* Writes the mesh (format from the extension: .ply, .stl, .obj) or the mask of its inside on the
  * input grid (.nii, .nii.gz, .mha, .mhd). Written under a temporary name and renamed: never a
