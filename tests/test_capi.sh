@@ -28,9 +28,12 @@ print("self-check: passed, dark share %.4f, %.3f mL, runs %d, upsample %g" % (c[
 fi
 # The airway tree in the same run: its branch count and the JSON as the CLI's reconstruct --tree
 # gives them for the same input and seed; a CSV and a VTK by extension, a bad extension refused.
-"$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.json" >"$tmp/out" 2>"$tmp/err"
+"$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.json" --tree "$tmp/tree.csv" --tree "$tmp/tree.vtk" \
+  >"$tmp/out" 2>"$tmp/err"
 check "reconstruct with the tree" 0 $?
 grep -q "^tree: [1-9][0-9]* branches, [0-9.]* mm$" "$tmp/out"; check "tree figures printed" 0 $?
+head -1 "$tmp/tree.csv" | grep -q "^id,label,parent,generation,"; check "tree .csv written" 0 $?
+head -2 "$tmp/tree.vtk" | grep -q "vtk DataFile"; check "tree .vtk written" 0 $?
 if [ -n "$cli" ]; then
   "$cli" reconstruct "$input" -o "$tmp/clitr.ply" --tree "$tmp/clitree.json" --seed 1 \
     --seed-count 100 --quiet
@@ -39,19 +42,17 @@ if [ -n "$cli" ]; then
     "$tmp/clitree.json")
   grep -q "^tree: $n branches," "$tmp/out"; check "branch count equals the CLI's ($n)" 0 $?
 fi
-for ext in csv vtk; do
-  "$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.$ext" >/dev/null 2>&1; check "tree .$ext" 0 $?
-  [ -s "$tmp/tree.$ext" ]; check "tree .$ext written" 0 $?
-done
-"$host" "$input" "$tmp/tr.ply" --tree "$tmp/tree.txt" >/dev/null 2>"$tmp/err"; check "tree .txt" 4 $?
+# (rays 60: a cheaper run where only the refusal matters; also under the sanitizers in CI)
+"$host" "$input" "$tmp/tr.ply" --set rays 60 --tree "$tmp/tree.txt" >/dev/null 2>"$tmp/err"
+check "tree .txt" 4 $?
 grep -q "write_tree: the path must end in .json, .csv or .vtk" "$tmp/err"; check "its detail" 0 $?
 [ ! -e "$tmp/tree.txt" ]; check "no tree file for a bad extension" 0 $?
 # The runs (issue 17) counted by name: the crop's 2.5 mm slices are "thick" with the gate at 1 mm.
-"$host" "$input" "$tmp/t.ply" --set runs_min_spacing_mm 1 >"$tmp/out" 2>"$tmp/err"
+"$host" "$input" "$tmp/t.ply" --set runs_min_spacing_mm 1 --set rays 60 >"$tmp/out" 2>"$tmp/err"
 check "reconstruct with runs" 0 $?
 grep -q "^self-check: passed, .*, runs 3, upsample 1$" "$tmp/out"; check "three runs by name" 0 $?
 # A result the self-check refuses: its measurements and reason are still there by name.
-"$host" "$input" "$tmp/x.ply" --set check_min_volume_ml 100 >"$tmp/out" 2>"$tmp/err"
+"$host" "$input" "$tmp/x.ply" --set check_min_volume_ml 100 --set rays 60 >"$tmp/out" 2>"$tmp/err"
 check "refused by the self-check" 4 $?
 grep -q "^self-check: refused: .*mL.*, dark share 0\.[0-9]*, [0-9.]* mL, runs 1, upsample 1$" \
   "$tmp/out"

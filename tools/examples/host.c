@@ -3,7 +3,7 @@
  * copy the mesh out, write it. Built and run by the tests (also under ASan/UBSan in CI).
  *
  *   airtree_example_host INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N]
- *                        [--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]
+ *                        [--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]... (up to 4)
  *
  * Exit codes: 0 success, 1 usage, 2 the reconstruction was cancelled, 3 a limit was reached,
  * 4 any other failure (the detail is printed on stderr). */
@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
   struct progress_state st = {-1, 0, -1};
   unsigned long long memory_mb = 0;
   int threads = 0, i, rc;
-  const char* tree_path = NULL;
+  const char* tree_paths[4];
+  int tree_count = 0, t;
   airtree_ctx* ctx;
   size_t nv, nt;
   float* copy;
@@ -71,8 +72,8 @@ int main(int argc, char** argv) {
   for (i = 3; i + 1 < argc; i += 2) {
     if (strcmp(argv[i], "--set") == 0 && i + 2 < argc) {
       ++i; /* applied after the context exists, below */
-    } else if (strcmp(argv[i], "--tree") == 0)
-      tree_path = argv[i + 1];
+    } else if (strcmp(argv[i], "--tree") == 0 && tree_count < 4)
+      tree_paths[tree_count++] = argv[i + 1];
     else if (strcmp(argv[i], "--cancel-at") == 0)
       st.cancel_stage = stage_by_name(argv[i + 1]);
     else if (strcmp(argv[i], "--memory-mb") == 0)
@@ -103,7 +104,7 @@ int main(int argc, char** argv) {
   airtree_set_seed(ctx, 1);
   airtree_set_memory_limit(ctx, (uint64_t)memory_mb << 20);
   airtree_set_progress(ctx, on_progress, &st);
-  if (tree_path != NULL) airtree_set_tree(ctx, 1); /* the airway tree too, in the same run */
+  if (tree_count > 0) airtree_set_tree(ctx, 1); /* the airway tree too, in the same run */
   for (i = 3; i + 1 < argc; i += 2)
     if (strcmp(argv[i], "--set") == 0) {
       if (airtree_set_param(ctx, argv[i + 1], atof(argv[i + 2])) != AIRTREE_OK) {
@@ -136,10 +137,11 @@ int main(int argc, char** argv) {
   free(copy);
   rc = airtree_write_mesh(ctx, argv[2], AIRTREE_SPACE_WORLD);
   if (rc != AIRTREE_OK) fprintf(stderr, "airtree: %s\n", airtree_ctx_detail(ctx));
-  if (rc == AIRTREE_OK && tree_path != NULL) {
+  if (rc == AIRTREE_OK && tree_count > 0)
     printf("tree: %zu branches, %.1f mm\n", airtree_tree_branch_count(ctx),
            airtree_tree_length_mm(ctx));
-    rc = airtree_write_tree(ctx, tree_path);
+  for (t = 0; rc == AIRTREE_OK && t < tree_count; ++t) {
+    rc = airtree_write_tree(ctx, tree_paths[t]);
     if (rc != AIRTREE_OK) fprintf(stderr, "airtree: %s\n", airtree_ctx_detail(ctx));
   }
   airtree_ctx_free(ctx);
