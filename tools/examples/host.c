@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     fprintf(stderr,
             "usage: %s INPUT OUT.ply [--cancel-at STAGE] [--memory-mb N] [--threads N] "
-            "[--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]\n",
+            "[--set NAME VALUE]... [--tree TREE.json|.csv|.vtk]... (up to 4)\n",
             argv[0]);
     return 1;
   }

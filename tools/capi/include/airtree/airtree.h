@@ -87,13 +87,13 @@ int airtree_get_param(const airtree_ctx* ctx, const char* name, double* value);
  * random choice, and a hard limit on the engine's allocations (0 = none; a compressed input's
  * inflated copy counts too when it is opened after the call). */
 int airtree_set_threads(airtree_ctx* ctx, int threads);
+int airtree_set_seed(airtree_ctx* ctx, uint64_t seed);
+int airtree_set_memory_limit(airtree_ctx* ctx, uint64_t bytes);
 /* With enabled != 0, the next reconstructions also analyse the airway tree (centrelines,
  * generations, calibres: docs/tree.md); its parameters are the registry's stage "tree"
  * (airtree_set_param "spur_factor", ...). A mesh without any bifurcation then gives
  * AIRTREE_NO_AIRWAY ("no branch point ..."). Off by default. */
 int airtree_set_tree(airtree_ctx* ctx, int enabled);
-int airtree_set_seed(airtree_ctx* ctx, uint64_t seed);
-int airtree_set_memory_limit(airtree_ctx* ctx, uint64_t bytes);
 
 /* Progress and cancellation: called from the thread running airtree_reconstruct, at most a few
  * dozen times a second; return 0 to cancel (airtree_reconstruct then returns AIRTREE_CANCELLED).
