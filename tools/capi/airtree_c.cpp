@@ -65,6 +65,12 @@ int guarded(airtree_ctx* ctx, Fn fn) {
   }
 }
 
+// Whether path p ends in e (an output's format is chosen by its extension).
+bool ends_with(const std::string& p, const char* e) {
+  const size_t n = std::strlen(e);
+  return p.size() >= n && p.compare(p.size() - n, n, e) == 0;
+}
+
 int invalid(airtree_ctx* ctx, const char* why) {
   return fail(ctx, Status::Error(StatusCode::kInvalidArgument, why));
 }
@@ -281,13 +287,9 @@ int airtree_write_tree(airtree_ctx* ctx, const char* path) {
       return invalid(ctx, "write_tree: no tree (airtree_set_tree, then airtree_reconstruct)");
     if (path == nullptr) return invalid(ctx, "write_tree: path is null");
     const std::string p = path;
-    const auto ends = [&](const char* e) {
-      const size_t n = std::strlen(e);
-      return p.size() >= n && p.compare(p.size() - n, n, e) == 0;
-    };
-    if (ends(".json")) return done(ctx, io::write_tree_json(p, ctx->result.tree));
-    if (ends(".csv")) return done(ctx, io::write_tree_csv(p, ctx->result.tree));
-    if (ends(".vtk")) return done(ctx, io::write_tree_vtk(p, ctx->result.tree));
+    if (ends_with(p, ".json")) return done(ctx, io::write_tree_json(p, ctx->result.tree));
+    if (ends_with(p, ".csv")) return done(ctx, io::write_tree_csv(p, ctx->result.tree));
+    if (ends_with(p, ".vtk")) return done(ctx, io::write_tree_vtk(p, ctx->result.tree));
     return invalid(ctx, "write_tree: the path must end in .json, .csv or .vtk");
   });
 }
@@ -366,11 +368,7 @@ int airtree_write_mask(airtree_ctx* ctx, const char* path) {
     Status s = rasterize_mesh(ctx->result.mesh, g, &mask);
     if (!s.ok()) return fail(ctx, s);
     const std::string p = path;
-    const auto ends = [&](const char* e) {
-      const size_t n = std::strlen(e);
-      return p.size() >= n && p.compare(p.size() - n, n, e) == 0;
-    };
-    if (ends(".mha") || ends(".mhd"))
+    if (ends_with(p, ".mha") || ends_with(p, ".mhd"))
       s = io::write_metaimage(p, g, VoxelType::kU8, mask.data());
     else
       s = io::write_nifti(p, g, VoxelType::kU8, mask.data(), 1.0, 0.0);
