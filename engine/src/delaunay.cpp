@@ -12,8 +12,9 @@
 // which we never read, at a few % of time. 'Q5' skips qh_check_maxout, the final search that
 // raises each facet's outer plane (maxoutside) over the points near it, and with it the keeping
 // of near-inside points while partitioning: neither changes a facet or a vertex, and we read
-// nothing else (the same tetrahedra, and byte-identical meshes on all nine regression inputs). Delaunay stage, medians of 3, quiet: crop 1.92 -> 1.54 s, LIDC
-// 6.61 -> 6.33 s, phantom 5.77 -> 5.63 s (session 10).
+// nothing else (the same tetrahedra, and byte-identical meshes on all nine regression inputs).
+// Delaunay stage, medians of 3, quiet: crop 1.92 -> 1.54 s, LIDC 6.61 -> 6.33 s, phantom
+// 5.77 -> 5.63 s (session 10).
 // Performance (2-core shared machine, CPU seconds, median of 3, tools/bench/bench_delaunay):
 //   input            before (Qc, std qh_pointid matching)   after        qdelaunay Qt Qz Fv
 //   63,360 CT wall   3.05 s                                 2.49 s       3.03 s
