@@ -19,8 +19,9 @@ grep -q "^self-check: passed, dark share 0\.[0-9]*, [0-9.]* mL, runs 1, upsample
 check "self-check and applied values by name" 0 $?
 if [ -n "$cli" ]; then
   # The same values as the CLI's report (its own JSON writer) for the same input and seed.
-  "$cli" reconstruct "$input" -o "$tmp/cli.ply" --report "$tmp/r.json" --seed 1 --seed-count 100 \
-    --quiet
+  # One CLI run gives the report and the tree both comparisons below use.
+  "$cli" reconstruct "$input" -o "$tmp/cli.ply" --report "$tmp/r.json" --tree "$tmp/clitree.json" \
+    --seed 1 --seed-count 100 --quiet
   want=$(python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); c=r["self_check"]
 print("self-check: passed, dark share %.4f, %.3f mL, runs %d, upsample %g" % (c["dark_share"],
       c["volume_ml"], r["carve"]["runs"], r["applied"]["upsample_factor"]))' "$tmp/r.json")
@@ -35,8 +36,6 @@ grep -q "^tree: [1-9][0-9]* branches, [0-9.]* mm$" "$tmp/out"; check "tree figur
 head -1 "$tmp/tree.csv" | grep -q "^id,label,parent,generation,"; check "tree .csv written" 0 $?
 head -2 "$tmp/tree.vtk" | grep -q "vtk DataFile"; check "tree .vtk written" 0 $?
 if [ -n "$cli" ]; then
-  "$cli" reconstruct "$input" -o "$tmp/clitr.ply" --tree "$tmp/clitree.json" --seed 1 \
-    --seed-count 100 --quiet
   cmp -s "$tmp/tree.json" "$tmp/clitree.json"; check "tree JSON equals the CLI's" 0 $?
   n=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["summary"]["branch_count"])' \
     "$tmp/clitree.json")
