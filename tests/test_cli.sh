@@ -62,8 +62,8 @@ grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; 
 # was kept and each run's lumen; the report's carve object has them; --runs 1 makes one run.
 "$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --runs-min-spacing-mm 2 \
   --selected-count 2500 --rays 60 2>"$tmp/err"; check "runs" 0 $?
-grep -Eq "^runs: 3 \(thick slices\), kept run [123] \(seed [123]\); lumen per run:( [0-9.]+ mL| refused){3}$" "$tmp/err"; check "runs line" 0 $?
-tr -d ' \n' <"$tmp/r.json" | grep -q '"runs":3,"kept_run":[012],"run_lumen_ml":\[[0-9.-]*,[0-9.-]*,[0-9.-]*\]'; check "runs in the report" 0 $?
+grep -Eq "^runs: 3 \(thick slices\), kept run [123] \(seed [123]\); air per run:( [0-9.]+ mL| refused){3}$" "$tmp/err"; check "runs line" 0 $?
+tr -d ' \n' <"$tmp/r.json" | grep -q '"runs":3,"kept_run":[012],"run_air_ml":\[[0-9.-]*,[0-9.-]*,[0-9.-]*\],"run_lumen_ml":\[[0-9.-]*,[0-9.-]*,[0-9.-]*\]'; check "runs in the report" 0 $?
 "$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/r.ply" --runs-min-spacing-mm 2 --runs 1 \
   --selected-count 2500 --rays 60 2>"$tmp/err"; check "--runs 1" 0 $?
 ! grep -q "^runs:" "$tmp/err"; check "--runs 1: no runs line" 0 $?

@@ -242,31 +242,32 @@ TEST_CASE("a float volume with NaN or infinite voxels is refused as invalid inpu
         "volume: 2 NaN or infinite voxels (the reconstruction needs finite intensities)");
 }
 
-TEST_CASE("runs: the result kept is the single run of its seed with the most lumen") {
+TEST_CASE("runs: the result kept is the single run of its seed with the most air") {
   io::VolumeFile file;
   open_crop(&file);  // 0.7 x 0.7 x 2.5 mm: runs applies once runs_min_spacing_mm is below 2.5
   ReconstructParams p = quick_params();
   p.runs = 3;
   p.runs_min_spacing_mm = 2.0;
-  p.runs_min_gain = 0;  // the most lumen wins (the default's 3 % margin: below)
+  p.runs_min_gain = 0;  // the most air wins (the default's 3 % margin: below)
   Execution exec;
   exec.seed = 7;
   ReconstructResult best;
   REQUIRE(reconstruct(file.view(), p, exec, &best).ok());
   REQUIRE(best.runs == 3);
+  REQUIRE(best.run_air_ml.size() == 3);
   REQUIRE(best.run_lumen_ml.size() == 3);
   // The oracle: each run alone, from scratch, with its seed.
   ReconstructParams one = p;
   one.runs = 1;
   std::vector<ReconstructResult> single(3);
-  // The rule, from the single runs' lumens: a later run replaces the one kept with more than
-  // `gain` more lumen; a refused run (-1) never replaces.
-  std::vector<double> lumen(3);
-  auto pick = [&lumen](double gain) {
+  // The rule, from the single runs' air: a later run replaces the one kept with more than
+  // `gain` more air; a refused run (-1) never replaces.
+  std::vector<double> air(3);
+  auto pick = [&air](double gain) {
     int kept = 0;
     for (int i = 1; i < 3; ++i)
-      if (lumen[size_t(i)] >= 0 &&
-          (lumen[size_t(kept)] < 0 || lumen[size_t(i)] > lumen[size_t(kept)] * (1 + gain)))
+      if (air[size_t(i)] >= 0 &&
+          (air[size_t(kept)] < 0 || air[size_t(i)] > air[size_t(kept)] * (1 + gain)))
         kept = i;
     return kept;
   };
@@ -275,14 +276,16 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
     e.seed = exec.seed + uint64_t(i);
     const Status s = reconstruct(file.view(), one, e, &single[size_t(i)]);
     const SelfCheck& c = single[size_t(i)].check;
-    const double ml = s.ok() && c.passed ? c.volume_ml * c.lumen_share : -1.0;
-    CHECK(best.run_lumen_ml[size_t(i)] == ml);
-    lumen[size_t(i)] = ml;
+    const bool passed = s.ok() && c.passed;
+    CHECK(best.run_air_ml[size_t(i)] == (passed ? c.volume_ml * c.dark_share : -1.0));
+    CHECK(best.run_lumen_ml[size_t(i)] == (passed ? c.volume_ml * c.lumen_share : -1.0));
+    air[size_t(i)] = best.run_air_ml[size_t(i)];
     CHECK(single[size_t(i)].runs == 1);
+    CHECK(single[size_t(i)].run_air_ml.empty());
     CHECK(single[size_t(i)].run_lumen_ml.empty());
   }
-  MESSAGE("lumen per run (mL): " << best.run_lumen_ml[0] << " " << best.run_lumen_ml[1] << " "
-                                 << best.run_lumen_ml[2] << ", kept " << best.kept_run);
+  MESSAGE("air per run (mL): " << best.run_air_ml[0] << " " << best.run_air_ml[1] << " "
+                               << best.run_air_ml[2] << ", kept " << best.kept_run);
   const int argmax = pick(0);
   CHECK(best.kept_run == argmax);
   CHECK(best.mesh.triangles == single[size_t(argmax)].mesh.triangles);
@@ -292,12 +295,12 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   CHECK((single[0].mesh.triangles != single[1].mesh.triangles ||
          single[1].mesh.triangles != single[2].mesh.triangles));
 
-  // The default margin: runs within 3 % of each other's lumen keep the earlier one.
+  // The default margin: runs within 3 % of each other's air keep the earlier one.
   ReconstructParams margin = p;
   margin.runs_min_gain = ReconstructParams{}.runs_min_gain;
   ReconstructResult m;
   REQUIRE(reconstruct(file.view(), margin, exec, &m).ok());
-  CHECK(m.run_lumen_ml == best.run_lumen_ml);
+  CHECK(m.run_air_ml == best.run_air_ml);
   CHECK(m.kept_run == pick(margin.runs_min_gain));
   CHECK(m.mesh.triangles == single[size_t(m.kept_run)].mesh.triangles);
 
@@ -320,7 +323,7 @@ TEST_CASE("runs: the result kept is the single run of its seed with the most lum
   REQUIRE(reconstruct(unmapped.view(), released, exec, &v).ok());
   CHECK(host.calls == 1);
   CHECK_FALSE(unmapped.has_voxels());
-  CHECK(v.run_lumen_ml == m.run_lumen_ml);
+  CHECK(v.run_air_ml == m.run_air_ml);
   CHECK(v.mesh.triangles == m.mesh.triangles);
 
   // Thin slices (the gate) and a run without the self-check make one run.

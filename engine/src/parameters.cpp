@@ -141,7 +141,7 @@ const Row kRows[] = {
     AIRTREE_PARAM("runs_min_spacing_mm", runs_min_spacing_mm, "carve", kReal, 0, 1e3, false, "mm",
                   nullptr, "runs applies when the largest spacing exceeds this", double),
     AIRTREE_PARAM("runs_min_gain", runs_min_gain, "carve", kReal, 0, 10, false, "", nullptr,
-                  "a later run is kept only with this share more lumen", double),
+                  "a later run is kept only with this share more air", double),
     AIRTREE_PARAM("size_limit", carve.size_limit, "carve", kInteger, 0, 4294967295.0, false,
                   "tetrahedra", nullptr,
                   "an unclassified set larger than this never joins the boundary set", uint32_t),

@@ -144,7 +144,7 @@ class Pipeline {
   }
 
   // The random stages `runs` times on the same core points, seeds exec.seed + 0, 1, ...; the
-  // result kept is the run that passes the self-check with the most enclosed lumen, where a later
+  // result kept is the run that passes the self-check with the most enclosed air, where a later
   // run must hold runs_min_gain more than the one kept before it (the first when none passes).
   // A run that fails otherwise than by kNoAirway (cancelled, memory, Qhull) ends the
   // reconstruction with its status.
@@ -155,7 +155,7 @@ class Pipeline {
     ReconstructResult best;
     Status best_status;
     double best_ml = 0;
-    std::vector<double> lumen_ml;
+    std::vector<double> air_ml, lumen_ml;
     for (int i = 0; i < runs; ++i) {
       ReconstructResult run = *out;  // what the equalization and the core points left
       r_ = &run;
@@ -169,10 +169,11 @@ class Pipeline {
         release_volume();
         return s;
       }
-      const double ml =
-          s.ok() && run.check.passed ? run.check.volume_ml * run.check.lumen_share : -1.0;
-      lumen_ml.push_back(ml);
-      // A later run replaces the one kept only with clearly more lumen (runs_min_gain).
+      const bool passed = s.ok() && run.check.passed;
+      const double ml = passed ? run.check.volume_ml * run.check.dark_share : -1.0;
+      air_ml.push_back(ml);
+      lumen_ml.push_back(passed ? run.check.volume_ml * run.check.lumen_share : -1.0);
+      // A later run replaces the one kept only with clearly more air (runs_min_gain).
       if (i == 0 || (ml >= 0 && (best_ml < 0 || ml > best_ml * (1 + p_.runs_min_gain)))) {
         best = std::move(run);
         best_status = s;
@@ -183,6 +184,7 @@ class Pipeline {
     r_ = out;
     *out = std::move(best);
     out->runs = runs;
+    out->run_air_ml = std::move(air_ml);
     out->run_lumen_ml = std::move(lumen_ml);
     return finish(best_status);
   }

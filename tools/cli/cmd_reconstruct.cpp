@@ -65,7 +65,7 @@ namespace {
 
 // The version of the report's layout (docs/report.schema.json, docs/report.md): the minor number
 // grows when fields are added, the major one when a field changes meaning or goes away.
-constexpr const char* kReportSchemaVersion = "1.1";
+constexpr const char* kReportSchemaVersion = "1.2";
 
 // Options shared by every command that runs the engine.
 struct EngineOptions {
@@ -410,12 +410,12 @@ std::string check_line(const SelfCheck& c) {
   return buf;
 }
 
-// One stderr line on ReconstructParams::runs: which run was kept, and each run's lumen.
+// One stderr line on ReconstructParams::runs: which run was kept, and each run's air (the choice).
 std::string runs_line(const ReconstructResult& r, uint64_t seed) {
   std::string s = "runs: " + std::to_string(r.runs) + " (thick slices), kept run " +
                   std::to_string(r.kept_run + 1) + " (seed " +
-                  std::to_string(seed + uint64_t(r.kept_run)) + "); lumen per run:";
-  for (const double ml : r.run_lumen_ml) {
+                  std::to_string(seed + uint64_t(r.kept_run)) + "); air per run:";
+  for (const double ml : r.run_air_ml) {
     char buf[32];
     if (ml < 0)
       std::snprintf(buf, sizeof buf, " refused");
@@ -766,8 +766,10 @@ int cmd_reconstruct(Args& a) {
         .value(uint64_t(r.runs))
         .key("kept_run")
         .value(uint64_t(r.kept_run))
-        .key("run_lumen_ml")
+        .key("run_air_ml")
         .begin_array();
+    for (double ml : r.run_air_ml) w.value(ml);
+    w.end_array().key("run_lumen_ml").begin_array();
     for (double ml : r.run_lumen_ml) w.value(ml);
     w.end_array()
         .key("cavity_tets")

@@ -5,8 +5,11 @@
 // --upsample F renders the phantom at the spacing, then resamples its image trilinearly to the
 // spacing / F (same field of view, same tree; the truth and the scores on the finer grid): the
 // reconstruction of an interpolated scan, an experiment on where depth is lost.
-//                    [--run-seed N] [--set NAME=VALUE]... [--branches G]
-//   (--run-seed: the pipeline's seed; --branches G: also list generation G branch by branch)
+//                    [--run-seed N] [--set NAME=VALUE]... [--branches G] [--slab N]
+//   (--run-seed: the pipeline's seed; --branches G: also list generation G branch by branch;
+//   --slab N: average every N consecutive slices into one N times thicker, as a thick-slice
+//   reconstruction does and tests/make_thick.py does to a real series: --spacing 0.7,0.7,1
+//   --slab 5 is test_e2e_thick's 0.7 x 0.7 x 5 mm phantom)
 //
 // Generates the phantom (default: 0.65 x 0.65 x 0.8 mm, noise 40 HU, generations 0-10), runs the
 // whole pipeline keeping every intermediate point set, scan-converts the mesh and prints the table
@@ -48,7 +51,7 @@ int usage() {
       "usage: airtree-diagnose [--seed N] [--spacing X,Y,Z] [--generations N] [--noise HU]\n"
       "                        [--blur-mm S] [--upsample F] [--threads N] [--run-seed N] [--set "
       "NAME=VALUE]... "
-      "[--branches G]\n",
+      "[--branches G] [--slab N]\n",
       stderr);
   return 2;
 }
@@ -65,6 +68,7 @@ int main(int argc, char** argv) {
   int list_generation = -1;
   double blur_mm = -1;  // the partial-volume blur in mm instead of PhantomParams' voxels
   double upsample = 1;  // resample the phantom's image to spacing / upsample (trilinear)
+  int slab = 1;         // average this many consecutive slices into one
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage();
@@ -81,6 +85,8 @@ int main(int argc, char** argv) {
       blur_mm = std::atof(v);
     else if (a == "--upsample")
       upsample = std::atof(v);
+    else if (a == "--slab")
+      slab = std::atoi(v);
     else if (a == "--threads")
       exec.threads = std::atoi(v);
     else if (a == "--branches")
@@ -150,6 +156,25 @@ int main(int argc, char** argv) {
     hu.swap(out);
     g = fg;
     truth = std::move(ft);
+  }
+  if (slab != 1) {
+    if (!(slab > 1 && slab <= g.dims[2] / 2 && upsample == 1)) return usage();
+    // The truth stays in world mm; the thick grid's slice k is the mean of slices
+    // k * slab ... k * slab + slab - 1, centred between them (identity direction).
+    const size_t plane = size_t(g.dims[0] * g.dims[1]);
+    VolumeGeometry thick = g;
+    thick.dims[2] = g.dims[2] / slab;
+    thick.spacing[2] = g.spacing[2] * slab;
+    thick.origin[2] = g.origin[2] + 0.5 * (slab - 1) * g.spacing[2];
+    std::vector<int16_t> out(plane * size_t(thick.dims[2]));
+    for (size_t k = 0; k < size_t(thick.dims[2]); ++k)
+      for (size_t p = 0; p < plane; ++p) {
+        int sum = 0;
+        for (int q = 0; q < slab; ++q) sum += hu[(k * size_t(slab) + size_t(q)) * plane + p];
+        out[k * plane + p] = int16_t(std::lround(double(sum) / slab));
+      }
+    hu.swap(out);
+    g = thick;
   }
   std::vector<const unsigned char*> slices(size_t(g.dims[2]));
   for (size_t k = 0; k < slices.size(); ++k)

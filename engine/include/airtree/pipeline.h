@@ -75,12 +75,14 @@ struct ReconstructParams {
   // Ours, beyond the paper (the paper's "combining several runs"; issue 17): on scans whose
   // largest spacing exceeds runs_min_spacing_mm, the random stages (filter to self-check) run
   // `runs` times, with the seeds exec.seed, exec.seed + 1, ..., on the same core points, and the
-  // result kept is the run that passes the self-check with the most enclosed lumen (the volume
-  // of the mesh darker than -900 HU: SelfCheck::volume_ml x lumen_share). A later run replaces
-  // the one kept so far only with more than runs_min_gain (a share) more lumen: equally good runs
-  // differ by up to 2 % (LIDC-IDRI-0001 at 7.5 mm, seeds 1-8: 15.14-15.39 mL), a lost main
-  // bronchus costs more (at 5 mm seeds 5 and 6 lose the left one: 17.6 and 18.2 mL against
-  // 18.9-19.6 mL; with three runs every seed 1-6 keeps it; docs/thick_slices.md). When none
+  // result kept is the run that passes the self-check with the most enclosed air (the volume of
+  // the mesh darker than -500 HU: SelfCheck::volume_ml x dark_share). A later run replaces the
+  // one kept so far only with more than runs_min_gain (a share) more air: equally good runs differ
+  // by up to 2 %, a lost main bronchus costs more (at 5 mm seeds 5 and 6 lose the left one; with
+  // three runs every seed 1-6 keeps it). Air, not lumen (darker than -900 HU): a 7.5 mm slab
+  // averages a main bronchus to -600..-800 HU, so the run that loses its lower 25 mm (trachea
+  // label covered 0.899 against 0.96) has as much lumen as the others but 5 % less air
+  // (LIDC-IDRI-0001, seeds 1-8; docs/thick_slices.md). When none
   // passes, the first run's result is kept. Thin-slice scans, where a run costs the most and
   // varies the least, run once. Needs the self-check (check.enabled and last_stage kCheck); else
   // one run. 1: one run (the paper).
@@ -151,9 +153,11 @@ struct ReconstructResult {
   bool seeds_retried = false;      // the surface is the retry's (retry_seed_area_mm2)
   AirwayTree tree;                 // filled when ReconstructParams::analyze_tree is true
   // ReconstructParams::runs: the runs made (1 unless the scan is thick), the one kept (0-based;
-  // its seed is exec.seed + kept_run) and each run's enclosed lumen (mL; -1: refused or failed).
+  // its seed is exec.seed + kept_run), each run's enclosed air (mL darker than -500 HU, what the
+  // choice compares; -1: refused or failed) and its enclosed lumen (darker than -900 HU).
   int runs = 1;
   int kept_run = 0;
+  std::vector<double> run_air_ml;
   std::vector<double> run_lumen_ml;
 
   // Each filled when keep_intermediates is true or when its stage is the last one run.
