@@ -136,7 +136,7 @@ const Row kRows[] = {
                   "that second carving splits a cavity set at its necks (its O is the trachea)",
                   bool),
     AIRTREE_PARAM("runs", runs, "carve", kInteger, 1, 100, false, "", "1",
-                  "thick slices: runs of the random stages; the one with the most lumen is kept",
+                  "thick slices: runs of the random stages; the one with the most air is kept",
                   int),
     AIRTREE_PARAM("runs_min_spacing_mm", runs_min_spacing_mm, "carve", kReal, 0, 1e3, false, "mm",
                   nullptr, "runs applies when the largest spacing exceeds this", double),
