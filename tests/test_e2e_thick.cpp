@@ -2,10 +2,10 @@
 // by tests/make_thick.py (from the DICOM series, with the labels resampled the same way), and the
 // realistic phantom at 0.7 x 0.7 x 5 mm (made at 1 mm and averaged over 5 slices here). Each
 // must give the trachea and both main bronchi (LIDC: points along each and centre points at the
-// hilum checked against the mask; at 7.5 mm the left one's hilum is a WARN, where the image holds
-// no lumen, and so is the right lung's share; 7.5 mm runs seeds 1, 4 and 6), little tissue and
-// nothing outside the lungs and trachea,
-// and pass its self-check (a wrong tree with exit 0 is what the issue forbids).
+// hilum checked against the mask; at 7.5 mm the left one's hilum is a WARN, where the slab holds
+// no lumen below -900 HU, and so is the right lung's share; 7.5 mm runs seeds 1, 4 and 6), little
+// tissue and nothing outside the lungs and trachea, and pass its self-check (a wrong tree with
+// exit 0 is what the issue forbids).
 #include <doctest/doctest.h>
 
 #include <sys/wait.h>
@@ -232,8 +232,8 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
     CHECK(left_along.hit + 1 >= left_along.air);
     CHECK(right_along.hit + 1 >= right_along.air);
     // Both main bronchi to the hilum: most of their air centre points inside the mask, and into
-    // their lung. At 7.5 mm the left one is not reached there (the image holds no lumen; above,
-    // and docs/thick_slices.md): a WARN there.
+    // their lung. At 7.5 mm the left one is not reached there (the slab averages it to -760..-890
+    // HU; a size limit of 10 follows it but leaks on half the runs: docs/thick_slices.md): a WARN.
     // Into the right lung's labels at 7.5 mm: a WARN. Single runs of seeds 1-8 all reach the six
     // right hilum points, but only seeds 1 and 4 go on 1-3 slabs below them into the lobes'
     // labels (85, 163 mm3), and those are two of the three that lose the left main bronchus's
