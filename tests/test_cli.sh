@@ -59,7 +59,8 @@ grep -q "^airtree: warning: self-check: " "$tmp/err" && [ -s "$tmp/sc/s.ply" ]; 
 "$bin" info "$tmp/c.mhd" >/dev/null 2>"$tmp/err" && [ ! -s "$tmp/err" ]; check "info: no warning at 1 mm" 0 $?
 
 # Runs on thick slices (here the 2.5 mm crop with the gate lowered): one stderr line says which run
-# was kept and each run's lumen; the report's carve object has them; --runs 1 makes one run.
+# was kept and each run's air; the report's carve object has them and the lumen; --runs 1 makes
+# one run.
 "$bin" reconstruct "$src/tests/data/lidc0001_crop.nii.gz" -o "$tmp/r.ply" --report "$tmp/r.json" --runs-min-spacing-mm 2 \
   --selected-count 2500 --rays 60 2>"$tmp/err"; check "runs" 0 $?
 grep -Eq "^runs: 3 \(thick slices\), kept run [123] \(seed [123]\); air per run:( [0-9.]+ mL| refused){3}$" "$tmp/err"; check "runs line" 0 $?
