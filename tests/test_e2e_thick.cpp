@@ -40,6 +40,11 @@ struct LidcFigures {
   // Of the mask's voxels in each lung, the share darker than -900 HU in the CT: 0.35-0.64 where
   // it holds bronchi, 0.09 for the parenchyma pocket a looser cavity rule let in at 7.5 mm.
   double left_dark = 0, right_dark = 0;
+  // Of the same voxels, the share within 1.4 mm in-plane of the reconstruction of the 2.5 mm
+  // series they were averaged from (at the slab's own slices): the bronchi that series shows. At
+  // 7.5 mm the slabs average bronchi to little below -900 HU (0.22-0.58 with the thick edge
+  // window, 0.75-1.00 of it near the 2.5 mm bronchi), where a parenchyma leak holds 0.14.
+  double left_near = 0, right_near = 0;
   int lobes = 0;
   int64_t trachea = 0;
 };
@@ -47,9 +52,27 @@ struct LidcFigures {
 // The LIDC figures of test_e2e_lidc.cpp on the labels' grid (the CT's): trachea voxels within
 // one voxel of the mask, the mask's share outside the lungs and trachea dilated by 4.2 mm
 // in-plane and 5 mm along k (below the top of the trachea label), mask volume in each lung.
+// thin_mask: the 2.5 mm reconstruction on thin's grid, n thin slices per slab.
 LidcFigures lidc_figures(const std::vector<uint8_t>& mask, const VolumeView& labels,
-                         const VolumeView& ct) {
+                         const VolumeView& ct, const std::vector<uint8_t>& thin_mask,
+                         const VolumeGeometry& thin, int n) {
   const VolumeGeometry& g = labels.geometry;
+  // A thick voxel is near the thin reconstruction when one of its n thin slices has a masked
+  // voxel within 2 pixels (1.4 mm) in-plane.
+  auto near_thin = [&](int64_t i, int64_t j, int64_t k) {
+    for (int m = 0; m < n; ++m) {
+      const double ijk[3] = {double(i), double(j), double(k) + (m + 0.5) / n - 0.5};
+      double w[3], t[3];
+      g.index_to_world(ijk, w);
+      if (!thin.world_to_index(w, t)) continue;
+      const int64_t ti = std::llround(t[0]), tj = std::llround(t[1]), tk = std::llround(t[2]);
+      if (tk < 0 || tk >= thin.dims[2]) continue;
+      for (int64_t b = std::max<int64_t>(0, tj - 2); b <= std::min(thin.dims[1] - 1, tj + 2); ++b)
+        for (int64_t a = std::max<int64_t>(0, ti - 2); a <= std::min(thin.dims[0] - 1, ti + 2); ++a)
+          if (thin_mask[size_t(a + thin.dims[0] * (b + thin.dims[1] * tk))]) return true;
+    }
+    return false;
+  };
   const int64_t nx = g.dims[0], ny = g.dims[1], nz = g.dims[2];
   auto at = [&](int64_t i, int64_t j, int64_t k) { return size_t(i + nx * (j + ny * k)); };
   std::vector<uint8_t> lab(mask.size()), allowed(mask.size());
@@ -88,14 +111,18 @@ LidcFigures lidc_figures(const std::vector<uint8_t>& mask, const VolumeView& lab
         if (!mask[v]) continue;
         if (lab[v] >= 10 && lab[v] <= 14) lobe_mm3[lab[v] - 10] += voxel_mm3;
         const bool dark = ct.hu(i, j, k) < -900;
-        if (is_left_lung(lab[v])) f.left_mm3 += voxel_mm3, f.left_dark += dark;
-        if (is_right_lung(lab[v])) f.right_mm3 += voxel_mm3, f.right_dark += dark;
+        const bool lung = is_left_lung(lab[v]) || is_right_lung(lab[v]);
+        const bool near = lung && near_thin(i, j, k);
+        if (is_left_lung(lab[v])) f.left_mm3 += voxel_mm3, f.left_dark += dark, f.left_near += near;
+        if (is_right_lung(lab[v]))
+          f.right_mm3 += voxel_mm3, f.right_dark += dark, f.right_near += near;
         if (k > k_top) continue;
         ++checked;
         outside += !allowed[v];
       }
-  if (f.left_mm3 > 0) f.left_dark *= voxel_mm3 / f.left_mm3;
-  if (f.right_mm3 > 0) f.right_dark *= voxel_mm3 / f.right_mm3;
+  if (f.left_mm3 > 0) f.left_dark *= voxel_mm3 / f.left_mm3, f.left_near *= voxel_mm3 / f.left_mm3;
+  if (f.right_mm3 > 0)
+    f.right_dark *= voxel_mm3 / f.right_mm3, f.right_near *= voxel_mm3 / f.right_mm3;
   f.coverage = f.trachea ? double(covered) / double(f.trachea) : 0;
   f.outside_share = checked ? double(outside) / double(checked) : 1;
   for (double m : lobe_mm3) f.lobes += m >= 25;  // 20 voxels of the 2.5 mm series
@@ -189,6 +216,13 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
   const VolumeGeometry& g = ct.view().geometry;
   CHECK(g.spacing[2] == doctest::Approx(2.5 * n));
   CHECK(g.dims[2] == 133 / n);
+  // The oracle for what the thick mask holds in the lungs: the 2.5 mm series' own reconstruction.
+  io::VolumeFile thin;
+  REQUIRE(io::open_volume(dicom, io::ReadOptions{}, &thin).ok());
+  ReconstructResult thin_r;
+  REQUIRE(reconstruct(thin.view(), ReconstructParams{}, Execution{}, &thin_r).ok());
+  std::vector<uint8_t> thin_mask;
+  REQUIRE(rasterize_mesh(thin_r.mesh, thin.view().geometry, &thin_mask).ok());
 
   for (const uint64_t seed : seeds) {
     CAPTURE(seed);
@@ -203,11 +237,13 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
     REQUIRE_MESSAGE(s.ok(), s.detail);
     std::vector<uint8_t> mask;
     REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
-    const LidcFigures f = lidc_figures(mask, labels.view(), ct.view());
+    const LidcFigures f =
+        lidc_figures(mask, labels.view(), ct.view(), thin_mask, thin.view().geometry, n);
     MESSAGE((2.5 * n) << " mm: trachea covered " << f.coverage << " of " << f.trachea
                       << " voxels; outside lungs and trachea " << f.outside_share
                       << "; in the left " << f.left_mm3 << " mm3 (" << f.left_dark
-                      << " below -900 HU), right " << f.right_mm3 << " mm3 (" << f.right_dark
+                      << " below -900 HU, " << f.left_near << " near the 2.5 mm bronchi), right "
+                      << f.right_mm3 << " mm3 (" << f.right_dark << ", " << f.right_near
                       << "); lobes reached " << f.lobes << "; volume " << r.mesh_stats.volume_ml
                       << " mL");
     const BronchusHits left = bronchus_hits(kLeftMain, 6, mask, ct.view());
@@ -250,9 +286,11 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
       WARN(2 * left.hit >= left.air);
       WARN(f.left_mm3 >= 25);
     }
-    // What the mask holds in the lungs is bronchi, not a pocket of parenchyma.
-    if (f.left_mm3 >= 25) CHECK(f.left_dark >= 0.25);
-    if (f.right_mm3 >= 25) CHECK(f.right_dark >= 0.25);
+    // What the mask holds in the lungs is bronchi, not a pocket of parenchyma: most of it lies
+    // on the bronchi of the 2.5 mm reconstruction (a lumen share below -900 HU misjudges
+    // averaged bronchi at 7.5 mm; LidcFigures).
+    if (f.left_mm3 >= 25) CHECK(f.left_near >= 0.6);
+    if (f.right_mm3 >= 25) CHECK(f.right_near >= 0.6);
     CHECK(r.check.bright_share <= 0.05);
     CHECK(f.outside_share <= 0.02);
     CHECK(r.mesh_stats.closed);

@@ -1,6 +1,7 @@
 // Wall points (paper III-C) on phantoms whose isosurface is known analytically.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <vector>
@@ -612,4 +613,70 @@ TEST_CASE("on thick slices rays march in the smallest spacing and stop at a one-
   fine.ray_fine_anisotropy = 11;
   int reached_off = 0;
   CHECK(passed(fine, &reached_off) == beyond_mean);
+}
+
+TEST_CASE("on thick slices the edge window spans a slab-wide rise (fine_edge_window)") {
+  // 0.7 x 0.7 x 5 mm (anisotropy 7.1): a tube along k, -1000 HU inside an in-plane radius of
+  // 3 mm, rising linearly to -200 HU at 7 mm and flat beyond, as a slab averages a wall cut
+  // obliquely. The core point's threshold -900 HU is crossed at 3.5 mm; the half maximum of the
+  // whole rise, (-1000 + -200) / 2 = -600 HU, lies at 5 mm. Two smallest spacings (1.4 mm of ray)
+  // stop on the slope, six (4.2 mm) reach the plateau for the rays that stay near the plane.
+  const int64_t n[3] = {41, 41, 9};
+  std::vector<float> vox(size_t(n[0] * n[1] * n[2]));
+  auto hu_at = [](double r) {
+    return r <= 3.0 ? -1000.0 : r >= 7.0 ? -200.0 : -1000.0 + 800.0 * (r - 3.0) / 4.0;
+  };
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i)
+        vox[size_t((k * n[1] + j) * n[0] + i)] =
+            float(hu_at(0.7 * std::hypot(double(i - 20), double(j - 20))));
+  std::vector<const unsigned char*> slices;
+  for (int64_t k = 0; k < n[2]; ++k)
+    slices.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n[1] * n[0])]));
+  VolumeView v;
+  for (int a = 0; a < 3; ++a) v.geometry.dims[a] = n[a];
+  v.geometry.spacing[0] = v.geometry.spacing[1] = 0.7;
+  v.geometry.spacing[2] = 5.0;
+  v.type = VoxelType::kF32;
+  v.slices = slices.data();
+  const double c[3] = {20, 20, 4};
+  const std::vector<CorePoint> cores = {core_at(c, -900.0f, 1.0f)};
+  // Median in-plane radius (mm) of the points of rays within 20 degrees of the plane.
+  auto median_radius = [&](const WallPointParams& p) {
+    std::vector<WallPoint> out;
+    REQUIRE(compute_wall_points(v, cores, p, Execution{}, &out).ok());
+    std::vector<double> r;
+    for (const WallPoint& w : out) {
+      const double ri = 0.7 * std::hypot(double(w.x) - 20, double(w.y) - 20);
+      const double dz = 5.0 * (double(w.z) - 4);
+      if (ri > 0 && std::fabs(dz) < std::tan(20.0 * M_PI / 180.0) * ri) r.push_back(ri);
+    }
+    REQUIRE(r.size() >= 20);
+    std::nth_element(r.begin(), r.begin() + long(r.size() / 2), r.end());
+    return r[r.size() / 2];
+  };
+  WallPointParams wide;  // the defaults: edge_window 2, fine_edge_window 6
+  wide.ray_length_factor = 0;
+  WallPointParams narrow = wide;
+  narrow.fine_edge_window = 0;  // edge_window's two smallest spacings, as before
+  const double r_wide = median_radius(wide), r_narrow = median_radius(narrow);
+  MESSAGE("median in-plane radius: fine_edge_window 6 " << r_wide << " mm, 0 " << r_narrow
+                                                        << " mm (half maximum at 5 mm)");
+  CHECK(r_wide == doctest::Approx(5.0).epsilon(0.06));
+  CHECK(r_narrow < 4.4);
+  // No edge rule (edge_window 0) stays the paper's crossing, whatever fine_edge_window says.
+  WallPointParams off = wide;
+  off.edge_window = 0;
+  CHECK(median_radius(off) == doctest::Approx(3.5).epsilon(0.06));
+  // Below the anisotropy bound fine_edge_window does nothing.
+  WallPointParams thin = wide;
+  thin.ray_fine_anisotropy = 11;
+  WallPointParams thin_off = thin;
+  thin_off.fine_edge_window = 0;
+  std::vector<WallPoint> a, b;
+  REQUIRE(compute_wall_points(v, cores, thin, Execution{}, &a).ok());
+  REQUIRE(compute_wall_points(v, cores, thin_off, Execution{}, &b).ok());
+  REQUIRE(a.size() == b.size());
+  for (size_t i = 0; i < a.size(); ++i) CHECK(a[i].x == b[i].x);
 }

@@ -104,6 +104,10 @@ const Row kRows[] = {
                   "above this largest/smallest spacing ratio, ray_step and edge_window are in "
                   "smallest spacings (thick slices)",
                   double),
+    AIRTREE_PARAM("fine_edge_window", wall.fine_edge_window, "wall_points", kReal, 0, 100, false,
+                  "spacings", "0",
+                  "on those grids the edge window instead, in smallest spacings (0: edge_window)",
+                  double),
     AIRTREE_PARAM(
         "ridge_shift", wall.ridge_shift, "wall_points", kReal, 0, 1, false, "", "0",
         "share of the way from the half maximum to a thin wall's crest (thin-slice scans)", double),

@@ -25,7 +25,6 @@ namespace airtree {
 
 namespace {
 
-
 Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
                 const WallPointParams& p) {
   const VolumeGeometry& g = v.geometry;
@@ -53,6 +52,9 @@ Status validate(const VolumeView& v, const std::vector<CorePoint>& cores,
                   "wall points: ray_length_factor = " + std::to_string(p.ray_length_factor));
   AIRTREE_FAIL_IF(!(p.edge_window >= 0 && p.edge_window <= 100), StatusCode::kInvalidArgument,
                   "wall points: edge_window = " + std::to_string(p.edge_window));
+  AIRTREE_FAIL_IF(!(p.fine_edge_window >= 0 && p.fine_edge_window <= 100),
+                  StatusCode::kInvalidArgument,
+                  "wall points: fine_edge_window = " + std::to_string(p.fine_edge_window));
   AIRTREE_FAIL_IF(!(p.ray_fine_anisotropy >= 0 && p.ray_fine_anisotropy <= 1e3),
                   StatusCode::kInvalidArgument,
                   "wall points: ray_fine_anisotropy = " + std::to_string(p.ray_fine_anisotropy));
@@ -291,7 +293,10 @@ Status run(const VolumeView& view, const std::vector<CorePoint>& cores, const Wa
   const double step = p.ray_step * march_unit, tol = p.ray_tolerance * unit;
   const double hi[3] = {double(g.dims[0] - 1), double(g.dims[1] - 1), double(g.dims[2] - 1)};
   const size_t rays = size_t(p.rays);
-  const double edge_window = p.edge_window * march_unit;
+  const double edge_window =
+      (fine_rays && p.edge_window > 0 && p.fine_edge_window > 0 ? p.fine_edge_window
+                                                                : p.edge_window) *
+      march_unit;
   // The ridge shift is for thin-slice scans only (see WallPointParams::ridge_max_spacing_mm).
   const double ridge_shift = detail::ridge_applies(p, g) ? p.ridge_shift : 0.0;
   std::vector<WallPoint> slots(cores.size() * rays);
