@@ -43,13 +43,14 @@ struct WallPointParams {
   // spacing (the paper).
   double ray_fine_anisotropy = 4.0;
   // Ours, beyond the paper (issue 17): on those grids the edge window is this many smallest
-  // spacings instead of edge_window (0 = edge_window; none when edge_window is 0). A slab averages the lumen-to-wall rise of a
-  // bronchus cut obliquely over millimetres, so two spacings (1.4 mm at 0.7 mm) stopped on its
-  // slope: the phantom's lobar bronchi at 0.7 x 0.7 x 5 mm had their wall points 1.7-2.0 mm
-  // inside the lumen and lost 0.3-0.7 of their centrelines. At 6 (4.2 mm; about the two mean
-  // spacings of the paper's unit at 5 mm) their offset is 0.4-1.0 mm, Dice +0.02-0.04 on seeds
-  // 1-6, and LIDC-IDRI-0001 at 7.5 mm reaches the left hilum on four of six seeds (none before);
-  // docs/thick_slices.md. Thin-slice scans are below the anisotropy bound and unchanged.
+  // spacings instead of edge_window (0 = edge_window; none when edge_window is 0). A slab
+  // averages the lumen-to-wall rise of a bronchus cut obliquely over millimetres, so two spacings
+  // (1.4 mm at 0.7 mm) stopped on its slope: the phantom's lobar bronchi at 0.7 x 0.7 x 5 mm had
+  // their wall points 1.7-2.0 mm inside the lumen and lost 0.3-0.7 of their centrelines. At 6
+  // (4.2 mm; about the two mean spacings of the paper's unit at 5 mm) their offset is 0.4-1.0 mm,
+  // Dice +0.01-0.05 on seeds 1-6, and LIDC-IDRI-0001 at 7.5 mm reaches the left hilum on four of
+  // six seeds (none before); docs/thick_slices.md. Cost there: 28-31 % more time (more points
+  // survive the decimation). Thin-slice scans are below the anisotropy bound and unchanged.
   double fine_edge_window = 6.0;
   // Ours, beyond the paper: where the ray's rise is a ridge (the intensity falls clearly after
   // its first maximum: a thin wall with lung beyond), move the half-maximum point this share of
