@@ -559,27 +559,39 @@ TEST_CASE("the ridge shift moves half-maximum points toward a thin wall's crest,
   for (size_t i = 0; i < a.size(); ++i) CHECK(d[i].x == a[i].x);
 }
 
+// A tube along k on a thick-slice grid: 41 x 41 x 9 float32 voxels of pixel x pixel x 5 mm,
+// value = profile(in-plane distance in mm from the axis through voxel column (20, 20)).
+struct ThickTube {
+  std::vector<float> voxels;
+  std::vector<const unsigned char*> slices;
+  VolumeView view;
+  template <typename F>
+  ThickTube(double pixel, F profile) {
+    const int64_t n[3] = {41, 41, 9};
+    voxels.resize(size_t(n[0] * n[1] * n[2]));
+    for (int64_t k = 0; k < n[2]; ++k)
+      for (int64_t j = 0; j < n[1]; ++j)
+        for (int64_t i = 0; i < n[0]; ++i)
+          voxels[size_t((k * n[1] + j) * n[0] + i)] =
+              float(profile(pixel * std::hypot(double(i - 20), double(j - 20))));
+    for (int64_t k = 0; k < n[2]; ++k)
+      slices.push_back(reinterpret_cast<const unsigned char*>(&voxels[size_t(k * n[1] * n[0])]));
+    for (int a = 0; a < 3; ++a) view.geometry.dims[a] = n[a];
+    view.geometry.spacing[0] = view.geometry.spacing[1] = pixel;
+    view.geometry.spacing[2] = 5.0;
+    view.type = VoxelType::kF32;
+    view.slices = slices.data();
+  }
+  ThickTube(const ThickTube&) = delete;
+  ThickTube& operator=(const ThickTube&) = delete;
+};
+
 TEST_CASE("on thick slices rays march in the smallest spacing and stop at a one-pixel wall") {
   // 0.5 x 0.5 x 5 mm (anisotropy 10): a dark cylinder (in-plane radius 4 mm) in a bright wall
   // one in-plane pixel thick (4 to 4.5 mm), dark again outside. In mean spacings (2 mm) the
   // 1 mm step jumps the 0.5 mm wall; in the smallest spacing (0.25 mm steps) it cannot.
-  const int64_t n[3] = {41, 41, 9};
-  std::vector<float> vox(size_t(n[0] * n[1] * n[2]));
-  for (int64_t k = 0; k < n[2]; ++k)
-    for (int64_t j = 0; j < n[1]; ++j)
-      for (int64_t i = 0; i < n[0]; ++i) {
-        const double r = 0.5 * std::hypot(double(i - 20), double(j - 20));
-        vox[size_t((k * n[1] + j) * n[0] + i)] = (r >= 4.0 && r < 4.5) ? 1000.0f : -1000.0f;
-      }
-  std::vector<const unsigned char*> slices;
-  for (int64_t k = 0; k < n[2]; ++k)
-    slices.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n[1] * n[0])]));
-  VolumeView v;
-  for (int a = 0; a < 3; ++a) v.geometry.dims[a] = n[a];
-  v.geometry.spacing[0] = v.geometry.spacing[1] = 0.5;
-  v.geometry.spacing[2] = 5.0;
-  v.type = VoxelType::kF32;
-  v.slices = slices.data();
+  const ThickTube tube(0.5, [](double r) { return (r >= 4.0 && r < 4.5) ? 1000.0 : -1000.0; });
+  const VolumeView& v = tube.view;
   const double c[3] = {20, 20, 4};
   const std::vector<CorePoint> cores = {core_at(c, -500.0f, 1.0f)};
   // Rays that do not leave through the top or bottom face, and of those the ones whose point
@@ -621,25 +633,10 @@ TEST_CASE("on thick slices the edge window spans a slab-wide rise (fine_edge_win
   // obliquely. The core point's threshold -900 HU is crossed at 3.5 mm; the half maximum of the
   // whole rise, (-1000 + -200) / 2 = -600 HU, lies at 5 mm. Two smallest spacings (1.4 mm of ray)
   // stop on the slope, six (4.2 mm) reach the plateau for the rays that stay near the plane.
-  const int64_t n[3] = {41, 41, 9};
-  std::vector<float> vox(size_t(n[0] * n[1] * n[2]));
-  auto hu_at = [](double r) {
+  const ThickTube tube(0.7, [](double r) {
     return r <= 3.0 ? -1000.0 : r >= 7.0 ? -200.0 : -1000.0 + 800.0 * (r - 3.0) / 4.0;
-  };
-  for (int64_t k = 0; k < n[2]; ++k)
-    for (int64_t j = 0; j < n[1]; ++j)
-      for (int64_t i = 0; i < n[0]; ++i)
-        vox[size_t((k * n[1] + j) * n[0] + i)] =
-            float(hu_at(0.7 * std::hypot(double(i - 20), double(j - 20))));
-  std::vector<const unsigned char*> slices;
-  for (int64_t k = 0; k < n[2]; ++k)
-    slices.push_back(reinterpret_cast<const unsigned char*>(&vox[size_t(k * n[1] * n[0])]));
-  VolumeView v;
-  for (int a = 0; a < 3; ++a) v.geometry.dims[a] = n[a];
-  v.geometry.spacing[0] = v.geometry.spacing[1] = 0.7;
-  v.geometry.spacing[2] = 5.0;
-  v.type = VoxelType::kF32;
-  v.slices = slices.data();
+  });
+  const VolumeView& v = tube.view;
   const double c[3] = {20, 20, 4};
   const std::vector<CorePoint> cores = {core_at(c, -900.0f, 1.0f)};
   // Median in-plane radius (mm) of the points of rays within 20 degrees of the plane.
