@@ -194,6 +194,25 @@ BronchusHits bronchus_hits(const double (*pts)[3], int n, const std::vector<uint
   return h;
 }
 
+// The reconstruction of the 2.5 mm series (defaults, seed 1) scan-converted on its grid: made once
+// per process, for both thicknesses.
+struct ThinReference {
+  VolumeGeometry geometry;
+  std::vector<uint8_t> mask;
+};
+const ThinReference& thin_reference(const std::string& dicom) {
+  static ThinReference ref;
+  if (ref.mask.empty()) {
+    io::VolumeFile thin;
+    REQUIRE(io::open_volume(dicom, io::ReadOptions{}, &thin).ok());
+    ReconstructResult r;
+    REQUIRE(reconstruct(thin.view(), ReconstructParams{}, Execution{}, &r).ok());
+    REQUIRE(rasterize_mesh(r.mesh, thin.view().geometry, &ref.mask).ok());
+    ref.geometry = thin.view().geometry;
+  }
+  return ref;
+}
+
 // LIDC-IDRI-0001 in slabs of n slices: reconstruct with each run seed and score against the
 // resampled labels.
 void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1}) {
@@ -217,12 +236,7 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
   CHECK(g.spacing[2] == doctest::Approx(2.5 * n));
   CHECK(g.dims[2] == 133 / n);
   // The oracle for what the thick mask holds in the lungs: the 2.5 mm series' own reconstruction.
-  io::VolumeFile thin;
-  REQUIRE(io::open_volume(dicom, io::ReadOptions{}, &thin).ok());
-  ReconstructResult thin_r;
-  REQUIRE(reconstruct(thin.view(), ReconstructParams{}, Execution{}, &thin_r).ok());
-  std::vector<uint8_t> thin_mask;
-  REQUIRE(rasterize_mesh(thin_r.mesh, thin.view().geometry, &thin_mask).ok());
+  const ThinReference& thin = thin_reference(dicom);
 
   for (const uint64_t seed : seeds) {
     CAPTURE(seed);
@@ -237,8 +251,7 @@ void lidc_thick(int n, bool left_main_expected, std::vector<uint64_t> seeds = {1
     REQUIRE_MESSAGE(s.ok(), s.detail);
     std::vector<uint8_t> mask;
     REQUIRE(rasterize_mesh(r.mesh, g, &mask).ok());
-    const LidcFigures f =
-        lidc_figures(mask, labels.view(), ct.view(), thin_mask, thin.view().geometry, n);
+    const LidcFigures f = lidc_figures(mask, labels.view(), ct.view(), thin.mask, thin.geometry, n);
     MESSAGE((2.5 * n) << " mm: trachea covered " << f.coverage << " of " << f.trachea
                       << " voxels; outside lungs and trachea " << f.outside_share
                       << "; in the left " << f.left_mm3 << " mm3 (" << f.left_dark
